@@ -1,0 +1,4 @@
+//! stub: being written
+pub mod bench;
+pub mod blueprint;
+pub mod scenario;
