@@ -1,1 +1,191 @@
-fn main() {}
+//! `hempster`: the Hempster command line. Today it validates blueprints (`check`) and runs
+//! headless vehicle-dynamics scenarios (`sim`); the multiplayer server (`serve`) and the
+//! load-test bots (`bot`) arrive with the server.
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use glam::DVec3;
+use sim_core::blueprint::{FsSource, Severity, check_file, load_assembly};
+use sim_core::scenario::{self, Config, Scenario, parse_script};
+use sim_core::telemetry::Telemetry;
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "hempster",
+    version,
+    about = "Hempster: a multiplayer car simulator"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Validate blueprint files: exit 0 when all are fine, 1 listing every error.
+    Check {
+        /// Blueprint XML files (assemblies, cars, wheels).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+    /// Run a headless scenario on flat ground.
+    Sim(SimArgs),
+}
+
+#[derive(clap::Args)]
+struct SimArgs {
+    /// Car assembly blueprint, e.g. blueprints/CarAssembly1.xml.
+    #[arg(long)]
+    car: PathBuf,
+    /// idle, accel, brake, coast, skidpad, step-steer or script:FILE.
+    #[arg(long)]
+    scenario: String,
+    /// Ticks to run at 120 Hz (default: the scenario's own).
+    #[arg(long)]
+    ticks: Option<u32>,
+    /// Initial speed for brake, coast and step-steer, km/h.
+    #[arg(long, default_value_t = 100.0)]
+    speed: f32,
+    /// Skidpad radius, m.
+    #[arg(long, default_value_t = 40.0)]
+    radius: f32,
+    /// Move the whole scenario, ground included, to X,Y,Z metres.
+    #[arg(long, value_parser = parse_offset, allow_hyphen_values = true)]
+    offset: Option<DVec3>,
+    /// Write per-tick telemetry to this CSV file.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_offset(s: &str) -> Result<DVec3, String> {
+    let parts: Vec<f64> = s
+        .split(',')
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("`{p}` is not a number"))
+        })
+        .collect::<Result<_, _>>()?;
+    match parts[..] {
+        [x, y, z] if parts.iter().all(|v| v.is_finite()) => Ok(DVec3::new(x, y, z)),
+        _ => Err("expected X,Y,Z".into()),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Check { files } => check(&files),
+        Command::Sim(args) => sim(args).map(|()| true),
+    };
+    match result {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::FAILURE,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Prints every diagnostic of every file; true when none is an error.
+fn check(files: &[PathBuf]) -> Result<bool> {
+    let mut errors = 0;
+    for file in files {
+        let diagnostics = check_file(&FsSource, &file.to_string_lossy());
+        errors += diagnostics
+            .iter()
+            .filter(|d| d.severity == Severity::Error)
+            .count();
+        for d in &diagnostics {
+            eprintln!("{d}");
+        }
+    }
+    if errors == 0 {
+        println!("{} file(s) ok", files.len());
+    } else {
+        eprintln!("{errors} error(s)");
+    }
+    Ok(errors == 0)
+}
+
+fn sim(args: SimArgs) -> Result<()> {
+    let path = args.car.to_string_lossy().into_owned();
+    let loaded = match load_assembly(&FsSource, &path) {
+        Ok(loaded) => loaded,
+        Err(diagnostics) => {
+            for d in &diagnostics {
+                eprintln!("{d}");
+            }
+            bail!("cannot load {path}");
+        }
+    };
+    for w in &loaded.warnings {
+        eprintln!("{w}");
+    }
+    let scenario = match args.scenario.strip_prefix("script:") {
+        Some(file) => {
+            let text = std::fs::read_to_string(file).with_context(|| format!("reading {file}"))?;
+            Scenario::Script(parse_script(file, &text).map_err(anyhow::Error::msg)?)
+        }
+        None => Scenario::from_name(&args.scenario).with_context(|| {
+            format!(
+                "unknown scenario `{}` (idle, accel, brake, coast, skidpad, step-steer, script:FILE)",
+                args.scenario
+            )
+        })?,
+    };
+    if !(args.speed.is_finite()
+        && args.speed >= 0.0
+        && args.radius.is_finite()
+        && args.radius > 5.0)
+    {
+        bail!("--speed must be >= 0 and --radius > 5 m");
+    }
+    let config = Config {
+        scenario,
+        ticks: args.ticks,
+        speed_kmh: args.speed,
+        radius: args.radius,
+        offset: args.offset.unwrap_or(DVec3::ZERO),
+    };
+    let mut csv = match &args.csv {
+        Some(file) => {
+            let f = std::fs::File::create(file)
+                .with_context(|| format!("creating {}", file.display()))?;
+            let mut w = std::io::BufWriter::new(f);
+            writeln!(w, "{}", Telemetry::csv_header(loaded.assembly.wheels.len()))?;
+            Some(w)
+        }
+        None => None,
+    };
+    let mut io_error = None;
+    let report = scenario::run(&loaded.assembly, &config, |t| {
+        if let Some(w) = csv.as_mut()
+            && io_error.is_none()
+            && let Err(e) = writeln!(w, "{}", t.csv_row())
+        {
+            io_error = Some(e);
+        }
+    });
+    if let Some(e) = io_error {
+        return Err(e).context("writing telemetry");
+    }
+    if let Some(mut w) = csv {
+        w.flush()?;
+    }
+    if args.json {
+        println!("{report}");
+    } else {
+        for (key, value) in report.as_object().into_iter().flatten() {
+            println!("{key:>30}: {value}");
+        }
+    }
+    Ok(())
+}

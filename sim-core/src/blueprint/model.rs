@@ -82,19 +82,31 @@ pub struct EngineBlueprint {
 }
 
 /// Shape of the default full-throttle curve: (fraction of `maxspeed`, fraction of `torque`).
-pub const DEFAULT_FULL_CURVE: [(f32, f32); 6] =
-    [(0.0, 0.45), (0.12, 0.55), (0.3, 0.8), (0.6, 1.0), (0.85, 0.92), (1.0, 0.8)];
+pub const DEFAULT_FULL_CURVE: [(f32, f32); 6] = [
+    (0.0, 0.45),
+    (0.12, 0.55),
+    (0.3, 0.8),
+    (0.6, 1.0),
+    (0.85, 0.92),
+    (1.0, 0.8),
+];
 /// Shape of the default zero-throttle (engine braking) curve, same units as the full one.
 pub const DEFAULT_ZERO_CURVE: [(f32, f32); 3] = [(0.0, 0.0), (0.12, -0.04), (1.0, -0.16)];
 
 /// The default full-throttle curve for a seed-style `<Engine torque maxspeed>`.
 pub fn default_full_curve(torque: f32, max_speed: f32) -> Vec<(f32, f32)> {
-    DEFAULT_FULL_CURVE.iter().map(|&(w, t)| (w * max_speed, t * torque)).collect()
+    DEFAULT_FULL_CURVE
+        .iter()
+        .map(|&(w, t)| (w * max_speed, t * torque))
+        .collect()
 }
 
 /// The default zero-throttle curve for a seed-style `<Engine torque maxspeed>`.
 pub fn default_zero_curve(torque: f32, max_speed: f32) -> Vec<(f32, f32)> {
-    DEFAULT_ZERO_CURVE.iter().map(|&(w, t)| (w * max_speed, t * torque)).collect()
+    DEFAULT_ZERO_CURVE
+        .iter()
+        .map(|&(w, t)| (w * max_speed, t * torque))
+        .collect()
 }
 
 /// `<Gearbox autogears [ratios] [reverse] [finaldrive] [shifttime] [upshiftspeed] [downshiftspeed]>`.

@@ -1,0 +1,315 @@
+//! The physical world (seed 3.5, CPhysics): rapier's bodies and colliders, the vehicles, the
+//! ground, the tick clock and the world-space origin.
+//!
+//! Each [`World::step`] is one 120 Hz tick, in the seed's order (3.7): the vehicle model
+//! computes and applies its forces for every car (in id order), then rapier integrates the
+//! bodies and resolves collisions.
+
+use crate::blueprint::Assembly;
+use crate::digest::Digest;
+use crate::ids::{EntityId, IdDatabase};
+use crate::input::DriverInput;
+use crate::tick::{TICK_DT, Tick};
+use crate::tyre::TyreTuning;
+use crate::vehicle::{BodyFrame, GroundHit, MAX_WHEELS, Vehicle};
+use crate::world_space::{CELL_SIZE, WorldPosition};
+use glam::{DVec3, IVec3, Quat, Vec3};
+use rapier3d::prelude::{
+    ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, QueryFilter, Ray,
+    RigidBodyBuilder, RigidBodyHandle,
+};
+
+/// Standard gravity, m/s².
+pub const GRAVITY: f32 = 9.81;
+
+/// Half the edge of the flat test ground, m. The ground is re-centred under the world's
+/// origin on every rebase, so it behaves as an infinite plane.
+const GROUND_HALF_SIZE: f32 = 4.0 * CELL_SIZE;
+
+/// A road surface: what a tyre finds under it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Surface {
+    /// Friction factor on the tyre's µ values (dry asphalt 1).
+    pub grip: f32,
+    /// Factor on the tyre's rolling resistance (asphalt 1).
+    pub rolling: f32,
+}
+
+impl Surface {
+    pub const ASPHALT: Surface = Surface {
+        grip: 1.0,
+        rolling: 1.0,
+    };
+}
+
+/// Where a spawned car starts.
+#[derive(Clone, Copy, Debug)]
+pub struct Spawn {
+    /// Ground point under the car's centre.
+    pub position: WorldPosition,
+    /// Heading, rad, counter-clockwise from +y (the world's north).
+    pub heading: f32,
+    /// Forward speed, m/s.
+    pub speed: f32,
+}
+
+struct Car {
+    vehicle: Vehicle,
+    body: RigidBodyHandle,
+}
+
+/// The simulation: everything that is stepped and digested.
+pub struct World {
+    physics: PhysicsWorld,
+    tick: Tick,
+    origin: IVec3,
+    gravity: Vec3,
+    cars: Vec<Car>,
+    ids: IdDatabase,
+    ground: Option<(RigidBodyHandle, f32)>,
+    surfaces: Vec<Surface>,
+    tuning: TyreTuning,
+}
+
+impl World {
+    /// An empty world whose physics frame is centred on cell `origin`.
+    pub fn new(origin: IVec3) -> Self {
+        let mut physics = PhysicsWorld::default();
+        let gravity = Vec3::new(0.0, 0.0, -GRAVITY);
+        physics.gravity = gravity;
+        physics.integration_parameters.dt = TICK_DT;
+        World {
+            physics,
+            tick: 0,
+            origin,
+            gravity,
+            cars: Vec::new(),
+            ids: IdDatabase::default(),
+            ground: None,
+            surfaces: Vec::new(),
+            tuning: TyreTuning::default(),
+        }
+    }
+
+    /// A world centred on the cell of `position`, with a flat asphalt ground through it.
+    pub fn flat(position: WorldPosition) -> Self {
+        let mut world = World::new(position.cell);
+        world.add_flat_ground(position, Surface::ASPHALT);
+        world
+    }
+
+    /// Adds an infinite horizontal ground whose surface passes through `at`.
+    pub fn add_flat_ground(&mut self, at: WorldPosition, surface: Surface) {
+        let z = at.relative_to(self.origin).z;
+        let surface_id = self.surfaces.len() as u128;
+        self.surfaces.push(surface);
+        let (body, _) = self.physics.insert(
+            RigidBodyBuilder::fixed().translation(Vec3::new(0.0, 0.0, z - 1.0)),
+            ColliderBuilder::cuboid(GROUND_HALF_SIZE, GROUND_HALF_SIZE, 1.0)
+                .friction(0.8)
+                .user_data(surface_id),
+        );
+        self.ground = Some((body, z));
+    }
+
+    pub fn tick(&self) -> Tick {
+        self.tick
+    }
+
+    /// The cell the physics frame is centred on.
+    pub fn origin(&self) -> IVec3 {
+        self.origin
+    }
+
+    pub fn ids(&self) -> &IdDatabase {
+        &self.ids
+    }
+
+    /// Builds a car from `assembly` and places it at `spawn`, settled on its springs on
+    /// flat ground. Returns the id of its body; its wheels take the next ids.
+    pub fn spawn(&mut self, assembly: &Assembly, spawn: Spawn) -> EntityId {
+        let group = self.cars.len() as u32;
+        let mut parts = vec!["Body"];
+        parts.extend(assembly.wheels.iter().map(|w| w.name.as_str()));
+        let ids = self.ids.create_ids(group, &parts);
+        let mut vehicle = Vehicle::new(assembly, &ids, self.tuning);
+        let height = vehicle.settle_on_flat_ground(GRAVITY, spawn.speed);
+        let rotation = Quat::from_rotation_z(spawn.heading);
+        let ground = spawn.position.relative_to(self.origin);
+        let translation = ground + Vec3::Z * height;
+        let forward = rotation * Vec3::Y;
+        let col = &assembly.car.collider;
+        let body = RigidBodyBuilder::dynamic()
+            .translation(translation)
+            .rotation(rotation.to_scaled_axis())
+            .linvel(forward * spawn.speed)
+            .can_sleep(false)
+            .additional_mass_properties(MassProperties::new(
+                vehicle.centre_of_mass,
+                vehicle.mass,
+                vehicle.inertia,
+            ));
+        let collider = ColliderBuilder::cuboid(
+            col.half_extents[0],
+            col.half_extents[1],
+            col.half_extents[2],
+        )
+        .translation(Vec3::from_array(col.offset))
+        .density(0.0)
+        .friction(col.friction)
+        .restitution(col.restitution);
+        let (body, _): (RigidBodyHandle, ColliderHandle) = self.physics.insert(body, collider);
+        self.cars.push(Car { vehicle, body });
+        ids[0]
+    }
+
+    fn car_index(&self, id: EntityId) -> Option<usize> {
+        self.cars.iter().position(|c| c.vehicle.id == id)
+    }
+
+    /// Sets the controls car `id` will use from the next tick on (sanitized). Returns false
+    /// for an unknown id.
+    pub fn set_input(&mut self, id: EntityId, input: DriverInput) -> bool {
+        match self.car_index(id) {
+            Some(i) => {
+                self.cars[i].vehicle.input = input.sanitized();
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The vehicle model of car `id`.
+    pub fn vehicle(&self, id: EntityId) -> Option<&Vehicle> {
+        self.car_index(id).map(|i| &self.cars[i].vehicle)
+    }
+
+    /// Ids of every car's body, in spawn order.
+    pub fn car_ids(&self) -> Vec<EntityId> {
+        self.cars.iter().map(|c| c.vehicle.id).collect()
+    }
+
+    /// Pose and velocity of car `id`'s body in the physics frame.
+    pub fn body_frame(&self, id: EntityId) -> Option<BodyFrame> {
+        let car = &self.cars[self.car_index(id)?];
+        let rb = &self.physics.bodies[car.body];
+        Some(BodyFrame {
+            translation: rb.translation(),
+            rotation: *rb.rotation(),
+            linvel: rb.linvel(),
+            angvel: rb.angvel(),
+            com: rb.center_of_mass(),
+        })
+    }
+
+    /// World position of car `id`'s body origin.
+    pub fn position(&self, id: EntityId) -> Option<WorldPosition> {
+        let frame = self.body_frame(id)?;
+        Some(WorldPosition::from_relative(self.origin, frame.translation))
+    }
+
+    /// World position of car `id` in world metres.
+    pub fn world_position(&self, id: EntityId) -> Option<DVec3> {
+        self.position(id).map(WorldPosition::to_world)
+    }
+
+    /// Advances the world by one tick.
+    pub fn step(&mut self) {
+        self.rebase_if_needed();
+        let gravity = self.gravity;
+        let mut hits = [None; MAX_WHEELS];
+        for car in &mut self.cars {
+            let rb = &self.physics.bodies[car.body];
+            let frame = BodyFrame {
+                translation: rb.translation(),
+                rotation: *rb.rotation(),
+                linvel: rb.linvel(),
+                angvel: rb.angvel(),
+                com: rb.center_of_mass(),
+            };
+            let filter = QueryFilter::default().exclude_rigid_body(car.body);
+            for (slot, (origin, dir, reach)) in hits.iter_mut().zip(car.vehicle.wheel_rays(frame)) {
+                *slot = self
+                    .physics
+                    .cast_ray_and_get_normal(&Ray::new(origin, dir), reach, true, filter)
+                    .map(|(collider, hit)| {
+                        let surface = self
+                            .surfaces
+                            .get(self.physics.colliders[collider].user_data as usize);
+                        let surface = surface.copied().unwrap_or(Surface::ASPHALT);
+                        let normal = if hit.normal.dot(dir) > 0.0 {
+                            -hit.normal
+                        } else {
+                            hit.normal
+                        };
+                        GroundHit {
+                            point: origin + dir * hit.time_of_impact,
+                            normal,
+                            grip: surface.grip,
+                            rolling: surface.rolling,
+                        }
+                    });
+            }
+            let impulse = car
+                .vehicle
+                .step(&frame, &hits[..car.vehicle.wheels.len()], gravity);
+            // As forces, not impulses: rapier then integrates them over its own substeps just
+            // as it does gravity, so a car at rest on its springs has exactly zero velocity.
+            let rb = &mut self.physics.bodies[car.body];
+            rb.reset_forces(false);
+            rb.reset_torques(false);
+            rb.add_force(impulse.linear / TICK_DT, true);
+            rb.add_torque(impulse.angular / TICK_DT, true);
+        }
+        self.physics.step();
+        self.tick += 1;
+    }
+
+    /// Keeps the physics frame near the cars: once their centre is more than a cell from
+    /// the origin on any axis, shift everything by whole cells (exact in `f32`).
+    fn rebase_if_needed(&mut self) {
+        if self.cars.is_empty() {
+            return;
+        }
+        let sum: Vec3 = self
+            .cars
+            .iter()
+            .map(|c| self.physics.bodies[c.body].translation())
+            .sum();
+        let centre = sum / self.cars.len() as f32;
+        if centre.abs().max_element() <= CELL_SIZE {
+            return;
+        }
+        let shift = (centre / CELL_SIZE).round();
+        let delta = -shift * CELL_SIZE;
+        for car in &self.cars {
+            let rb = &mut self.physics.bodies[car.body];
+            let t = rb.translation() + delta;
+            rb.set_translation(t, false);
+        }
+        if let Some((ground, z)) = &mut self.ground {
+            *z += delta.z;
+            self.physics.bodies[*ground].set_translation(Vec3::new(0.0, 0.0, *z - 1.0), false);
+        }
+        self.origin += shift.as_ivec3();
+    }
+
+    /// Digest of the whole simulation state: clock, origin, and for every car its body's
+    /// pose and velocities and its vehicle state, in id order.
+    pub fn state_digest(&self) -> u64 {
+        let mut d = Digest::default();
+        d.u64(self.tick);
+        d.i32(self.origin.x);
+        d.i32(self.origin.y);
+        d.i32(self.origin.z);
+        for car in &self.cars {
+            let rb = &self.physics.bodies[car.body];
+            d.f32s(&rb.translation().to_array());
+            d.f32s(&rb.rotation().to_array());
+            d.f32s(&rb.linvel().to_array());
+            d.f32s(&rb.angvel().to_array());
+            car.vehicle.digest(&mut d);
+        }
+        d.finish()
+    }
+}
