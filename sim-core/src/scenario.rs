@@ -62,7 +62,7 @@ impl Scenario {
             Scenario::Accel => 40,
             Scenario::Brake => 10,
             Scenario::Coast => 30,
-            Scenario::Skidpad => 120,
+            Scenario::Skidpad => 150,
             Scenario::StepSteer => 6,
             Scenario::Script(rows) => return rows.last().map_or(0, |r| r.tick as u32) + TICK_HZ,
         };
@@ -274,7 +274,7 @@ const STEP_RISE: f64 = 0.1;
 /// Lateral acceleration the step is sized for (ISO 7401 suggests 4 m/s²).
 const STEP_LATERAL: f32 = 4.0;
 /// Skidpad speed ramp, m/s per second, from a start of 4 m/s.
-const SKIDPAD_RAMP: f32 = 0.15;
+const SKIDPAD_RAMP: f32 = 0.2;
 const SKIDPAD_START: f32 = 4.0;
 
 impl Run {

@@ -7,6 +7,12 @@
 //! slides and the force is the steady-state one. At walking pace the limit becomes the full
 //! friction ellipse, so a standing car is held by static friction: no creep, no jitter, and
 //! no division by the vanishing speed in the slip ratio.
+//!
+//! Beyond the seed: the slip stiffnesses depend on load. `StiffnessLat`/`StiffnessLong` are
+//! taken at the wheel's nominal load (its static load on the car) and scale degressively,
+//! `k(Fz) = k · r (4 − r) / 3` with `r = Fz / Fz₀` (flat from r = 2). Without this the
+//! force at a given slip would be affine in load, lateral load transfer would cancel across
+//! an axle, and the roll-centre heights could not change the car's balance.
 
 use crate::blueprint::TyreBlueprint;
 
@@ -52,14 +58,14 @@ impl SlipCurve {
     /// k = stiffness · peak_slip / peak is capped at 3, where the segment would overshoot
     /// the peak, so a lightly loaded tyre saturates earlier. From peak to slide the force
     /// falls along a smoothstep.
-    pub fn force(&self, slip: f32, fz: f32, grip: f32) -> f32 {
+    pub fn force(&self, slip: f32, fz: f32, grip: f32, stiffness_scale: f32) -> f32 {
         let peak = self.peak_mu * fz * grip;
         if peak <= 0.0 {
             return 0.0;
         }
         if slip < self.peak_slip {
             let x = slip / self.peak_slip;
-            let k = (self.stiffness * self.peak_slip / peak).min(3.0);
+            let k = (self.stiffness * stiffness_scale * self.peak_slip / peak).min(3.0);
             let one_minus = 1.0 - x;
             peak * (k * x * one_minus * one_minus + x * x * (3.0 - 2.0 * x))
         } else if slip < self.slide_slip {
@@ -90,6 +96,8 @@ pub struct Tyre {
     pub longitudinal: SlipCurve,
     /// Rolling resistance coefficient.
     pub rolling_resistance: f32,
+    /// Load at which the slip stiffnesses hold as given, N (the wheel's static load).
+    pub nominal_load: f32,
     pub tuning: TyreTuning,
 }
 
@@ -142,6 +150,7 @@ impl Tyre {
                 slide_mu: bp.my_slide,
             },
             rolling_resistance: bp.rolling_resistance,
+            nominal_load: 3000.0,
             tuning,
         }
     }
@@ -163,13 +172,24 @@ impl Tyre {
         if s < 1e-9 {
             return PatchForce::default();
         }
+        let k = self.stiffness_scale(fz);
         let fx = self
             .longitudinal
-            .force(s * self.longitudinal.peak_slip, fz, grip)
+            .force(s * self.longitudinal.peak_slip, fz, grip, k)
             * sx
             / s;
-        let fy = self.lateral.force(s * self.lateral.peak_slip, fz, grip) * sy / s;
+        let fy = self.lateral.force(s * self.lateral.peak_slip, fz, grip, k) * sy / s;
         PatchForce { fx, fy }
+    }
+
+    /// Factor on the slip stiffnesses at load `fz`: 1 at the nominal load, degressive.
+    pub fn stiffness_scale(&self, fz: f32) -> f32 {
+        let r = (fz / self.nominal_load.max(1.0)).max(0.0);
+        if r < 2.0 {
+            r * (4.0 - r) / 3.0
+        } else {
+            4.0 / 3.0
+        }
     }
 
     /// One substep of the ring: deflect the springs by the patch's motion relative to the
@@ -244,7 +264,7 @@ mod tests {
 
     /// The seed's front tyre (appendix 7.5.3).
     pub(crate) fn seed_front() -> Tyre {
-        Tyre::new(
+        let tyre = Tyre::new(
             &TyreBlueprint {
                 name: "A Front Tyre".into(),
                 radius: 0.3,
@@ -266,7 +286,11 @@ mod tests {
                 rolling_resistance: 0.012,
             },
             TyreTuning::default(),
-        )
+        );
+        Tyre {
+            nominal_load: 2500.0,
+            ..tyre
+        }
     }
 
     #[test]
@@ -275,33 +299,49 @@ mod tests {
         let fz = 2500.0;
         let c = t.lateral;
         // Initial slope is StiffnessLat: k = 3.5e4 · 0.2 / (1.4 · 2500) = 2 < 3.
-        let small = c.force(1e-4, fz, 1.0);
+        let small = c.force(1e-4, fz, 1.0, 1.0);
         assert!(
             (small / 1e-4 - 3.5e4).abs() / 3.5e4 < 1e-3,
             "slope {}",
             small / 1e-4
         );
         // Peak µ·Fz exactly at the peak slip, and nowhere higher.
-        assert!((c.force(0.2, fz, 1.0) - 1.4 * fz).abs() < 1e-2);
+        assert!((c.force(0.2, fz, 1.0, 1.0) - 1.4 * fz).abs() < 1e-2);
         let max = (0..1000)
-            .map(|i| c.force(i as f32 * 1e-3, fz, 1.0))
+            .map(|i| c.force(i as f32 * 1e-3, fz, 1.0, 1.0))
             .fold(0.0, f32::max);
         assert!(max <= 1.4 * fz + 1e-2);
         // Monotone up to the peak, then down to MySlide·Fz at SlipSlide and flat after.
         let mut last = 0.0;
         for i in 1..=200 {
-            let f = c.force(i as f32 * 1e-3, fz, 1.0);
+            let f = c.force(i as f32 * 1e-3, fz, 1.0, 1.0);
             assert!(f >= last - 1e-3);
             last = f;
         }
-        assert!((c.force(0.5, fz, 1.0) - 1.2 * fz).abs() < 1e-2);
+        assert!((c.force(0.5, fz, 1.0, 1.0) - 1.2 * fz).abs() < 1e-2);
         assert!(
-            (c.force(0.35, fz, 1.0) - 1.3 * fz).abs() < 1e-2,
+            (c.force(0.35, fz, 1.0, 1.0) - 1.3 * fz).abs() < 1e-2,
             "half way by smoothstep"
         );
-        assert_eq!(c.force(2.0, fz, 1.0), 1.2 * fz);
+        assert_eq!(c.force(2.0, fz, 1.0, 1.0), 1.2 * fz);
         // A surface friction factor scales the forces.
-        assert!((c.force(0.2, fz, 0.5) - 0.7 * fz).abs() < 1e-2);
+        assert!((c.force(0.2, fz, 0.5, 1.0) - 0.7 * fz).abs() < 1e-2);
+    }
+
+    #[test]
+    fn slip_stiffness_is_degressive_in_load() {
+        let t = Tyre {
+            nominal_load: 2500.0,
+            ..seed_front()
+        };
+        assert_eq!(t.stiffness_scale(2500.0), 1.0);
+        assert_eq!(t.stiffness_scale(0.0), 0.0);
+        // r = 0.7 and 1.3: 0.7·3.3/3 = 0.77 and 1.3·2.7/3 = 1.17; their mean is below 1, so
+        // moving load across an axle costs it cornering stiffness.
+        let (lo, hi) = (t.stiffness_scale(1750.0), t.stiffness_scale(3250.0));
+        assert!((lo - 0.77).abs() < 1e-5 && (hi - 1.17).abs() < 1e-5);
+        assert!((lo + hi) / 2.0 < 0.98);
+        assert_eq!(t.stiffness_scale(9000.0), 4.0 / 3.0);
     }
 
     #[test]

@@ -238,7 +238,13 @@ impl Vehicle {
     pub fn settle_on_flat_ground(&mut self, gravity: f32, speed: f32) -> f32 {
         let loads = self.static_loads(gravity);
         let mut height = 0.0;
-        for ((w, s), load) in self.wheels.iter().zip(&mut self.state.wheels).zip(loads) {
+        for ((w, s), load) in self
+            .wheels
+            .iter_mut()
+            .zip(&mut self.state.wheels)
+            .zip(loads)
+        {
+            w.tyre.nominal_load = load;
             let susp = &w.suspension;
             s.length = susp.static_length(load, gravity);
             s.rate = 0.0;
