@@ -255,7 +255,7 @@ struct Run {
     stopped_at: Option<(f64, f64)>,
     distance: f64,
     last_position: DVec3,
-    steer_input: f32,
+    held_throttle: f32,
     // Skidpad: (a_y / g, steer angle deg) samples on the circle, and the best held a_y.
     skid_samples: Vec<(f32, f32)>,
     skid_window: Vec<f32>,
@@ -307,7 +307,7 @@ impl Run {
             stopped_at: None,
             distance: 0.0,
             last_position: start,
-            steer_input: 0.0,
+            held_throttle: 0.0,
             skid_samples: Vec::new(),
             skid_window: Vec::new(),
             max_lateral_g: 0.0,
@@ -335,7 +335,7 @@ impl Run {
                 - 0.05 * frame.angvel.z;
             (delta / self.max_steer.max(1e-3)).clamp(-1.0, 1.0)
         };
-        let input = match &self.scenario {
+        match &self.scenario {
             Scenario::Idle => DriverInput::default(),
             Scenario::Accel => DriverInput {
                 throttle: 1.0,
@@ -377,14 +377,11 @@ impl Run {
                 let v = self.speed_target.max(1.0);
                 let delta = self.wheelbase * STEP_LATERAL / (v * v);
                 let ramp = ((t - STEP_AT) / STEP_RISE).clamp(0.0, 1.0) as f32;
-                let throttle = if t < STEP_AT {
-                    speed_hold(speed, self.speed_target).throttle
-                } else {
-                    self.steer_input_throttle()
-                };
+                // ISO 7401 holds the throttle where the speed hold had it at the step.
                 if t < STEP_AT {
-                    self.steer_input = throttle;
+                    self.held_throttle = speed_hold(speed, self.speed_target).throttle;
                 }
+                let throttle = self.held_throttle;
                 let steering = if t < STEP_AT {
                     keep_lane(-pos.x as f32, heading)
                 } else {
@@ -408,13 +405,7 @@ impl Run {
                 }
                 input
             }
-        };
-        input
-    }
-
-    /// Step steer holds the throttle where the speed hold left it (ISO 7401).
-    fn steer_input_throttle(&self) -> f32 {
-        self.steer_input
+        }
     }
 
     /// Records one tick's telemetry; returns true when the scenario has finished.
@@ -448,7 +439,7 @@ impl Run {
                 if error < 0.05 && self.skid_window.len() == TICK_HZ as usize / 2 {
                     let mean = self.skid_window.iter().sum::<f32>() / self.skid_window.len() as f32;
                     self.max_lateral_g = self.max_lateral_g.max(mean);
-                    if tick % 6 == 0 {
+                    if tick.is_multiple_of(6) {
                         self.skid_samples.push((mean, t.steer_angle.to_degrees()));
                     }
                 }
@@ -458,11 +449,9 @@ impl Run {
                     return true;
                 }
             }
-            Scenario::StepSteer => {
-                if time >= STEP_AT {
-                    self.yaw_rates.push(t.yaw_rate);
-                    self.lateral.push(t.speed() * t.yaw_rate / GRAVITY);
-                }
+            Scenario::StepSteer if time >= STEP_AT => {
+                self.yaw_rates.push(t.yaw_rate);
+                self.lateral.push(t.speed() * t.yaw_rate / GRAVITY);
             }
             _ => {}
         }

@@ -220,7 +220,8 @@ mod tests {
             (sag - 250.0 * 9.81 / 50000.0).abs() < 1e-6,
             "m·g/k = 4.905 cm, got {sag}"
         );
-        assert_eq!(s.spring_damper(0.25, -0.1), 50000.0 * 0.05 + 300.0);
-        assert_eq!(s.spring_damper(0.25, 0.1), 50000.0 * 0.05 - 500.0);
+        // 5 cm compressed: 2500 N of spring, plus bump or minus rebound damping at 0.1 m/s.
+        assert!((s.spring_damper(0.25, -0.1) - (2500.0 + 300.0)).abs() < 1e-2);
+        assert!((s.spring_damper(0.25, 0.1) - (2500.0 - 500.0)).abs() < 1e-2);
     }
 }

@@ -117,6 +117,17 @@ pub struct TyreState {
     pub fz: f32,
 }
 
+/// How the hub moves over the road, in the contact frame, m/s.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PatchMotion {
+    /// Hub velocity along the wheel's heading.
+    pub vx: f32,
+    /// Hub velocity to the wheel's left.
+    pub vy: f32,
+    /// Tread speed ω·R.
+    pub tread: f32,
+}
+
 /// Forces on the wheel in its contact frame (x forward along the road, y left), N.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PatchForce {
@@ -199,12 +210,11 @@ impl Tyre {
         &self,
         s: &mut TyreState,
         h: f32,
-        vx: f32,
-        vy: f32,
-        omega_r: f32,
+        m: PatchMotion,
         fz: f32,
         grip: f32,
     ) -> PatchForce {
+        let (vx, vy, omega_r) = (m.vx, m.vy, m.tread);
         let rate_long = omega_r - vx;
         let rate_lat = -vy;
         s.deflection_long += rate_long * h;
@@ -233,12 +243,17 @@ impl Tyre {
         } else {
             boxed
         };
-        // Where clamped the patch slides: the spring keeps only the deflection it can hold.
+        // Where clamped the patch slides: the spring keeps no more deflection than the force
+        // it may pass. Only ever shrinking the deflection keeps the clamp dissipative; setting
+        // it to force/stiffness outright can grow it when damping dominates, and that pumps
+        // energy into a standing car (the regression `car_at_rest_stays_at_rest` guards).
         if force.fx != spring.fx {
-            s.deflection_long = force.fx / self.longitudinal_stiffness;
+            let limit = force.fx.abs() / self.longitudinal_stiffness;
+            s.deflection_long = s.deflection_long.clamp(-limit, limit);
         }
         if force.fy != spring.fy {
-            s.deflection_lat = force.fy / self.lateral_stiffness;
+            let limit = force.fy.abs() / self.lateral_stiffness;
+            s.deflection_lat = s.deflection_lat.clamp(-limit, limit);
         }
         s.slip_ratio = slip_ratio;
         s.slip_angle = slip_angle;
@@ -371,7 +386,17 @@ mod tests {
             .fy;
         let mut f = PatchForce::default();
         for _ in 0..2000 {
-            f = t.ring_step(&mut s, 1e-3, 30.0, 1.0, 30.0, 2500.0, 1.0);
+            f = t.ring_step(
+                &mut s,
+                1e-3,
+                PatchMotion {
+                    vx: 30.0,
+                    vy: 1.0,
+                    tread: 30.0,
+                },
+                2500.0,
+                1.0,
+            );
             assert!(f.fy.abs() <= expected.abs() + 1e-3);
         }
         assert!(
@@ -391,7 +416,17 @@ mod tests {
             deflection_lat: 0.004,
             ..TyreState::default()
         };
-        let f = t.ring_step(&mut s, 1e-3, 0.0, 0.0, 0.0, 2500.0, 1.0);
+        let f = t.ring_step(
+            &mut s,
+            1e-3,
+            PatchMotion {
+                vx: 0.0,
+                vy: 0.0,
+                tread: 0.0,
+            },
+            2500.0,
+            1.0,
+        );
         // 4 mm of a 2.3e5 N/m spring: 920 N, well inside µ·Fz = 3500 N: held, unclamped.
         assert!((f.fy - 920.0).abs() < 1e-2);
         assert_eq!(s.deflection_lat, 0.004);
@@ -400,7 +435,17 @@ mod tests {
             deflection_lat: 0.02,
             ..TyreState::default()
         };
-        let f = t.ring_step(&mut s, 1e-3, 0.0, 0.0, 0.0, 2500.0, 1.0);
+        let f = t.ring_step(
+            &mut s,
+            1e-3,
+            PatchMotion {
+                vx: 0.0,
+                vy: 0.0,
+                tread: 0.0,
+            },
+            2500.0,
+            1.0,
+        );
         assert!((f.fy - 3500.0).abs() < 1e-1);
     }
 

@@ -21,7 +21,7 @@ use crate::ids::EntityId;
 use crate::input::DriverInput;
 use crate::suspension::Suspension;
 use crate::tick::{SUBSTEP_DT, SUBSTEPS, TICK_DT};
-use crate::tyre::{Tyre, TyreState, TyreTuning};
+use crate::tyre::{PatchMotion, Tyre, TyreState, TyreTuning};
 use glam::{Quat, Vec3};
 
 /// Most wheels a vehicle may have (the spin solver keeps per-wheel impulses on the stack).
@@ -417,9 +417,11 @@ impl Vehicle {
                         let patch = w.tyre.ring_step(
                             &mut s.tyre,
                             h,
-                            vx,
-                            vy,
-                            s.omega * w.tyre.radius,
+                            PatchMotion {
+                                vx,
+                                vy,
+                                tread: s.omega * w.tyre.radius,
+                            },
                             fz,
                             hit.grip,
                         );

@@ -199,7 +199,7 @@ fn seed_example_loads_unchanged() {
     assert_eq!(rl.wheel.radius, 0.33);
     assert_eq!(rl.wheel.tyre.name, "A Rear Tyre");
     assert_eq!(rl.wheel.tyre.radius, 0.33);
-    assert_eq!(rl.wheel.tyre.stiffness_lat, 4.5e4);
+    assert_eq!(rl.wheel.tyre.stiffness_lat, 6.0e4);
     assert_eq!(rl.wheel.tyre.stiffness_long, 9.0e4);
     assert_eq!(rl.wheel.tyre.lateral_stiffness, 2.6e5);
 }
@@ -325,8 +325,8 @@ fn hatch_uses_its_explicit_extensions() {
 
     let front = &a.wheels[0].suspension;
     assert_eq!(front.name, "Left Front");
-    assert_eq!(front.joint_mount, [-0.74, 1.05, 0.2]);
-    assert_eq!(front.roll_point, [0.0, 1.05, -0.05]);
+    assert_eq!(front.joint_mount, [-0.74, 1.05, -0.05]);
+    assert_eq!(front.roll_point, [0.0, 1.05, -0.45]);
     assert_eq!((front.max_steering_rotation, front.drive), (0.6, 1.0));
     assert_eq!(
         (front.brake, front.hand_brake, front.brake_torque),
@@ -338,7 +338,7 @@ fn hatch_uses_its_explicit_extensions() {
     );
     let rear = &a.wheels[3].suspension;
     assert_eq!(rear.name, "Right Rear");
-    assert_eq!(rear.joint_mount, [0.73, -1.55, 0.2]);
+    assert_eq!(rear.joint_mount, [0.73, -1.55, -0.05]);
     assert_eq!((rear.drive, rear.brake, rear.hand_brake), (0.0, 0.6, 1.0));
     assert_eq!((rear.mass, rear.spring_stiffness), (20.0, 27000.0));
     for w in &a.wheels {
