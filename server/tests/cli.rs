@@ -1,0 +1,237 @@
+//! The `hempster` command line as a user runs it: `check` and `sim`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn hempster(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hempster"))
+        .args(args)
+        .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
+        .output()
+        .expect("hempster runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hempster-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn check_accepts_every_shipped_blueprint() {
+    let files = [
+        "blueprints/CarAssembly1.xml",
+        "blueprints/Hatch.xml",
+        "blueprints/Cars/Blueprints/p917.xml",
+        "blueprints/Cars/Blueprints/hatch.xml",
+        "blueprints/Cars/Blueprints/WheelFront.xml",
+        "blueprints/Cars/Blueprints/WheelRear.xml",
+        "blueprints/Cars/Blueprints/HatchWheel.xml",
+    ];
+    let out = hempster(&[&["check"][..], &files[..]].concat());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn check_lists_every_error_with_file_line_and_column_and_exits_1() {
+    let bad = scratch("bad_wheel.xml");
+    std::fs::write(
+        &bad,
+        "<?xml version='1.0'?>\n<HH>\n<Blueprint id=\"x\">\n  <Wheel Width=\"0.2\" HubOffset=\"0\" Radius=\"-0.3\"/>\n  <Tyre Radius=\"abc\"/>\n</Blueprint>\n</HH>\n",
+    )
+    .unwrap();
+    let out = hempster(&["check", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    let name = bad.to_string_lossy();
+    // The negative radius on line 4 and the unparsable one on line 5 are both reported.
+    assert!(err.contains(&format!("{name}:4:")), "{err}");
+    assert!(err.contains(&format!("{name}:5:")), "{err}");
+    assert!(
+        err.lines().filter(|l| l.contains(": error: ")).count() >= 3,
+        "{err}"
+    );
+}
+
+#[test]
+fn check_of_a_missing_file_is_an_error_not_a_panic() {
+    let out = hempster(&["check", "no/such/file.xml"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no/such/file.xml"));
+}
+
+#[test]
+fn sim_json_has_the_promised_fields() {
+    let out = hempster(&[
+        "sim",
+        "--car",
+        "blueprints/CarAssembly1.xml",
+        "--scenario",
+        "brake",
+        "--speed",
+        "80",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    for key in [
+        "scenario",
+        "ticks",
+        "tick_hz",
+        "final_position",
+        "max_speed_kmh",
+        "state_digest",
+        "braking_distance_m",
+    ] {
+        assert!(!v[key].is_null(), "{key} missing in {v}");
+    }
+    assert_eq!(v["tick_hz"], 120);
+    assert_eq!(v["state_digest"].as_str().unwrap().len(), 16);
+    // From 80 km/h on locked tyres (µ 1.2): (80/3.6)² / (2 · 1.2 · 9.81) = 21.0 m.
+    let d = v["braking_distance_m"].as_f64().unwrap();
+    assert!((d - 21.0).abs() < 3.0, "{d} m");
+}
+
+#[test]
+fn sim_offset_reports_world_coordinates() {
+    let out = hempster(&[
+        "sim",
+        "--car",
+        "blueprints/Hatch.xml",
+        "--scenario",
+        "idle",
+        "--ticks",
+        "240",
+        "--offset",
+        "1000000,-5000,250",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let p: Vec<f64> = v["final_position"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(
+        (p[0] - 1.0e6).abs() < 0.01 && (p[1] + 5000.0).abs() < 0.01,
+        "{p:?}"
+    );
+    assert!(
+        p[2] > 250.3 && p[2] < 251.0,
+        "body origin rides ~0.53 m above the ground: {p:?}"
+    );
+    assert!(v["drift_m"].as_f64().unwrap() < 0.01);
+}
+
+#[test]
+fn sim_csv_writes_a_row_per_tick_with_every_wheel() {
+    let csv = scratch("telemetry.csv");
+    let out = hempster(&[
+        "sim",
+        "--car",
+        "blueprints/CarAssembly1.xml",
+        "--scenario",
+        "accel",
+        "--ticks",
+        "360",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 361, "header plus one row per tick");
+    let header: Vec<&str> = lines[0].split(',').collect();
+    assert_eq!(header.len(), 10 + 4 * 6);
+    for col in [
+        "time_s",
+        "x_m",
+        "vx_m_s",
+        "yaw_rate_rad_s",
+        "rpm",
+        "gear",
+        "w3_slip_ratio",
+        "w0_fz_n",
+        "w2_travel_m",
+    ] {
+        assert!(header.contains(&col), "{col} missing");
+    }
+    let last: Vec<f64> = lines[360].split(',').map(|f| f.parse().unwrap()).collect();
+    assert!(
+        (last[0] - 3.0).abs() < 1e-6,
+        "360 ticks at 120 Hz end at 3 s"
+    );
+    assert!(last[2] > 10.0, "the car drove forward: y = {}", last[2]);
+}
+
+#[test]
+fn sim_script_replays_inputs_and_names_bad_lines() {
+    let script = scratch("inputs.csv");
+    std::fs::write(&script, "tick,steering,throttle,brake,handbrake,shift\n0,0,0.6,0,0,0\n240,0.5,0.6,0,0,0\n480,0,0,1,0,0\n").unwrap();
+    let arg = format!("script:{}", script.display());
+    let a = hempster(&[
+        "sim",
+        "--car",
+        "blueprints/Hatch.xml",
+        "--scenario",
+        &arg,
+        "--json",
+    ]);
+    let b = hempster(&[
+        "sim",
+        "--car",
+        "blueprints/Hatch.xml",
+        "--scenario",
+        &arg,
+        "--json",
+    ]);
+    assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+    let (va, vb): (serde_json::Value, serde_json::Value) = (
+        serde_json::from_slice(&a.stdout).unwrap(),
+        serde_json::from_slice(&b.stdout).unwrap(),
+    );
+    assert_eq!(va["ticks"], 600, "last row at tick 480, plus one second");
+    assert_eq!(
+        va["state_digest"], vb["state_digest"],
+        "a replayed script is deterministic"
+    );
+    assert!(
+        va["final_position"][0].as_f64().unwrap() < -1.0,
+        "steered left (toward -x)"
+    );
+
+    std::fs::write(
+        &script,
+        "tick,steering,throttle,brake,handbrake\n0,0,zero,0,0\n",
+    )
+    .unwrap();
+    let bad = hempster(&["sim", "--car", "blueprints/Hatch.xml", "--scenario", &arg]);
+    assert_eq!(bad.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains(&format!("{}:2:5", script.display())), "{err}");
+}
+
+#[test]
+fn sim_rejects_an_unknown_scenario_clearly() {
+    let out = hempster(&["sim", "--car", "blueprints/Hatch.xml", "--scenario", "warp"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scenario `warp`"));
+}
