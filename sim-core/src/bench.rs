@@ -22,15 +22,26 @@ pub struct Fleet {
 impl Fleet {
     pub fn new(cars: u32) -> Self {
         let source = builtin_source();
-        let p917 = load_assembly(&source, "CarAssembly1.xml").expect("built-in 917").assembly;
-        let hatch = load_assembly(&source, "Hatch.xml").expect("built-in hatch").assembly;
+        let p917 = load_assembly(&source, "CarAssembly1.xml")
+            .expect("built-in 917")
+            .assembly;
+        let hatch = load_assembly(&source, "Hatch.xml")
+            .expect("built-in hatch")
+            .assembly;
         let mut world = World::flat(WorldPosition::from_world(DVec3::ZERO));
         let ids = (0..cars)
             .map(|i| {
                 let x = (i as f64 - (cars as f64 - 1.0) / 2.0) * SPACING;
                 let position = WorldPosition::from_world(DVec3::new(x, 0.0, 0.0));
                 let assembly = if i % 2 == 0 { &p917 } else { &hatch };
-                world.spawn(assembly, Spawn { position, heading: 0.0, speed: 10.0 })
+                world.spawn(
+                    assembly,
+                    Spawn {
+                        position,
+                        heading: 0.0,
+                        speed: 10.0,
+                    },
+                )
             })
             .collect();
         Fleet { world, cars: ids }

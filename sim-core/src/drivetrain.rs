@@ -284,6 +284,43 @@ mod tests {
     }
 
     #[test]
+    fn limited_slip_differential_passes_its_preload_plus_lock_ratio() {
+        // No drive input: only the 50 N·m preload acts between sides 10 rad/s apart, for
+        // 1 ms on 1 kg·m² wheels: each side moves 0.05 rad/s toward the other.
+        let lsd = Differential::LimitedSlip {
+            preload: 50.0,
+            lock_ratio: 0.3,
+        };
+        let mut e = 0.0;
+        let mut ws = [wheel(10.0, 0.5), wheel(20.0, 0.5)];
+        solve_spin(1e-3, &mut e, 0.2, 0.0, 0.0, 0.0, lsd, &[(0, 1)], &mut ws);
+        assert!((ws[0].omega - 10.05).abs() < 1e-4 && (ws[1].omega - 19.95).abs() < 1e-4);
+        // With 100 N·m coming through a slipping clutch at ratio 10, the input is 1000 N·m
+        // and the locking torque 50 + 0.3 · 1000 = 350 N·m: 0.35 rad/s of the gap closes
+        // per side; an open differential closes none of it.
+        for (diff, closed) in [(lsd, 0.35), (Differential::Open, 0.0)] {
+            let mut e = 1000.0;
+            let mut ws = [wheel(10.0, 0.5), wheel(20.0, 0.5)];
+            solve_spin(
+                1e-3,
+                &mut e,
+                0.2,
+                0.0,
+                10.0,
+                100.0,
+                diff,
+                &[(0, 1)],
+                &mut ws,
+            );
+            let gap = ws[1].omega - ws[0].omega;
+            assert!(
+                (gap - (10.0 - 2.0 * closed)).abs() < 1e-3,
+                "{diff:?}: gap {gap}"
+            );
+        }
+    }
+
+    #[test]
     fn automatic_clutch_is_open_at_idle_and_closed_at_engage_speed() {
         let c = Clutch {
             max_torque: 1000.0,

@@ -97,6 +97,49 @@ fn idling_in_first_gear_does_not_creep() {
 }
 
 #[test]
+fn manual_gearbox_holds_its_gear_until_asked() {
+    let mut source = builtin_source();
+    let file = "Cars/Blueprints/hatch.xml";
+    let text = source
+        .read(file)
+        .unwrap()
+        .replace("autogears=\"1\"", "autogears=\"0\"");
+    source.files.insert(file.into(), text);
+    let hatch = load_assembly(&source as &dyn BlueprintSource, "Hatch.xml")
+        .unwrap()
+        .assembly;
+    assert!(!hatch.car.gearbox.auto);
+    let full = |shift| DriverInput {
+        throttle: 1.0,
+        shift,
+        ..Default::default()
+    };
+    let rows = vec![
+        ScriptRow {
+            tick: 0,
+            input: full(1),
+        },
+        ScriptRow {
+            tick: 600,
+            input: full(1),
+        },
+    ];
+    let (_, log) = scenario(&hatch, Scenario::Script(rows), Some(900));
+    // First gear from tick 0, held on the rev limiter (680 rad/s = 6494 rpm) well past the
+    // automatic's upshift point, and second only on the request at tick 600.
+    assert!(log[..600].iter().all(|t| t.gear == 1));
+    assert!(
+        log[..600].iter().all(|t| t.rpm < 6494.0 * 1.03),
+        "the limiter caps the revs"
+    );
+    assert!(
+        log[300..600].iter().any(|t| t.rpm > 6494.0 * 0.95),
+        "it reached the limiter"
+    );
+    assert!(log[601..].iter().all(|t| t.gear == 2));
+}
+
+#[test]
 fn static_sag_matches_m_g_over_k_per_corner() {
     // The 917 at rest: each spring carries its corner's share of the weight (lever rule
     // between the axles) less the wheel's own weight, so its length is L0 - (F - m_w g) / k.

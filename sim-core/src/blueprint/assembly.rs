@@ -101,10 +101,11 @@ impl Loader<'_> {
         let mut car: Option<CarBlueprint> = None;
         let mut car_ok = false;
         let mut car_file = String::new();
+        let mut body = String::new();
         if let Some(node) = car_node {
             ctx.check_attributes(node, &["name", "file"]);
             ctx.children(node, &[]);
-            ctx.req_str(node, "name");
+            body = ctx.req_str(node, "name").unwrap_or_default().to_owned();
             if let Some(file) = ctx.required_attr(node, "file") {
                 match resolve(self.source, ctx.file, file.value()) {
                     Ok((found, text)) => {
@@ -249,7 +250,12 @@ impl Loader<'_> {
                 );
             }
         }
-        Some(Assembly { name, car, wheels })
+        Some(Assembly {
+            name,
+            body,
+            car,
+            wheels,
+        })
     }
 
     /// Finds, reads and parses (once per file) the wheel file `file` names.

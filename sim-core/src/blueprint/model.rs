@@ -12,6 +12,8 @@ pub type Vrf = [f32; 3];
 pub struct Assembly {
     /// `name` of the assembly blueprint (e.g. `CarAssembly1`).
     pub name: String,
+    /// `<Car name>`: the body's part name (e.g. `Body`); the renderer finds its mesh by it.
+    pub body: String,
     /// The `<Car>` the assembly names (`file` resolved and parsed).
     pub car: CarBlueprint,
     /// One entry per `<Wheel>` of the assembly, in file order, each joined to its suspension.
@@ -209,7 +211,8 @@ pub struct PrismaticBlueprint {
     pub default_rotation: f32,
     /// `MaxSteeringRotation`, rad: steering angle at full steering input. In [0, 1.2].
     pub max_steering_rotation: f32,
-    /// `Drive`: share of the drive torque this wheel takes, in [0, 1].
+    /// `Drive`: weight of this wheel in the drive torque split, in [0, 1]; the drivetrain
+    /// normalizes the weights over the driven wheels (two fronts at 1.0 take half each).
     pub drive: f32,
     /// `Brake`: factor of the brake pedal applied to this wheel, in [0, 1].
     pub brake: f32,
