@@ -140,6 +140,36 @@ fn manual_gearbox_holds_its_gear_until_asked() {
 }
 
 #[test]
+fn reverse_gear_backs_the_car_up() {
+    // From neutral at rest one shift down selects reverse; throttle then drives backwards,
+    // and the automatic leaves reverse alone.
+    let rows = vec![
+        ScriptRow {
+            tick: 0,
+            input: DriverInput {
+                shift: -1,
+                ..Default::default()
+            },
+        },
+        ScriptRow {
+            tick: 60,
+            input: DriverInput {
+                throttle: 0.5,
+                ..Default::default()
+            },
+        },
+    ];
+    let (_, log) = scenario(&car("hatch"), Scenario::Script(rows), Some(600));
+    assert!(log.iter().all(|t| t.gear == -1));
+    let end = log.last().unwrap();
+    assert!(
+        end.position.y < -3.0 && end.velocity.y < -1.0,
+        "backed up to {:?}",
+        end.position
+    );
+}
+
+#[test]
 fn static_sag_matches_m_g_over_k_per_corner() {
     // The 917 at rest: each spring carries its corner's share of the weight (lever rule
     // between the axles) less the wheel's own weight, so its length is L0 - (F - m_w g) / k.

@@ -4,7 +4,7 @@ use super::diagnostic::Diagnostic;
 use super::model::{
     AeroBlueprint, CarBlueprint, ClutchBlueprint, ColliderBlueprint, DEFAULT_GEAR_RATIOS,
     DifferentialBlueprint, EngineBlueprint, GearboxBlueprint, PrismaticBlueprint,
-    RigidBodyBlueprint, Vrf, default_full_curve, default_zero_curve,
+    RigidBodyBlueprint, Vrf, default_full_curve, default_zero_curve, defaults,
 };
 use super::xml::{Ctx, Kind, Range, parse_document, parse_number, shown, tag, tokens};
 use roxmltree::Node;
@@ -163,7 +163,7 @@ fn engine(ctx: &mut Ctx, node: Node) -> Engine {
     let max = ctx.req_f32(node, "maxspeed", Range::Positive);
     let mut idle = ctx
         .opt_f32(node, "idlespeed", Range::Positive)
-        .or_else(|| max.map(|m| 0.12 * m));
+        .or_else(|| max.map(|m| defaults::IDLE_SPEED_FRACTION * m));
     if let (Some(i), Some(m)) = (idle, max)
         && i >= m
     {
@@ -176,7 +176,9 @@ fn engine(ctx: &mut Ctx, node: Node) -> Engine {
         );
         idle = None;
     }
-    let inertia = ctx.opt_f32(node, "inertia", Range::Positive).or(0.2);
+    let inertia = ctx
+        .opt_f32(node, "inertia", Range::Positive)
+        .or(defaults::ENGINE_INERTIA);
 
     // Explicit curves: `None` absent, `Some(None)` wrong, `Some(Some(points))`.
     let mut full: Option<ExplicitCurve> = None;
@@ -333,11 +335,11 @@ fn gearbox_of(ctx: &mut Ctx, node: Option<Node>, max: Option<f32>) -> GearboxBlu
         return GearboxBlueprint {
             auto: true,
             ratios: DEFAULT_GEAR_RATIOS.to_vec(),
-            reverse: 3.2,
-            final_drive: 3.2,
-            shift_time: 0.12,
-            upshift_speed: 0.92 * max,
-            downshift_speed: 0.5 * max,
+            reverse: defaults::REVERSE_RATIO,
+            final_drive: defaults::FINAL_DRIVE,
+            shift_time: defaults::SHIFT_TIME,
+            upshift_speed: defaults::UPSHIFT_FRACTION * max,
+            downshift_speed: defaults::DOWNSHIFT_FRACTION * max,
         };
     };
     ctx.check_attributes(
@@ -381,15 +383,21 @@ fn gearbox_of(ctx: &mut Ctx, node: Option<Node>, max: Option<f32>) -> GearboxBlu
             "`ratios` of <Gearbox> do not fall from first gear up; check their order",
         );
     }
-    let reverse = ctx.opt_f32(node, "reverse", Range::Positive).or(3.2);
-    let final_drive = ctx.opt_f32(node, "finaldrive", Range::Positive).or(3.2);
-    let shift_time = ctx.opt_f32(node, "shifttime", Range::NonNegative).or(0.12);
+    let reverse = ctx
+        .opt_f32(node, "reverse", Range::Positive)
+        .or(defaults::REVERSE_RATIO);
+    let final_drive = ctx
+        .opt_f32(node, "finaldrive", Range::Positive)
+        .or(defaults::FINAL_DRIVE);
+    let shift_time = ctx
+        .opt_f32(node, "shifttime", Range::NonNegative)
+        .or(defaults::SHIFT_TIME);
     let up_got = ctx.opt_f32(node, "upshiftspeed", Range::Positive);
     let up_explicit = up_got.is_present();
-    let up = up_got.or_else(|| max.map(|m| 0.92 * m));
+    let up = up_got.or_else(|| max.map(|m| defaults::UPSHIFT_FRACTION * m));
     let down_got = ctx.opt_f32(node, "downshiftspeed", Range::Positive);
     let down_explicit = down_got.is_present();
-    let down = down_got.or_else(|| max.map(|m| 0.5 * m));
+    let down = down_got.or_else(|| max.map(|m| defaults::DOWNSHIFT_FRACTION * m));
     if let (Some(u), Some(d)) = (up, down)
         && d >= u
     {
@@ -432,8 +440,13 @@ fn gearbox_of(ctx: &mut Ctx, node: Option<Node>, max: Option<f32>) -> GearboxBlu
 }
 
 fn clutch_of(ctx: &mut Ctx, node: Option<Node>, engine: &Engine) -> ClutchBlueprint {
-    let default_torque = || engine.torque.map(|t| 1.5 * t);
-    let default_engage = || engine.idle.zip(engine.max).map(|(i, m)| i + 0.3 * (m - i));
+    let default_torque = || engine.torque.map(|t| defaults::CLUTCH_TORQUE_FACTOR * t);
+    let default_engage = || {
+        engine
+            .idle
+            .zip(engine.max)
+            .map(|(i, m)| i + defaults::CLUTCH_ENGAGE_FRACTION * (m - i))
+    };
     let Some(node) = node else {
         return ClutchBlueprint {
             max_torque: default_torque().unwrap_or(0.0),
@@ -481,8 +494,8 @@ fn differential_of(ctx: &mut Ctx, node: Option<Node>) -> DifferentialBlueprint {
         "locked" => DifferentialBlueprint::Locked,
         "limitedslip" => {
             return DifferentialBlueprint::LimitedSlip {
-                preload: preload.or(50.0).unwrap_or(0.0),
-                lock_ratio: lock_ratio.or(0.3).unwrap_or(0.0),
+                preload: preload.or(defaults::LSD_PRELOAD).unwrap_or(0.0),
+                lock_ratio: lock_ratio.or(defaults::LSD_LOCK_RATIO).unwrap_or(0.0),
             };
         }
         other => {
@@ -517,7 +530,9 @@ fn aero_of(ctx: &mut Ctx, node: Node) -> AeroBlueprint {
     let drag = ctx.req_f32(node, "dragarea", Range::NonNegative);
     let lift = ctx.opt_f32(node, "liftarea", Range::Any).or(0.0);
     let centre = ctx.opt_vec3(node, "vCentre_VRF", Range::Any).or([0.0; 3]);
-    let density = ctx.opt_f32(node, "airdensity", Range::Positive).or(1.225);
+    let density = ctx
+        .opt_f32(node, "airdensity", Range::Positive)
+        .or(defaults::AIR_DENSITY);
     AeroBlueprint {
         drag_area: drag.unwrap_or(0.0),
         lift_area: lift.unwrap_or(0.0),
@@ -543,8 +558,8 @@ fn collider_of(
         return ColliderBlueprint {
             half_extents: default_half,
             offset: default_offset,
-            friction: 0.5,
-            restitution: 0.1,
+            friction: defaults::COLLIDER_FRICTION,
+            restitution: defaults::COLLIDER_RESTITUTION,
         };
     };
     ctx.check_attributes(
@@ -556,10 +571,12 @@ fn collider_of(
     let offset = ctx
         .opt_vec3(node, "vOffset_VRF", Range::Any)
         .or(default_offset);
-    let friction = ctx.opt_f32(node, "friction", Range::NonNegative).or(0.5);
+    let friction = ctx
+        .opt_f32(node, "friction", Range::NonNegative)
+        .or(defaults::COLLIDER_FRICTION);
     let restitution = ctx
         .opt_f32(node, "restitution", Range::Within(0.0, 1.0))
-        .or(0.1);
+        .or(defaults::COLLIDER_RESTITUTION);
     ColliderBlueprint {
         half_extents: half.unwrap_or(default_half),
         offset: offset.unwrap_or(default_offset),
@@ -665,7 +682,7 @@ fn prismatic(ctx: &mut Ctx, node: Node) -> (PrismaticBlueprint, Option<f32>) {
     let rebound = ctx.req_f32(node, "DampingRebound", Range::NonNegative);
     let min_got = ctx.opt_f32(node, "MinLength", Range::NonNegative);
     let min_explicit = min_got.is_present();
-    let min_length = min_got.or_else(|| spring_length.map(|l| 0.25 * l));
+    let min_length = min_got.or_else(|| spring_length.map(|l| defaults::MIN_LENGTH_FRACTION * l));
     let max_got = ctx.opt_f32(node, "MaxLength", Range::Positive);
     let max_explicit = max_got.is_present();
     let max_length = max_got.or_else(|| spring_length);

@@ -134,6 +134,43 @@ pub struct GearboxBlueprint {
     pub downshift_speed: f32,
 }
 
+/// The defaults of the optional extensions, in one place: the loader fills them in and the
+/// field docs above quote them.
+pub mod defaults {
+    /// Idle speed as a fraction of `maxspeed`.
+    pub const IDLE_SPEED_FRACTION: f32 = 0.12;
+    /// Engine inertia, kg·m².
+    pub const ENGINE_INERTIA: f32 = 0.2;
+    /// Reverse and final drive ratios.
+    pub const REVERSE_RATIO: f32 = 3.2;
+    pub const FINAL_DRIVE: f32 = 3.2;
+    /// Shift time, s.
+    pub const SHIFT_TIME: f32 = 0.12;
+    /// Automatic up- and downshift speeds as fractions of `maxspeed`.
+    pub const UPSHIFT_FRACTION: f32 = 0.92;
+    pub const DOWNSHIFT_FRACTION: f32 = 0.5;
+    /// Clutch torque as a multiple of the engine's peak torque.
+    pub const CLUTCH_TORQUE_FACTOR: f32 = 1.5;
+    /// Clutch engagement speed: idle plus this fraction of the way to `maxspeed`.
+    pub const CLUTCH_ENGAGE_FRACTION: f32 = 0.3;
+    /// Limited-slip preload, N·m, and lock ratio.
+    pub const LSD_PRELOAD: f32 = 50.0;
+    pub const LSD_LOCK_RATIO: f32 = 0.3;
+    /// Air density, kg/m³.
+    pub const AIR_DENSITY: f32 = 1.225;
+    /// Chassis collider friction and restitution.
+    pub const COLLIDER_FRICTION: f32 = 0.5;
+    pub const COLLIDER_RESTITUTION: f32 = 0.1;
+    /// Bump stop as a fraction of `SpringLength`.
+    pub const MIN_LENGTH_FRACTION: f32 = 0.25;
+    /// Tyre damping as time constants, s: damping = this · stiffness.
+    pub const LATERAL_DAMPING_TIME: f32 = 0.03;
+    pub const VERTICAL_DAMPING_TIME: f32 = 0.0015;
+    pub const TORSIONAL_DAMPING_TIME: f32 = 0.005;
+    /// Rolling resistance coefficient.
+    pub const ROLLING_RESISTANCE: f32 = 0.012;
+}
+
 /// Default forward ratios of a gearbox without `ratios`.
 pub const DEFAULT_GEAR_RATIOS: [f32; 6] = [3.4, 2.3, 1.7, 1.3, 1.05, 0.88];
 

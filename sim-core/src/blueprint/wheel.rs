@@ -1,7 +1,7 @@
 //! The wheel-with-tyre blueprint (seed appendix 7.5.3) and its Hempster extensions.
 
 use super::diagnostic::Diagnostic;
-use super::model::{TyreBlueprint, WheelBlueprint};
+use super::model::{TyreBlueprint, WheelBlueprint, defaults};
 use super::xml::{Ctx, Kind, Range, parse_document};
 use roxmltree::Node;
 
@@ -145,16 +145,16 @@ fn tyre_of(ctx: &mut Ctx, node: Node, id: &str) -> TyreBlueprint {
     let non_negative = Range::NonNegative;
     let lateral_damping = ctx
         .opt_f32(node, "LateralDamping", non_negative)
-        .or_else(|| lateral.map(|k| 0.03 * k));
+        .or_else(|| lateral.map(|k| defaults::LATERAL_DAMPING_TIME * k));
     let vertical_damping = ctx
         .opt_f32(node, "VerticalDamping", non_negative)
-        .or_else(|| vertical.map(|k| 0.0015 * k));
+        .or_else(|| vertical.map(|k| defaults::VERTICAL_DAMPING_TIME * k));
     let torsional_damping = ctx
         .opt_f32(node, "TorsionalDamping", non_negative)
-        .or_else(|| torsional.map(|k| 0.005 * k));
+        .or_else(|| torsional.map(|k| defaults::TORSIONAL_DAMPING_TIME * k));
     let rolling_resistance = ctx
         .opt_f32(node, "RollingResistance", non_negative)
-        .or(0.012);
+        .or(defaults::ROLLING_RESISTANCE);
     TyreBlueprint {
         name: node.attribute("name").unwrap_or(id).to_string(),
         radius: radius.unwrap_or(0.0),
