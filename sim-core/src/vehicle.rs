@@ -8,8 +8,8 @@
 //!
 //! Simplifications, all small against the forces involved: the body's pose and velocity are
 //! frozen during a tick's substeps (its point velocities are extrapolated linearly); the
-//! reaction of the wheels' spin acceleration on the body (I·dω/dt, a few tens of N·m) is
-//! not applied; the wheel's joint feels gravity but not the body's own acceleration.
+//! wheel's joint feels gravity but not the body's own acceleration; the engine's torque
+//! reaction on the body (a roll moment for a longitudinal engine) is not applied.
 
 use crate::aero::Aero;
 use crate::blueprint::Assembly;
@@ -487,7 +487,10 @@ impl Vehicle {
                 &mut spins[..n],
             );
             self.state.clutch_torque = result.clutch_torque;
-            for (s, spin) in self.state.wheels.iter_mut().zip(&spins[..n]) {
+            for ((s, spin), f) in self.state.wheels.iter_mut().zip(&spins[..n]).zip(&frames) {
+                // The tyre force went to the body whole, at the contact patch; the part of
+                // its torque that spun the wheel up is not the body's (ω points to the left).
+                impulse.angular -= f.left * (spin.inertia * (spin.omega - s.omega));
                 s.omega = spin.omega;
                 s.angle = (s.angle + spin.omega * h).rem_euclid(std::f32::consts::TAU);
             }
