@@ -1,1 +1,66 @@
-//! stub
+//! The Hempster browser client.
+//!
+//! Today it only exposes sim-core to JavaScript, for the WASM determinism test
+//! (`run_scenario`, compared against the native digests by `cargo xtask test`) and the
+//! native-vs-WASM benchmark (`BenchFleet`, timed by `cargo xtask bench`). The renderer,
+//! input, audio and UI glue come later.
+
+use sim_core::bench::Fleet;
+use wasm_bindgen::prelude::*;
+
+#[wasm_bindgen]
+extern "C" {
+    #[wasm_bindgen(js_namespace = console, js_name = error)]
+    fn console_error(message: &str);
+}
+
+/// Runs when the module is instantiated: without a hook a Rust panic surfaces in JS as a
+/// bare `RuntimeError: unreachable`, which says nothing about what went wrong.
+#[wasm_bindgen(start)]
+fn start() {
+    std::panic::set_hook(Box::new(|info| console_error(&info.to_string())));
+}
+
+/// Runs a headless scenario on a built-in car (`p917`, `hatch`) and returns the same JSON
+/// summary the native `hempster sim --json` prints, including `state_digest`.
+#[wasm_bindgen]
+pub fn run_scenario(car: &str, scenario: &str, ticks: u32) -> Result<String, JsError> {
+    sim_core::scenario::run_builtin_json(car, scenario, ticks).map_err(|e| JsError::new(&e))
+}
+
+/// A fleet of cars in one world, for timing the simulation tick from JavaScript.
+#[wasm_bindgen]
+pub struct BenchFleet(Fleet);
+
+#[wasm_bindgen]
+impl BenchFleet {
+    #[wasm_bindgen(constructor)]
+    pub fn new(cars: u32) -> BenchFleet {
+        BenchFleet(Fleet::new(cars))
+    }
+
+    /// Advances the world by `ticks` 120 Hz ticks.
+    pub fn step(&mut self, ticks: u32) {
+        self.0.step(ticks);
+    }
+
+    /// The state digest as 16 hex digits: a string, because a `u64` would reach JS as a
+    /// BigInt and the native side prints hex anyway.
+    pub fn digest(&self) -> String {
+        format!("{:016x}", self.0.digest())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn digest_is_sixteen_hex_digits() {
+        let mut fleet = BenchFleet::new(2);
+        fleet.step(3);
+        let digest = fleet.digest();
+        assert_eq!(digest.len(), 16);
+        assert!(digest.chars().all(|c| c.is_ascii_hexdigit()));
+    }
+}

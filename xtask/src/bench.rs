@@ -1,0 +1,94 @@
+//! `cargo xtask bench`: the criterion tick benchmark, then the cost of a tick natively and in
+//! WASM side by side (the design's target: WASM within 2x native, with the same digest).
+
+use crate::{Workspace, capture, cargo_step, step, wasm};
+use anyhow::{Context, Result, bail};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+
+/// Fleet sizes for the native-vs-WASM table; both timing programs get them as arguments.
+const FLEET_SIZES: [&str; 3] = ["1", "8", "64"];
+
+/// What `tick_timing` and `bench.mjs` print per fleet size.
+#[derive(Deserialize)]
+struct Timing {
+    cars: u32,
+    median_us_per_tick: f64,
+    us_per_car_tick: f64,
+    digest: String,
+}
+
+pub fn run(ws: &Workspace) -> Result<()> {
+    step("toolchain", || wasm::ensure_tools(ws))?;
+    cargo_step(ws, &["bench", "-p", "sim-core", "--bench", "tick"])?;
+
+    let mut native = BTreeMap::new();
+    let mut example = vec![
+        "run",
+        "--release",
+        "-p",
+        "sim-core",
+        "--example",
+        "tick_timing",
+        "--",
+    ];
+    example.extend(FLEET_SIZES);
+    step(&format!("cargo {}", example.join(" ")), || {
+        native = timings("tick_timing", &capture(&mut ws.cargo(&example))?)?;
+        Ok(())
+    })?;
+
+    let package = wasm::build_node_package(ws)?;
+    let mut wasm = BTreeMap::new();
+    step(
+        &format!("node tests/wasm/bench.mjs {}", FLEET_SIZES.join(" ")),
+        || {
+            let script = ws.root.join("tests/wasm/bench.mjs");
+            let mut node = ws.command("node", [script.as_os_str(), package.as_os_str()]);
+            wasm = timings("bench.mjs", &capture(node.args(FLEET_SIZES))?)?;
+            Ok(())
+        },
+    )?;
+
+    println!("\nsimulation tick, median of 15 samples of 120 ticks (release builds)");
+    println!(
+        "{:>5} {:>15} {:>13} {:>19} {:>17} {:>12}  digest",
+        "cars",
+        "native µs/tick",
+        "wasm µs/tick",
+        "native µs/car/tick",
+        "wasm µs/car/tick",
+        "wasm/native"
+    );
+    for (cars, n) in &native {
+        let Some(w) = wasm.get(cars) else {
+            bail!("bench.mjs did not time {cars} cars");
+        };
+        println!(
+            "{cars:>5} {:>15.2} {:>13.2} {:>19.3} {:>17.3} {:>11.2}x  {}",
+            n.median_us_per_tick,
+            w.median_us_per_tick,
+            n.us_per_car_tick,
+            w.us_per_car_tick,
+            w.median_us_per_tick / n.median_us_per_tick,
+            if n.digest == w.digest {
+                "same"
+            } else {
+                "DIFFERS"
+            }
+        );
+    }
+    Ok(())
+}
+
+fn timings(program: &str, printed: &str) -> Result<BTreeMap<u32, Timing>> {
+    printed
+        .lines()
+        .filter(|line| !line.trim().is_empty())
+        .map(|line| {
+            let timing: Timing = serde_json::from_str(line)
+                .with_context(|| format!("{program} printed {line:?}"))?;
+            Ok((timing.cars, timing))
+        })
+        .collect()
+}
