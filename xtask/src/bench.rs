@@ -5,6 +5,7 @@ use crate::{Workspace, capture, cargo_step, step, wasm};
 use anyhow::{Context, Result, bail};
 use serde::Deserialize;
 use std::collections::BTreeMap;
+use std::ffi::OsStr;
 
 /// Fleet sizes for the native-vs-WASM table; both timing programs get them as arguments.
 const FLEET_SIZES: [&str; 3] = ["1", "8", "64"];
@@ -41,10 +42,20 @@ pub fn run(ws: &Workspace) -> Result<()> {
     let package = wasm::build_node_package(ws)?;
     let mut wasm = BTreeMap::new();
     step(
-        &format!("node tests/wasm/bench.mjs {}", FLEET_SIZES.join(" ")),
+        &format!(
+            "node --no-liftoff tests/wasm/bench.mjs {}",
+            FLEET_SIZES.join(" ")
+        ),
         || {
+            // V8 first runs WASM through its baseline compiler and optimizes hot code later;
+            // a game loop lives in the optimized tier, so measure that one from the start.
             let script = ws.root.join("tests/wasm/bench.mjs");
-            let mut node = ws.command("node", [script.as_os_str(), package.as_os_str()]);
+            let args = [
+                OsStr::new("--no-liftoff"),
+                script.as_os_str(),
+                package.as_os_str(),
+            ];
+            let mut node = ws.command("node", args);
             wasm = timings("bench.mjs", &capture(node.args(FLEET_SIZES))?)?;
             Ok(())
         },
