@@ -63,6 +63,9 @@ struct SimArgs {
     json: bool,
 }
 
+/// Largest `--offset` coordinate accepted, m.
+const MAX_OFFSET: f64 = 1.0e9;
+
 fn parse_offset(s: &str) -> Result<DVec3, String> {
     let parts: Vec<f64> = s
         .split(',')
@@ -73,7 +76,13 @@ fn parse_offset(s: &str) -> Result<DVec3, String> {
         })
         .collect::<Result<_, _>>()?;
     match parts[..] {
-        [x, y, z] if parts.iter().all(|v| v.is_finite()) => Ok(DVec3::new(x, y, z)),
+        // Within ±1e9 m the cell index (metres / 1024) fits an i32 with room to spare.
+        [x, y, z] if parts.iter().all(|v| v.is_finite() && v.abs() <= MAX_OFFSET) => {
+            Ok(DVec3::new(x, y, z))
+        }
+        [_, _, _] => Err(format!(
+            "each coordinate must be finite and within ±{MAX_OFFSET:e} m"
+        )),
         _ => Err("expected X,Y,Z".into()),
     }
 }

@@ -235,3 +235,20 @@ fn sim_rejects_an_unknown_scenario_clearly() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scenario `warp`"));
 }
+
+#[test]
+fn sim_rejects_an_offset_beyond_the_world() {
+    for offset in ["1e13,0,0", "nan,0,0", "1,2"] {
+        let out = hempster(&[
+            "sim",
+            "--car",
+            "blueprints/Hatch.xml",
+            "--scenario",
+            "idle",
+            "--offset",
+            offset,
+        ]);
+        assert_eq!(out.status.code(), Some(2), "{offset}: clap's usage error");
+        assert!(String::from_utf8_lossy(&out.stderr).contains("--offset"));
+    }
+}
