@@ -25,9 +25,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Validate blueprint files: exit 0 when all are fine, 1 listing every error.
+    /// Validate blueprints and tracks: exit 0 when all are fine, 1 listing every error.
     Check {
-        /// Blueprint XML files (assemblies, cars, wheels).
+        /// Blueprint XML files (assemblies, cars, wheels) and tracks (.glb).
         #[arg(required = true)]
         files: Vec<PathBuf>,
     },
@@ -107,6 +107,13 @@ fn main() -> ExitCode {
 fn check(files: &[PathBuf]) -> Result<bool> {
     let mut errors = 0;
     for file in files {
+        if file
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("glb"))
+        {
+            errors += check_track(file);
+            continue;
+        }
         let diagnostics = check_file(&FsSource, &file.to_string_lossy());
         errors += diagnostics
             .iter()
@@ -122,6 +129,34 @@ fn check(files: &[PathBuf]) -> Result<bool> {
         eprintln!("{errors} error(s)");
     }
     Ok(errors == 0)
+}
+
+/// Prints what is wrong with a track file; returns the number of errors.
+fn check_track(file: &std::path::Path) -> usize {
+    let name = file.display().to_string();
+    let bytes = match std::fs::read(file) {
+        Ok(bytes) => bytes,
+        Err(e) => {
+            eprintln!("{name}: error: cannot read: {e}");
+            return 1;
+        }
+    };
+    match sim_core::track::glb::read(&name, &bytes) {
+        Err(e) => {
+            eprintln!("{e}");
+            1
+        }
+        Ok((track, warnings)) => {
+            for w in &warnings {
+                eprintln!("warning: {w}");
+            }
+            let problems = sim_core::track::check::check(&track);
+            for p in &problems {
+                eprintln!("{name}: error: {p}");
+            }
+            problems.len()
+        }
+    }
 }
 
 fn sim(args: SimArgs) -> Result<()> {

@@ -252,3 +252,62 @@ fn sim_rejects_an_offset_beyond_the_world() {
         assert!(String::from_utf8_lossy(&out.stderr).contains("--offset"));
     }
 }
+
+#[test]
+fn check_reports_what_is_wrong_with_a_track() {
+    use sim_core::track::{StartSlot, SurfaceKind, SurfaceMesh, Track, glb};
+    let road = SurfaceMesh {
+        surface: SurfaceKind::Asphalt,
+        vertices: vec![
+            [-5.0, -5.0, 0.0],
+            [5.0, -5.0, 0.0],
+            [5.0, 50.0, 0.0],
+            [-5.0, 50.0, 0.0],
+        ]
+        .into_iter()
+        .map(glam::DVec3::from)
+        .collect(),
+        triangles: vec![[0, 1, 2], [0, 2, 3]],
+    };
+    let line = vec![
+        glam::DVec3::new(0.0, 0.0, 0.0),
+        glam::DVec3::new(0.0, 40.0, 0.0),
+        glam::DVec3::new(2.0, 40.0, 0.0),
+    ];
+    let good = Track {
+        drive_line: line,
+        drive_line_closed: true,
+        start_slots: vec![StartSlot {
+            position: glam::DVec3::ZERO,
+            heading: 0.0,
+        }],
+        has_sky: true,
+        meshes: vec![road],
+    };
+    let ok = scratch("good.glb");
+    std::fs::write(&ok, glb::write(&good)).unwrap();
+    let out = hempster(&["check", ok.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let bad = Track {
+        start_slots: vec![StartSlot {
+            position: glam::DVec3::new(30.0, 0.0, 0.0),
+            heading: 0.0,
+        }],
+        has_sky: false,
+        ..good
+    };
+    let file = scratch("bad.glb");
+    std::fs::write(&file, glb::write(&bad)).unwrap();
+    let out = hempster(&["check", file.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no `Sky` node") && err.contains("`startpos00`"),
+        "{err}"
+    );
+}

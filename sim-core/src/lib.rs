@@ -21,6 +21,7 @@ pub mod scenario;
 pub mod suspension;
 pub mod telemetry;
 pub mod tick;
+pub mod track;
 pub mod tyre;
 pub mod vehicle;
 pub mod world;

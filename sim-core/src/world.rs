@@ -10,6 +10,7 @@ use crate::digest::Digest;
 use crate::ids::{EntityId, IdDatabase};
 use crate::input::DriverInput;
 use crate::tick::{TICK_DT, Tick};
+use crate::track::Track;
 use crate::tyre::TyreTuning;
 use crate::vehicle::{BodyFrame, GroundHit, MAX_WHEELS, Vehicle};
 use crate::world_space::{CELL_SIZE, WorldPosition};
@@ -18,6 +19,7 @@ use rapier3d::prelude::{
     ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, QueryFilter, Ray,
     RigidBodyBuilder, RigidBodyHandle,
 };
+use std::collections::BTreeMap;
 
 /// Standard gravity, m/s².
 pub const GRAVITY: f32 = 9.81;
@@ -25,6 +27,11 @@ pub const GRAVITY: f32 = 9.81;
 /// Half the edge of the flat test ground, m. The ground is re-centred under the world's
 /// origin on every rebase, so it behaves as an infinite plane.
 const GROUND_HALF_SIZE: f32 = 4.0 * CELL_SIZE;
+
+/// Edge of a collision chunk of a track, m: the seed's world chunks (3.9.1). Each surface's
+/// triangles in one chunk make one rapier trimesh with its own BVH, so a wheel's ray only
+/// descends into the chunks its box overlaps.
+pub const CHUNK_SIZE: f64 = 256.0;
 
 /// A road surface: what a tyre finds under it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -67,6 +74,8 @@ pub struct World {
     cars: Vec<Car>,
     ids: IdDatabase,
     ground: Option<(RigidBodyHandle, f32)>,
+    /// Fixed bodies that move with the origin on a rebase (track chunks).
+    statics: Vec<RigidBodyHandle>,
     surfaces: Vec<Surface>,
     tuning: TyreTuning,
 }
@@ -86,6 +95,7 @@ impl World {
             cars: Vec::new(),
             ids: IdDatabase::default(),
             ground: None,
+            statics: Vec::new(),
             surfaces: Vec::new(),
             tuning: TyreTuning::default(),
         }
@@ -110,6 +120,50 @@ impl World {
                 .user_data(surface_id),
         );
         self.ground = Some((body, z));
+    }
+
+    /// Adds a track's surface meshes as fixed trimesh colliders, chunked by
+    /// [`CHUNK_SIZE`], each tagged with its surface for the tyres. Returns the number of
+    /// colliders made.
+    pub fn add_track(&mut self, track: &Track) -> Result<usize, String> {
+        let mut colliders = 0;
+        for mesh in &track.meshes {
+            let surface_id = self.surfaces.len() as u128;
+            self.surfaces.push(mesh.surface.surface());
+            let mut chunks: BTreeMap<(i64, i64), Vec<[u32; 3]>> = BTreeMap::new();
+            for t in &mesh.triangles {
+                let c = t.iter().map(|&i| mesh.vertices[i as usize]).sum::<DVec3>() / 3.0;
+                let key = (
+                    (c.x / CHUNK_SIZE).floor() as i64,
+                    (c.y / CHUNK_SIZE).floor() as i64,
+                );
+                chunks.entry(key).or_default().push(*t);
+            }
+            for triangles in chunks.values() {
+                let mut remap: BTreeMap<u32, u32> = BTreeMap::new();
+                let mut vertices = Vec::new();
+                let indices: Vec<[u32; 3]> = triangles
+                    .iter()
+                    .map(|t| {
+                        t.map(|i| {
+                            *remap.entry(i).or_insert_with(|| {
+                                let p = WorldPosition::from_world(mesh.vertices[i as usize]);
+                                vertices.push(p.relative_to(self.origin));
+                                vertices.len() as u32 - 1
+                            })
+                        })
+                    })
+                    .collect();
+                let collider = ColliderBuilder::trimesh(vertices, indices)
+                    .map_err(|e| format!("{} mesh: {e}", mesh.surface.name()))?
+                    .friction(0.8)
+                    .user_data(surface_id);
+                let (body, _) = self.physics.insert(RigidBodyBuilder::fixed(), collider);
+                self.statics.push(body);
+                colliders += 1;
+            }
+        }
+        Ok(colliders)
     }
 
     pub fn tick(&self) -> Tick {
@@ -284,6 +338,11 @@ impl World {
         let delta = -shift * CELL_SIZE;
         for car in &self.cars {
             let rb = &mut self.physics.bodies[car.body];
+            let t = rb.translation() + delta;
+            rb.set_translation(t, false);
+        }
+        for &body in &self.statics {
+            let rb = &mut self.physics.bodies[body];
             let t = rb.translation() + delta;
             rb.set_translation(t, false);
         }

@@ -1,0 +1,290 @@
+//! Reading a track from a binary glTF (`.glb`) and writing one (for the track generator and
+//! for tests). Reading works from bytes, so the browser can use it unchanged.
+
+use super::{StartSlot, SurfaceKind, SurfaceMesh, Track, from_gltf, to_gltf};
+use glam::{DMat4, DVec3};
+use gltf::mesh::Mode;
+use serde_json::{Value, json};
+use std::borrow::Cow;
+
+/// What loading found besides the track: things it ignored, for `hempster check`.
+pub type Warnings = Vec<String>;
+
+/// Reads a track from `.glb` bytes. Errors name `file`; structural problems (no drive line,
+/// an open one, ...) are left to [`super::check::check`] so that all of them are reported.
+pub fn read(file: &str, bytes: &[u8]) -> Result<(Track, Warnings), String> {
+    let gltf = gltf::Gltf::from_slice(bytes)
+        .map_err(|e| format!("{file}: not a valid glTF binary: {e}"))?;
+    let blob = gltf.blob.as_deref();
+    let buffers: Vec<&[u8]> = gltf
+        .document
+        .buffers()
+        .map(|b| match b.source() {
+            gltf::buffer::Source::Bin => {
+                blob.ok_or_else(|| format!("{file}: the BIN chunk is missing"))
+            }
+            gltf::buffer::Source::Uri(uri) => Err(format!(
+                "{file}: buffer {} refers to `{uri}`; tracks must be self-contained .glb",
+                b.index()
+            )),
+        })
+        .collect::<Result<_, _>>()?;
+    let mut track = Track::default();
+    let mut warnings = Vec::new();
+    let mut slots = Vec::new();
+    let scene = gltf
+        .document
+        .default_scene()
+        .or_else(|| gltf.document.scenes().next())
+        .ok_or_else(|| format!("{file}: the file has no scene"))?;
+    let mut stack: Vec<(gltf::Node, DMat4)> = scene.nodes().map(|n| (n, DMat4::IDENTITY)).collect();
+    while let Some((node, parent)) = stack.pop() {
+        let local = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
+        let global = parent * local;
+        stack.extend(node.children().map(|c| (c, global)));
+        let name = node.name().unwrap_or("");
+        let point = |p: [f32; 3]| {
+            from_gltf(
+                global
+                    .transform_point3(DVec3::from(p.map(f64::from)))
+                    .as_vec3()
+                    .to_array(),
+            )
+        };
+        if name == "DriveLine" {
+            let mesh = node
+                .mesh()
+                .ok_or_else(|| format!("{file}: node `DriveLine` has no polyline mesh"))?;
+            for prim in mesh.primitives() {
+                let reader = prim.reader(|b| buffers.get(b.index()).copied());
+                let positions: Vec<[f32; 3]> = reader
+                    .read_positions()
+                    .ok_or_else(|| format!("{file}: DriveLine has no POSITION"))?
+                    .collect();
+                let order: Vec<u32> = match reader.read_indices() {
+                    Some(i) => i.into_u32().collect(),
+                    None => (0..positions.len() as u32).collect(),
+                };
+                let knots: Vec<DVec3> = order
+                    .iter()
+                    .filter_map(|&i| positions.get(i as usize))
+                    .map(|&p| point(p))
+                    .collect();
+                match prim.mode() {
+                    Mode::LineLoop => {
+                        track.drive_line = knots;
+                        track.drive_line_closed = true;
+                    }
+                    Mode::LineStrip
+                        if knots.len() > 2 && knots[0].distance(knots[knots.len() - 1]) < 1e-3 =>
+                    {
+                        track.drive_line = knots[..knots.len() - 1].to_vec();
+                        track.drive_line_closed = true;
+                    }
+                    Mode::LineStrip | Mode::Lines => {
+                        // Kept so `check` can say the line is open rather than missing.
+                        track.drive_line = knots;
+                        warnings.push(format!("{file}: DriveLine is not a LINE_LOOP"));
+                    }
+                    other => {
+                        return Err(format!(
+                            "{file}: DriveLine must be a polyline, not {other:?}"
+                        ));
+                    }
+                }
+            }
+            continue;
+        }
+        if let Some(number) = name.strip_prefix("startpos") {
+            let Ok(number) = number.parse::<u32>() else {
+                warnings.push(format!(
+                    "{file}: node `{name}` looks like a start slot but has no number"
+                ));
+                continue;
+            };
+            let position = point([0.0; 3]);
+            let ahead = point([0.0, 0.0, 1.0]) - position;
+            let heading = libm::atan2(-ahead.x, ahead.y) as f32;
+            slots.push((number, StartSlot { position, heading }));
+            continue;
+        }
+        if name == "Sky" {
+            track.has_sky = true;
+            continue;
+        }
+        let Some(mesh) = node.mesh() else { continue };
+        for prim in mesh.primitives() {
+            let material = prim.material().name().unwrap_or("");
+            let Some(surface) = SurfaceKind::from_material(material) else {
+                warnings.push(format!(
+                    "{file}: node `{name}`: material `{material}` is no surface; not collidable"
+                ));
+                continue;
+            };
+            if prim.mode() != Mode::Triangles {
+                warnings.push(format!(
+                    "{file}: node `{name}`: {:?} primitive ignored",
+                    prim.mode()
+                ));
+                continue;
+            }
+            let reader = prim.reader(|b| buffers.get(b.index()).copied());
+            let Some(positions) = reader.read_positions() else {
+                continue;
+            };
+            let positions: Vec<DVec3> = positions.map(point).collect();
+            let indices: Vec<u32> = match reader.read_indices() {
+                Some(i) => i.into_u32().collect(),
+                None => (0..positions.len() as u32).collect(),
+            };
+            if let Some(bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
+                return Err(format!(
+                    "{file}: node `{name}`: index {bad} past its {} vertices",
+                    positions.len()
+                ));
+            }
+            let target = match track.meshes.iter_mut().position(|m| m.surface == surface) {
+                Some(i) => &mut track.meshes[i],
+                None => {
+                    track.meshes.push(SurfaceMesh {
+                        surface,
+                        vertices: Vec::new(),
+                        triangles: Vec::new(),
+                    });
+                    track.meshes.last_mut().expect("just pushed")
+                }
+            };
+            let base = target.vertices.len() as u32;
+            target.vertices.extend(positions);
+            target.triangles.extend(
+                indices
+                    .chunks_exact(3)
+                    .map(|t| [base + t[0], base + t[1], base + t[2]]),
+            );
+        }
+    }
+    slots.sort_by_key(|(n, _)| *n);
+    for (expected, (n, _)) in slots.iter().enumerate() {
+        if *n != expected as u32 {
+            warnings.push(format!(
+                "{file}: start slots skip from {} to startpos{n:02}",
+                expected.max(1) - 1
+            ));
+            break;
+        }
+    }
+    track.start_slots = slots.into_iter().map(|(_, s)| s).collect();
+    track.meshes.sort_by_key(|m| m.surface);
+    Ok((track, warnings))
+}
+
+/// Writes `track` as a `.glb`: one node per surface mesh (material named after the
+/// surface), `DriveLine` as a `LINE_LOOP`, the start slots as empty nodes facing their
+/// heading, and an empty `Sky` node when the track has one.
+pub fn write(track: &Track) -> Vec<u8> {
+    let mut b = Buffers::default();
+    let mut nodes = Vec::new();
+    let mut meshes = Vec::new();
+    let mut materials = Vec::new();
+    let line = b.positions(&track.drive_line);
+    meshes.push(json!({ "name": "DriveLine", "primitives": [{ "attributes": { "POSITION": line }, "mode": 2 }] }));
+    nodes.push(json!({ "name": "DriveLine", "mesh": 0 }));
+    for m in &track.meshes {
+        let position = b.positions(&m.vertices);
+        let indices = b.indices(&m.triangles);
+        materials.push(json!({ "name": m.surface.name() }));
+        meshes.push(json!({ "name": m.surface.name(), "primitives": [{
+            "attributes": { "POSITION": position }, "indices": indices, "material": materials.len() - 1, "mode": 4
+        }] }));
+        nodes.push(
+            json!({ "name": format!("{}_surface", m.surface.name()), "mesh": meshes.len() - 1 }),
+        );
+    }
+    for (n, slot) in track.start_slots.iter().enumerate() {
+        // The node's +Z (glTF's front) must point along the heading; see `read`.
+        let half = (slot.heading as f64 + std::f64::consts::PI) / 2.0;
+        nodes.push(json!({
+            "name": format!("startpos{n:02}"),
+            "translation": to_gltf(slot.position),
+            "rotation": [0.0, libm::sin(half), 0.0, libm::cos(half)],
+        }));
+    }
+    if track.has_sky {
+        nodes.push(json!({ "name": "Sky" }));
+    }
+    let doc = json!({
+        "asset": { "version": "2.0", "generator": "hempster" },
+        "scene": 0,
+        "scenes": [{ "nodes": (0..nodes.len()).collect::<Vec<_>>() }],
+        "nodes": nodes,
+        "meshes": meshes,
+        "materials": materials,
+        "accessors": b.accessors,
+        "bufferViews": b.views,
+        "buffers": [{ "byteLength": b.bin.len() }],
+    });
+    let json = serde_json::to_vec(&doc).expect("a JSON value serializes");
+    let glb = gltf::binary::Glb {
+        header: gltf::binary::Header {
+            magic: *b"glTF",
+            version: 2,
+            length: 0,
+        },
+        json: Cow::Owned(json),
+        bin: Some(Cow::Owned(b.bin)),
+    };
+    glb.to_vec().expect("writing to memory cannot fail")
+}
+
+/// The BIN chunk being written, with its buffer views and accessors.
+#[derive(Default)]
+struct Buffers {
+    bin: Vec<u8>,
+    views: Vec<Value>,
+    accessors: Vec<Value>,
+}
+
+impl Buffers {
+    fn view(&mut self, bytes: &[u8]) -> usize {
+        let offset = self.bin.len();
+        self.bin.extend_from_slice(bytes);
+        self.views
+            .push(json!({ "buffer": 0, "byteOffset": offset, "byteLength": bytes.len() }));
+        self.views.len() - 1
+    }
+
+    /// A VEC3 float accessor of `points` (glTF axes), with the min/max glTF requires.
+    fn positions(&mut self, points: &[DVec3]) -> usize {
+        let pts: Vec<[f32; 3]> = points.iter().map(|&p| to_gltf(p)).collect();
+        let bytes: Vec<u8> = pts.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+        let view = self.view(&bytes);
+        let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+        for p in &pts {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if pts.is_empty() {
+            (lo, hi) = ([0.0; 3], [0.0; 3]);
+        }
+        self.accessors.push(json!({
+            "bufferView": view, "componentType": 5126, "count": pts.len(), "type": "VEC3", "min": lo, "max": hi
+        }));
+        self.accessors.len() - 1
+    }
+
+    /// A u32 SCALAR index accessor.
+    fn indices(&mut self, triangles: &[[u32; 3]]) -> usize {
+        let bytes: Vec<u8> = triangles
+            .iter()
+            .flatten()
+            .flat_map(|i| i.to_le_bytes())
+            .collect();
+        let view = self.view(&bytes);
+        self.accessors.push(json!({
+            "bufferView": view, "componentType": 5125, "count": triangles.len() * 3, "type": "SCALAR"
+        }));
+        self.accessors.len() - 1
+    }
+}

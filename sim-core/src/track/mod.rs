@@ -1,0 +1,114 @@
+//! Tracks: glTF 2.0 binaries following the seed's export conventions (4.6).
+//!
+//! 1 unit = 1 m. A closed polyline node `DriveLine` (a `LINE_LOOP` primitive) whose first
+//! knot lies just after the start; point nodes `startpos00`..`startposNN` for the grid (the
+//! car faces the node's local +Z, glTF's "front"); a `Sky` node; triangle meshes whose
+//! material names pick the surface (`asphalt`, `kerb`, `grass`, `gravel`, `wall`, matched as
+//! a prefix so `asphalt_worn` is asphalt).
+//!
+//! glTF is y-up; the simulation is z-up with +y north, so a glTF point (x, y, z) is the
+//! world point (x, -z, y).
+
+pub mod check;
+pub mod glb;
+
+use crate::world::Surface;
+use glam::DVec3;
+
+/// The road surfaces a track can use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum SurfaceKind {
+    Asphalt,
+    Kerb,
+    Grass,
+    Gravel,
+    Wall,
+}
+
+impl SurfaceKind {
+    pub const ALL: [SurfaceKind; 5] = [
+        SurfaceKind::Asphalt,
+        SurfaceKind::Kerb,
+        SurfaceKind::Grass,
+        SurfaceKind::Gravel,
+        SurfaceKind::Wall,
+    ];
+
+    /// The material-name prefix that selects this surface.
+    pub fn name(self) -> &'static str {
+        match self {
+            SurfaceKind::Asphalt => "asphalt",
+            SurfaceKind::Kerb => "kerb",
+            SurfaceKind::Grass => "grass",
+            SurfaceKind::Gravel => "gravel",
+            SurfaceKind::Wall => "wall",
+        }
+    }
+
+    /// The surface a material name selects (case-insensitive prefix).
+    pub fn from_material(name: &str) -> Option<SurfaceKind> {
+        let lower = name.to_ascii_lowercase();
+        SurfaceKind::ALL
+            .into_iter()
+            .find(|k| lower.starts_with(k.name()))
+    }
+
+    /// Tyre friction and rolling-resistance factors on this surface. Grass and gravel
+    /// hold about half of asphalt's grip and roll many times harder (gravel traps stop cars).
+    pub fn surface(self) -> Surface {
+        let (grip, rolling) = match self {
+            SurfaceKind::Asphalt => (1.0, 1.0),
+            SurfaceKind::Kerb => (0.9, 1.5),
+            SurfaceKind::Grass => (0.55, 5.0),
+            SurfaceKind::Gravel => (0.5, 12.0),
+            SurfaceKind::Wall => (0.6, 1.0),
+        };
+        Surface { grip, rolling }
+    }
+
+    /// Whether a car is "on the road" over this surface.
+    pub fn is_road(self) -> bool {
+        matches!(self, SurfaceKind::Asphalt | SurfaceKind::Kerb)
+    }
+}
+
+/// A grid slot.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StartSlot {
+    /// World metres.
+    pub position: DVec3,
+    /// Heading, rad, counter-clockwise from +y (as [`crate::world::Spawn`]).
+    pub heading: f32,
+}
+
+/// Triangles of one surface, world metres.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SurfaceMesh {
+    pub surface: SurfaceKind,
+    pub vertices: Vec<DVec3>,
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// A loaded track.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Track {
+    /// Knots of the closed drive line, world metres, in driving order; the segment from the
+    /// last knot back to the first closes it.
+    pub drive_line: Vec<DVec3>,
+    /// False when the file's drive line was an open strip (an error for `check`).
+    pub drive_line_closed: bool,
+    /// `startpos00`, `startpos01`, ... in number order.
+    pub start_slots: Vec<StartSlot>,
+    pub has_sky: bool,
+    pub meshes: Vec<SurfaceMesh>,
+}
+
+/// glTF (y-up) to world (z-up, +y north).
+pub fn from_gltf(p: [f32; 3]) -> DVec3 {
+    DVec3::new(p[0] as f64, -(p[2] as f64), p[1] as f64)
+}
+
+/// World to glTF.
+pub fn to_gltf(p: DVec3) -> [f32; 3] {
+    [p.x as f32, p.z as f32, -p.y as f32]
+}

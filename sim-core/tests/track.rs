@@ -1,0 +1,270 @@
+//! Tracks: glTF in and out, validation, and cars driving on the loaded meshes.
+
+use glam::DVec3;
+use sim_core::blueprint::{builtin_source, load_assembly};
+use sim_core::input::DriverInput;
+use sim_core::track::check::check;
+use sim_core::track::{StartSlot, SurfaceKind, SurfaceMesh, Track, glb};
+use sim_core::world::{Spawn, World};
+use sim_core::world_space::WorldPosition;
+
+/// A grid of quads over x in `xs`, y in `ys` (10 m cells) at height 0.
+fn patch(surface: SurfaceKind, xs: (f64, f64), ys: (f64, f64)) -> SurfaceMesh {
+    let (nx, ny) = (
+        ((xs.1 - xs.0) / 10.0).ceil() as u32,
+        ((ys.1 - ys.0) / 10.0).ceil() as u32,
+    );
+    let mut vertices = Vec::new();
+    for j in 0..=ny {
+        for i in 0..=nx {
+            let x = xs.0 + (xs.1 - xs.0) * i as f64 / nx as f64;
+            let y = ys.0 + (ys.1 - ys.0) * j as f64 / ny as f64;
+            vertices.push(DVec3::new(x, y, 0.0));
+        }
+    }
+    let mut triangles = Vec::new();
+    for j in 0..ny {
+        for i in 0..nx {
+            let a = j * (nx + 1) + i;
+            let (b, c, d) = (a + 1, a + nx + 1, a + nx + 2);
+            triangles.push([a, b, d]);
+            triangles.push([a, d, c]);
+        }
+    }
+    SurfaceMesh {
+        surface,
+        vertices,
+        triangles,
+    }
+}
+
+/// A 400 m straight: 12 m of asphalt with grass either side, a thin closed drive line down
+/// its middle, two grid slots facing north, and a sky.
+fn straight() -> Track {
+    let mut grass = patch(SurfaceKind::Grass, (-40.0, -6.0), (-50.0, 350.0));
+    let right = patch(SurfaceKind::Grass, (6.0, 40.0), (-50.0, 350.0));
+    let base = grass.vertices.len() as u32;
+    grass.vertices.extend(right.vertices);
+    grass
+        .triangles
+        .extend(right.triangles.iter().map(|t| t.map(|i| i + base)));
+    Track {
+        drive_line: vec![
+            DVec3::new(0.0, 5.0, 0.0),
+            DVec3::new(0.0, 300.0, 0.0),
+            DVec3::new(3.0, 300.0, 0.0),
+            DVec3::new(3.0, 5.0, 0.0),
+        ],
+        drive_line_closed: true,
+        start_slots: vec![
+            StartSlot {
+                position: DVec3::new(0.0, 0.0, 0.0),
+                heading: 0.0,
+            },
+            StartSlot {
+                position: DVec3::new(0.0, -10.0, 0.0),
+                heading: 0.0,
+            },
+        ],
+        has_sky: true,
+        meshes: vec![
+            patch(SurfaceKind::Asphalt, (-6.0, 6.0), (-50.0, 350.0)),
+            grass,
+        ],
+    }
+}
+
+#[test]
+fn a_written_track_reads_back_the_same() {
+    let track = straight();
+    let bytes = glb::write(&track);
+    assert_eq!(&bytes[..4], b"glTF");
+    let (read, warnings) = glb::read("straight.glb", &bytes).expect("reads");
+    assert!(warnings.is_empty(), "{warnings:?}");
+    assert_eq!(read.drive_line, track.drive_line);
+    assert!(read.drive_line_closed && read.has_sky);
+    assert_eq!(read.meshes, track.meshes);
+    for (a, b) in read.start_slots.iter().zip(&track.start_slots) {
+        assert!((a.position - b.position).length() < 1e-6);
+        assert!(
+            (a.heading - b.heading).abs() < 1e-5,
+            "{} vs {}",
+            a.heading,
+            b.heading
+        );
+    }
+    assert!(check(&read).is_empty(), "{:?}", check(&read));
+}
+
+#[test]
+fn start_slot_headings_survive_the_gltf_axes() {
+    let mut track = straight();
+    track.start_slots = [0.0f32, 1.0, -2.5, 3.0]
+        .iter()
+        .map(|&h| StartSlot {
+            position: DVec3::ZERO,
+            heading: h,
+        })
+        .collect();
+    let (read, _) = glb::read("t.glb", &glb::write(&track)).unwrap();
+    for (a, b) in read.start_slots.iter().zip(&track.start_slots) {
+        let d = (a.heading - b.heading).rem_euclid(std::f32::consts::TAU);
+        assert!(
+            !(1e-4..=std::f32::consts::TAU - 1e-4).contains(&d),
+            "{} vs {}",
+            a.heading,
+            b.heading
+        );
+    }
+}
+
+#[test]
+fn broken_tracks_get_clear_errors() {
+    let expect = |track: Track, words: &str| {
+        let problems = check(&track);
+        assert!(
+            problems.iter().any(|p| p.contains(words)),
+            "expected `{words}` in {problems:?}"
+        );
+    };
+    expect(
+        Track {
+            drive_line: vec![],
+            ..straight()
+        },
+        "no `DriveLine`",
+    );
+    expect(
+        Track {
+            drive_line_closed: false,
+            ..straight()
+        },
+        "`DriveLine` is open",
+    );
+    expect(
+        Track {
+            start_slots: vec![],
+            ..straight()
+        },
+        "no start slots",
+    );
+    expect(
+        Track {
+            has_sky: false,
+            ..straight()
+        },
+        "no `Sky`",
+    );
+    let mut off_road = straight();
+    off_road.start_slots[1].position = DVec3::new(20.0, 0.0, 0.0); // on the grass
+    expect(
+        off_road,
+        "`startpos01` at (20.0, 0.0, 0.0) is not on the road",
+    );
+    let mut degenerate = straight();
+    degenerate.meshes[0].triangles.push([0, 0, 1]);
+    expect(degenerate, "1 degenerate `asphalt` triangle");
+}
+
+#[test]
+fn an_open_drive_line_in_the_file_is_reported_as_open() {
+    // Same bytes with the DriveLine primitive's mode turned from LINE_LOOP (2) to
+    // LINE_STRIP (3): the JSON keeps its length, so the GLB stays valid.
+    let mut bytes = glb::write(&straight());
+    let at = bytes
+        .windows(8)
+        .position(|w| w == b"\"mode\":2")
+        .expect("the DriveLine's mode");
+    bytes[at + 7] = b'3';
+    let (read, warnings) = glb::read("open.glb", &bytes).expect("still a glTF");
+    assert!(!read.drive_line_closed);
+    assert!(warnings.iter().any(|w| w.contains("not a LINE_LOOP")));
+    assert!(check(&read).iter().any(|p| p.contains("open")));
+}
+
+#[test]
+fn garbage_is_an_error_naming_the_file() {
+    let err = glb::read("junk.glb", b"not a gltf at all").unwrap_err();
+    assert!(err.starts_with("junk.glb: "), "{err}");
+    let bytes = glb::write(&straight());
+    for cut in [0, 11, 20, bytes.len() / 2, bytes.len() - 1] {
+        assert!(
+            glb::read("cut.glb", &bytes[..cut]).is_err(),
+            "a file cut at {cut} bytes"
+        );
+    }
+}
+
+fn world_on(track: &Track) -> World {
+    let mut world = World::new(WorldPosition::from_world(track.start_slots[0].position).cell);
+    let colliders = world.add_track(track).expect("meshes build");
+    // 400 m of road in 256 m chunks: asphalt and grass each span three chunks.
+    assert!(colliders >= 4, "{colliders} colliders");
+    world
+}
+
+#[test]
+fn a_car_on_the_grid_rests_on_the_road_mesh() {
+    let track = straight();
+    let hatch = load_assembly(&builtin_source(), "Hatch.xml")
+        .unwrap()
+        .assembly;
+    let mut world = world_on(&track);
+    let slot = track.start_slots[0];
+    let id = world.spawn(
+        &hatch,
+        Spawn {
+            position: WorldPosition::from_world(slot.position),
+            heading: slot.heading,
+            speed: 0.0,
+        },
+    );
+    for _ in 0..600 {
+        world.step();
+    }
+    let p = world.world_position(id).unwrap();
+    // The hatch's body origin rides 0.53 m above the road and stays put.
+    assert!((p.z - 0.53).abs() < 0.02, "{p}");
+    assert!((p - slot.position).truncate().length() < 0.01, "{p}");
+}
+
+#[test]
+fn grass_stops_a_car_later_than_asphalt() {
+    // Locked wheels slide at MySlide · grip: grass's 0.55 makes the stop ~1.8 times longer,
+    // less a little for its higher rolling resistance.
+    let track = straight();
+    let hatch = load_assembly(&builtin_source(), "Hatch.xml")
+        .unwrap()
+        .assembly;
+    let stop = |x: f64| {
+        let mut world = world_on(&track);
+        let start = DVec3::new(x, 0.0, 0.0);
+        let id = world.spawn(
+            &hatch,
+            Spawn {
+                position: WorldPosition::from_world(start),
+                heading: 0.0,
+                speed: 20.0,
+            },
+        );
+        world.set_input(
+            id,
+            DriverInput {
+                brake: 1.0,
+                ..Default::default()
+            },
+        );
+        for _ in 0..120 * 10 {
+            world.step();
+        }
+        (world.world_position(id).unwrap() - start)
+            .truncate()
+            .length()
+    };
+    let (asphalt, grass) = (stop(0.0), stop(-20.0));
+    let ratio = grass / asphalt;
+    assert!(
+        (1.4..2.0).contains(&ratio),
+        "asphalt {asphalt} m, grass {grass} m: ratio {ratio}"
+    );
+}
