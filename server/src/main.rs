@@ -52,6 +52,10 @@ struct SimArgs {
     /// Skidpad radius, m.
     #[arg(long, default_value_t = 40.0)]
     radius: f32,
+    /// Run on a track (a name from assets/tracks, e.g. ring, or a .glb file) from
+    /// startpos00 instead of on flat ground.
+    #[arg(long)]
+    track: Option<String>,
     /// Move the whole scenario, ground included, to X,Y,Z metres.
     #[arg(long, value_parser = parse_offset, allow_hyphen_values = true)]
     offset: Option<DVec3>,
@@ -159,6 +163,29 @@ fn check_track(file: &std::path::Path) -> usize {
     }
 }
 
+/// A track by file name, or by name from `assets/tracks/`; it must pass `check`.
+fn load_track(name: &str) -> Result<sim_core::track::Track> {
+    let candidates = [
+        PathBuf::from(name),
+        PathBuf::from(format!("assets/tracks/{name}.glb")),
+    ];
+    let path = candidates.iter().find(|p| p.is_file()).with_context(|| {
+        format!(
+            "no track `{name}` (looked for {} and {})",
+            candidates[0].display(),
+            candidates[1].display()
+        )
+    })?;
+    let shown = path.display().to_string();
+    let bytes = std::fs::read(path).with_context(|| format!("reading {shown}"))?;
+    let (track, _) = sim_core::track::glb::read(&shown, &bytes).map_err(anyhow::Error::msg)?;
+    let problems = sim_core::track::check::check(&track);
+    if !problems.is_empty() {
+        bail!("{shown} is not raceable:\n  {}", problems.join("\n  "));
+    }
+    Ok(track)
+}
+
 fn sim(args: SimArgs) -> Result<()> {
     let path = args.car.to_string_lossy().into_owned();
     let loaded = match load_assembly(&FsSource, &path) {
@@ -192,7 +219,12 @@ fn sim(args: SimArgs) -> Result<()> {
     {
         bail!("--speed must be >= 0 and --radius > 5 m");
     }
+    let track = args.track.as_deref().map(load_track).transpose()?;
+    if track.is_some() && args.offset.is_some() {
+        bail!("--offset moves the flat ground; a track stays where it was built");
+    }
     let config = Config {
+        track,
         scenario,
         ticks: args.ticks,
         speed_kmh: args.speed,
@@ -218,6 +250,7 @@ fn sim(args: SimArgs) -> Result<()> {
             io_error = Some(e);
         }
     });
+    let report = report.map_err(anyhow::Error::msg)?;
     if let Some(e) = io_error {
         return Err(e).context("writing telemetry");
     }

@@ -311,3 +311,56 @@ fn check_reports_what_is_wrong_with_a_track() {
         "{err}"
     );
 }
+
+#[test]
+fn sim_runs_on_a_shipped_track_from_its_grid() {
+    let out = hempster(&[
+        "sim",
+        "--car",
+        "blueprints/CarAssembly1.xml",
+        "--track",
+        "proving_ground",
+        "--scenario",
+        "brake",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // startpos00 of the proving ground is at (-30, -180); the 917 stops from 100 km/h
+    // within the same bounds as on the flat test ground (26.2 to 36 m).
+    let p = v["final_position"].as_array().unwrap();
+    assert!((p[0].as_f64().unwrap() + 30.0).abs() < 0.5, "{p:?}");
+    let d = v["braking_distance_m"].as_f64().unwrap();
+    assert!(d > 26.2 && d < 36.0, "{d} m");
+
+    let missing = hempster(&[
+        "sim",
+        "--car",
+        "blueprints/Hatch.xml",
+        "--track",
+        "atlantis",
+        "--scenario",
+        "idle",
+    ]);
+    assert_eq!(missing.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no track `atlantis`"));
+}
+
+#[test]
+fn check_accepts_the_shipped_tracks() {
+    let out = hempster(&[
+        "check",
+        "assets/tracks/ring.glb",
+        "assets/tracks/proving_ground.glb",
+        "assets/tracks/long_road.glb",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

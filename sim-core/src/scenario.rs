@@ -11,9 +11,10 @@ use crate::ids::EntityId;
 use crate::input::DriverInput;
 use crate::telemetry::Telemetry;
 use crate::tick::{TICK_DT, TICK_HZ, Tick};
+use crate::track::Track;
 use crate::world::{GRAVITY, Spawn, World};
 use crate::world_space::WorldPosition;
-use glam::{DVec3, Vec3};
+use glam::{DVec3, Quat, Vec3};
 use serde_json::{Value, json};
 
 /// A scenario to run.
@@ -164,8 +165,11 @@ pub struct Config {
     pub speed_kmh: f32,
     /// Skidpad circle radius, m.
     pub radius: f32,
-    /// Where in the world the whole scenario (ground included) takes place, m.
+    /// Where in the world the whole scenario (ground included) takes place, m. Ignored on
+    /// a track.
     pub offset: DVec3,
+    /// Run on this track from `startpos00` instead of on flat ground.
+    pub track: Option<Track>,
 }
 
 impl Default for Config {
@@ -176,15 +180,34 @@ impl Default for Config {
             speed_kmh: 100.0,
             radius: 40.0,
             offset: DVec3::ZERO,
+            track: None,
         }
     }
 }
 
 /// Runs `config` with `assembly`; every tick's telemetry goes to `on_tick`. Returns the
 /// JSON summary that `hempster sim --json` prints.
-pub fn run(assembly: &Assembly, config: &Config, mut on_tick: impl FnMut(&Telemetry)) -> Value {
-    let start = WorldPosition::from_world(config.offset);
-    let mut world = World::flat(start);
+pub fn run(
+    assembly: &Assembly,
+    config: &Config,
+    mut on_tick: impl FnMut(&Telemetry),
+) -> Result<Value, String> {
+    let (mut world, start, heading) = match &config.track {
+        None => {
+            let start = WorldPosition::from_world(config.offset);
+            (World::flat(start), start, 0.0)
+        }
+        Some(track) => {
+            let slot = track
+                .start_slots
+                .first()
+                .ok_or("the track has no start slot")?;
+            let start = WorldPosition::from_world(slot.position);
+            let mut world = World::new(start.cell);
+            world.add_track(track)?;
+            (world, start, slot.heading)
+        }
+    };
     let initial_speed = match config.scenario {
         Scenario::Brake | Scenario::Coast | Scenario::StepSteer => config.speed_kmh / 3.6,
         _ => 0.0,
@@ -193,7 +216,7 @@ pub fn run(assembly: &Assembly, config: &Config, mut on_tick: impl FnMut(&Teleme
         assembly,
         Spawn {
             position: start,
-            heading: 0.0,
+            heading,
             speed: initial_speed,
         },
     );
@@ -211,7 +234,7 @@ pub fn run(assembly: &Assembly, config: &Config, mut on_tick: impl FnMut(&Teleme
             break;
         }
     }
-    run.report(&world, assembly)
+    Ok(run.report(&world, assembly))
 }
 
 /// Runs a scenario on a built-in car (`p917`, `hatch`) and returns its JSON summary as text
@@ -237,7 +260,7 @@ pub fn run_builtin_json(car: &str, scenario: &str, ticks: u32) -> Result<String,
         ticks: Some(ticks),
         ..Config::default()
     };
-    Ok(run(&loaded.assembly, &config, |_| {}).to_string())
+    Ok(run(&loaded.assembly, &config, |_| {})?.to_string())
 }
 
 /// Per-run bookkeeping: the driver's targets and the figures it measures.
@@ -245,6 +268,8 @@ struct Run {
     scenario: Scenario,
     id: EntityId,
     start: DVec3,
+    /// Heading of the start, rad: the drivers work in the frame of the start.
+    start_heading: f32,
     speed_target: f32,
     radius: f32,
     wheelbase: f32,
@@ -293,10 +318,15 @@ impl Run {
         let wheelbase = ys.iter().cloned().fold(f32::MIN, f32::max)
             - ys.iter().cloned().fold(f32::MAX, f32::min);
         let start = world.world_position(id).expect("spawned");
+        let start_heading = world.body_frame(id).map_or(0.0, |f| {
+            let fwd = f.rotation * Vec3::Y;
+            libm::atan2f(-fwd.x, fwd.y)
+        });
         Run {
             scenario: config.scenario.clone(),
             id,
             start,
+            start_heading,
             speed_target: config.speed_kmh / 3.6,
             radius: config.radius,
             wheelbase,
@@ -322,9 +352,12 @@ impl Run {
     /// The driver: inputs for `tick`.
     fn driver(&mut self, world: &World, tick: Tick) -> DriverInput {
         let frame = world.body_frame(self.id).expect("spawned");
-        let pos = world.world_position(self.id).expect("spawned") - self.start;
-        let forward = frame.rotation * Vec3::Y;
-        let speed = frame.linvel.dot(forward);
+        // Everything in the frame of the start: origin at the start, +y its heading.
+        let undo = glam::DQuat::from_rotation_z(-self.start_heading as f64);
+        let pos = undo * (world.world_position(self.id).expect("spawned") - self.start);
+        let world_forward = frame.rotation * Vec3::Y;
+        let speed = frame.linvel.dot(world_forward);
+        let forward = Quat::from_rotation_z(-self.start_heading) * world_forward;
         let heading = libm::atan2f(-forward.x, forward.y);
         let t = crate::tick::seconds(tick);
         let keep_lane = |lateral: f32, heading: f32| -> f32 {
@@ -429,7 +462,9 @@ impl Run {
             }
             Scenario::Skidpad => {
                 let lateral_g = t.speed() * t.yaw_rate / GRAVITY;
-                let centre = self.start + DVec3::new(-self.radius as f64, 0.0, 0.0);
+                let centre = self.start
+                    + glam::DQuat::from_rotation_z(self.start_heading as f64)
+                        * DVec3::new(-self.radius as f64, 0.0, 0.0);
                 let r = ((t.position - centre) * DVec3::new(1.0, 1.0, 0.0)).length() as f32;
                 let error = (r - self.radius).abs() / self.radius;
                 self.skid_window.push(lateral_g);

@@ -268,3 +268,110 @@ fn grass_stops_a_car_later_than_asphalt() {
         "asphalt {asphalt} m, grass {grass} m: ratio {ratio}"
     );
 }
+
+fn shipped(name: &str) -> (Track, Vec<u8>) {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/tracks");
+    let text = std::fs::read_to_string(dir.join(format!("src/{name}.json"))).unwrap();
+    let built =
+        sim_core::track::generate::build(&sim_core::track::generate::parse(name, &text).unwrap());
+    (
+        built,
+        std::fs::read(dir.join(format!("{name}.glb"))).unwrap(),
+    )
+}
+
+#[test]
+fn shipped_tracks_are_valid_and_regenerate_byte_for_byte() {
+    for name in ["ring", "proving_ground", "long_road"] {
+        let (built, committed) = shipped(name);
+        assert!(
+            glb::write(&built) == committed,
+            "{name}.glb is stale: run `cargo xtask tracks`"
+        );
+        let (track, warnings) = glb::read(name, &committed).unwrap();
+        assert!(warnings.is_empty(), "{name}: {warnings:?}");
+        assert_eq!(check(&track), Vec::<String>::new(), "{name}");
+    }
+}
+
+#[test]
+fn shipped_tracks_have_the_promised_shape() {
+    let length = |t: &Track| -> f64 {
+        let l = &t.drive_line;
+        (0..l.len())
+            .map(|i| l[i].distance(l[(i + 1) % l.len()]))
+            .sum()
+    };
+    let (ring, _) = shipped("ring");
+    assert!(
+        (3000.0..5000.0).contains(&length(&ring)),
+        "ring: {} m",
+        length(&ring)
+    );
+    assert_eq!(ring.start_slots.len(), 16);
+    let heights: Vec<f64> = ring.drive_line.iter().map(|p| p.z).collect();
+    let climb = heights.iter().cloned().fold(f64::MIN, f64::max)
+        - heights.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(climb > 10.0, "ring climbs {climb} m");
+    assert!(
+        ring.meshes.iter().any(|m| m.surface == SurfaceKind::Kerb)
+            && ring.meshes.iter().any(|m| m.surface == SurfaceKind::Wall)
+    );
+
+    let (pad, _) = shipped("proving_ground");
+    let centre = pad.drive_line.iter().sum::<DVec3>() / pad.drive_line.len() as f64;
+    assert!(
+        pad.drive_line
+            .iter()
+            .all(|p| (p.distance(centre) - 40.0).abs() < 1e-6),
+        "a 40 m circle"
+    );
+
+    let (road, _) = shipped("long_road");
+    let far = road
+        .drive_line
+        .iter()
+        .map(|p| p.truncate().length())
+        .fold(0.0, f64::max);
+    assert!(
+        far > 10_000.0 && length(&road) > 20_000.0,
+        "far end {far} m, {} m long",
+        length(&road)
+    );
+}
+
+#[test]
+fn cars_stand_still_on_every_shipped_grid() {
+    // Both cars on startpos00 of each track (sloped and cambered on the circuit and the
+    // road): static friction must hold them where they settle.
+    for name in ["ring", "proving_ground", "long_road"] {
+        let (track, _) = shipped(name);
+        for car in ["CarAssembly1.xml", "Hatch.xml"] {
+            let asm = load_assembly(&builtin_source(), car).unwrap().assembly;
+            let slot = track.start_slots[0];
+            let mut world = World::new(WorldPosition::from_world(slot.position).cell);
+            world.add_track(&track).unwrap();
+            let id = world.spawn(
+                &asm,
+                Spawn {
+                    position: WorldPosition::from_world(slot.position),
+                    heading: slot.heading,
+                    speed: 0.0,
+                },
+            );
+            for _ in 0..360 {
+                world.step();
+            }
+            let settled = world.world_position(id).unwrap();
+            for _ in 0..600 {
+                world.step();
+            }
+            let moved = (world.world_position(id).unwrap() - settled).length();
+            assert!(moved < 1e-3, "{car} on {name} moved {moved} m");
+            assert!(
+                (settled - slot.position).truncate().length() < 0.05,
+                "{car} on {name} slid off its slot"
+            );
+        }
+    }
+}

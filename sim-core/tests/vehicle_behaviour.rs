@@ -43,7 +43,7 @@ fn scenario(
         ticks,
         ..Config::default()
     };
-    let report = run(assembly, &config, |t| log.push(t.clone()));
+    let report = run(assembly, &config, |t| log.push(t.clone())).expect("runs");
     (report, log)
 }
 
@@ -398,7 +398,7 @@ fn a_manoeuvre_1000_km_out_matches_the_one_at_the_origin() {
             offset,
             ..Config::default()
         };
-        run(&asm, &config, |t| log.push(t.position - offset));
+        run(&asm, &config, |t| log.push(t.position - offset)).expect("runs");
         log
     };
     let here = run_at(DVec3::ZERO);

@@ -3,11 +3,13 @@
 //! - `cargo xtask test`: the one test command (CI runs it through `.ci/run`): formatting,
 //!   clippy for the host and for wasm32, the workspace tests, and the WASM determinism test.
 //! - `cargo xtask bench`: the criterion tick benchmark, then native vs WASM tick cost.
+//! - `cargo xtask tracks`: regenerates the shipped tracks from their source files.
 //!
 //! Every step runs in the workspace root and fails fast with a non-zero exit.
 
 mod bench;
 mod test;
+mod tracks;
 mod wasm;
 
 use anyhow::{Context, Result, bail};
@@ -21,7 +23,8 @@ const USAGE: &str = "usage: cargo xtask <command>
 
 commands:
   test    formatting, clippy (host and wasm32), cargo test, WASM determinism
-  bench   criterion tick benchmark, then native vs WASM cost per tick";
+  bench   criterion tick benchmark, then native vs WASM cost per tick
+  tracks  regenerate assets/tracks/*.glb from assets/tracks/src/*.json";
 
 fn main() -> ExitCode {
     match run_command(std::env::args().nth(1).as_deref()) {
@@ -40,6 +43,7 @@ fn run_command(command: Option<&str>) -> Result<ExitCode> {
     match command {
         Some("test") => test::run(&ws)?,
         Some("bench") => bench::run(&ws)?,
+        Some("tracks") => tracks::run(&ws)?,
         _ => {
             eprintln!("{USAGE}");
             return Ok(ExitCode::from(2));

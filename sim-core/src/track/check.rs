@@ -55,6 +55,21 @@ pub fn check(track: &Track) -> Vec<String> {
             ));
         }
     }
+    // The racing line must run on the road, with nothing else laid over it (run-off
+    // folding over the inside of a tight corner would put grass under a car on the line).
+    let off: Vec<usize> = (0..line.len())
+        .filter(|&i| !top_surface_near(track, line[i]).is_some_and(|(kind, _)| kind.is_road()))
+        .collect();
+    if let Some(&first) = off.first() {
+        let p = line[first];
+        problems.push(format!(
+            "{} `DriveLine` knot(s) not on open road, the first is #{first} at ({:.1}, {:.1}, {:.1})",
+            off.len(),
+            p.x,
+            p.y,
+            p.z
+        ));
+    }
     for m in &track.meshes {
         let degenerate: Vec<usize> = m
             .triangles
@@ -91,6 +106,21 @@ pub fn road_height_near(track: &Track, p: DVec3) -> Option<f64> {
         .filter_map(|[a, b, c]| height_in_triangle(p, a, b, c))
         .filter(|z| (z - p.z).abs() <= SLOT_ROAD_REACH)
         .min_by(|x, y| (x - p.z).abs().total_cmp(&(y - p.z).abs()))
+}
+
+/// The highest surface straight above or below `p` within reach, and its height.
+pub fn top_surface_near(track: &Track, p: DVec3) -> Option<(super::SurfaceKind, f64)> {
+    track
+        .meshes
+        .iter()
+        .flat_map(|m| {
+            m.triangles
+                .iter()
+                .map(move |t| (m.surface, t.map(|i| m.vertices[i as usize])))
+        })
+        .filter_map(|(kind, [a, b, c])| height_in_triangle(p, a, b, c).map(|z| (kind, z)))
+        .filter(|(_, z)| (z - p.z).abs() <= SLOT_ROAD_REACH)
+        .max_by(|x, y| x.1.total_cmp(&y.1))
 }
 
 /// Height of triangle (a, b, c) at p's x and y, if p lies inside it seen from above.

@@ -10,6 +10,7 @@
 //! world point (x, -z, y).
 
 pub mod check;
+pub mod generate;
 pub mod glb;
 
 use crate::world::Surface;

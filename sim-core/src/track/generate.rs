@@ -1,0 +1,406 @@
+//! Builds tracks from small source files (`assets/tracks/src/*.json`): a closed centreline
+//! through control points, each with its width, elevation and banking, becomes an asphalt
+//! ribbon with kerbs in the corners, grass run-off and walls; or a flat proving-ground pad
+//! with painted markings. `cargo xtask tracks` writes the results to `assets/tracks/`.
+//!
+//! The output depends only on the source: the same file gives the same bytes (all
+//! transcendental functions come from `libm`, not the platform's C library).
+
+use super::{StartSlot, SurfaceKind, SurfaceMesh, Track};
+use glam::{DVec2, DVec3};
+use serde::Deserialize;
+
+/// A track source file.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrackSource {
+    pub name: String,
+    /// A circuit (closed centreline) or a proving-ground pad.
+    #[serde(default)]
+    pub pad: Option<Pad>,
+    /// Centreline control points, driven in this order and closed back to the first.
+    #[serde(default)]
+    pub points: Vec<ControlPoint>,
+    /// Spacing of the generated centreline samples, m.
+    #[serde(default = "default_step")]
+    pub step: f64,
+    /// Start slots (in a staggered two-wide grid behind the line).
+    #[serde(default = "default_grid")]
+    pub grid: u32,
+    /// Width of the grass run-off each side, m.
+    #[serde(default = "default_runoff")]
+    pub runoff: f64,
+    /// Height of the walls beyond the run-off, m (0: none).
+    #[serde(default = "default_wall")]
+    pub wall: f64,
+    /// Kerbs are laid where the centreline's curvature exceeds this, 1/m.
+    #[serde(default = "default_kerb_curvature")]
+    pub kerb_curvature: f64,
+    /// Kerb width, m.
+    #[serde(default = "default_kerb_width")]
+    pub kerb_width: f64,
+}
+
+/// One centreline control point.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlPoint {
+    pub x: f64,
+    pub y: f64,
+    #[serde(default)]
+    pub z: f64,
+    /// Road width, m.
+    #[serde(default = "default_width")]
+    pub width: f64,
+    /// Banking, degrees; positive raises the right-hand edge (for left-hand corners).
+    #[serde(default)]
+    pub bank: f64,
+}
+
+/// A flat proving ground.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pad {
+    /// Edge of the square pad, m.
+    pub size: f64,
+    /// Radius of the painted skidpad circle (also the drive line), m.
+    pub circle_radius: f64,
+    /// Width of the car the ISO 3888-2 double lane change is marked for, m.
+    pub car_width: f64,
+}
+
+fn default_step() -> f64 {
+    4.0
+}
+fn default_grid() -> u32 {
+    16
+}
+fn default_runoff() -> f64 {
+    12.0
+}
+fn default_wall() -> f64 {
+    1.2
+}
+fn default_kerb_curvature() -> f64 {
+    1.0 / 250.0
+}
+fn default_kerb_width() -> f64 {
+    1.2
+}
+fn default_width() -> f64 {
+    12.0
+}
+
+/// Parses a source file's JSON.
+pub fn parse(file: &str, text: &str) -> Result<TrackSource, String> {
+    let src: TrackSource = serde_json::from_str(text)
+        .map_err(|e| format!("{file}:{}:{}: error: {e}", e.line(), e.column()))?;
+    if src.pad.is_none() && src.points.len() < 3 {
+        return Err(format!(
+            "{file}: error: a circuit needs at least 3 control points"
+        ));
+    }
+    if src.step.is_nan() || src.step <= 0.1 {
+        return Err(format!("{file}: error: step must be above 0.1 m"));
+    }
+    Ok(src)
+}
+
+/// Builds the track a source describes.
+pub fn build(src: &TrackSource) -> Track {
+    match src.pad {
+        Some(pad) => build_pad(src, pad),
+        None => build_circuit(src),
+    }
+}
+
+/// A centreline sample.
+#[derive(Clone, Copy, Debug)]
+struct Sample {
+    centre: DVec3,
+    /// Unit horizontal direction of travel.
+    dir: DVec2,
+    width: f64,
+    bank: f64,
+    curvature: f64,
+}
+
+/// Catmull-Rom through the control points (closed), resampled every `step` metres.
+fn centreline(points: &[ControlPoint], step: f64) -> Vec<Sample> {
+    let n = points.len();
+    let p = |i: usize| points[i % n];
+    let mut dense: Vec<(DVec3, f64, f64)> = Vec::new();
+    const SUB: usize = 32;
+    for i in 0..n {
+        let (a, b, c, d) = (p(i + n - 1), p(i), p(i + 1), p(i + 2));
+        for k in 0..SUB {
+            let t = k as f64 / SUB as f64;
+            let cr = |a: f64, b: f64, c: f64, d: f64| {
+                0.5 * ((2.0 * b)
+                    + (-a + c) * t
+                    + (2.0 * a - 5.0 * b + 4.0 * c - d) * t * t
+                    + (-a + 3.0 * b - 3.0 * c + d) * t * t * t)
+            };
+            let pos = DVec3::new(
+                cr(a.x, b.x, c.x, d.x),
+                cr(a.y, b.y, c.y, d.y),
+                cr(a.z, b.z, c.z, d.z),
+            );
+            dense.push((
+                pos,
+                b.width + (c.width - b.width) * t,
+                b.bank + (c.bank - b.bank) * t,
+            ));
+        }
+    }
+    // Arc-length resampling.
+    let mut out = Vec::new();
+    let total: f64 = (0..dense.len())
+        .map(|i| dense[i].0.distance(dense[(i + 1) % dense.len()].0))
+        .sum();
+    let count = (total / step).round().max(3.0) as usize;
+    let spacing = total / count as f64;
+    let (mut i, mut along) = (0usize, 0.0f64);
+    for k in 0..count {
+        let target = k as f64 * spacing;
+        loop {
+            let seg = dense[i % dense.len()]
+                .0
+                .distance(dense[(i + 1) % dense.len()].0);
+            if along + seg >= target || i > dense.len() * 2 {
+                let (a, b) = (dense[i % dense.len()], dense[(i + 1) % dense.len()]);
+                let f = if seg > 0.0 {
+                    (target - along) / seg
+                } else {
+                    0.0
+                };
+                out.push(Sample {
+                    centre: a.0.lerp(b.0, f),
+                    dir: DVec2::ZERO,
+                    width: a.1 + (b.1 - a.1) * f,
+                    bank: a.2 + (b.2 - a.2) * f,
+                    curvature: 0.0,
+                });
+                break;
+            }
+            along += seg;
+            i += 1;
+        }
+    }
+    let m = out.len();
+    for k in 0..m {
+        let (prev, next) = (out[(k + m - 1) % m].centre, out[(k + 1) % m].centre);
+        out[k].dir = (next - prev).truncate().normalize();
+    }
+    for k in 0..m {
+        let (d0, d1) = (out[(k + m - 1) % m].dir, out[(k + 1) % m].dir);
+        let turn = libm::atan2(d0.perp_dot(d1), d0.dot(d1));
+        out[k].curvature = turn / (2.0 * spacing);
+    }
+    out
+}
+
+/// Collects triangles per surface.
+#[derive(Default)]
+struct Meshes {
+    meshes: Vec<SurfaceMesh>,
+}
+
+impl Meshes {
+    fn quad(&mut self, surface: SurfaceKind, q: [DVec3; 4]) {
+        let mesh = match self.meshes.iter_mut().position(|m| m.surface == surface) {
+            Some(i) => &mut self.meshes[i],
+            None => {
+                self.meshes.push(SurfaceMesh {
+                    surface,
+                    vertices: Vec::new(),
+                    triangles: Vec::new(),
+                });
+                self.meshes.last_mut().expect("just pushed")
+            }
+        };
+        let base = mesh.vertices.len() as u32;
+        mesh.vertices.extend(q);
+        // Counter-clockwise seen from above for a quad given as a0, a1, b1, b0.
+        mesh.triangles.push([base, base + 1, base + 2]);
+        mesh.triangles.push([base, base + 2, base + 3]);
+    }
+
+    fn finish(mut self) -> Vec<SurfaceMesh> {
+        self.meshes.sort_by_key(|m| m.surface);
+        self.meshes
+    }
+}
+
+fn build_circuit(src: &TrackSource) -> Track {
+    let samples = centreline(&src.points, src.step);
+    let m = samples.len();
+    // Lateral offset `s` (positive left) to a world point on the banked cross-section.
+    let at = |k: usize, s: f64, lift: f64| {
+        let smp = samples[k % m];
+        let left = DVec2::new(-smp.dir.y, smp.dir.x);
+        let p = smp.centre.truncate() + left * s;
+        DVec3::new(
+            p.x,
+            p.y,
+            smp.centre.z - s * libm::tan(smp.bank.to_radians()) + lift,
+        )
+    };
+    let mut out = Meshes::default();
+    for k in 0..m {
+        let (a, b) = (k, k + 1);
+        let (wa, wb) = (samples[a].width / 2.0, samples[b % m].width / 2.0);
+        out.quad(
+            SurfaceKind::Asphalt,
+            [
+                at(a, -wa, 0.0),
+                at(b, -wb, 0.0),
+                at(b, wb, 0.0),
+                at(a, wa, 0.0),
+            ],
+        );
+        let kerb = samples[a].curvature.abs() > src.kerb_curvature
+            || samples[b % m].curvature.abs() > src.kerb_curvature;
+        let kw = if kerb { src.kerb_width } else { 0.0 };
+        for side in [-1.0, 1.0] {
+            // Each strip runs outward from the road edge; order the quad so it faces up.
+            let strip =
+                |out: &mut Meshes, surface, from_a: f64, to_a: f64, from_b: f64, to_b: f64| {
+                    let q = [
+                        at(a, side * from_a, 0.0),
+                        at(b, side * from_b, 0.0),
+                        at(b, side * to_b, 0.0),
+                        at(a, side * to_a, 0.0),
+                    ];
+                    out.quad(
+                        surface,
+                        if side > 0.0 {
+                            q
+                        } else {
+                            [q[0], q[3], q[2], q[1]]
+                        },
+                    );
+                };
+            if kerb {
+                strip(&mut out, SurfaceKind::Kerb, wa, wa + kw, wb, wb + kw);
+            }
+            let (ga, gb) = (wa + kw, wb + kw);
+            strip(
+                &mut out,
+                SurfaceKind::Grass,
+                ga,
+                ga + src.runoff,
+                gb,
+                gb + src.runoff,
+            );
+            if src.wall > 0.0 {
+                let (oa, ob) = (ga + src.runoff, gb + src.runoff);
+                let (pa, pb) = (at(a, side * oa, 0.0), at(b, side * ob, 0.0));
+                let up = DVec3::Z * src.wall;
+                out.quad(SurfaceKind::Wall, [pa, pb, pb + up, pa + up]);
+            }
+        }
+    }
+    // The start line is at sample 0; the drive line's first knot lies just after it.
+    let drive_line = (1..=m).map(|k| samples[k % m].centre).collect();
+    let start_slots = (0..src.grid)
+        .map(|n| {
+            let back = 8.0 + 8.0 * (n / 2) as f64 + if n % 2 == 1 { 4.0 } else { 0.0 };
+            let k = (m - ((back / src.step).round() as usize % m)) % m;
+            let side = if n % 2 == 0 { 0.25 } else { -0.25 } * samples[k].width;
+            let dir = samples[k].dir;
+            StartSlot {
+                position: at(k, side, 0.0),
+                heading: libm::atan2(-dir.x, dir.y) as f32,
+            }
+        })
+        .collect();
+    Track {
+        drive_line,
+        drive_line_closed: true,
+        start_slots,
+        has_sky: true,
+        meshes: out.finish(),
+    }
+}
+
+fn build_pad(src: &TrackSource, pad: Pad) -> Track {
+    let mut out = Meshes::default();
+    let half = pad.size / 2.0;
+    let cells = (pad.size / 20.0).ceil() as usize;
+    let cell = pad.size / cells as f64;
+    for j in 0..cells {
+        for i in 0..cells {
+            let (x0, y0) = (-half + i as f64 * cell, -half + j as f64 * cell);
+            let p = |x: f64, y: f64| DVec3::new(x, y, 0.0);
+            out.quad(
+                SurfaceKind::Asphalt,
+                [
+                    p(x0, y0),
+                    p(x0 + cell, y0),
+                    p(x0 + cell, y0 + cell),
+                    p(x0, y0 + cell),
+                ],
+            );
+        }
+    }
+    // Paint 2 mm proud of the pad: a 15 cm line, still asphalt to the tyres.
+    let paint = |out: &mut Meshes, a: DVec2, b: DVec2| {
+        let n = (b - a).normalize().perp() * 0.075;
+        let p = |v: DVec2| DVec3::new(v.x, v.y, 0.002);
+        out.quad(
+            SurfaceKind::Asphalt,
+            [p(a - n), p(b - n), p(b + n), p(a + n)],
+        );
+    };
+    let r = pad.circle_radius;
+    let centre = DVec2::new(0.0, half / 2.0);
+    let ring: Vec<DVec2> = (0..96)
+        .map(|k| centre + DVec2::from_angle(k as f64 / 96.0 * std::f64::consts::TAU) * r)
+        .collect();
+    for k in 0..ring.len() {
+        paint(&mut out, ring[k], ring[(k + 1) % ring.len()]);
+    }
+    // ISO 3888-2 double lane change for a car b wide, driven north along x = 0 from
+    // y = -half/2: entry lane 12 m long, 1.1·b + 0.25 wide; 13.5 m gap; side lane 11 m long,
+    // b + 1 wide, shifted left by the entry lane's width plus 1 m; 12.5 m gap; exit lane
+    // 12 m long, 1.3·b + 0.25 wide.
+    let b = pad.car_width;
+    let y0 = -half / 2.0;
+    let lanes = [
+        (0.0, 12.0, 1.1 * b + 0.25, 0.0),
+        (25.5, 11.0, b + 1.0, 1.1 * b + 0.25 + 1.0),
+        (49.0, 12.0, 1.3 * b + 0.25, 0.0),
+    ];
+    for (start, length, width, shift) in lanes {
+        for edge in [-0.5, 0.5] {
+            let x = -shift + edge * width;
+            paint(
+                &mut out,
+                DVec2::new(x, y0 + start),
+                DVec2::new(x, y0 + start + length),
+            );
+        }
+    }
+    let drive_line = ring.iter().map(|v| DVec3::new(v.x, v.y, 0.0)).collect();
+    let start_slots = (0..src.grid)
+        .map(|n| {
+            let (row, col) = (n / 4, n % 4);
+            StartSlot {
+                position: DVec3::new(
+                    -30.0 + col as f64 * 20.0,
+                    -half + 20.0 + row as f64 * 10.0,
+                    0.0,
+                ),
+                heading: 0.0,
+            }
+        })
+        .collect();
+    Track {
+        drive_line,
+        drive_line_closed: true,
+        start_slots,
+        has_sky: true,
+        meshes: out.finish(),
+    }
+}
