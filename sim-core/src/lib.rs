@@ -17,6 +17,7 @@ pub mod engine;
 pub mod gearbox;
 pub mod ids;
 pub mod input;
+pub mod progress;
 pub mod scenario;
 pub mod suspension;
 pub mod telemetry;

@@ -375,3 +375,29 @@ fn cars_stand_still_on_every_shipped_grid() {
         }
     }
 }
+
+#[test]
+fn laps_of_the_ring_count_exactly_along_its_drive_line() {
+    use sim_core::progress::{DriveLine, LapCounter};
+    let (ring, _) = shipped("ring");
+    let line = DriveLine::new(ring.drive_line.clone());
+    let mut lap = LapCounter::new(&line, ring.start_slots[0].position);
+    // From the grid, along the line 2 m to its left, for two laps and a bit: the first
+    // knot lies just after the start line, so the third pass over it ends lap 2.
+    let knots = &ring.drive_line;
+    let mut laps = 0;
+    for k in 0..(2 * knots.len() + 10) {
+        let (a, b) = (knots[k % knots.len()], knots[(k + 1) % knots.len()]);
+        let left = DVec3::new(-(b - a).y, (b - a).x, 0.0).normalize() * 2.0;
+        if lap.update(&line, a + left) {
+            laps += 1;
+        }
+    }
+    assert_eq!((laps, lap.laps()), (2, 2));
+    assert!(
+        (lap.distance() - 2.0 * line.length()).abs() < 200.0,
+        "{} of {}",
+        lap.distance(),
+        line.length()
+    );
+}
