@@ -208,17 +208,7 @@ struct Meshes {
 
 impl Meshes {
     fn quad(&mut self, surface: SurfaceKind, q: [DVec3; 4]) {
-        let mesh = match self.meshes.iter_mut().position(|m| m.surface == surface) {
-            Some(i) => &mut self.meshes[i],
-            None => {
-                self.meshes.push(SurfaceMesh {
-                    surface,
-                    vertices: Vec::new(),
-                    triangles: Vec::new(),
-                });
-                self.meshes.last_mut().expect("just pushed")
-            }
-        };
+        let mesh = super::surface_mesh(&mut self.meshes, surface);
         let base = mesh.vertices.len() as u32;
         mesh.vertices.extend(q);
         // Counter-clockwise seen from above for a quad given as a0, a1, b1, b0.

@@ -1,7 +1,7 @@
 //! Reading a track from a binary glTF (`.glb`) and writing one (for the track generator and
 //! for tests). Reading works from bytes, so the browser can use it unchanged.
 
-use super::{StartSlot, SurfaceKind, SurfaceMesh, Track, from_gltf, to_gltf};
+use super::{StartSlot, SurfaceKind, Track, from_gltf, to_gltf};
 use glam::{DMat4, DVec3};
 use gltf::mesh::Mode;
 use serde_json::{Value, json};
@@ -143,17 +143,7 @@ pub fn read(file: &str, bytes: &[u8]) -> Result<(Track, Warnings), String> {
                     positions.len()
                 ));
             }
-            let target = match track.meshes.iter_mut().position(|m| m.surface == surface) {
-                Some(i) => &mut track.meshes[i],
-                None => {
-                    track.meshes.push(SurfaceMesh {
-                        surface,
-                        vertices: Vec::new(),
-                        triangles: Vec::new(),
-                    });
-                    track.meshes.last_mut().expect("just pushed")
-                }
-            };
+            let target = super::surface_mesh(&mut track.meshes, surface);
             let base = target.vertices.len() as u32;
             target.vertices.extend(positions);
             target.triangles.extend(

@@ -104,6 +104,24 @@ pub struct Track {
     pub meshes: Vec<SurfaceMesh>,
 }
 
+/// The mesh of `surface` in `meshes`, added empty if there is none yet.
+pub(crate) fn surface_mesh(
+    meshes: &mut Vec<SurfaceMesh>,
+    surface: SurfaceKind,
+) -> &mut SurfaceMesh {
+    match meshes.iter().position(|m| m.surface == surface) {
+        Some(i) => &mut meshes[i],
+        None => {
+            meshes.push(SurfaceMesh {
+                surface,
+                vertices: Vec::new(),
+                triangles: Vec::new(),
+            });
+            meshes.last_mut().expect("just pushed")
+        }
+    }
+}
+
 /// glTF (y-up) to world (z-up, +y north).
 pub fn from_gltf(p: [f32; 3]) -> DVec3 {
     DVec3::new(p[0] as f64, -(p[2] as f64), p[1] as f64)
