@@ -16,7 +16,7 @@ use crate::vehicle::{BodyFrame, GroundHit, MAX_WHEELS, Vehicle};
 use crate::world_space::{CELL_SIZE, WorldPosition};
 use glam::{DVec3, IVec3, Quat, Vec3};
 use rapier3d::prelude::{
-    ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, QueryFilter, Ray,
+    ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, QueryFilter, Ray, RigidBody,
     RigidBodyBuilder, RigidBodyHandle,
 };
 use std::collections::BTreeMap;
@@ -247,13 +247,7 @@ impl World {
     pub fn body_frame(&self, id: EntityId) -> Option<BodyFrame> {
         let car = &self.cars[self.car_index(id)?];
         let rb = &self.physics.bodies[car.body];
-        Some(BodyFrame {
-            translation: rb.translation(),
-            rotation: *rb.rotation(),
-            linvel: rb.linvel(),
-            angvel: rb.angvel(),
-            com: rb.center_of_mass(),
-        })
+        Some(frame_of(rb))
     }
 
     /// World position of car `id`'s body origin.
@@ -274,13 +268,7 @@ impl World {
         let mut hits = [None; MAX_WHEELS];
         for car in &mut self.cars {
             let rb = &self.physics.bodies[car.body];
-            let frame = BodyFrame {
-                translation: rb.translation(),
-                rotation: *rb.rotation(),
-                linvel: rb.linvel(),
-                angvel: rb.angvel(),
-                com: rb.center_of_mass(),
-            };
+            let frame = frame_of(rb);
             let filter = QueryFilter::default().exclude_rigid_body(car.body);
             for (slot, (origin, dir, reach)) in hits.iter_mut().zip(car.vehicle.wheel_rays(frame)) {
                 *slot = self
@@ -370,5 +358,16 @@ impl World {
             car.vehicle.digest(&mut d);
         }
         d.finish()
+    }
+}
+
+/// The chassis as the vehicle model sees it.
+fn frame_of(rb: &RigidBody) -> BodyFrame {
+    BodyFrame {
+        translation: rb.translation(),
+        rotation: *rb.rotation(),
+        linvel: rb.linvel(),
+        angvel: rb.angvel(),
+        com: rb.center_of_mass(),
     }
 }
