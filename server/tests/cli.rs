@@ -11,6 +11,17 @@ fn hempster(args: &[&str]) -> Output {
         .expect("hempster runs")
 }
 
+/// Runs `hempster sim ARGS --json`, which must succeed, and parses its summary.
+fn sim_json(args: &[&str]) -> serde_json::Value {
+    let out = hempster(&[&["sim"][..], args, &["--json"]].concat());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("one JSON object")
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("hempster-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -66,22 +77,14 @@ fn check_of_a_missing_file_is_an_error_not_a_panic() {
 
 #[test]
 fn sim_json_has_the_promised_fields() {
-    let out = hempster(&[
-        "sim",
+    let v = sim_json(&[
         "--car",
         "blueprints/CarAssembly1.xml",
         "--scenario",
         "brake",
         "--speed",
         "80",
-        "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     for key in [
         "scenario",
         "ticks",
@@ -102,8 +105,7 @@ fn sim_json_has_the_promised_fields() {
 
 #[test]
 fn sim_offset_reports_world_coordinates() {
-    let out = hempster(&[
-        "sim",
+    let v = sim_json(&[
         "--car",
         "blueprints/Hatch.xml",
         "--scenario",
@@ -112,14 +114,7 @@ fn sim_offset_reports_world_coordinates() {
         "240",
         "--offset",
         "1000000,-5000,250",
-        "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let p: Vec<f64> = v["final_position"]
         .as_array()
         .unwrap()
@@ -314,22 +309,14 @@ fn check_reports_what_is_wrong_with_a_track() {
 
 #[test]
 fn sim_runs_on_a_shipped_track_from_its_grid() {
-    let out = hempster(&[
-        "sim",
+    let v = sim_json(&[
         "--car",
         "blueprints/CarAssembly1.xml",
         "--track",
         "proving_ground",
         "--scenario",
         "brake",
-        "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     // startpos00 of the proving ground is at (-30, -180); the 917 stops from 100 km/h
     // within the same bounds as on the flat test ground (26.2 to 36 m).
     let p = v["final_position"].as_array().unwrap();

@@ -192,34 +192,28 @@ pub fn run(
     config: &Config,
     mut on_tick: impl FnMut(&Telemetry),
 ) -> Result<Value, String> {
-    let (mut world, start, heading) = match &config.track {
-        None => {
-            let start = WorldPosition::from_world(config.offset);
-            (World::flat(start), start, 0.0)
-        }
-        Some(track) => {
-            let slot = track
-                .start_slots
-                .first()
-                .ok_or("the track has no start slot")?;
-            let start = WorldPosition::from_world(slot.position);
-            let mut world = World::new(start.cell);
-            world.add_track(track)?;
-            (world, start, slot.heading)
-        }
-    };
     let initial_speed = match config.scenario {
         Scenario::Brake | Scenario::Coast | Scenario::StepSteer => config.speed_kmh / 3.6,
         _ => 0.0,
     };
-    let id = world.spawn(
-        assembly,
-        Spawn {
-            position: start,
-            heading,
-            speed: initial_speed,
-        },
-    );
+    let (mut world, spawn) = match &config.track {
+        None => {
+            let position = WorldPosition::from_world(config.offset);
+            (
+                World::flat(position),
+                Spawn {
+                    position,
+                    heading: 0.0,
+                    speed: initial_speed,
+                },
+            )
+        }
+        Some(track) => {
+            let world = World::on_track(track)?;
+            (world, Spawn::on_slot(&track.start_slots[0], initial_speed))
+        }
+    };
+    let id = world.spawn(assembly, spawn);
     let ticks = config
         .ticks
         .unwrap_or_else(|| config.scenario.default_ticks());

@@ -10,7 +10,7 @@ use crate::digest::Digest;
 use crate::ids::{EntityId, IdDatabase};
 use crate::input::DriverInput;
 use crate::tick::{TICK_DT, Tick};
-use crate::track::Track;
+use crate::track::{StartSlot, Track};
 use crate::tyre::TyreTuning;
 use crate::vehicle::{BodyFrame, GroundHit, MAX_WHEELS, Vehicle};
 use crate::world_space::{CELL_SIZE, WorldPosition};
@@ -60,6 +60,17 @@ pub struct Spawn {
     pub speed: f32,
 }
 
+impl Spawn {
+    /// On grid slot `slot`, facing its heading, at `speed` m/s.
+    pub fn on_slot(slot: &StartSlot, speed: f32) -> Spawn {
+        Spawn {
+            position: WorldPosition::from_world(slot.position),
+            heading: slot.heading,
+            speed,
+        }
+    }
+}
+
 struct Car {
     vehicle: Vehicle,
     body: RigidBodyHandle,
@@ -106,6 +117,17 @@ impl World {
         let mut world = World::new(position.cell);
         world.add_flat_ground(position, Surface::ASPHALT);
         world
+    }
+
+    /// A world centred on the cell of `track`'s first grid slot, with the track's meshes.
+    pub fn on_track(track: &Track) -> Result<Self, String> {
+        let slot = track
+            .start_slots
+            .first()
+            .ok_or("the track has no start slot")?;
+        let mut world = World::new(WorldPosition::from_world(slot.position).cell);
+        world.add_track(track)?;
+        Ok(world)
     }
 
     /// Adds an infinite horizontal ground whose surface passes through `at`.

@@ -211,14 +211,7 @@ fn a_car_on_the_grid_rests_on_the_road_mesh() {
         .assembly;
     let mut world = world_on(&track);
     let slot = track.start_slots[0];
-    let id = world.spawn(
-        &hatch,
-        Spawn {
-            position: WorldPosition::from_world(slot.position),
-            heading: slot.heading,
-            speed: 0.0,
-        },
-    );
+    let id = world.spawn(&hatch, Spawn::on_slot(&slot, 0.0));
     for _ in 0..600 {
         world.step();
     }
@@ -349,16 +342,8 @@ fn cars_stand_still_on_every_shipped_grid() {
         for car in ["CarAssembly1.xml", "Hatch.xml"] {
             let asm = load_assembly(&builtin_source(), car).unwrap().assembly;
             let slot = track.start_slots[0];
-            let mut world = World::new(WorldPosition::from_world(slot.position).cell);
-            world.add_track(&track).unwrap();
-            let id = world.spawn(
-                &asm,
-                Spawn {
-                    position: WorldPosition::from_world(slot.position),
-                    heading: slot.heading,
-                    speed: 0.0,
-                },
-            );
+            let mut world = World::on_track(&track).unwrap();
+            let id = world.spawn(&asm, Spawn::on_slot(&slot, 0.0));
             for _ in 0..360 {
                 world.step();
             }
