@@ -59,6 +59,29 @@ impl DriveLine {
         self.length
     }
 
+    pub fn knots(&self) -> &[DVec3] {
+        &self.knots
+    }
+
+    /// Arc length of knot `i` from knot 0, m.
+    pub fn knot_s(&self, i: usize) -> f64 {
+        self.start[i]
+    }
+
+    /// The point at arc length `s` (taken modulo the length) and the unit direction of the
+    /// segment it lies on.
+    pub fn point_at(&self, s: f64) -> (DVec3, DVec3) {
+        let s = s.rem_euclid(self.length);
+        // The last knot whose arc length is at most s.
+        let i = self.start.partition_point(|&k| k <= s).saturating_sub(1);
+        let (a, b) = (self.knots[i], self.knots[(i + 1) % self.knots.len()]);
+        let len = a.distance(b).max(1e-12);
+        (
+            a.lerp(b, ((s - self.start[i]) / len).clamp(0.0, 1.0)),
+            self.direction(i),
+        )
+    }
+
     /// Unit direction of segment `i`.
     pub fn direction(&self, i: usize) -> DVec3 {
         (self.knots[(i + 1) % self.knots.len()] - self.knots[i]).normalize_or_zero()
@@ -288,6 +311,17 @@ mod tests {
         // Going back to where it cut and driving the lap properly counts it.
         let laps = drive(&line, &mut lap, 50.0, 1210.0, 0.0);
         assert_eq!((laps, lap.laps()), (1, 1));
+    }
+
+    #[test]
+    fn point_at_walks_the_line_by_arc_length() {
+        let line = rectangle();
+        let (p, d) = line.point_at(450.0);
+        assert_eq!((p, d), (DVec3::new(400.0, 50.0, 0.0), DVec3::Y));
+        // Wraps both ways.
+        assert_eq!(line.point_at(1200.0 + 10.0).0, DVec3::new(10.0, 0.0, 0.0));
+        assert_eq!(line.point_at(-10.0).0, DVec3::new(0.0, 10.0, 0.0));
+        assert_eq!(line.point_at(-10.0).1, -DVec3::Y);
     }
 
     #[test]

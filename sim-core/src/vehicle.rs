@@ -38,6 +38,8 @@ pub struct GroundHit {
     pub grip: f32,
     /// Surface rolling-resistance factor (1 on asphalt).
     pub rolling: f32,
+    /// Whether the surface is the road (asphalt, kerbs) for track limits.
+    pub road: bool,
 }
 
 /// One wheel's constants.
@@ -64,8 +66,10 @@ pub struct WheelState {
     pub angle: f32,
     /// Steering angle about the joint axis, rad.
     pub steer: f32,
-    /// True when the tyre touched the road in the last substep.
+    /// True when the tyre touched the ground in the last substep.
     pub contact: bool,
+    /// True when that ground was the road (asphalt, kerbs), not grass, gravel or a wall.
+    pub on_road: bool,
     pub tyre: TyreState,
 }
 
@@ -428,6 +432,7 @@ impl Vehicle {
                         tyre_force = hit.normal * fz + f.fwd * patch.fx + f.left * patch.fy;
                         rolling = w.tyre.rolling_resistance * hit.rolling * fz * w.tyre.radius;
                         s.contact = true;
+                        s.on_road = hit.road;
                     }
                 }
                 if !s.contact {

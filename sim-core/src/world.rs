@@ -40,12 +40,15 @@ pub struct Surface {
     pub grip: f32,
     /// Factor on the tyre's rolling resistance (asphalt 1).
     pub rolling: f32,
+    /// Whether this counts as the road (asphalt, kerbs) for track limits.
+    pub road: bool,
 }
 
 impl Surface {
     pub const ASPHALT: Surface = Surface {
         grip: 1.0,
         rolling: 1.0,
+        road: true,
     };
 }
 
@@ -291,7 +294,8 @@ impl World {
         for car in &mut self.cars {
             let rb = &self.physics.bodies[car.body];
             let frame = frame_of(rb);
-            let filter = QueryFilter::default().exclude_rigid_body(car.body);
+            // Wheels stand on the fixed world only: never on another car (or their own).
+            let filter = QueryFilter::exclude_dynamic();
             for (slot, (origin, dir, reach)) in hits.iter_mut().zip(car.vehicle.wheel_rays(frame)) {
                 *slot = self
                     .physics
@@ -311,6 +315,7 @@ impl World {
                             normal,
                             grip: surface.grip,
                             rolling: surface.rolling,
+                            road: surface.road,
                         }
                     });
             }

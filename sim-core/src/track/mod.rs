@@ -64,7 +64,11 @@ impl SurfaceKind {
             SurfaceKind::Gravel => (0.5, 12.0),
             SurfaceKind::Wall => (0.6, 1.0),
         };
-        Surface { grip, rolling }
+        Surface {
+            grip,
+            rolling,
+            road: self.is_road(),
+        }
     }
 
     /// Whether a car is "on the road" over this surface.
