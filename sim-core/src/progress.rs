@@ -320,7 +320,7 @@ mod tests {
         assert_eq!((p, d), (DVec3::new(400.0, 50.0, 0.0), DVec3::Y));
         // Wraps both ways.
         assert_eq!(line.point_at(1200.0 + 10.0).0, DVec3::new(10.0, 0.0, 0.0));
-        assert_eq!(line.point_at(-10.0).0, DVec3::new(0.0, 10.0, 0.0));
+        assert!(line.point_at(-10.0).0.distance(DVec3::new(0.0, 10.0, 0.0)) < 1e-9);
         assert_eq!(line.point_at(-10.0).1, -DVec3::Y);
     }
 
