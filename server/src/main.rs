@@ -40,7 +40,7 @@ struct SimArgs {
     /// Car assembly blueprint, e.g. blueprints/CarAssembly1.xml.
     #[arg(long)]
     car: PathBuf,
-    /// idle, accel, brake, coast, skidpad, step-steer or script:FILE.
+    /// idle, accel, brake, coast, skidpad, step-steer, lap (needs --track) or script:FILE.
     #[arg(long)]
     scenario: String,
     /// Ticks to run at 120 Hz (default: the scenario's own).
@@ -56,6 +56,9 @@ struct SimArgs {
     /// startpos00 instead of on flat ground.
     #[arg(long)]
     track: Option<String>,
+    /// Laps for the lap scenario.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    laps: u32,
     /// Move the whole scenario, ground included, to X,Y,Z metres.
     #[arg(long, value_parser = parse_offset, allow_hyphen_values = true)]
     offset: Option<DVec3>,
@@ -207,7 +210,7 @@ fn sim(args: SimArgs) -> Result<()> {
         }
         None => Scenario::from_name(&args.scenario).with_context(|| {
             format!(
-                "unknown scenario `{}` (idle, accel, brake, coast, skidpad, step-steer, script:FILE)",
+                "unknown scenario `{}` (idle, accel, brake, coast, skidpad, step-steer, lap, script:FILE)",
                 args.scenario
             )
         })?,
@@ -230,6 +233,7 @@ fn sim(args: SimArgs) -> Result<()> {
         speed_kmh: args.speed,
         radius: args.radius,
         offset: args.offset.unwrap_or(DVec3::ZERO),
+        laps: args.laps,
     };
     let mut csv = match &args.csv {
         Some(file) => {

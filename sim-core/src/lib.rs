@@ -8,6 +8,7 @@
 //! the browser client all run this same crate.
 
 pub mod aero;
+pub mod autopilot;
 pub mod bench;
 pub mod blueprint;
 pub mod curve;

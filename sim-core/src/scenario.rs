@@ -1,14 +1,18 @@
-//! Headless vehicle-dynamics scenarios on flat ground, as a test engineer runs them:
-//! idle, full-throttle acceleration, braking, coasting, a constant-radius skidpad with a
-//! slow speed ramp, an ISO 7401-style step steer, and scripted inputs from CSV.
+//! Headless vehicle-dynamics scenarios on flat ground or a track, as a test engineer runs
+//! them: idle, full-throttle acceleration, braking, coasting, a constant-radius skidpad with
+//! a slow speed ramp, an ISO 7401-style step steer, scripted inputs from CSV, and laps of a
+//! track's drive line by the [`Autopilot`].
 //!
 //! The drivers here are simple closed-loop controllers (a Stanley lane keeper, pure
-//! pursuit on the skidpad circle, a speed PI) that produce the same [`DriverInput`] a player
-//! would. Nothing here does I/O: the CLI reads scripts and writes telemetry.
+//! pursuit on the skidpad circle, a speed PI, the autopilot) that produce the same
+//! [`DriverInput`] a player would. Nothing here does I/O: the CLI reads scripts and writes
+//! telemetry.
 
+use crate::autopilot::{Autopilot, AutopilotTuning, CarView};
 use crate::blueprint::{Assembly, BUILTIN_CARS, builtin_source, load_assembly};
 use crate::ids::EntityId;
 use crate::input::DriverInput;
+use crate::progress::{DriveLine, LapCounter};
 use crate::telemetry::Telemetry;
 use crate::tick::{TICK_DT, TICK_HZ, Tick};
 use crate::track::Track;
@@ -26,6 +30,8 @@ pub enum Scenario {
     Coast,
     Skidpad,
     StepSteer,
+    /// The autopilot drives [`Config::laps`] laps of the track from `startpos00`.
+    Lap,
     /// Inputs per tick, from [`parse_script`].
     Script(Vec<ScriptRow>),
 }
@@ -40,6 +46,7 @@ impl Scenario {
             "coast" => Scenario::Coast,
             "skidpad" => Scenario::Skidpad,
             "step-steer" => Scenario::StepSteer,
+            "lap" => Scenario::Lap,
             _ => return None,
         })
     }
@@ -52,6 +59,7 @@ impl Scenario {
             Scenario::Coast => "coast",
             Scenario::Skidpad => "skidpad",
             Scenario::StepSteer => "step-steer",
+            Scenario::Lap => "lap",
             Scenario::Script(_) => "script",
         }
     }
@@ -65,6 +73,8 @@ impl Scenario {
             Scenario::Coast => 30,
             Scenario::Skidpad => 150,
             Scenario::StepSteer => 6,
+            // A time limit, not a target: the scenario ends with its last lap.
+            Scenario::Lap => 3600,
             Scenario::Script(rows) => return rows.last().map_or(0, |r| r.tick as u32) + TICK_HZ,
         };
         s * TICK_HZ
@@ -170,6 +180,8 @@ pub struct Config {
     pub offset: DVec3,
     /// Run on this track from `startpos00` instead of on flat ground.
     pub track: Option<Track>,
+    /// Laps the `lap` scenario drives.
+    pub laps: u32,
 }
 
 impl Default for Config {
@@ -181,6 +193,7 @@ impl Default for Config {
             radius: 40.0,
             offset: DVec3::ZERO,
             track: None,
+            laps: 1,
         }
     }
 }
@@ -213,6 +226,9 @@ pub fn run(
             (world, Spawn::on_slot(&track.start_slots[0], initial_speed))
         }
     };
+    if config.scenario == Scenario::Lap && config.track.is_none() {
+        return Err("the lap scenario needs a track (--track NAME)".into());
+    }
     let id = world.spawn(assembly, spawn);
     let ticks = config
         .ticks
@@ -224,7 +240,7 @@ pub fn run(
         world.step();
         let t = Telemetry::capture(&world, id);
         on_tick(&t);
-        if run.observe(&t, tick) {
+        if run.observe(&world, &t, tick) {
             break;
         }
     }
@@ -285,6 +301,20 @@ struct Run {
     lateral: Vec<f32>,
     script_next: usize,
     script_input: DriverInput,
+    lap: Option<LapRun>,
+}
+
+/// The lap scenario's driver and its lap book.
+struct LapRun {
+    pilot: Autopilot,
+    counter: LapCounter,
+    laps: u32,
+    /// Tick each lap ended.
+    lap_ends: Vec<Tick>,
+    /// Ticks with a wheel on grass, gravel or a wall.
+    off_track_ticks: u64,
+    /// Largest distance of the car from the drive line, m.
+    max_line_distance: f64,
 }
 
 /// Steering step of the step-steer test: starts at 1 s, reaches its value in 0.1 s.
@@ -340,6 +370,20 @@ impl Run {
             lateral: Vec::new(),
             script_next: 0,
             script_input: DriverInput::default(),
+            lap: match (&config.scenario, &config.track) {
+                (Scenario::Lap, Some(track)) => {
+                    let line = DriveLine::new(track.drive_line.clone());
+                    Some(LapRun {
+                        counter: LapCounter::new(&line, start),
+                        pilot: Autopilot::for_car(world, id, line, AutopilotTuning::default()),
+                        laps: config.laps.max(1),
+                        lap_ends: Vec::new(),
+                        off_track_ticks: 0,
+                        max_line_distance: 0.0,
+                    })
+                }
+                _ => None,
+            },
         }
     }
 
@@ -420,6 +464,12 @@ impl Run {
                     ..Default::default()
                 }
             }
+            Scenario::Lap => {
+                let view = CarView::of(world, self.id).expect("spawned");
+                self.lap
+                    .as_mut()
+                    .map_or_else(DriverInput::default, |lap| lap.pilot.drive(&view))
+            }
             Scenario::Script(rows) => {
                 let mut input = DriverInput {
                     shift: 0,
@@ -436,7 +486,7 @@ impl Run {
     }
 
     /// Records one tick's telemetry; returns true when the scenario has finished.
-    fn observe(&mut self, t: &Telemetry, tick: Tick) -> bool {
+    fn observe(&mut self, world: &World, t: &Telemetry, tick: Tick) -> bool {
         self.ticks = tick + 1;
         let time = crate::tick::seconds(self.ticks);
         let speed = t.speed();
@@ -481,6 +531,19 @@ impl Run {
             Scenario::StepSteer if time >= STEP_AT => {
                 self.yaw_rates.push(t.yaw_rate);
                 self.lateral.push(t.speed() * t.yaw_rate / GRAVITY);
+            }
+            Scenario::Lap => {
+                let lap = self.lap.as_mut().expect("a lap run");
+                let v = world.vehicle(self.id).expect("spawned");
+                if v.state.wheels.iter().any(|w| w.contact && !w.on_road) {
+                    lap.off_track_ticks += 1;
+                }
+                if lap.counter.update(lap.pilot.line(), t.position) {
+                    lap.lap_ends.push(self.ticks);
+                }
+                let distance = lap.counter.projection().distance;
+                lap.max_line_distance = lap.max_line_distance.max(distance);
+                return lap.lap_ends.len() as u32 >= lap.laps;
             }
             _ => {}
         }
@@ -534,12 +597,35 @@ impl Run {
                 })
             }
             Scenario::StepSteer => self.step_steer_figures(),
+            Scenario::Lap => self.lap_figures(),
             Scenario::Script(_) => json!({}),
         };
         if let (Value::Object(out), Value::Object(extra)) = (&mut out, extra) {
             out.extend(extra);
         }
         out
+    }
+
+    fn lap_figures(&self) -> Value {
+        let Some(lap) = &self.lap else {
+            return json!({});
+        };
+        let seconds = |t: Tick| crate::tick::seconds(t);
+        let times: Vec<f64> = std::iter::once(0)
+            .chain(lap.lap_ends.iter().copied())
+            .collect::<Vec<_>>()
+            .windows(2)
+            .map(|w| seconds(w[1] - w[0]))
+            .collect();
+        json!({
+            "laps": lap.lap_ends.len(),
+            "laps_requested": lap.laps,
+            "lap_times_s": times,
+            "best_lap_s": times.iter().copied().reduce(f64::min),
+            "off_track_s": lap.off_track_ticks as f64 / TICK_HZ as f64,
+            "max_line_distance_m": lap.max_line_distance,
+            "line_length_m": lap.pilot.line().length(),
+        })
     }
 
     fn step_steer_figures(&self) -> Value {

@@ -1,0 +1,439 @@
+//! The autopilot: a driver that follows a track's drive line, for AI opponents, load-test
+//! bots and traffic.
+//!
+//! Steering is pure pursuit on a point a speed-dependent distance ahead along the line, plus
+//! the line's own curvature as feed-forward and a little yaw-rate damping. The target speed
+//! comes from a speed plan made once per line: the corner speed the line's curvature allows
+//! with the car's tyre grip (v² κ = a_lat), then a backward pass so that the car brakes for
+//! a corner in time (v² ≤ v_next² + 2 a_brake ds). Throttle and brake hold that speed, with
+//! a traction control and an ABS that read the wheels' slip ratios, as a car's driver aids
+//! would. The output is a plain [`DriverInput`], exactly what a player sends.
+
+use crate::ids::EntityId;
+use crate::input::DriverInput;
+use crate::progress::{DriveLine, Projection};
+use crate::vehicle::Vehicle;
+use crate::world::{GRAVITY, World};
+use glam::{DVec3, Vec3};
+
+/// How the autopilot drives.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AutopilotTuning {
+    /// Fraction of the tyres' peak lateral friction the speed plan corners with. Raising it
+    /// takes corners faster, closer to the limit.
+    pub cornering_grip: f32,
+    /// Fraction of the tyres' peak longitudinal friction the speed plan brakes with. Raising
+    /// it brakes later.
+    pub braking_grip: f32,
+    /// Pure-pursuit preview, s: the aim point lies this long ahead at the current speed.
+    /// Raising it smooths the steering but cuts corners more.
+    pub lookahead_time: f32,
+    /// Shortest and longest preview distance, m.
+    pub min_lookahead: f32,
+    pub max_lookahead: f32,
+    /// Yaw-rate feedback, steering rad per rad/s by which the car turns slower than the
+    /// pursuit arc asks. Raising it corrects understeer and oversteer harder.
+    pub yaw_gain: f32,
+    /// Integral of the same error, steering rad per rad (the steady understeer the
+    /// kinematic pursuit cannot know). Raising it removes the drift wide in long corners
+    /// sooner.
+    pub yaw_integral: f32,
+    /// The speed plan is read this long ahead of the car, s (pedal and tyre lag).
+    pub speed_preview: f32,
+    /// Throttle and brake per m/s of speed error. Raising it holds the plan tighter and
+    /// jerkier.
+    pub pedal_gain: f32,
+    /// Traction control: throttle is cut above this fraction of the peak slip ratio on a
+    /// driven wheel. Raising it allows more wheelspin.
+    pub traction_slip: f32,
+    /// ABS: brake is eased beyond this fraction of the peak slip ratio. Raising it allows
+    /// deeper locking.
+    pub abs_slip: f32,
+    /// Top speed the plan allows anywhere, m/s.
+    pub max_speed: f32,
+    /// Lateral offset from the drive line, m, positive to the left (for cars side by side).
+    pub lane_offset: f32,
+}
+
+impl Default for AutopilotTuning {
+    fn default() -> Self {
+        AutopilotTuning {
+            cornering_grip: 0.7,
+            braking_grip: 0.45,
+            lookahead_time: 0.5,
+            min_lookahead: 8.0,
+            max_lookahead: 40.0,
+            yaw_gain: 0.05,
+            yaw_integral: 0.1,
+            speed_preview: 0.3,
+            pedal_gain: 0.4,
+            traction_slip: 1.0,
+            abs_slip: 1.0,
+            max_speed: 85.0,
+            lane_offset: 0.0,
+        }
+    }
+}
+
+/// What the autopilot knows of its car, in world terms. A bot builds it from snapshots; in
+/// the simulation [`CarView::of`] reads it from the world.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CarView {
+    /// World position of the body origin, m.
+    pub position: DVec3,
+    /// Unit forward (body +y) and velocity, world axes, m/s.
+    pub forward: Vec3,
+    pub velocity: Vec3,
+    /// Yaw rate about world up, rad/s, positive turning left.
+    pub yaw_rate: f32,
+    /// Largest slip ratio of a driven wheel (positive: spinning up), when known.
+    pub drive_slip: Option<f32>,
+    /// Most negative slip ratio of any wheel (locking), when known.
+    pub brake_slip: Option<f32>,
+}
+
+impl CarView {
+    /// Car `id` as the world has it after its last step.
+    pub fn of(world: &World, id: EntityId) -> Option<CarView> {
+        let frame = world.body_frame(id)?;
+        let v = world.vehicle(id)?;
+        let wheels = v.wheels.iter().zip(&v.state.wheels).zip(&v.drive_share);
+        let (mut drive, mut lock) = (0.0f32, 0.0f32);
+        for ((_, s), &share) in wheels {
+            if !s.contact {
+                continue;
+            }
+            if share > 0.0 {
+                drive = drive.max(s.tyre.slip_ratio);
+            }
+            lock = lock.min(s.tyre.slip_ratio);
+        }
+        Some(CarView {
+            position: world.world_position(id)?,
+            forward: frame.rotation * Vec3::Y,
+            velocity: frame.linvel,
+            yaw_rate: frame.angvel.z,
+            drive_slip: Some(drive),
+            brake_slip: Some(lock),
+        })
+    }
+}
+
+/// The car's constants the autopilot plans with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CarLimits {
+    /// Distance between the front and rear axles, m.
+    pub wheelbase: f32,
+    /// Largest road-wheel steering angle, rad (at input 1).
+    pub max_steer: f32,
+    /// Peak lateral and longitudinal friction coefficients of the tyres (the weakest wheel).
+    pub lateral_mu: f32,
+    pub longitudinal_mu: f32,
+    /// Slip ratio at the longitudinal peak (the smallest among the wheels).
+    pub peak_slip: f32,
+}
+
+impl CarLimits {
+    pub fn of(v: &Vehicle) -> CarLimits {
+        let ys = v.wheels.iter().map(|w| w.suspension.mount.y);
+        let (lo, hi) = ys.fold((f32::MAX, f32::MIN), |(lo, hi), y| (lo.min(y), hi.max(y)));
+        let min =
+            |f: fn(&crate::vehicle::Wheel) -> f32| v.wheels.iter().map(f).fold(f32::MAX, f32::min);
+        CarLimits {
+            wheelbase: (hi - lo).max(0.5),
+            max_steer: v
+                .wheels
+                .iter()
+                .map(|w| w.suspension.max_steer)
+                .fold(0.0, f32::max)
+                .max(1e-3),
+            lateral_mu: min(|w| w.tyre.lateral.peak_mu),
+            longitudinal_mu: min(|w| w.tyre.longitudinal.peak_mu),
+            peak_slip: min(|w| w.tyre.longitudinal.peak_slip),
+        }
+    }
+}
+
+/// Curvature is measured over a chord of about this many metres each side (smooths the
+/// polyline's kinks).
+const CURVATURE_SPAN: f64 = 12.0;
+
+/// A driver for one car on one line.
+#[derive(Clone, Debug)]
+pub struct Autopilot {
+    line: DriveLine,
+    /// Planned speed at each knot, m/s.
+    plan: Vec<f32>,
+    limits: CarLimits,
+    tuning: AutopilotTuning,
+    last: Option<Projection>,
+    /// The yaw-rate integrator's steering, rad.
+    trim: f32,
+}
+
+impl Autopilot {
+    pub fn new(line: DriveLine, limits: CarLimits, tuning: AutopilotTuning) -> Self {
+        let curvature = curvature(&line);
+        let plan = speed_plan(&line, &curvature, &limits, &tuning);
+        Autopilot {
+            line,
+            plan,
+            limits,
+            tuning,
+            last: None,
+            trim: 0.0,
+        }
+    }
+
+    /// For car `id` in `world` (limits read from its vehicle).
+    pub fn for_car(world: &World, id: EntityId, line: DriveLine, tuning: AutopilotTuning) -> Self {
+        let limits = CarLimits::of(world.vehicle(id).expect("a car in the world"));
+        Autopilot::new(line, limits, tuning)
+    }
+
+    pub fn line(&self) -> &DriveLine {
+        &self.line
+    }
+
+    pub fn tuning(&self) -> &AutopilotTuning {
+        &self.tuning
+    }
+
+    /// Planned speed at arc length `s`, m/s (linear between knots).
+    pub fn planned_speed(&self, s: f64) -> f32 {
+        let (i, f) = self.knot_at(s);
+        let n = self.plan.len();
+        self.plan[i] + (self.plan[(i + 1) % n] - self.plan[i]) * f as f32
+    }
+
+    /// The knot at or before `s` and the fraction of the way to the next.
+    fn knot_at(&self, s: f64) -> (usize, f64) {
+        let s = s.rem_euclid(self.line.length());
+        let n = self.line.knots().len();
+        let mut lo = 0;
+        let mut hi = n;
+        while hi - lo > 1 {
+            let mid = (lo + hi) / 2;
+            if self.line.knot_s(mid) <= s {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let next = if lo + 1 == n {
+            self.line.length()
+        } else {
+            self.line.knot_s(lo + 1)
+        };
+        let len = (next - self.line.knot_s(lo)).max(1e-9);
+        (lo, ((s - self.line.knot_s(lo)) / len).clamp(0.0, 1.0))
+    }
+
+    /// The inputs for the next tick.
+    pub fn drive(&mut self, car: &CarView) -> DriverInput {
+        let t = &self.tuning;
+        let projection = match self.last {
+            Some(last) => self.line.project_near(car.position, last),
+            None => self.line.project(car.position),
+        };
+        self.last = Some(projection);
+        let speed = car.velocity.dot(car.forward);
+        let v = speed.max(0.0);
+
+        // Steering: pure pursuit on the aim point, curvature feed-forward, yaw damping.
+        let reach = (t.lookahead_time * v).clamp(t.min_lookahead, t.max_lookahead);
+        let aim = self.point(projection.s + reach as f64);
+        let to = (aim - car.position).as_vec3().truncate();
+        let fwd = car.forward.truncate().normalize_or_zero();
+        let (sin_a, cos_a) = (fwd.perp_dot(to), fwd.dot(to));
+        let alpha = libm::atan2f(sin_a, cos_a);
+        let pursuit = 2.0 * libm::sinf(alpha) / to.length().max(1.0);
+        let wb = self.limits.wheelbase;
+        let max = self.limits.max_steer;
+        let yaw_error = v * pursuit - car.yaw_rate;
+        // Integrate only while moving and not saturated; hold a third of the range at most.
+        if v > 3.0 {
+            self.trim = (self.trim + t.yaw_integral * yaw_error * crate::tick::TICK_DT)
+                .clamp(-max / 3.0, max / 3.0);
+        }
+        let delta = libm::atanf(wb * pursuit) + t.yaw_gain * yaw_error + self.trim;
+        let steering = (delta / max).clamp(-1.0, 1.0);
+
+        // Speed: the plan a little ahead, held by throttle or brake.
+        let target = self.planned_speed(projection.s + (t.speed_preview * v) as f64);
+        let error = target - speed;
+        let mut throttle = (t.pedal_gain * error + 0.1).clamp(0.0, 1.0);
+        let mut brake = (-t.pedal_gain * (error + 0.5)).clamp(0.0, 1.0);
+        let peak = self.limits.peak_slip;
+        if let Some(slip) = car.drive_slip {
+            let over = slip / (t.traction_slip * peak);
+            if over > 0.7 {
+                throttle *= ((1.0 - over) / 0.3).clamp(0.0, 1.0);
+            }
+        }
+        if let Some(slip) = car.brake_slip {
+            let over = -slip / (t.abs_slip * peak);
+            if over > 0.7 {
+                brake *= ((1.0 - over) / 0.3).clamp(0.2, 1.0);
+            }
+        }
+        DriverInput {
+            steering,
+            throttle,
+            brake,
+            ..Default::default()
+        }
+    }
+
+    /// The point `s` metres along the line, moved sideways by the lane offset.
+    fn point(&self, s: f64) -> DVec3 {
+        let (p, dir) = self.line.point_at(s);
+        let left = DVec3::new(-dir.y, dir.x, 0.0).normalize_or_zero();
+        p + left * self.tuning.lane_offset as f64
+    }
+}
+
+/// Signed curvature at every knot from the turn between chords about
+/// [`CURVATURE_SPAN`] metres long either side.
+fn curvature(line: &DriveLine) -> Vec<f32> {
+    let knots = line.knots();
+    let n = knots.len();
+    let len = line.length();
+    (0..n)
+        .map(|i| {
+            let s = line.knot_s(i);
+            let (back, _) = line.point_at(s - CURVATURE_SPAN);
+            let (ahead, _) = line.point_at(s + CURVATURE_SPAN);
+            let (a, b) = ((knots[i] - back).truncate(), (ahead - knots[i]).truncate());
+            let turn = libm::atan2(a.perp_dot(b), a.dot(b));
+            let arc = (a.length() + b.length()).min(len).max(1e-6);
+            (2.0 * turn / arc) as f32
+        })
+        .collect()
+}
+
+/// Corner speeds from curvature and grip, then braking zones by a backward pass around the
+/// closed line (twice, so the zone before knot 0 is found too). Braking in a corner gets
+/// only what the friction ellipse leaves beside the cornering force.
+fn speed_plan(
+    line: &DriveLine,
+    curvature: &[f32],
+    limits: &CarLimits,
+    tuning: &AutopilotTuning,
+) -> Vec<f32> {
+    let a_lat = tuning.cornering_grip * limits.lateral_mu * GRAVITY;
+    let a_brake = tuning.braking_grip * limits.longitudinal_mu * GRAVITY;
+    let mut plan: Vec<f32> = curvature
+        .iter()
+        .map(|k| {
+            libm::sqrtf(a_lat / k.abs().max(1e-6))
+                .min(tuning.max_speed)
+                .max(5.0)
+        })
+        .collect();
+    let n = plan.len();
+    let ds = |i: usize| {
+        let next = if i + 1 == n {
+            line.length()
+        } else {
+            line.knot_s(i + 1)
+        };
+        (next - line.knot_s(i)) as f32
+    };
+    let a_lat_peak = limits.lateral_mu * GRAVITY;
+    for _ in 0..2 {
+        for i in (0..n).rev() {
+            let next = plan[(i + 1) % n];
+            let used = (next * next * curvature[i].abs() / a_lat_peak).min(1.0);
+            let a = a_brake * libm::sqrtf(1.0 - used * used).max(0.1);
+            let reachable = libm::sqrtf(next * next + 2.0 * a * ds(i));
+            plan[i] = plan[i].min(reachable);
+        }
+    }
+    plan
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn circle(radius: f64, knots: usize) -> DriveLine {
+        DriveLine::new(
+            (0..knots)
+                .map(|k| {
+                    let a = k as f64 / knots as f64 * std::f64::consts::TAU;
+                    DVec3::new(radius * libm::cos(a), radius * libm::sin(a), 0.0)
+                })
+                .collect(),
+        )
+    }
+
+    fn limits() -> CarLimits {
+        CarLimits {
+            wheelbase: 2.5,
+            max_steer: 0.3,
+            lateral_mu: 1.0,
+            longitudinal_mu: 1.0,
+            peak_slip: 0.15,
+        }
+    }
+
+    #[test]
+    fn curvature_of_a_circle_is_one_over_its_radius() {
+        // Counter-clockwise: turning left, positive.
+        let k = curvature(&circle(50.0, 200));
+        for c in k {
+            assert!((c - 0.02).abs() < 2e-4, "{c}");
+        }
+    }
+
+    #[test]
+    fn corner_speed_follows_the_grip() {
+        // v = sqrt(0.7 · 1.0 · 9.81 · 50) = 18.53 m/s on a 50 m circle.
+        let pilot = Autopilot::new(circle(50.0, 200), limits(), AutopilotTuning::default());
+        let v = pilot.planned_speed(10.0);
+        assert!((v - 18.53).abs() < 0.1, "{v}");
+    }
+
+    #[test]
+    fn the_plan_brakes_before_a_corner() {
+        // A 1 km straight then a hairpin: speed falls as v² = v_c² + 2 a d approaching it.
+        let mut knots: Vec<DVec3> = (0..=100)
+            .map(|k| DVec3::new(k as f64 * 10.0, 0.0, 0.0))
+            .collect();
+        for k in 1..20 {
+            let a = -std::f64::consts::FRAC_PI_2 + k as f64 / 20.0 * std::f64::consts::PI;
+            knots.push(DVec3::new(
+                1000.0 + 20.0 * libm::cos(a),
+                20.0 + 20.0 * libm::sin(a),
+                0.0,
+            ));
+        }
+        knots.extend(
+            (0..=100)
+                .rev()
+                .map(|k| DVec3::new(k as f64 * 10.0, 40.0, 0.0)),
+        );
+        for k in 1..20 {
+            let a = std::f64::consts::FRAC_PI_2 + k as f64 / 20.0 * std::f64::consts::PI;
+            knots.push(DVec3::new(
+                20.0 * libm::cos(a),
+                20.0 + 20.0 * libm::sin(a),
+                0.0,
+            ));
+        }
+        let line = DriveLine::new(knots);
+        let pilot = Autopilot::new(line, limits(), AutopilotTuning::default());
+        let corner = pilot.planned_speed(1000.0 + 31.4);
+        let a_brake = 0.45 * 9.81;
+        for d in [100.0f32, 200.0, 300.0] {
+            let v = pilot.planned_speed(1000.0 - d as f64);
+            let expected = (corner * corner + 2.0 * a_brake * d).sqrt().min(85.0);
+            assert!(
+                (v - expected).abs() < 0.05 * expected,
+                "{d} m before: {v} vs {expected}"
+            );
+        }
+        assert!(pilot.planned_speed(500.0) <= 85.0);
+    }
+}
