@@ -164,7 +164,16 @@ impl World {
                 );
                 chunks.entry(key).or_default().push(*t);
             }
-            for triangles in chunks.values() {
+            for (&(cx, cy), triangles) in &chunks {
+                // Vertices relative to the chunk's corner, a whole number of metres: small
+                // numbers keep f32's micrometres however far the chunk lies from the
+                // origin, and the body's translation stays exact through every rebase.
+                let corner = WorldPosition::from_world(DVec3::new(
+                    cx as f64 * CHUNK_SIZE,
+                    cy as f64 * CHUNK_SIZE,
+                    0.0,
+                ));
+                let corner_world = corner.to_world();
                 let mut remap: BTreeMap<u32, u32> = BTreeMap::new();
                 let mut vertices = Vec::new();
                 let indices: Vec<[u32; 3]> = triangles
@@ -172,8 +181,7 @@ impl World {
                     .map(|t| {
                         t.map(|i| {
                             *remap.entry(i).or_insert_with(|| {
-                                let p = WorldPosition::from_world(mesh.vertices[i as usize]);
-                                vertices.push(p.relative_to(self.origin));
+                                vertices.push((mesh.vertices[i as usize] - corner_world).as_vec3());
                                 vertices.len() as u32 - 1
                             })
                         })
@@ -183,7 +191,10 @@ impl World {
                     .map_err(|e| format!("{} mesh: {e}", mesh.surface.name()))?
                     .friction(0.8)
                     .user_data(surface_id);
-                let (body, _) = self.physics.insert(RigidBodyBuilder::fixed(), collider);
+                let (body, _) = self.physics.insert(
+                    RigidBodyBuilder::fixed().translation(corner.relative_to(self.origin)),
+                    collider,
+                );
                 self.statics.push(body);
                 colliders += 1;
             }
