@@ -18,6 +18,7 @@ pub mod gearbox;
 pub mod ids;
 pub mod input;
 pub mod progress;
+pub mod race;
 pub mod scenario;
 pub mod suspension;
 pub mod telemetry;

@@ -212,6 +212,11 @@ impl LapCounter {
     pub fn projection(&self) -> Projection {
         self.last
     }
+
+    /// Length of one sector, m: progress is credited in steps of this.
+    pub fn sector_length(&self) -> f64 {
+        self.sector_length
+    }
 }
 
 #[cfg(test)]
