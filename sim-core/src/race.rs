@@ -55,7 +55,8 @@ pub struct RaceRules {
     /// From the race's creation to Go, ticks. Raising it gives players longer on the grid.
     pub countdown: Tick,
     /// After the winner finishes, how long the others have to take the flag, ticks. Raising
-    /// it lets slower cars finish instead of being classified as still running.
+    /// it lets slower cars finish instead of being classified as still running. The default
+    /// lets a hatch on the ring (a 96 s lap) finish the lap it is on when a 917 wins.
     pub finish_timeout: Tick,
     /// Below this speed a racing car counts as standing, m/s. Raising it resets cars that
     /// are merely crawling.
@@ -95,7 +96,7 @@ impl Default for RaceRules {
         RaceRules {
             laps: 3,
             countdown: 3 * HZ,
-            finish_timeout: 60 * HZ,
+            finish_timeout: 120 * HZ,
             stuck_speed: 1.0,
             stuck_time: 5 * HZ,
             upside_down_up: 0.3,

@@ -1,5 +1,6 @@
-//! `cargo xtask bench`: the criterion tick benchmark, then the cost of a tick natively and in
-//! WASM side by side (the design's target: WASM within 2x native, with the same digest).
+//! `cargo xtask bench`: the criterion tick benchmark, the cost of a tick natively and in
+//! WASM side by side (the design's target: WASM within 2x native, with the same digest), and
+//! the cost of a race tick on the ring (autopilots, race rules and collisions included).
 
 use crate::{Workspace, capture, cargo_step, step, wasm};
 use anyhow::{Context, Result, bail};
@@ -9,6 +10,18 @@ use std::ffi::OsStr;
 
 /// Fleet sizes for the native-vs-WASM table; both timing programs get them as arguments.
 const FLEET_SIZES: [&str; 3] = ["1", "8", "64"];
+
+/// Race sizes for the race tick table.
+const RACE_SIZES: [&str; 2] = ["16", "64"];
+
+/// What `race_timing` prints per race size.
+#[derive(Deserialize)]
+struct RaceTiming {
+    cars: u32,
+    median_us_per_tick: f64,
+    p99_us_per_tick: f64,
+    us_per_car_tick: f64,
+}
 
 /// What `tick_timing` and `bench.mjs` print per fleet size.
 #[derive(Deserialize)]
@@ -87,6 +100,35 @@ pub fn run(ws: &Workspace) -> Result<()> {
             } else {
                 "DIFFERS"
             }
+        );
+    }
+
+    let mut race = vec![
+        "run",
+        "--release",
+        "-p",
+        "sim-core",
+        "--example",
+        "race_timing",
+        "--",
+    ];
+    race.extend(RACE_SIZES);
+    let mut printed = String::new();
+    step(&format!("cargo {}", race.join(" ")), || {
+        printed = capture(&mut ws.cargo(&race))?;
+        Ok(())
+    })?;
+    println!("\nrace tick on the ring, 30 s of racing after the start (native release build)");
+    println!(
+        "{:>5} {:>17} {:>14} {:>19}",
+        "cars", "median µs/tick", "p99 µs/tick", "median µs/car/tick"
+    );
+    for line in printed.lines().filter(|l| !l.trim().is_empty()) {
+        let t: RaceTiming = serde_json::from_str(line)
+            .with_context(|| format!("race_timing printed {line:?}"))?;
+        println!(
+            "{:>5} {:>17.2} {:>14.2} {:>19.3}",
+            t.cars, t.median_us_per_tick, t.p99_us_per_tick, t.us_per_car_tick
         );
     }
     Ok(())
