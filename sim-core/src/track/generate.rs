@@ -10,6 +10,9 @@ use super::{StartSlot, SurfaceKind, SurfaceMesh, Track};
 use glam::{DVec2, DVec3};
 use serde::Deserialize;
 
+/// The narrowest apron laid where a corner leaves no room, m (keeps its triangles sound).
+const MIN_APRON: f64 = 2.0;
+
 /// A track source file.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -33,6 +36,15 @@ pub struct TrackSource {
     /// Height of the walls beyond the run-off, m (0: none).
     #[serde(default = "default_wall")]
     pub wall: f64,
+    /// Thickness of the walls, m: a closed prism (inner face, top, outer face), so the
+    /// chassis meets a solid and not a single sheet it can slip through. Default 0.5.
+    #[serde(default = "default_wall_thickness")]
+    pub wall_thickness: f64,
+    /// Width of the level grass laid outside each wall, m, so that a car that does get
+    /// over lands on ground instead of falling forever. Narrowed on the inside of tight
+    /// corners so it never folds over itself. Default 30.
+    #[serde(default = "default_apron")]
+    pub apron: f64,
     /// Kerbs are laid where the centreline's curvature exceeds this, 1/m.
     #[serde(default = "default_kerb_curvature")]
     pub kerb_curvature: f64,
@@ -80,6 +92,12 @@ fn default_runoff() -> f64 {
 }
 fn default_wall() -> f64 {
     1.2
+}
+fn default_wall_thickness() -> f64 {
+    0.5
+}
+fn default_apron() -> f64 {
+    30.0
 }
 fn default_kerb_curvature() -> f64 {
     1.0 / 250.0
@@ -285,9 +303,58 @@ fn build_circuit(src: &TrackSource) -> Track {
             );
             if src.wall > 0.0 {
                 let (oa, ob) = (ga + src.runoff, gb + src.runoff);
+                let t = src.wall_thickness;
                 let (pa, pb) = (at(a, side * oa, 0.0), at(b, side * ob, 0.0));
-                let up = DVec3::Z * src.wall;
-                out.quad(SurfaceKind::Wall, [pa, pb, pb + up, pa + up]);
+                let (qa, qb) = (at(a, side * (oa + t), 0.0), at(b, side * (ob + t), 0.0));
+                // The top is level across the wall, at its height above the inner foot.
+                let top = |p: DVec3, q: DVec3| DVec3::new(q.x, q.y, p.z + src.wall);
+                let (ta, tb) = (pa + DVec3::Z * src.wall, pb + DVec3::Z * src.wall);
+                let (ua, ub) = (top(pa, qa), top(pb, qb));
+                // Each face listed so that it faces out of the wall (the left wall's
+                // inner face looks right, toward the road): flip them for the right wall.
+                let faces = [[pa, pb, tb, ta], [ta, tb, ub, ua], [ua, ub, qb, qa]];
+                for q in faces {
+                    out.quad(
+                        SurfaceKind::Wall,
+                        if side > 0.0 {
+                            q
+                        } else {
+                            [q[0], q[3], q[2], q[1]]
+                        },
+                    );
+                }
+                if src.apron > 0.0 {
+                    // Level, at the foot of the wall; on the inside of a corner no wider
+                    // than reaches 90 % of the way to its centre, so it never folds.
+                    let width = |k: usize, from: f64| {
+                        let c = samples[k % m].curvature * side;
+                        let room = if c > 0.0 {
+                            0.9 / c - from
+                        } else {
+                            f64::INFINITY
+                        };
+                        src.apron.min(room).max(MIN_APRON)
+                    };
+                    let level = |k: usize, s: f64, z: f64| {
+                        let p = at(k, side * s, 0.0);
+                        DVec3::new(p.x, p.y, z)
+                    };
+                    let (fa, fb) = (oa + t, ob + t);
+                    let q = [
+                        qa,
+                        qb,
+                        level(b, fb + width(b, fb), qb.z),
+                        level(a, fa + width(a, fa), qa.z),
+                    ];
+                    out.quad(
+                        SurfaceKind::Grass,
+                        if side > 0.0 {
+                            q
+                        } else {
+                            [q[0], q[3], q[2], q[1]]
+                        },
+                    );
+                }
             }
         }
     }
