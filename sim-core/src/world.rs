@@ -6,6 +6,7 @@
 //! bodies and resolves collisions.
 
 use crate::blueprint::Assembly;
+use crate::blueprint::ColliderBlueprint;
 use crate::digest::Digest;
 use crate::ids::{EntityId, IdDatabase};
 use crate::input::DriverInput;
@@ -16,8 +17,8 @@ use crate::vehicle::{BodyFrame, GroundHit, MAX_WHEELS, Vehicle};
 use crate::world_space::{CELL_SIZE, WorldPosition};
 use glam::{DVec3, IVec3, Quat, Vec3};
 use rapier3d::prelude::{
-    ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, QueryFilter, Ray, RigidBody,
-    RigidBodyBuilder, RigidBodyHandle,
+    CoefficientCombineRule, ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, Pose,
+    QueryFilter, Ray, RigidBody, RigidBodyBuilder, RigidBodyHandle, TriMeshFlags,
 };
 use std::collections::BTreeMap;
 
@@ -32,6 +33,18 @@ const GROUND_HALF_SIZE: f32 = 4.0 * CELL_SIZE;
 /// triangles in one chunk make one rapier trimesh with its own BVH, so a wheel's ray only
 /// descends into the chunks its box overlaps.
 pub const CHUNK_SIZE: f64 = 256.0;
+
+/// How the friction and restitution of two touching colliders combine, on every collider
+/// the world makes: the smaller value wins. A wall is then as slippery and as dead as its
+/// surface says whichever car slides along it, a car's soft body is not made bouncy by a
+/// hard wall, and two cars take the less grippy and less bouncy of their two bodies.
+/// (Rapier's default, the mean, would let a grippy chassis make a slippery wall grip.)
+const COMBINE_RULE: CoefficientCombineRule = CoefficientCombineRule::Min;
+
+/// How far ahead of a chassis rapier's soft CCD looks for contacts, m: a tick's travel at
+/// 300 km/h (0.7 m) and some. Two cars closing at 40 m/s meet 0.33 m apart from one tick to
+/// the next; with contacts found only once they touch, they sank 13 cm into each other.
+const SOFT_CCD_PREDICTION: f32 = 1.0;
 
 /// A road surface: what a tyre finds under it.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -76,6 +89,8 @@ impl Spawn {
 
 struct Car {
     vehicle: Vehicle,
+    /// The vehicle as built, before settling: what `reset_car` starts again from.
+    fresh: Vehicle,
     body: RigidBodyHandle,
 }
 
@@ -142,6 +157,8 @@ impl World {
             RigidBodyBuilder::fixed().translation(Vec3::new(0.0, 0.0, z - 1.0)),
             ColliderBuilder::cuboid(GROUND_HALF_SIZE, GROUND_HALF_SIZE, 1.0)
                 .friction(0.8)
+                .friction_combine_rule(COMBINE_RULE)
+                .restitution_combine_rule(COMBINE_RULE)
                 .user_data(surface_id),
         );
         self.ground = Some((body, z));
@@ -155,6 +172,7 @@ impl World {
         for mesh in &track.meshes {
             let surface_id = self.surfaces.len() as u128;
             self.surfaces.push(mesh.surface.surface());
+            let contact = mesh.surface.contact();
             let mut chunks: BTreeMap<(i64, i64), Vec<[u32; 3]>> = BTreeMap::new();
             for t in &mesh.triangles {
                 let c = t.iter().map(|&i| mesh.vertices[i as usize]).sum::<DVec3>() / 3.0;
@@ -179,10 +197,19 @@ impl World {
                         })
                     })
                     .collect();
-                let collider = ColliderBuilder::trimesh(vertices, indices)
-                    .map_err(|e| format!("{} mesh: {e}", mesh.surface.name()))?
-                    .friction(0.8)
-                    .user_data(surface_id);
+                // Without the adjacent faces' normals a box sliding along a wall catches
+                // the edges between its triangles and is kicked up and over it.
+                let collider = ColliderBuilder::trimesh_with_flags(
+                    vertices,
+                    indices,
+                    TriMeshFlags::FIX_INTERNAL_EDGES,
+                )
+                .map_err(|e| format!("{} mesh: {e}", mesh.surface.name()))?
+                .friction(contact.friction)
+                .restitution(contact.restitution)
+                .friction_combine_rule(COMBINE_RULE)
+                .restitution_combine_rule(COMBINE_RULE)
+                .user_data(surface_id);
                 let (body, _) = self.physics.insert(RigidBodyBuilder::fixed(), collider);
                 self.statics.push(body);
                 colliders += 1;
@@ -211,35 +238,82 @@ impl World {
         let mut parts = vec!["Body"];
         parts.extend(assembly.wheels.iter().map(|w| w.name.as_str()));
         let ids = self.ids.create_ids(group, &parts);
-        let mut vehicle = Vehicle::new(assembly, &ids, self.tuning);
-        let height = vehicle.settle_on_flat_ground(GRAVITY, spawn.speed);
-        let rotation = Quat::from_rotation_z(spawn.heading);
-        let ground = spawn.position.relative_to(self.origin);
-        let translation = ground + Vec3::Z * height;
-        let forward = rotation * Vec3::Y;
-        let col = &assembly.car.collider;
+        let fresh = Vehicle::new(assembly, &ids, self.tuning);
+        let vehicle = fresh.clone();
         let body = RigidBodyBuilder::dynamic()
-            .translation(translation)
-            .rotation(rotation.to_scaled_axis())
-            .linvel(forward * spawn.speed)
+            // A car covers 0.7 m a tick at 300 km/h: without CCD it can pass a wall (a 917
+            // at 270 km/h went through the ring's wall and fell out of the world).
+            .ccd_enabled(true)
+            .soft_ccd_prediction(SOFT_CCD_PREDICTION)
             .can_sleep(false)
             .additional_mass_properties(MassProperties::new(
                 vehicle.centre_of_mass,
                 vehicle.mass,
                 vehicle.inertia,
             ));
-        let collider = ColliderBuilder::cuboid(
-            col.half_extents[0],
-            col.half_extents[1],
-            col.half_extents[2],
-        )
-        .translation(Vec3::from_array(col.offset))
-        .density(0.0)
-        .friction(col.friction)
-        .restitution(col.restitution);
+        let collider = chassis_collider(&assembly.car.collider)
+            .density(0.0)
+            .friction(assembly.car.collider.friction)
+            .restitution(assembly.car.collider.restitution)
+            .friction_combine_rule(COMBINE_RULE)
+            .restitution_combine_rule(COMBINE_RULE);
         let (body, _): (RigidBodyHandle, ColliderHandle) = self.physics.insert(body, collider);
-        self.cars.push(Car { vehicle, body });
+        // Rapier would fold the collider and the additional mass in only at the next step,
+        // so the first tick's vehicle model would see the collider's centre as the centre
+        // of mass; do it now.
+        self.physics.bodies[body].recompute_mass_properties_from_colliders(&self.physics.colliders);
+        self.cars.push(Car {
+            vehicle,
+            fresh,
+            body,
+        });
+        let index = self.cars.len() - 1;
+        self.place(index, spawn);
         ids[0]
+    }
+
+    /// Puts car `id` back at `spawn` as [`World::spawn`] would: settled on its springs,
+    /// facing the heading at the forward speed, not turning, with its engine, gearbox,
+    /// wheels and tyres as at spawn. The driver's input is kept. Returns false for an
+    /// unknown id.
+    pub fn reset_car(&mut self, id: EntityId, spawn: Spawn) -> bool {
+        let Some(index) = self.car_index(id) else {
+            return false;
+        };
+        let car = &mut self.cars[index];
+        let input = car.vehicle.input;
+        car.vehicle = car.fresh.clone();
+        car.vehicle.input = input;
+        self.place(index, spawn);
+        true
+    }
+
+    /// Settles car `index`'s vehicle at `spawn` and puts its body there at rest but for the
+    /// forward speed: the one placement `spawn` and `reset_car` share.
+    fn place(&mut self, index: usize, spawn: Spawn) {
+        let car = &mut self.cars[index];
+        let height = car.vehicle.settle_on_flat_ground(GRAVITY, spawn.speed);
+        let rotation = Quat::from_rotation_z(spawn.heading);
+        let translation = spawn.position.relative_to(self.origin) + Vec3::Z * height;
+        let rb = &mut self.physics.bodies[car.body];
+        rb.set_position(Pose::from_parts(translation, rotation), true);
+        rb.set_linvel(rotation * Vec3::Y * spawn.speed, true);
+        rb.set_angvel(Vec3::ZERO, true);
+        rb.reset_forces(false);
+        rb.reset_torques(false);
+    }
+
+    /// Gives car `id`'s body an instant push: `linear` N·s through its centre of mass and
+    /// `angular` N·m·s about it, in the physics frame (a scripted shove, or a test rolling
+    /// a car over). Returns false for an unknown id.
+    pub fn apply_impulse(&mut self, id: EntityId, linear: Vec3, angular: Vec3) -> bool {
+        let Some(index) = self.car_index(id) else {
+            return false;
+        };
+        let rb = &mut self.physics.bodies[self.cars[index].body];
+        rb.apply_impulse(linear, true);
+        rb.apply_torque_impulse(angular, true);
+        true
     }
 
     fn car_index(&self, id: EntityId) -> Option<usize> {
@@ -385,6 +459,23 @@ impl World {
             car.vehicle.digest(&mut d);
         }
         d.finish()
+    }
+}
+
+/// The chassis shape of a blueprint: its convex hull when it has one, else its box.
+fn chassis_collider(col: &ColliderBlueprint) -> ColliderBuilder {
+    let cuboid = || {
+        let [x, y, z] = col.half_extents;
+        ColliderBuilder::cuboid(x, y, z).translation(Vec3::from_array(col.offset))
+    };
+    match &col.hull {
+        Some(points) => {
+            let points: Vec<Vec3> = points.iter().map(|&p| Vec3::from_array(p)).collect();
+            // The loader has rejected flat and short point sets, so this only falls back
+            // for a blueprint built by hand; the box is then the hull's bounding box.
+            ColliderBuilder::convex_hull(&points).unwrap_or_else(cuboid)
+        }
+        None => cuboid(),
     }
 }
 

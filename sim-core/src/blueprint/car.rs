@@ -558,31 +558,174 @@ fn collider_of(
         return ColliderBlueprint {
             half_extents: default_half,
             offset: default_offset,
+            hull: None,
             friction: defaults::COLLIDER_FRICTION,
             restitution: defaults::COLLIDER_RESTITUTION,
         };
     };
     ctx.check_attributes(
         node,
-        &["halfextents", "vOffset_VRF", "friction", "restitution"],
+        &[
+            "halfextents",
+            "points",
+            "vOffset_VRF",
+            "friction",
+            "restitution",
+        ],
     );
     ctx.children(node, &[]);
-    let half = ctx.req_vec3(node, "halfextents", Range::Positive);
-    let offset = ctx
-        .opt_vec3(node, "vOffset_VRF", Range::Any)
-        .or(default_offset);
     let friction = ctx
         .opt_f32(node, "friction", Range::NonNegative)
         .or(defaults::COLLIDER_FRICTION);
     let restitution = ctx
         .opt_f32(node, "restitution", Range::Within(0.0, 1.0))
         .or(defaults::COLLIDER_RESTITUTION);
+    let (half_extents, offset, hull) = match node.attribute_node("points") {
+        Some(points) => {
+            // The points are VRF positions: a box size or a shift would mean nothing.
+            for name in ["halfextents", "vOffset_VRF"] {
+                if let Some(attr) = node.attribute_node(name) {
+                    ctx.error_at(
+                        Ctx::at_value(&attr),
+                        format!(
+                            "<Collider> has `points` (a convex hull in the VRF), so `{name}` \
+                             must be left out"
+                        ),
+                    );
+                }
+            }
+            match hull_points(ctx, &points) {
+                Some(hull) => {
+                    let (lo, hi) =
+                        hull.iter()
+                            .fold(([f32::MAX; 3], [f32::MIN; 3]), |(lo, hi), p| {
+                                (
+                                    std::array::from_fn(|i| lo[i].min(p[i])),
+                                    std::array::from_fn(|i| hi[i].max(p[i])),
+                                )
+                            });
+                    (
+                        std::array::from_fn(|i| (hi[i] - lo[i]) / 2.0),
+                        std::array::from_fn(|i| (hi[i] + lo[i]) / 2.0),
+                        Some(hull),
+                    )
+                }
+                None => (default_half, default_offset, None),
+            }
+        }
+        None => {
+            let half = ctx.req_vec3(node, "halfextents", Range::Positive);
+            let offset = ctx
+                .opt_vec3(node, "vOffset_VRF", Range::Any)
+                .or(default_offset);
+            (
+                half.unwrap_or(default_half),
+                offset.unwrap_or(default_offset),
+                None,
+            )
+        }
+    };
     ColliderBlueprint {
-        half_extents: half.unwrap_or(default_half),
-        offset: offset.unwrap_or(default_offset),
+        half_extents,
+        offset,
+        hull,
         friction: friction.unwrap_or(0.0),
         restitution: restitution.unwrap_or(0.0),
     }
+}
+
+/// `points="x y z, x y z, ..."` of a `<Collider>`: at least 4 finite points, comma
+/// separated, that span a volume (not all in one plane, within
+/// [`defaults::HULL_MIN_THICKNESS`]).
+fn hull_points(ctx: &mut Ctx, attr: &roxmltree::Attribute) -> Option<Vec<Vrf>> {
+    let value = attr.value();
+    let mut points = Vec::new();
+    let mut ok = true;
+    let mut start = 0;
+    for group in value.split(',') {
+        let at = start;
+        start += group.len() + 1;
+        let toks = tokens(group);
+        if toks.len() != 3 {
+            ctx.error_at(
+                ctx.at_value_offset(attr, at + toks.first().map_or(0, |t| t.0)),
+                format!(
+                    "`points` of <Collider>: a point is 3 numbers `x y z`, found {} in `{}` \
+                     (points are separated by commas)",
+                    toks.len(),
+                    shown(group)
+                ),
+            );
+            ok = false;
+            continue;
+        }
+        let mut p = [0.0; 3];
+        for (slot, (offset, tok)) in p.iter_mut().zip(toks) {
+            match parse_number(tok) {
+                Ok(v) => *slot = v,
+                Err(why) => {
+                    ctx.error_at(
+                        ctx.at_value_offset(attr, at + offset),
+                        format!("`points` of <Collider>: {why}"),
+                    );
+                    ok = false;
+                }
+            }
+        }
+        points.push(p);
+    }
+    if !ok {
+        return None;
+    }
+    if points.len() < 4 {
+        ctx.error_at(
+            Ctx::at_value(attr),
+            format!(
+                "`points` of <Collider> needs at least 4 points for a convex hull, found {}",
+                points.len()
+            ),
+        );
+        return None;
+    }
+    let thickness = hull_thickness(&points);
+    if thickness < defaults::HULL_MIN_THICKNESS as f64 {
+        ctx.error_at(
+            Ctx::at_value(attr),
+            format!(
+                "`points` of <Collider> lie in one plane (they span {thickness:.4} m out of \
+                 it); a convex hull needs points that enclose a volume"
+            ),
+        );
+        return None;
+    }
+    Some(points)
+}
+
+/// How far the points reach out of the plane through the widest triangle they make
+/// (found greedily: farthest point, then farthest from that line, then from that plane), m.
+fn hull_thickness(points: &[Vrf]) -> f64 {
+    use glam::DVec3;
+    let p: Vec<DVec3> = points
+        .iter()
+        .map(|v| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64))
+        .collect();
+    let farthest = |f: &dyn Fn(DVec3) -> f64| p.iter().copied().map(f).fold(0.0, f64::max);
+    let pick = |f: &dyn Fn(DVec3) -> f64| {
+        p.iter()
+            .copied()
+            .max_by(|a, b| f(*a).total_cmp(&f(*b)))
+            .unwrap_or(DVec3::ZERO)
+    };
+    let a = p[0];
+    let b = pick(&|q| q.distance(a));
+    let line = (b - a).normalize_or_zero();
+    let off_line = |q: DVec3| (q - a).reject_from_normalized(line).length();
+    let c = pick(&off_line);
+    let normal = (b - a).cross(c - a).normalize_or_zero();
+    if normal == DVec3::ZERO {
+        return 0.0;
+    }
+    farthest(&|q| (q - a).dot(normal).abs())
 }
 
 fn suspension(ctx: &mut Ctx, node: Node) -> Vec<PrismaticBlueprint> {

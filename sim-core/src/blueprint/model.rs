@@ -161,6 +161,8 @@ pub mod defaults {
     /// Chassis collider friction and restitution.
     pub const COLLIDER_FRICTION: f32 = 0.5;
     pub const COLLIDER_RESTITUTION: f32 = 0.1;
+    /// A convex-hull collider's points must span at least this far out of every plane, m.
+    pub const HULL_MIN_THICKNESS: f32 = 0.01;
     /// Bump stop as a fraction of `SpringLength`.
     pub const MIN_LENGTH_FRACTION: f32 = 0.25;
     /// Tyre damping as time constants, s: damping = this · stiffness.
@@ -214,15 +216,21 @@ pub struct AeroBlueprint {
     pub air_density: f32,
 }
 
-/// Extension `<Collider halfextents [vOffset_VRF] [friction] [restitution]>`: the chassis box
-/// used for car-car and car-wall contacts.
+/// Extension `<Collider halfextents|points [vOffset_VRF] [friction] [restitution]>`: the
+/// chassis shape used for car-car and car-wall contacts, a box or a convex hull.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ColliderBlueprint {
     /// `halfextents`, m, along VRF x, y, z. Each > 0. Default: x = max |mount x| + 0.1,
-    /// y = max |mount y| + 0.6, z = 0.35.
+    /// y = max |mount y| + 0.6, z = 0.35. With `points`, the half size of the hull's
+    /// bounding box.
     pub half_extents: Vrf,
-    /// `vOffset_VRF`, m: box centre. Default `0 0 0.15`.
+    /// `vOffset_VRF`, m: box centre. Default `0 0 0.15`. With `points`, the centre of the
+    /// hull's bounding box.
     pub offset: Vrf,
+    /// `points="x y z, x y z, ..."`, m, in the VRF: the chassis is the convex hull of
+    /// these points instead of the box. At least 4, not all in one plane; `halfextents`
+    /// and `vOffset_VRF` are not given with it. Default: none (the box).
+    pub hull: Option<Vec<Vrf>>,
     /// `friction`, unit-less. Default 0.5.
     pub friction: f32,
     /// `restitution`, unit-less, in [0, 1]. Default 0.1.

@@ -71,10 +71,37 @@ impl SurfaceKind {
         }
     }
 
+    /// How the chassis meets this surface when a car hits or scrapes it (the tyres use
+    /// [`SurfaceKind::surface`]). Walls are slippery and dead, so a car glances off one
+    /// and slides along it instead of being caught or thrown back; the ground keeps the
+    /// friction it always had.
+    pub fn contact(self) -> Contact {
+        match self {
+            SurfaceKind::Wall => Contact {
+                friction: 0.3,
+                restitution: 0.2,
+            },
+            _ => Contact {
+                friction: 0.8,
+                restitution: 0.0,
+            },
+        }
+    }
+
     /// Whether a car is "on the road" over this surface.
     pub fn is_road(self) -> bool {
         matches!(self, SurfaceKind::Asphalt | SurfaceKind::Kerb)
     }
+}
+
+/// Contact coefficients of a surface's collider against a car's body (rapier's; combined
+/// with the body's by the smaller value).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Contact {
+    /// Coulomb friction coefficient, unit-less.
+    pub friction: f32,
+    /// Restitution, unit-less, in [0, 1]: the fraction of the closing speed returned.
+    pub restitution: f32,
 }
 
 /// A grid slot.
