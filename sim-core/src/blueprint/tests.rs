@@ -1182,3 +1182,48 @@ fn broken_assemblies_are_survived() {
         assert!(load_assembly(&source, "CarAssembly1.xml").is_err() || end == car.len());
     }
 }
+
+#[test]
+fn a_collider_can_be_a_convex_hull_of_points() {
+    let with = |element: &str| mini_with("<Suspension>", &format!("{element}\n<Suspension>"));
+    let wedge = r#"<Collider points="-0.9 -2 -0.2, 0.9 -2 -0.2, 0.9 2 -0.2, -0.9 2 -0.2,
+        -0.8 -1.5 0.8, 0.8 -1.5 0.8" friction="0.4"/>"#;
+    let (car, warnings) = parse_car("mini.xml", &with(wedge)).unwrap();
+    assert!(warnings.is_empty(), "{warnings:?}");
+    let c = &car.collider;
+    assert_eq!(c.hull.as_ref().map(Vec::len), Some(6));
+    assert_eq!(c.hull.as_ref().unwrap()[4], [-0.8, -1.5, 0.8]);
+    // The box fields describe the hull's bounds.
+    assert_eq!(
+        (c.half_extents, c.offset),
+        ([0.9, 2.0, 0.5], [0.0, 0.0, 0.3])
+    );
+    assert_eq!((c.friction, c.restitution), (0.4, 0.1));
+    let (boxed, _) = parse_car("mini.xml", &with(r#"<Collider halfextents="1 2 1"/>"#)).unwrap();
+    assert_eq!(boxed.collider.hull, None);
+}
+
+#[test]
+fn a_bad_convex_hull_is_an_error_at_its_points() {
+    let with = |element: &str| mini_with("<Suspension>", &format!("{element}\n<Suspension>"));
+
+    let text = with(r#"<Collider points="0 0 0, 1 0 0, 0 1 0"/>"#);
+    let d = the_error(&car_errors(&text), "needs at least 4 points");
+    assert_eq!((d.line, d.column), after(&text, r#"points=""#));
+
+    let text = with(r#"<Collider points="0 0 0, 1 0 0, 0 1 0, 1 1 0.001"/>"#);
+    let d = the_error(&car_errors(&text), "lie in one plane");
+    assert_eq!((d.line, d.column), after(&text, r#"points=""#));
+
+    let text = with(r#"<Collider points="0 0 0, 1 0 0, 0 1 zero, 0 0 1"/>"#);
+    let d = the_error(&car_errors(&text), "`zero` is not a number");
+    assert_eq!((d.line, d.column), after(&text, "0 1 "));
+
+    let text = with(r#"<Collider points="0 0 0, 1 0 0 0 1 0, 0 0 1"/>"#);
+    let d = the_error(&car_errors(&text), "a point is 3 numbers `x y z`, found 6");
+    assert_eq!((d.line, d.column), after(&text, "0 0 0, "));
+
+    let text = with(r#"<Collider halfextents="1 2 1" points="0 0 0, 1 0 0, 0 1 0, 0 0 1"/>"#);
+    let d = the_error(&car_errors(&text), "so `halfextents` must be left out");
+    assert_eq!((d.line, d.column), after(&text, r#"halfextents=""#));
+}
