@@ -85,6 +85,7 @@ fn the_917_flat_out_into_the_ring_wall_stays_on_the_track() {
             let (widest, lowest, fastest) = into_the_ring_wall(speed, angle, 3.0);
             let what = format!("{} km/h at {angle} rad", speed * 3.6);
             assert!(fastest * 3.6 > 250.0, "{what}: only {fastest} m/s");
+            assert!(widest > RING_WALL - 2.5, "{what}: never reached the wall");
             // The centre stays a half car width inside the wall's face.
             assert!(widest < RING_WALL - 0.5, "{what}: {widest} m from the line");
             // The body's origin (0.3 m above the road at rest) never sinks below the
@@ -239,4 +240,42 @@ fn a_car_reset_to_a_slot_runs_exactly_as_a_car_spawned_there() {
         fresh.vehicle(id).unwrap().state
     );
     assert_eq!(reset.state_digest(), fresh.state_digest(), "bit for bit");
+}
+
+#[test]
+fn a_917_with_a_convex_hull_body_also_stays_inside_the_ring_wall() {
+    // A wedge as long and wide as the default box: low nose, full-height tail.
+    let mut source = builtin_source();
+    let file = "Cars/Blueprints/p917.xml";
+    let text = source.files[file].replacen(
+        "<Suspension>",
+        r#"<Collider points="-0.9 1.82 -0.2, 0.9 1.82 -0.2, -0.9 -1.82 -0.2, 0.9 -1.82 -0.2,
+            -0.9 1.82 0.1, 0.9 1.82 0.1, -0.8 -1.82 0.5, 0.8 -1.82 0.5"/>
+      <Suspension>"#,
+        1,
+    );
+    source.insert(file, text);
+    let wedge = load_assembly(&source, "CarAssembly1.xml").unwrap().assembly;
+    assert_eq!(wedge.car.collider.hull.as_ref().map(Vec::len), Some(8));
+    let track = ring();
+    let mut world = World::on_track(&track).unwrap();
+    let slot = track.start_slots[0];
+    let spawn = Spawn {
+        heading: slot.heading + 0.5,
+        ..Spawn::on_slot(&slot, 75.0)
+    };
+    let id = world.spawn(&wedge, spawn);
+    world.set_input(id, FULL_THROTTLE);
+    let mut widest = 0.0f64;
+    for _ in 0..3 * TICK_HZ {
+        world.step();
+        widest = widest.max(off_line(&track, world.world_position(id).unwrap()));
+    }
+    let p = world.world_position(id).unwrap();
+    assert!(
+        widest > RING_WALL - 2.5,
+        "never reached the wall: {widest} m"
+    );
+    assert!(widest < RING_WALL - 0.5, "{widest} m from the line");
+    assert!(p.z > slot.position.z, "fell to {p}");
 }
