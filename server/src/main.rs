@@ -37,10 +37,12 @@ enum Command {
 
 #[derive(clap::Args)]
 struct SimArgs {
-    /// Car assembly blueprint, e.g. blueprints/CarAssembly1.xml.
-    #[arg(long)]
-    car: PathBuf,
-    /// idle, accel, brake, coast, skidpad, step-steer, lap (needs --track) or script:FILE.
+    /// Car assembly blueprint, e.g. blueprints/CarAssembly1.xml. A race may name several;
+    /// they take the grid slots in turn.
+    #[arg(long, required = true)]
+    car: Vec<PathBuf>,
+    /// idle, accel, brake, coast, skidpad, step-steer, lap or race (both need --track), or
+    /// script:FILE.
     #[arg(long)]
     scenario: String,
     /// Ticks to run at 120 Hz (default: the scenario's own).
@@ -56,7 +58,10 @@ struct SimArgs {
     /// startpos00 instead of on flat ground.
     #[arg(long)]
     track: Option<String>,
-    /// Laps for the lap scenario.
+    /// Cars in a race (at most the track's grid slots).
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=64))]
+    cars: u32,
+    /// Laps for the lap and race scenarios.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1000))]
     laps: u32,
     /// Move the whole scenario, ground included, to X,Y,Z metres.
@@ -189,20 +194,50 @@ fn load_track(name: &str) -> Result<sim_core::track::Track> {
     Ok(track)
 }
 
-fn sim(args: SimArgs) -> Result<()> {
-    let path = args.car.to_string_lossy().into_owned();
-    let loaded = match load_assembly(&FsSource, &path) {
-        Ok(loaded) => loaded,
+/// Loads a car blueprint, printing its warnings; every error is printed before failing.
+fn load_car(file: &std::path::Path) -> Result<sim_core::blueprint::Assembly> {
+    let path = file.to_string_lossy().into_owned();
+    match load_assembly(&FsSource, &path) {
+        Ok(loaded) => {
+            for w in &loaded.warnings {
+                eprintln!("{w}");
+            }
+            Ok(loaded.assembly)
+        }
         Err(diagnostics) => {
             for d in &diagnostics {
                 eprintln!("{d}");
             }
             bail!("cannot load {path}");
         }
-    };
-    for w in &loaded.warnings {
-        eprintln!("{w}");
     }
+}
+
+fn sim(args: SimArgs) -> Result<()> {
+    let cars = args
+        .car
+        .iter()
+        .map(|f| load_car(f))
+        .collect::<Result<Vec<_>>>()?;
+    if args.scenario == "race" {
+        let Some(track) = args.track.as_deref() else {
+            bail!("the race scenario needs --track NAME");
+        };
+        let track = load_track(track)?;
+        let config = scenario::RaceConfig {
+            cars: args.cars,
+            laps: args.laps,
+            max_ticks: args.ticks.map(u64::from),
+        };
+        let refs: Vec<_> = cars.iter().collect();
+        let report = scenario::run_race(&refs, &track, &config).map_err(anyhow::Error::msg)?;
+        println!("{report}");
+        return Ok(());
+    }
+    if cars.len() > 1 {
+        bail!("only the race scenario takes more than one --car");
+    }
+    let assembly = &cars[0];
     let scenario = match args.scenario.strip_prefix("script:") {
         Some(file) => {
             let text = std::fs::read_to_string(file).with_context(|| format!("reading {file}"))?;
@@ -210,7 +245,7 @@ fn sim(args: SimArgs) -> Result<()> {
         }
         None => Scenario::from_name(&args.scenario).with_context(|| {
             format!(
-                "unknown scenario `{}` (idle, accel, brake, coast, skidpad, step-steer, lap, script:FILE)",
+                "unknown scenario `{}` (idle, accel, brake, coast, skidpad, step-steer, lap, race, script:FILE)",
                 args.scenario
             )
         })?,
@@ -240,13 +275,13 @@ fn sim(args: SimArgs) -> Result<()> {
             let f = std::fs::File::create(file)
                 .with_context(|| format!("creating {}", file.display()))?;
             let mut w = std::io::BufWriter::new(f);
-            writeln!(w, "{}", Telemetry::csv_header(loaded.assembly.wheels.len()))?;
+            writeln!(w, "{}", Telemetry::csv_header(assembly.wheels.len()))?;
             Some(w)
         }
         None => None,
     };
     let mut io_error = None;
-    let report = scenario::run(&loaded.assembly, &config, |t| {
+    let report = scenario::run(assembly, &config, |t| {
         if let Some(w) = csv.as_mut()
             && io_error.is_none()
             && let Err(e) = writeln!(w, "{}", t.csv_row())

@@ -27,7 +27,11 @@ fn main() {
     let (ring, _) = sim_core::track::glb::read("ring", &bytes).expect("a valid track");
     let cars: Vec<Assembly> = ["CarAssembly1.xml", "Hatch.xml"]
         .iter()
-        .map(|p| load_assembly(&builtin_source(), p).expect("a built-in car").assembly)
+        .map(|p| {
+            load_assembly(&builtin_source(), p)
+                .expect("a built-in car")
+                .assembly
+        })
         .collect();
     let refs: Vec<&Assembly> = cars.iter().collect();
     let hz = TICK_HZ as u64;

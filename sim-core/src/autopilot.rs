@@ -51,8 +51,12 @@ pub struct AutopilotTuning {
     pub abs_slip: f32,
     /// Top speed the plan allows anywhere, m/s.
     pub max_speed: f32,
-    /// Lateral offset from the drive line, m, positive to the left (for cars side by side).
-    pub lane_offset: f32,
+    /// Time gap kept to a car ahead in the same lane, s. Raising it follows further back.
+    pub following_time: f32,
+    /// Two cars whose lateral offsets differ by less than this share a lane, m.
+    pub lane_width: f32,
+    /// How fast the driver drifts back to the line once nobody is beside it, m/s.
+    pub lane_return: f32,
 }
 
 impl Default for AutopilotTuning {
@@ -70,7 +74,9 @@ impl Default for AutopilotTuning {
             traction_slip: 1.0,
             abs_slip: 1.0,
             max_speed: 85.0,
-            lane_offset: 0.0,
+            following_time: 0.6,
+            lane_width: 2.4,
+            lane_return: 0.4,
         }
     }
 }
@@ -117,6 +123,24 @@ impl CarView {
             brake_slip: Some(lock),
         })
     }
+}
+
+/// Another car as the autopilot sees it, on the same line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Traffic {
+    /// Its arc length along the line, m.
+    pub s: f64,
+    /// Its offset from the line, m, positive to the left.
+    pub lateral: f32,
+    /// Its speed, m/s.
+    pub speed: f32,
+}
+
+/// Where a point lies relative to a line: (arc length, offset to the left of it), m.
+pub fn place_on(line: &DriveLine, projection: Projection, p: DVec3) -> (f64, f32) {
+    let (q, dir) = line.point_at(projection.s);
+    let d = p - q;
+    (projection.s, (dir.x * d.y - dir.y * d.x) as f32)
 }
 
 /// The car's constants the autopilot plans with.
@@ -169,6 +193,8 @@ pub struct Autopilot {
     last: Option<Projection>,
     /// The yaw-rate integrator's steering, rad.
     trim: f32,
+    /// The lane the driver holds, m left of the line.
+    lane: f32,
 }
 
 impl Autopilot {
@@ -182,6 +208,7 @@ impl Autopilot {
             tuning,
             last: None,
             trim: 0.0,
+            lane: 0.0,
         }
     }
 
@@ -229,16 +256,50 @@ impl Autopilot {
         (lo, ((s - self.line.knot_s(lo)) / len).clamp(0.0, 1.0))
     }
 
-    /// The inputs for the next tick.
+    /// The inputs for the next tick, alone on the road.
     pub fn drive(&mut self, car: &CarView) -> DriverInput {
-        let t = &self.tuning;
+        self.drive_in_traffic(car, &[])
+    }
+
+    /// The inputs for the next tick among `traffic` (the other cars; it may include this
+    /// one, which is recognised by its position and ignored). The driver keeps the lane it is
+    /// in while a car is beside it (so a grid of two columns does not merge into one), drifts
+    /// back to the line when the road beside it is clear, and keeps a time gap to the car
+    /// ahead in its lane.
+    pub fn drive_in_traffic(&mut self, car: &CarView, traffic: &[Traffic]) -> DriverInput {
         let projection = match self.last {
             Some(last) => self.line.project_near(car.position, last),
             None => self.line.project(car.position),
         };
         self.last = Some(projection);
+        let (s, lateral) = place_on(&self.line, projection, car.position);
         let speed = car.velocity.dot(car.forward);
         let v = speed.max(0.0);
+        let length = self.line.length();
+        let t = self.tuning;
+        let ahead_of = |o: &Traffic| (o.s - s).rem_euclid(length);
+        let others = traffic
+            .iter()
+            .filter(|o| ahead_of(o) > 0.5 && length - ahead_of(o) > 0.5);
+        let beside = others
+            .clone()
+            .any(|o| ahead_of(o).min(length - ahead_of(o)) < 8.0);
+        if beside {
+            // Hold the lane actually driven, within the road.
+            self.lane = lateral.clamp(-4.0, 4.0);
+        } else {
+            let step = t.lane_return * crate::tick::TICK_DT;
+            self.lane -= self.lane.clamp(-step, step);
+        }
+        let leader = others
+            .filter(|o| (o.lateral - self.lane).abs() < t.lane_width && ahead_of(o) < 150.0)
+            .min_by(|a, b| ahead_of(a).total_cmp(&ahead_of(b)));
+        let follow = leader.map(|o| {
+            // Close to the gap at 1 m/s per metre of shortfall, never faster than 3 m/s over.
+            let gap = ahead_of(o) as f32 - 6.0;
+            let want = t.following_time * v;
+            o.speed + ((gap - want) * 1.0).clamp(-30.0, 3.0)
+        });
 
         // Steering: pure pursuit on the aim point, curvature feed-forward, yaw damping.
         let reach = (t.lookahead_time * v).clamp(t.min_lookahead, t.max_lookahead);
@@ -260,7 +321,10 @@ impl Autopilot {
         let steering = (delta / max).clamp(-1.0, 1.0);
 
         // Speed: the plan a little ahead, held by throttle or brake.
-        let target = self.planned_speed(projection.s + (t.speed_preview * v) as f64);
+        let mut target = self.planned_speed(projection.s + (t.speed_preview * v) as f64);
+        if let Some(limit) = follow {
+            target = target.min(limit.max(0.0));
+        }
         let error = target - speed;
         let mut throttle = (t.pedal_gain * error + 0.1).clamp(0.0, 1.0);
         let mut brake = (-t.pedal_gain * (error + 0.5)).clamp(0.0, 1.0);
@@ -289,7 +353,7 @@ impl Autopilot {
     fn point(&self, s: f64) -> DVec3 {
         let (p, dir) = self.line.point_at(s);
         let left = DVec3::new(-dir.y, dir.x, 0.0).normalize_or_zero();
-        p + left * self.tuning.lane_offset as f64
+        p + left * self.lane as f64
     }
 }
 

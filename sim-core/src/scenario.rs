@@ -5,14 +5,16 @@
 //!
 //! The drivers here are simple closed-loop controllers (a Stanley lane keeper, pure
 //! pursuit on the skidpad circle, a speed PI, the autopilot) that produce the same
-//! [`DriverInput`] a player would. Nothing here does I/O: the CLI reads scripts and writes
+//! [`DriverInput`] a player would. [`HeadlessRace`] runs a whole race of autopilot cars
+//! under the [`Race`] rules. Nothing here does I/O: the CLI reads scripts and writes
 //! telemetry.
 
-use crate::autopilot::{Autopilot, AutopilotTuning, CarView};
+use crate::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic, place_on};
 use crate::blueprint::{Assembly, BUILTIN_CARS, builtin_source, load_assembly};
 use crate::ids::EntityId;
 use crate::input::DriverInput;
-use crate::progress::{DriveLine, LapCounter};
+use crate::progress::{DriveLine, LapCounter, Projection};
+use crate::race::{CarObservation, Phase, Race, RaceEvent, RaceRules};
 use crate::telemetry::Telemetry;
 use crate::tick::{TICK_DT, TICK_HZ, Tick};
 use crate::track::Track;
@@ -684,4 +686,206 @@ fn fit(samples: &[(f32, f32)], lo: f32, hi: f32) -> Option<(f32, f32)> {
     }
     let a = sxy / sxx;
     Some((a as f32, (my - a * mx) as f32))
+}
+
+/// How to run a headless race.
+#[derive(Clone, Debug)]
+pub struct RaceConfig {
+    /// Cars on the grid (at most the track's start slots).
+    pub cars: u32,
+    pub laps: u32,
+    /// Stop after this many ticks even if the race is not over (`None`: ten minutes a lap
+    /// and the finish timeout).
+    pub max_ticks: Option<u64>,
+}
+
+/// A race of autopilot cars on a track, stepped tick by tick (the `race` scenario, and the
+/// race benchmark).
+pub struct HeadlessRace {
+    world: World,
+    line: DriveLine,
+    entrants: Vec<Entrant>,
+    race: Race,
+    max_ticks: Tick,
+    traffic: Vec<Traffic>,
+    views: Vec<CarView>,
+}
+
+struct Entrant {
+    id: EntityId,
+    blueprint: String,
+    pilot: Autopilot,
+    /// The car's last projection on the line, for the others' view of it.
+    last: Projection,
+    resets: u32,
+}
+
+impl HeadlessRace {
+    /// `config.cars` cars on the first grid slots of `track`, the blueprints in `cars`
+    /// taking the slots in turn; the countdown starts at once.
+    pub fn new(cars: &[&Assembly], track: &Track, config: &RaceConfig) -> Result<Self, String> {
+        if cars.is_empty() {
+            return Err("a race needs at least one car blueprint".into());
+        }
+        let n = config.cars as usize;
+        if n == 0 || n > track.start_slots.len() {
+            return Err(format!(
+                "{n} cars for {} grid slots",
+                track.start_slots.len()
+            ));
+        }
+        let mut world = World::on_track(track)?;
+        let line = DriveLine::new(track.drive_line.clone());
+        let mut entrants = Vec::with_capacity(n);
+        for (k, slot) in track.start_slots.iter().take(n).enumerate() {
+            let assembly = cars[k % cars.len()];
+            let id = world.spawn(assembly, Spawn::on_slot(slot, 0.0));
+            entrants.push(Entrant {
+                id,
+                blueprint: assembly.name.clone(),
+                pilot: Autopilot::for_car(&world, id, line.clone(), AutopilotTuning::default()),
+                last: line.project(slot.position),
+                resets: 0,
+            });
+        }
+        let rules = RaceRules {
+            laps: config.laps.max(1),
+            ..RaceRules::default()
+        };
+        let max_ticks = config.max_ticks.unwrap_or(
+            rules.countdown + rules.finish_timeout + rules.laps as u64 * 600 * TICK_HZ as u64,
+        );
+        let grid: Vec<_> = entrants
+            .iter()
+            .map(|e| (e.id, world.world_position(e.id).expect("spawned")))
+            .collect();
+        let race = Race::new(line.clone(), rules, world.tick(), &grid);
+        Ok(HeadlessRace {
+            world,
+            line,
+            entrants,
+            race,
+            max_ticks,
+            traffic: Vec::with_capacity(n),
+            views: Vec::with_capacity(n),
+        })
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn race(&self) -> &Race {
+        &self.race
+    }
+
+    /// True once every car is classified or the tick limit is reached.
+    pub fn is_over(&self) -> bool {
+        self.race.phase() == Phase::Over || self.world.tick() >= self.max_ticks
+    }
+
+    /// One tick: every autopilot sees the others, its input passes the race's gate, the
+    /// world steps, the race rules see the result and cars they reset are put back.
+    pub fn step(&mut self) {
+        self.traffic.clear();
+        self.views.clear();
+        for e in &mut self.entrants {
+            let view = CarView::of(&self.world, e.id).expect("spawned");
+            e.last = self.line.project_near(view.position, e.last);
+            let (s, lateral) = place_on(&self.line, e.last, view.position);
+            self.traffic.push(Traffic {
+                s,
+                lateral,
+                speed: view.velocity.length(),
+            });
+            self.views.push(view);
+        }
+        let tick = self.world.tick();
+        for (e, view) in self.entrants.iter_mut().zip(&self.views) {
+            let input = e.pilot.drive_in_traffic(view, &self.traffic);
+            self.world.set_input(e.id, self.race.gate(tick, input));
+        }
+        self.world.step();
+        let observations: Vec<CarObservation> = self
+            .entrants
+            .iter()
+            .map(|e| {
+                let frame = self.world.body_frame(e.id).expect("spawned");
+                CarObservation {
+                    id: e.id,
+                    position: self.world.world_position(e.id).expect("spawned"),
+                    velocity: frame.linvel.as_dvec3(),
+                    up: (frame.rotation * Vec3::Z).as_dvec3(),
+                }
+            })
+            .collect();
+        for event in self.race.update(self.world.tick(), &observations) {
+            if let RaceEvent::Reset {
+                car,
+                position,
+                heading,
+            } = event
+            {
+                let spawn = Spawn {
+                    position: WorldPosition::from_world(position),
+                    heading,
+                    speed: 0.0,
+                };
+                self.world.reset_car(car, spawn);
+                if let Some(e) = self.entrants.iter_mut().find(|e| e.id == car) {
+                    e.resets += 1;
+                    e.last = self.line.project(position);
+                }
+            }
+        }
+    }
+
+    /// The results so far as JSON: finishing order with total and best-lap times, resets,
+    /// and the state digest.
+    pub fn report(&self) -> Value {
+        let seconds = crate::tick::seconds;
+        let results: Vec<Value> = self
+            .race
+            .results()
+            .iter()
+            .map(|r| {
+                let k = self
+                    .entrants
+                    .iter()
+                    .position(|e| e.id == r.car)
+                    .expect("an entrant");
+                json!({
+                    "place": r.place,
+                    "car": r.car.0,
+                    "blueprint": self.entrants[k].blueprint,
+                    "grid": k + 1,
+                    "finished": r.finished,
+                    "laps": r.laps,
+                    "total_s": r.total.map(seconds),
+                    "best_lap_s": r.best.map(seconds),
+                    "lap_times_s": r.lap_times.iter().map(|&t| seconds(t)).collect::<Vec<_>>(),
+                    "resets": self.entrants[k].resets,
+                })
+            })
+            .collect();
+        json!({
+            "scenario": "race",
+            "cars": self.entrants.len(),
+            "laps": self.race.rules().laps,
+            "ticks": self.world.tick(),
+            "tick_hz": TICK_HZ,
+            "over": self.race.phase() == Phase::Over,
+            "results": results,
+            "state_digest": format!("{:016x}", self.world.state_digest()),
+        })
+    }
+}
+
+/// Runs a whole race (see [`HeadlessRace`]) and returns [`HeadlessRace::report`].
+pub fn run_race(cars: &[&Assembly], track: &Track, config: &RaceConfig) -> Result<Value, String> {
+    let mut race = HeadlessRace::new(cars, track, config)?;
+    while !race.is_over() {
+        race.step();
+    }
+    Ok(race.report())
 }

@@ -29,6 +29,9 @@ pub const GRAVITY: f32 = 9.81;
 /// origin on every rebase, so it behaves as an infinite plane.
 const GROUND_HALF_SIZE: f32 = 4.0 * CELL_SIZE;
 
+/// How far above and below a spawn point the road is looked for, m.
+const SPAWN_PROBE: f32 = 3.0;
+
 /// Edge of a collision chunk of a track, m: the seed's world chunks (3.9.1). Each surface's
 /// triangles in one chunk make one rapier trimesh with its own BVH, so a wheel's ray only
 /// descends into the chunks its box overlaps.
@@ -302,10 +305,31 @@ impl World {
     /// Settles car `index`'s vehicle at `spawn` and puts its body there at rest but for the
     /// forward speed: the one placement `spawn` and `reset_car` share.
     fn place(&mut self, index: usize, spawn: Spawn) {
+        let ground = spawn.position.relative_to(self.origin);
+        // On a slope or a banked road the car stands square to the road: spawned level, its
+        // uphill wheels would start compressed and the downhill ones light, and the first
+        // seconds would be a transient (0.4 % of grade moved a braking distance by 6 %).
+        let probe = Ray::new(ground + Vec3::Z * SPAWN_PROBE, -Vec3::Z);
+        let road = self
+            .physics
+            .cast_ray_and_get_normal(
+                &probe,
+                2.0 * SPAWN_PROBE,
+                true,
+                QueryFilter::exclude_dynamic(),
+            )
+            .map(|(_, hit)| (probe.point_at(hit.time_of_impact), hit.normal))
+            .filter(|(_, n)| n.z > 0.5 && n.z < 1.0 - 1e-6);
         let car = &mut self.cars[index];
         let height = car.vehicle.settle_on_flat_ground(GRAVITY, spawn.speed);
-        let rotation = Quat::from_rotation_z(spawn.heading);
-        let translation = spawn.position.relative_to(self.origin) + Vec3::Z * height;
+        let heading = Quat::from_rotation_z(spawn.heading);
+        let (rotation, translation) = match road {
+            Some((point, normal)) => {
+                let tilt = Quat::from_rotation_arc(Vec3::Z, normal);
+                (tilt * heading, point + normal * height)
+            }
+            None => (heading, ground + Vec3::Z * height),
+        };
         let rb = &mut self.physics.bodies[car.body];
         rb.set_position(Pose::from_parts(translation, rotation), true);
         rb.set_linvel(rotation * Vec3::Y * spawn.speed, true);

@@ -386,3 +386,79 @@ fn laps_of_the_ring_count_exactly_along_its_drive_line() {
         line.length()
     );
 }
+
+/// From the long road's drive line at arc length `s`: brakes at half pedal from 100 km/h, and in a second
+/// run steers a little for 1 s from 80 km/h: (braking distance m, distance of the start from
+/// the origin m, yaw rate after the steer rad/s).
+fn brake_and_turn_on_the_long_road(s: f64) -> (f64, f64, f32) {
+    use sim_core::progress::DriveLine;
+    let (road, _) = shipped("long_road");
+    let line = DriveLine::new(road.drive_line.clone());
+    let (p, dir) = line.point_at(s);
+    let heading = libm::atan2(-dir.x, dir.y) as f32;
+    // Half brake, well short of locking: both cars' full brakes sit near a locking
+    // threshold, where a per cent of load decides whether a wheel slides and the distance
+    // jumps by several per cent.
+    let car = load_assembly(&builtin_source(), "Hatch.xml")
+        .unwrap()
+        .assembly;
+    let spawn = |speed: f32| Spawn {
+        position: WorldPosition::from_world(p),
+        heading,
+        speed,
+    };
+    let mut world = World::on_track(&road).unwrap();
+    let id = world.spawn(&car, spawn(100.0 / 3.6));
+    let brake = DriverInput {
+        brake: 0.5,
+        ..Default::default()
+    };
+    world.set_input(id, brake);
+    let mut last = world.world_position(id).unwrap();
+    let mut distance = 0.0;
+    for _ in 0..1200 {
+        world.step();
+        let now = world.world_position(id).unwrap();
+        distance += now.distance(last);
+        last = now;
+    }
+    let mut world = World::on_track(&road).unwrap();
+    let id = world.spawn(&car, spawn(80.0 / 3.6));
+    world.set_input(
+        id,
+        DriverInput {
+            steering: 0.04,
+            throttle: 0.3,
+            ..Default::default()
+        },
+    );
+    for _ in 0..120 {
+        world.step();
+    }
+    let yaw = world.body_frame(id).unwrap().angvel.z;
+    (distance, p.truncate().length(), yaw)
+}
+
+#[test]
+fn on_the_long_road_a_car_at_the_far_end_brakes_and_corners_as_one_near_the_origin() {
+    // Two straight northbound stretches of the same road: 1.5 km and 10.5 km out.
+    let (near_d, near_r, near_yaw) = brake_and_turn_on_the_long_road(1500.0);
+    let (far_d, far_r, far_yaw) = brake_and_turn_on_the_long_road(10500.0);
+    println!(
+        "near ({near_r:.0} m out): {near_d:.3} m, {near_yaw:.4} rad/s; far ({far_r:.0} m out): {far_d:.3} m, {far_yaw:.4} rad/s"
+    );
+    assert!(near_r < 2000.0 && far_r > 10_000.0, "{near_r} m, {far_r} m");
+    // The hatch's half brake is 2 x 800 + 2 x 300 N·m at its 0.31 m tyres: 7100 N on the
+    // 1150 kg car and its wheels, about 6 m/s², 62 m from 100 km/h with the pedal's first
+    // ticks. The grades differ by 0.5 %, 0.05 m/s², which moves the distance by under 1 %.
+    assert!((55.0..70.0).contains(&near_d), "{near_d} m");
+    assert!(
+        (far_d - near_d).abs() < 0.015 * near_d,
+        "{far_d} m vs {near_d} m"
+    );
+    assert!(near_yaw > 0.1, "{near_yaw} rad/s");
+    assert!(
+        (far_yaw - near_yaw).abs() < 0.02 * near_yaw,
+        "{far_yaw} vs {near_yaw} rad/s"
+    );
+}

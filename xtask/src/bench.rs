@@ -124,8 +124,8 @@ pub fn run(ws: &Workspace) -> Result<()> {
         "cars", "median µs/tick", "p99 µs/tick", "median µs/car/tick"
     );
     for line in printed.lines().filter(|l| !l.trim().is_empty()) {
-        let t: RaceTiming = serde_json::from_str(line)
-            .with_context(|| format!("race_timing printed {line:?}"))?;
+        let t: RaceTiming =
+            serde_json::from_str(line).with_context(|| format!("race_timing printed {line:?}"))?;
         println!(
             "{:>5} {:>17.2} {:>14.2} {:>19.3}",
             t.cars, t.median_us_per_tick, t.p99_us_per_tick, t.us_per_car_tick
