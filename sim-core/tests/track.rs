@@ -301,7 +301,8 @@ fn shipped_tracks_have_the_promised_shape() {
         "ring: {} m",
         length(&ring)
     );
-    assert_eq!(ring.start_slots.len(), 16);
+    // 16 for a race, 64 for a full server room.
+    assert_eq!(ring.start_slots.len(), 64);
     let heights: Vec<f64> = ring.drive_line.iter().map(|p| p.z).collect();
     let climb = heights.iter().cloned().fold(f64::MIN, f64::max)
         - heights.iter().cloned().fold(f64::MAX, f64::min);
