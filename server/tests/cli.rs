@@ -351,3 +351,82 @@ fn check_accepts_the_shipped_tracks() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn sim_lap_drives_the_ring_and_reports_its_laps() {
+    let out = sim_json(&[
+        "--car",
+        "blueprints/Hatch.xml",
+        "--scenario",
+        "lap",
+        "--track",
+        "ring",
+        "--laps",
+        "1",
+    ]);
+    assert_eq!(out["laps"], 1, "{out}");
+    let lap = out["lap_times_s"][0].as_f64().unwrap();
+    // The hatch's standing lap of the 3705 m ring: about 106 s, i.e. 126 km/h on average.
+    assert!((90.0..130.0).contains(&lap), "{out}");
+    assert_eq!(out["best_lap_s"], out["lap_times_s"][0]);
+    assert_eq!(out["off_track_s"], 0.0, "{out}");
+}
+
+#[test]
+fn sim_race_prints_the_results_in_finishing_order() {
+    let out = sim_json(&[
+        "--car",
+        "blueprints/CarAssembly1.xml",
+        "--car",
+        "blueprints/Hatch.xml",
+        "--scenario",
+        "race",
+        "--track",
+        "ring",
+        "--cars",
+        "3",
+        "--laps",
+        "1",
+    ]);
+    assert_eq!(out["over"], true, "{out}");
+    let results = out["results"].as_array().unwrap();
+    let blueprints: Vec<&str> = results
+        .iter()
+        .map(|r| r["blueprint"].as_str().unwrap())
+        .collect();
+    // Grid: 917, hatch, 917. Both 917s beat the hatch.
+    assert_eq!(
+        blueprints,
+        ["CarAssembly1", "CarAssembly1", "Hatch"],
+        "{out}"
+    );
+    let totals: Vec<f64> = results
+        .iter()
+        .map(|r| r["total_s"].as_f64().unwrap())
+        .collect();
+    assert!(totals.windows(2).all(|w| w[0] < w[1]), "{totals:?}");
+    assert!(out["state_digest"].as_str().unwrap().len() == 16, "{out}");
+}
+
+#[test]
+fn sim_race_and_lap_refuse_what_they_cannot_run() {
+    let run = |args: &[&str]| {
+        let out = hempster(&[&["sim", "--car", "blueprints/Hatch.xml"][..], args].concat());
+        assert!(!out.status.success(), "{args:?} succeeded");
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    assert!(run(&["--scenario", "lap"]).contains("needs a track"));
+    assert!(run(&["--scenario", "race"]).contains("needs --track"));
+    // The proving ground has 16 grid slots.
+    let err = run(&[
+        "--scenario",
+        "race",
+        "--track",
+        "proving_ground",
+        "--cars",
+        "17",
+    ]);
+    assert!(err.contains("17 cars for 16 grid slots"), "{err}");
+    let err = run(&["--car", "blueprints/Hatch.xml", "--scenario", "accel"]);
+    assert!(err.contains("only the race scenario"), "{err}");
+}
