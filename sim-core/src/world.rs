@@ -92,8 +92,6 @@ impl Spawn {
 
 struct Car {
     vehicle: Vehicle,
-    /// The vehicle as built, before settling: what `reset_car` starts again from.
-    fresh: Vehicle,
     body: RigidBodyHandle,
 }
 
@@ -252,8 +250,7 @@ impl World {
         let mut parts = vec!["Body"];
         parts.extend(assembly.wheels.iter().map(|w| w.name.as_str()));
         let ids = self.ids.create_ids(group, &parts);
-        let fresh = Vehicle::new(assembly, &ids, self.tuning);
-        let vehicle = fresh.clone();
+        let vehicle = Vehicle::new(assembly, &ids, self.tuning);
         let body = RigidBodyBuilder::dynamic()
             // A car covers 0.7 m a tick at 300 km/h: without CCD it can pass a wall (a 917
             // at 270 km/h went through the ring's wall and fell out of the world).
@@ -276,11 +273,7 @@ impl World {
         // so the first tick's vehicle model would see the collider's centre as the centre
         // of mass; do it now.
         self.physics.bodies[body].recompute_mass_properties_from_colliders(&self.physics.colliders);
-        self.cars.push(Car {
-            vehicle,
-            fresh,
-            body,
-        });
+        self.cars.push(Car { vehicle, body });
         let index = self.cars.len() - 1;
         self.place(index, spawn);
         ids[0]
@@ -294,10 +287,7 @@ impl World {
         let Some(index) = self.car_index(id) else {
             return false;
         };
-        let car = &mut self.cars[index];
-        let input = car.vehicle.input;
-        car.vehicle = car.fresh.clone();
-        car.vehicle.input = input;
+        self.cars[index].vehicle.restart();
         self.place(index, spawn);
         true
     }
