@@ -57,6 +57,18 @@ pub struct AutopilotTuning {
     pub lane_width: f32,
     /// How fast the driver drifts back to the line once nobody is beside it, m/s.
     pub lane_return: f32,
+    /// Sideways step of a pass: the new lane lies this far beside the car passed, m.
+    pub lane_change: f32,
+    /// How fast the driver moves across into a passing lane, m/s. Raising it passes more
+    /// abruptly (and unsettles the car more in a corner).
+    pub lane_speed: f32,
+    /// A pass starts only where the line runs straighter than this radius, m, for
+    /// `pass_room` metres ahead: changing lanes in a corner at the limit spins the car.
+    pub pass_radius: f32,
+    pub pass_room: f32,
+    /// Farthest a lane may lie from the line, m: the road's half width less a car's half
+    /// width and a margin (the ring is 12 to 14 m wide).
+    pub max_lane: f32,
 }
 
 impl Default for AutopilotTuning {
@@ -77,6 +89,11 @@ impl Default for AutopilotTuning {
             following_time: 0.6,
             lane_width: 2.4,
             lane_return: 0.4,
+            lane_change: 3.5,
+            lane_speed: 1.0,
+            max_lane: 4.0,
+            pass_radius: 500.0,
+            pass_room: 150.0,
         }
     }
 }
@@ -186,6 +203,8 @@ const CURVATURE_SPAN: f64 = 12.0;
 #[derive(Clone, Debug)]
 pub struct Autopilot {
     line: DriveLine,
+    /// Signed curvature at each knot, 1/m, positive turning left.
+    curvature: Vec<f32>,
     /// Planned speed at each knot, m/s.
     plan: Vec<f32>,
     limits: CarLimits,
@@ -193,8 +212,9 @@ pub struct Autopilot {
     last: Option<Projection>,
     /// The yaw-rate integrator's steering, rad.
     trim: f32,
-    /// The lane the driver holds, m left of the line.
+    /// The lane the driver aims along, m left of the line, and the one it is moving to.
     lane: f32,
+    lane_target: f32,
 }
 
 impl Autopilot {
@@ -203,12 +223,14 @@ impl Autopilot {
         let plan = speed_plan(&line, &curvature, &limits, &tuning);
         Autopilot {
             line,
+            curvature,
             plan,
             limits,
             tuning,
             last: None,
             trim: 0.0,
             lane: 0.0,
+            lane_target: 0.0,
         }
     }
 
@@ -231,6 +253,16 @@ impl Autopilot {
         let (i, f) = self.knot_at(s);
         let n = self.plan.len();
         self.plan[i] + (self.plan[(i + 1) % n] - self.plan[i]) * f as f32
+    }
+
+    /// Whether the line runs nearly straight (radius above [`AutopilotTuning::pass_radius`])
+    /// for `distance` metres from `s`.
+    fn straight_ahead(&self, s: f64, distance: f32) -> bool {
+        let n = self.curvature.len();
+        let (start, _) = self.knot_at(s);
+        let (end, _) = self.knot_at(s + distance as f64);
+        let count = (end + n - start) % n + 1;
+        (0..count).all(|k| self.curvature[(start + k) % n].abs() * self.tuning.pass_radius < 1.0)
     }
 
     /// The knot at or before `s` and the fraction of the way to the next.
@@ -267,6 +299,7 @@ impl Autopilot {
     /// back to the line when the road beside it is clear, and keeps a time gap to the car
     /// ahead in its lane.
     pub fn drive_in_traffic(&mut self, car: &CarView, traffic: &[Traffic]) -> DriverInput {
+        let first = self.last.is_none();
         let projection = match self.last {
             Some(last) => self.line.project_near(car.position, last),
             None => self.line.project(car.position),
@@ -277,26 +310,55 @@ impl Autopilot {
         let v = speed.max(0.0);
         let length = self.line.length();
         let t = self.tuning;
-        let ahead_of = |o: &Traffic| (o.s - s).rem_euclid(length);
-        let others = traffic
-            .iter()
-            .filter(|o| ahead_of(o) > 0.5 && length - ahead_of(o) > 0.5);
+        if first {
+            // Start in the lane the car stands in (a grid column).
+            self.lane = lateral.clamp(-t.max_lane, t.max_lane);
+            self.lane_target = self.lane;
+        }
+        // Signed distance along the line to another car, m: positive ahead.
+        let along = |o: &Traffic| {
+            let d = (o.s - s).rem_euclid(length);
+            if d > length / 2.0 { d - length } else { d }
+        };
+        let others = traffic.iter().filter(|o| along(o).abs() > 0.5);
+        let in_lane = |o: &Traffic, lane: f32| (o.lateral - lane).abs() < t.lane_width;
+        let leader = others
+            .clone()
+            .filter(|o| in_lane(o, self.lane) && along(o) > 0.0 && along(o) < 150.0)
+            .min_by(|a, b| along(a).total_cmp(&along(b)));
+        let plan_here = self.planned_speed(s);
+        let held_up = leader.filter(|o| along(o) < 50.0 && o.speed < plan_here - 1.5);
         let beside = others
             .clone()
-            .any(|o| ahead_of(o).min(length - ahead_of(o)) < 8.0);
-        if beside {
-            // Hold the lane actually driven, within the road.
-            self.lane = lateral.clamp(-4.0, 4.0);
-        } else {
-            let step = t.lane_return * crate::tick::TICK_DT;
-            self.lane -= self.lane.clamp(-step, step);
+            .any(|o| along(o).abs() < 8.0 && (o.lateral - self.lane).abs() < 2.0 * t.lane_width);
+        if let Some(slow) = held_up.filter(|_| self.straight_ahead(s, t.pass_room)) {
+            // Pull out beside it, on the nearer side that is clear from 10 m behind to 40 m
+            // ahead and on the road.
+            let mut sides = [slow.lateral + t.lane_change, slow.lateral - t.lane_change];
+            sides.sort_by(|a, b| (a - self.lane).abs().total_cmp(&(b - self.lane).abs()));
+            let clear = |lane: f32| {
+                lane.abs() <= t.max_lane
+                    && !others
+                        .clone()
+                        .any(|o| in_lane(o, lane) && (-10.0..40.0).contains(&along(o)))
+            };
+            if let Some(&lane) = sides.iter().find(|&&l| clear(l)) {
+                self.lane_target = lane;
+            }
+        } else if !beside {
+            self.lane_target = 0.0;
         }
-        let leader = others
-            .filter(|o| (o.lateral - self.lane).abs() < t.lane_width && ahead_of(o) < 150.0)
-            .min_by(|a, b| ahead_of(a).total_cmp(&ahead_of(b)));
+        // Lanes change gently; the return to the line is slower still.
+        let rate = if self.lane_target == 0.0 {
+            t.lane_return
+        } else {
+            t.lane_speed
+        } * crate::tick::TICK_DT;
+        self.lane += (self.lane_target - self.lane).clamp(-rate, rate);
         let follow = leader.map(|o| {
+            let ahead = along(o);
             // Close to the gap at 1 m/s per metre of shortfall, never faster than 3 m/s over.
-            let gap = ahead_of(o) as f32 - 6.0;
+            let gap = ahead as f32 - 6.0;
             let want = t.following_time * v;
             o.speed + ((gap - want) * 1.0).clamp(-30.0, 3.0)
         });
@@ -499,5 +561,98 @@ mod tests {
             );
         }
         assert!(pilot.planned_speed(500.0) <= 85.0);
+    }
+
+    /// A 2 km straight east, a 100 m radius half circle, the straight back west, and the
+    /// half circle home: a stadium.
+    fn stadium() -> DriveLine {
+        let mut knots: Vec<DVec3> = (0..200)
+            .map(|k| DVec3::new(k as f64 * 10.0, 0.0, 0.0))
+            .collect();
+        for k in 0..32 {
+            let a = -std::f64::consts::FRAC_PI_2 + k as f64 / 32.0 * std::f64::consts::PI;
+            knots.push(DVec3::new(
+                2000.0 + 100.0 * libm::cos(a),
+                100.0 + 100.0 * libm::sin(a),
+                0.0,
+            ));
+        }
+        knots.extend(
+            (1..=200)
+                .rev()
+                .map(|k| DVec3::new(k as f64 * 10.0, 200.0, 0.0)),
+        );
+        for k in 0..32 {
+            let a = std::f64::consts::FRAC_PI_2 + k as f64 / 32.0 * std::f64::consts::PI;
+            knots.push(DVec3::new(
+                100.0 * libm::cos(a),
+                100.0 + 100.0 * libm::sin(a),
+                0.0,
+            ));
+        }
+        DriveLine::new(knots)
+    }
+
+    /// A car on the stadium's first straight at `x`, on the line, heading east at `v` m/s.
+    fn eastbound(x: f64, v: f32) -> CarView {
+        CarView {
+            position: DVec3::new(x, 0.0, 0.0),
+            forward: Vec3::X,
+            velocity: Vec3::X * v,
+            yaw_rate: 0.0,
+            drive_slip: None,
+            brake_slip: None,
+        }
+    }
+
+    #[test]
+    fn a_driver_closes_on_a_slower_car_only_to_its_gap() {
+        let slow = Traffic {
+            s: 330.0,
+            lateral: 0.0,
+            speed: 20.0,
+        };
+        // Alone at 30 m/s on the straight: full throttle towards the planned 85 m/s.
+        let mut pilot = Autopilot::new(stadium(), limits(), AutopilotTuning::default());
+        assert_eq!(pilot.drive(&eastbound(300.0, 30.0)).throttle, 1.0);
+        // 30 m behind a car doing 20 m/s, inside the 0.6 s x 30 m/s + 6 m gap: brakes.
+        let mut pilot = Autopilot::new(stadium(), limits(), AutopilotTuning::default());
+        let input = pilot.drive_in_traffic(&eastbound(300.0, 30.0), &[slow]);
+        assert!(input.throttle == 0.0 && input.brake > 0.0, "{input:?}");
+        // The same car in the other lane is no reason to slow down.
+        let mut pilot = Autopilot::new(stadium(), limits(), AutopilotTuning::default());
+        let beside = Traffic {
+            lateral: 3.5,
+            ..slow
+        };
+        assert_eq!(
+            pilot
+                .drive_in_traffic(&eastbound(300.0, 30.0), &[beside])
+                .throttle,
+            1.0
+        );
+    }
+
+    #[test]
+    fn a_held_up_driver_pulls_out_to_pass_on_a_straight_but_not_before_a_corner() {
+        let tuning = AutopilotTuning::default();
+        let pass = |x: f64| {
+            let mut pilot = Autopilot::new(stadium(), limits(), tuning);
+            let slow = Traffic {
+                s: x + 30.0,
+                lateral: 0.0,
+                speed: 20.0,
+            };
+            // One second of being held up.
+            for _ in 0..120 {
+                pilot.drive_in_traffic(&eastbound(x, 25.0), &[slow]);
+            }
+            pilot.lane
+        };
+        // Mid-straight: the lane moves at 1 m/s towards 3.5 m beside the slow car.
+        let lane = pass(500.0);
+        assert!((lane.abs() - 1.0).abs() < 0.02, "{lane}");
+        // 100 m before the hairpin there is no room to pass: it stays behind, on the line.
+        assert_eq!(pass(1900.0), 0.0);
     }
 }
