@@ -328,9 +328,15 @@ impl Autopilot {
             .min_by(|a, b| along(a).total_cmp(&along(b)));
         let plan_here = self.planned_speed(s);
         let held_up = leader.filter(|o| along(o) < 50.0 && o.speed < plan_here - 1.5);
+        // A car alongside in the strip between this lane and the line (and a lane beyond
+        // either) blocks the drift back to the line.
+        let (lo, hi) = (
+            self.lane.min(0.0) - t.lane_width,
+            self.lane.max(0.0) + t.lane_width,
+        );
         let beside = others
             .clone()
-            .any(|o| along(o).abs() < 8.0 && (o.lateral - self.lane).abs() < 2.0 * t.lane_width);
+            .any(|o| along(o).abs() < 10.0 && (lo..hi).contains(&o.lateral));
         if let Some(slow) = held_up.filter(|_| self.straight_ahead(s, t.pass_room)) {
             // Pull out beside it, on the nearer side that is clear from 10 m behind to 40 m
             // ahead and on the road.

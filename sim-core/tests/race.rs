@@ -78,4 +78,10 @@ fn a_sixteen_car_race_is_deterministic() {
     assert_eq!(a, b);
     assert_eq!(a["over"], true, "{a}");
     assert_consistent(&a, 16, 1);
+    // Regression: the two grid columns used to drift together off the start, crash and
+    // need resets; now the drivers hold their lanes while a car is alongside.
+    for r in a["results"].as_array().unwrap() {
+        assert_eq!(r["finished"], true, "{r}");
+        assert_eq!(r["resets"], 0, "{r}");
+    }
 }
