@@ -1,0 +1,732 @@
+//! The wire protocol between clients (browsers, bots) and the server: one message enum per
+//! direction, postcard-encoded in binary WebSocket frames, a versioned hello/welcome
+//! handshake, and the limits every frame is checked against.
+//!
+//! The client and the server both link this module, so they cannot disagree on the format.
+//! Decoding never panics: an oversized frame, bytes that are not a message, a message that
+//! is out of place in the connection's [`Phase`], and contents out of range (a name too long,
+//! too many inputs, an unknown gear request) are each a [`ProtocolError`] that says what was
+//! wrong; the server answers with [`ServerMessage::Refused`] or drops the frame.
+//!
+//! Inputs travel quantized ([`InputFrame`], 5 bytes): a quantized input cannot be NaN or out
+//! of range, and the server applies exactly what the client predicted with.
+
+use crate::input::DriverInput;
+use crate::tick::Tick;
+use serde::{Deserialize, Serialize};
+
+/// Bumped on every incompatible change to either enum.
+pub const PROTOCOL_VERSION: u16 = 1;
+/// Largest frame a client may send, bytes: a hello or a full input batch fits many times.
+pub const MAX_CLIENT_FRAME: usize = 1024;
+/// Largest frame the server sends, bytes (a 64-car snapshot or a long room list).
+pub const MAX_SERVER_FRAME: usize = 64 * 1024;
+/// Longest player name, characters.
+pub const MAX_NAME_CHARS: usize = 24;
+/// Most input frames in one message: a client resends what the server has not yet applied,
+/// a quarter of a second at 120 Hz.
+pub const MAX_INPUTS_PER_MESSAGE: usize = 30;
+/// Room codes are this many characters from [`ROOM_CODE_ALPHABET`].
+pub const ROOM_CODE_LEN: usize = 5;
+/// Capital letters and digits without the look-alikes (0/O, 1/I/L).
+pub const ROOM_CODE_ALPHABET: &str = "ABCDEFGHJKMNPQRSTUVWXYZ23456789";
+/// Longest track or car name a client may ask for, bytes.
+pub const MAX_ASSET_NAME: usize = 64;
+/// Most laps and players a room may be created with.
+pub const MAX_LAPS: u8 = 50;
+pub const MAX_PLAYERS: u8 = 64;
+
+/// One tick's controls on the wire.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InputFrame {
+    /// Steering × 127, positive left.
+    pub steering: i8,
+    /// Pedals × 255.
+    pub throttle: u8,
+    pub brake: u8,
+    pub handbrake: u8,
+    /// -1 shift down, 0 none, +1 shift up.
+    pub shift: i8,
+}
+
+impl InputFrame {
+    /// Quantizes (after sanitizing: NaN counts as released).
+    pub fn from_input(input: DriverInput) -> Self {
+        let i = input.sanitized();
+        let pedal = |v: f32| libm::roundf(v * 255.0) as u8;
+        InputFrame {
+            steering: libm::roundf(i.steering * 127.0) as i8,
+            throttle: pedal(i.throttle),
+            brake: pedal(i.brake),
+            handbrake: pedal(i.handbrake),
+            shift: i.shift,
+        }
+    }
+
+    /// The controls the physics uses: what both the predicting client and the server apply.
+    pub fn to_input(self) -> DriverInput {
+        DriverInput {
+            steering: f32::from(self.steering.max(-127)) / 127.0,
+            throttle: f32::from(self.throttle) / 255.0,
+            brake: f32::from(self.brake) / 255.0,
+            handbrake: f32::from(self.handbrake) / 255.0,
+            shift: self.shift.signum(),
+        }
+    }
+}
+
+/// What a client may send.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ClientMessage {
+    /// First message on a connection. `session` is the token of an earlier connection, to
+    /// take back its car after a disconnect.
+    Hello {
+        version: u16,
+        name: String,
+        session: Option<u64>,
+    },
+    ListRooms,
+    /// Creates a room and joins it as its host.
+    CreateRoom {
+        track: String,
+        laps: u8,
+        max_players: u8,
+        car: String,
+    },
+    JoinRoom {
+        code: String,
+        car: String,
+    },
+    Spectate {
+        code: String,
+    },
+    Ready {
+        ready: bool,
+    },
+    /// The host starts the race.
+    Start,
+    /// Controls for ticks `first`, `first + 1`, ...
+    Inputs {
+        first: Tick,
+        frames: Vec<InputFrame>,
+    },
+    /// The newest snapshot received, for delta coding.
+    Ack {
+        snapshot: u32,
+    },
+    Leave,
+    Ping {
+        nonce: u32,
+    },
+}
+
+/// Why the server turned a request (or a whole connection) down.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Refusal {
+    /// The client speaks another protocol version.
+    Version {
+        server: u16,
+    },
+    NoSuchRoom,
+    RoomFull,
+    /// The server's room limit is reached.
+    TooManyRooms,
+    UnknownTrack,
+    UnknownCar,
+    /// Only the host may do that.
+    NotHost,
+    /// A race is running: join as a spectator or wait for the next one.
+    RaceRunning,
+    /// The frame broke the protocol; the connection closes.
+    Protocol(String),
+}
+
+/// A room as the lobby list shows it.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RoomSummary {
+    pub code: String,
+    pub track: String,
+    pub laps: u8,
+    pub players: u8,
+    pub max_players: u8,
+    pub racing: bool,
+}
+
+/// One player in a room's lobby.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LobbyPlayer {
+    /// The player's car id in the race (also its id in snapshots).
+    pub id: u32,
+    pub name: String,
+    pub car: String,
+    pub ready: bool,
+    pub host: bool,
+    /// Filled by the server's autopilot, not a person.
+    pub bot: bool,
+}
+
+/// One row of a race's results, times in ticks.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ResultEntry {
+    pub id: u32,
+    pub place: u32,
+    pub finished: bool,
+    pub laps: u32,
+    pub total: Option<Tick>,
+    pub best: Option<Tick>,
+}
+
+/// What the server sends.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum ServerMessage {
+    /// Answer to a good hello: the connection's id and its session token (keep it to
+    /// reconnect), and the clock.
+    Welcome {
+        version: u16,
+        client: u32,
+        session: u64,
+        tick_hz: u16,
+        snapshot_hz: u16,
+    },
+    Refused(Refusal),
+    Rooms(Vec<RoomSummary>),
+    /// The room this client is in, after every change.
+    Lobby {
+        code: String,
+        track: String,
+        laps: u8,
+        players: Vec<LobbyPlayer>,
+        /// This client's car id, or `None` for a spectator.
+        you: Option<u32>,
+    },
+    /// The race starts at tick `go`; `now` is the server's tick as this was sent.
+    Countdown {
+        now: Tick,
+        go: Tick,
+    },
+    Lap {
+        id: u32,
+        lap: u32,
+        time: Tick,
+        best: bool,
+    },
+    Finished {
+        id: u32,
+        place: u32,
+        total: Tick,
+    },
+    WrongWay {
+        id: u32,
+        on: bool,
+    },
+    Results(Vec<ResultEntry>),
+    Pong {
+        nonce: u32,
+        tick: Tick,
+    },
+}
+
+/// Where a connection is in its life; each phase admits some messages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Before the hello.
+    Connected,
+    /// Welcomed, in no room.
+    Lobby,
+    /// In a room's lobby, as a player.
+    Player,
+    /// Driving in a running race.
+    Racing,
+    /// Watching a room.
+    Spectator,
+}
+
+/// A frame the server cannot take.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum ProtocolError {
+    /// Larger than the direction's limit (size, limit), bytes.
+    TooLarge(usize, usize),
+    /// Not a message of this protocol (postcard's reason).
+    Malformed(String),
+    /// A well-formed message the connection's phase does not admit.
+    OutOfPhase(&'static str, Phase),
+    /// A field out of range (which, and why).
+    Invalid(&'static str, String),
+}
+
+impl std::fmt::Display for ProtocolError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ProtocolError::TooLarge(size, limit) => {
+                write!(f, "frame of {size} bytes exceeds the {limit}-byte limit")
+            }
+            ProtocolError::Malformed(why) => write!(f, "not a protocol message: {why}"),
+            ProtocolError::OutOfPhase(what, phase) => {
+                write!(f, "{what} is not allowed while {phase:?}")
+            }
+            ProtocolError::Invalid(field, why) => write!(f, "{field}: {why}"),
+        }
+    }
+}
+
+impl std::error::Error for ProtocolError {}
+
+impl ClientMessage {
+    /// The message's name, for errors and metrics.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ClientMessage::Hello { .. } => "Hello",
+            ClientMessage::ListRooms => "ListRooms",
+            ClientMessage::CreateRoom { .. } => "CreateRoom",
+            ClientMessage::JoinRoom { .. } => "JoinRoom",
+            ClientMessage::Spectate { .. } => "Spectate",
+            ClientMessage::Ready { .. } => "Ready",
+            ClientMessage::Start => "Start",
+            ClientMessage::Inputs { .. } => "Inputs",
+            ClientMessage::Ack { .. } => "Ack",
+            ClientMessage::Leave => "Leave",
+            ClientMessage::Ping { .. } => "Ping",
+        }
+    }
+
+    /// Whether `phase` admits this message. Leaving and pinging are always fine once
+    /// welcomed; inputs only while racing; snapshot acks while racing or watching.
+    pub fn allowed_in(&self, phase: Phase) -> bool {
+        use ClientMessage as M;
+        use Phase as P;
+        match self {
+            M::Hello { .. } => phase == P::Connected,
+            M::Ping { .. } | M::Leave => phase != P::Connected,
+            M::ListRooms | M::CreateRoom { .. } | M::JoinRoom { .. } | M::Spectate { .. } => {
+                phase == P::Lobby
+            }
+            M::Ready { .. } | M::Start => phase == P::Player,
+            M::Inputs { .. } => phase == P::Racing,
+            M::Ack { .. } => matches!(phase, P::Racing | P::Spectator),
+        }
+    }
+
+    /// Checks every field against the limits above.
+    pub fn validate(&self) -> Result<(), ProtocolError> {
+        match self {
+            ClientMessage::Hello { name, .. } => validate_name(name),
+            ClientMessage::CreateRoom {
+                track,
+                laps,
+                max_players,
+                car,
+            } => {
+                asset_name("track", track)?;
+                asset_name("car", car)?;
+                if !(1..=MAX_LAPS).contains(laps) {
+                    return Err(ProtocolError::Invalid(
+                        "laps",
+                        format!("{laps} is not in 1..={MAX_LAPS}"),
+                    ));
+                }
+                if !(1..=MAX_PLAYERS).contains(max_players) {
+                    return Err(ProtocolError::Invalid(
+                        "max_players",
+                        format!("{max_players} is not in 1..={MAX_PLAYERS}"),
+                    ));
+                }
+                Ok(())
+            }
+            ClientMessage::JoinRoom { code, car } => {
+                validate_code(code)?;
+                asset_name("car", car)
+            }
+            ClientMessage::Spectate { code } => validate_code(code),
+            ClientMessage::Inputs { frames, .. } => {
+                if frames.is_empty() || frames.len() > MAX_INPUTS_PER_MESSAGE {
+                    return Err(ProtocolError::Invalid(
+                        "frames",
+                        format!(
+                            "{} input frames (1..={MAX_INPUTS_PER_MESSAGE} allowed)",
+                            frames.len()
+                        ),
+                    ));
+                }
+                if let Some(f) = frames.iter().find(|f| !(-1..=1).contains(&f.shift)) {
+                    return Err(ProtocolError::Invalid(
+                        "shift",
+                        format!("{} is not -1, 0 or 1", f.shift),
+                    ));
+                }
+                Ok(())
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Names are what a person types: 1 to [`MAX_NAME_CHARS`] characters, no control characters,
+/// no leading or trailing spaces. Markup characters are allowed (a client shows names as text).
+pub fn validate_name(name: &str) -> Result<(), ProtocolError> {
+    let count = name.chars().count();
+    let why = if count == 0 {
+        Some("empty".to_string())
+    } else if count > MAX_NAME_CHARS {
+        Some(format!("{count} characters, at most {MAX_NAME_CHARS}"))
+    } else if name.chars().any(char::is_control) {
+        Some("contains a control character".into())
+    } else if name.trim() != name {
+        Some("leading or trailing space".into())
+    } else {
+        None
+    };
+    why.map_or(Ok(()), |w| Err(ProtocolError::Invalid("name", w)))
+}
+
+fn validate_code(code: &str) -> Result<(), ProtocolError> {
+    if code.len() == ROOM_CODE_LEN && code.chars().all(|c| ROOM_CODE_ALPHABET.contains(c)) {
+        Ok(())
+    } else {
+        Err(ProtocolError::Invalid(
+            "code",
+            format!("`{}` is not a room code", code.escape_default()),
+        ))
+    }
+}
+
+fn asset_name(field: &'static str, name: &str) -> Result<(), ProtocolError> {
+    let ok = !name.is_empty()
+        && name.len() <= MAX_ASSET_NAME
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if ok {
+        Ok(())
+    } else {
+        Err(ProtocolError::Invalid(
+            field,
+            format!("`{}` is not a name", name.escape_default()),
+        ))
+    }
+}
+
+/// Decodes a client frame, in order: size, format, phase, contents.
+pub fn decode_client(bytes: &[u8], phase: Phase) -> Result<ClientMessage, ProtocolError> {
+    if bytes.len() > MAX_CLIENT_FRAME {
+        return Err(ProtocolError::TooLarge(bytes.len(), MAX_CLIENT_FRAME));
+    }
+    let msg: ClientMessage =
+        postcard::from_bytes(bytes).map_err(|e| ProtocolError::Malformed(e.to_string()))?;
+    if !msg.allowed_in(phase) {
+        return Err(ProtocolError::OutOfPhase(msg.name(), phase));
+    }
+    msg.validate()?;
+    Ok(msg)
+}
+
+pub fn encode_client(msg: &ClientMessage) -> Vec<u8> {
+    postcard::to_allocvec(msg).expect("client messages always serialize")
+}
+
+/// Encodes a server message; errors if it would exceed [`MAX_SERVER_FRAME`] (the caller
+/// splits or trims, never sends a frame the client refuses).
+pub fn encode_server(msg: &ServerMessage) -> Result<Vec<u8>, ProtocolError> {
+    let bytes = postcard::to_allocvec(msg).expect("server messages always serialize");
+    if bytes.len() > MAX_SERVER_FRAME {
+        return Err(ProtocolError::TooLarge(bytes.len(), MAX_SERVER_FRAME));
+    }
+    Ok(bytes)
+}
+
+pub fn decode_server(bytes: &[u8]) -> Result<ServerMessage, ProtocolError> {
+    if bytes.len() > MAX_SERVER_FRAME {
+        return Err(ProtocolError::TooLarge(bytes.len(), MAX_SERVER_FRAME));
+    }
+    postcard::from_bytes(bytes).map_err(|e| ProtocolError::Malformed(e.to_string()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hello(name: &str) -> ClientMessage {
+        ClientMessage::Hello {
+            version: PROTOCOL_VERSION,
+            name: name.into(),
+            session: None,
+        }
+    }
+
+    #[test]
+    fn every_client_message_round_trips_in_its_phase() {
+        let cases = [
+            (hello("Ada"), Phase::Connected),
+            (ClientMessage::ListRooms, Phase::Lobby),
+            (
+                ClientMessage::CreateRoom {
+                    track: "ring".into(),
+                    laps: 3,
+                    max_players: 16,
+                    car: "p917".into(),
+                },
+                Phase::Lobby,
+            ),
+            (
+                ClientMessage::JoinRoom {
+                    code: "K7M2Q".into(),
+                    car: "hatch".into(),
+                },
+                Phase::Lobby,
+            ),
+            (
+                ClientMessage::Spectate {
+                    code: "K7M2Q".into(),
+                },
+                Phase::Lobby,
+            ),
+            (ClientMessage::Ready { ready: true }, Phase::Player),
+            (ClientMessage::Start, Phase::Player),
+            (
+                ClientMessage::Inputs {
+                    first: 1_000_000,
+                    frames: vec![InputFrame::default(); 3],
+                },
+                Phase::Racing,
+            ),
+            (ClientMessage::Ack { snapshot: 77 }, Phase::Spectator),
+            (ClientMessage::Leave, Phase::Player),
+            (ClientMessage::Ping { nonce: 9 }, Phase::Lobby),
+        ];
+        for (msg, phase) in cases {
+            let bytes = encode_client(&msg);
+            assert_eq!(decode_client(&bytes, phase), Ok(msg));
+        }
+    }
+
+    #[test]
+    fn an_input_batch_is_small_on_the_wire() {
+        // Tag, varint tick, length, then 5 bytes a frame: 8 frames of a steady input fit in
+        // 45 bytes at tick 10^6.
+        let msg = ClientMessage::Inputs {
+            first: 1_000_000,
+            frames: vec![
+                InputFrame::from_input(DriverInput {
+                    steering: -0.5,
+                    throttle: 1.0,
+                    ..Default::default()
+                });
+                8
+            ],
+        };
+        assert_eq!(encode_client(&msg).len(), 1 + 3 + 1 + 8 * 5);
+    }
+
+    #[test]
+    fn quantized_inputs_survive_nan_and_out_of_range_values() {
+        let wild = DriverInput {
+            steering: f32::NAN,
+            throttle: 7.0,
+            brake: -3.0,
+            handbrake: f32::INFINITY,
+            shift: 100,
+        };
+        let frame = InputFrame::from_input(wild);
+        assert_eq!(
+            frame,
+            InputFrame {
+                steering: 0,
+                throttle: 255,
+                brake: 0,
+                handbrake: 255,
+                shift: 1
+            }
+        );
+        // Full left and right map to exactly ±1; a half pedal to within 1/510.
+        let full = |s: f32| {
+            InputFrame::from_input(DriverInput {
+                steering: s,
+                throttle: 0.5,
+                ..Default::default()
+            })
+        };
+        assert_eq!(full(1.0).to_input().steering, 1.0);
+        assert_eq!(full(-1.0).to_input().steering, -1.0);
+        assert!((full(0.0).to_input().throttle - 0.5).abs() <= 0.5 / 255.0 + 1e-6);
+        // i8::MIN cannot come from a client's quantizer but may arrive: it means full left.
+        let min = InputFrame {
+            steering: i8::MIN,
+            ..Default::default()
+        };
+        assert_eq!(min.to_input().steering, -1.0);
+    }
+
+    #[test]
+    fn oversized_and_garbage_frames_are_errors_not_panics() {
+        assert_eq!(
+            decode_client(&vec![0u8; MAX_CLIENT_FRAME + 1], Phase::Connected),
+            Err(ProtocolError::TooLarge(
+                MAX_CLIENT_FRAME + 1,
+                MAX_CLIENT_FRAME
+            ))
+        );
+        for garbage in [
+            &[][..],
+            &[0xff],
+            &[0x00, 0xff, 0xff, 0xff, 0xff, 0xff],
+            b"GET / HTTP/1.1",
+        ] {
+            assert!(
+                matches!(
+                    decode_client(garbage, Phase::Connected),
+                    Err(ProtocolError::Malformed(_))
+                ),
+                "{garbage:?}"
+            );
+        }
+        // Every truncation of a valid frame fails cleanly too.
+        let bytes = encode_client(&ClientMessage::CreateRoom {
+            track: "ring".into(),
+            laps: 3,
+            max_players: 8,
+            car: "p917".into(),
+        });
+        for n in 0..bytes.len() {
+            assert!(decode_client(&bytes[..n], Phase::Lobby).is_err(), "{n}");
+        }
+    }
+
+    #[test]
+    fn messages_out_of_phase_are_refused() {
+        let start = encode_client(&ClientMessage::Start);
+        assert_eq!(
+            decode_client(&start, Phase::Connected),
+            Err(ProtocolError::OutOfPhase("Start", Phase::Connected))
+        );
+        let inputs = encode_client(&ClientMessage::Inputs {
+            first: 5,
+            frames: vec![InputFrame::default()],
+        });
+        // A spectator cannot drive, nor a player before the race.
+        assert!(decode_client(&inputs, Phase::Spectator).is_err());
+        assert!(decode_client(&inputs, Phase::Player).is_err());
+        // A second hello is out of place.
+        assert!(decode_client(&encode_client(&hello("Ada")), Phase::Lobby).is_err());
+    }
+
+    #[test]
+    fn names_are_length_limited_and_markup_is_kept_as_text() {
+        let ok = |n: &str| decode_client(&encode_client(&hello(n)), Phase::Connected);
+        assert!(ok("<b>Ada</b> & Bob").is_ok());
+        assert!(ok("Zoë 🏎").is_ok());
+        assert!(ok(&"x".repeat(MAX_NAME_CHARS)).is_ok());
+        for bad in [
+            "",
+            " Ada",
+            "Ada\n",
+            "A\u{0}da",
+            &"x".repeat(MAX_NAME_CHARS + 1),
+        ] {
+            assert!(
+                matches!(ok(bad), Err(ProtocolError::Invalid("name", _))),
+                "{bad:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn room_requests_are_range_checked() {
+        let create = |laps, max_players, track: &str| {
+            decode_client(
+                &encode_client(&ClientMessage::CreateRoom {
+                    track: track.into(),
+                    laps,
+                    max_players,
+                    car: "p917".into(),
+                }),
+                Phase::Lobby,
+            )
+        };
+        assert!(create(3, 16, "ring").is_ok());
+        assert!(create(0, 16, "ring").is_err());
+        assert!(create(3, 0, "ring").is_err());
+        assert!(create(3, 65, "ring").is_err());
+        assert!(create(3, 16, "../etc/passwd").is_err());
+        let join = |code: &str| {
+            decode_client(
+                &encode_client(&ClientMessage::JoinRoom {
+                    code: code.into(),
+                    car: "hatch".into(),
+                }),
+                Phase::Lobby,
+            )
+        };
+        assert!(join("K7M2Q").is_ok());
+        for bad in ["K7M2", "K7M2QQ", "k7m2q", "K0M2Q", "K7M2<"] {
+            assert!(join(bad).is_err(), "{bad}");
+        }
+        let inputs = |n: usize| {
+            decode_client(
+                &encode_client(&ClientMessage::Inputs {
+                    first: 0,
+                    frames: vec![InputFrame::default(); n],
+                }),
+                Phase::Racing,
+            )
+        };
+        assert!(inputs(MAX_INPUTS_PER_MESSAGE).is_ok());
+        assert!(inputs(0).is_err());
+        assert!(inputs(MAX_INPUTS_PER_MESSAGE + 1).is_err());
+    }
+
+    #[test]
+    fn server_messages_round_trip_and_respect_the_frame_limit() {
+        let msgs = [
+            ServerMessage::Welcome {
+                version: PROTOCOL_VERSION,
+                client: 3,
+                session: 0xdead_beef_cafe,
+                tick_hz: 120,
+                snapshot_hz: 60,
+            },
+            ServerMessage::Refused(Refusal::Version { server: 1 }),
+            ServerMessage::Lobby {
+                code: "K7M2Q".into(),
+                track: "ring".into(),
+                laps: 3,
+                players: vec![LobbyPlayer {
+                    id: 0,
+                    name: "<i>Ada</i>".into(),
+                    car: "p917".into(),
+                    ready: true,
+                    host: true,
+                    bot: false,
+                }],
+                you: Some(0),
+            },
+            ServerMessage::Countdown { now: 10, go: 370 },
+            ServerMessage::Results(vec![ResultEntry {
+                id: 0,
+                place: 1,
+                finished: true,
+                laps: 3,
+                total: Some(26_000),
+                best: Some(8_700),
+            }]),
+        ];
+        for msg in msgs {
+            let bytes = encode_server(&msg).unwrap();
+            assert_eq!(decode_server(&bytes), Ok(msg));
+        }
+        // A room list too long for one frame is refused at encoding, not sent.
+        let rooms = vec![
+            RoomSummary {
+                code: "K7M2Q".into(),
+                track: "x".repeat(60),
+                laps: 3,
+                players: 1,
+                max_players: 8,
+                racing: false,
+            };
+            2000
+        ];
+        assert!(matches!(
+            encode_server(&ServerMessage::Rooms(rooms)),
+            Err(ProtocolError::TooLarge(_, MAX_SERVER_FRAME))
+        ));
+    }
+}
