@@ -1,6 +1,5 @@
-//! `hempster`: the Hempster command line. Today it validates blueprints (`check`) and runs
-//! headless vehicle-dynamics scenarios (`sim`); the multiplayer server (`serve`) and the
-//! load-test bots (`bot`) arrive with the server.
+//! `hempster`: the Hempster command line: the multiplayer server (`serve`), validation of
+//! blueprints and tracks (`check`) and headless scenarios and races (`sim`).
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -31,8 +30,29 @@ enum Command {
         #[arg(required = true)]
         files: Vec<PathBuf>,
     },
-    /// Run a headless scenario on flat ground.
+    /// Run a headless scenario on flat ground or a track, or a whole race.
     Sim(SimArgs),
+    /// Start the multiplayer server.
+    Serve(ServeArgs),
+}
+
+#[derive(clap::Args)]
+struct ServeArgs {
+    /// Address to listen on.
+    #[arg(long, default_value = "0.0.0.0")]
+    bind: std::net::IpAddr,
+    /// Port to listen on (0: any free port).
+    #[arg(long, default_value_t = 8080)]
+    port: u16,
+    /// Folder of the tracks (.glb) the server offers.
+    #[arg(long, default_value = "assets/tracks")]
+    tracks: PathBuf,
+    /// Most rooms open at once.
+    #[arg(long, default_value_t = 32)]
+    max_rooms: usize,
+    /// Most players in one room.
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u8).range(1..=64))]
+    max_players: u8,
 }
 
 #[derive(clap::Args)]
@@ -104,6 +124,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Check { files } => check(&files),
         Command::Sim(args) => sim(args).map(|()| true),
+        Command::Serve(args) => serve(args).map(|()| true),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,
@@ -113,6 +134,63 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn serve(args: ServeArgs) -> Result<()> {
+    let catalog = hempster::catalog::Catalog::load(&args.tracks);
+    if catalog.tracks.is_empty() {
+        bail!("no raceable track in {}", args.tracks.display());
+    }
+    let limits = hempster::Limits {
+        max_rooms: args.max_rooms,
+        max_players: args.max_players,
+    };
+    let state = hempster::AppState::new(catalog, limits);
+    let runtime = tokio::runtime::Runtime::new().context("starting the runtime")?;
+    runtime.block_on(async move {
+        let listener = tokio::net::TcpListener::bind((args.bind, args.port))
+            .await
+            .with_context(|| format!("binding {}:{}", args.bind, args.port))?;
+        let port = listener.local_addr()?.port();
+        println!("Hempster is serving. Open one of:");
+        for url in urls(args.bind, port) {
+            println!("  {url}");
+        }
+        axum::serve(listener, hempster::app(state))
+            .with_graceful_shutdown(async {
+                let _ = tokio::signal::ctrl_c().await;
+            })
+            .await
+            .context("serving")
+    })
+}
+
+/// The URLs a browser can open: loopback, and the machine's LAN address when it listens on
+/// all interfaces (found by asking the OS which local address would route outward; no
+/// packet is sent).
+fn urls(bind: std::net::IpAddr, port: u16) -> Vec<String> {
+    let mut hosts = Vec::new();
+    if bind.is_unspecified() {
+        hosts.push(std::net::IpAddr::from([127, 0, 0, 1]));
+        let lan = std::net::UdpSocket::bind("0.0.0.0:0")
+            .and_then(|s| s.connect("192.0.2.1:9").map(|()| s))
+            .and_then(|s| s.local_addr());
+        if let Ok(addr) = lan
+            && !addr.ip().is_loopback()
+            && !addr.ip().is_unspecified()
+        {
+            hosts.push(addr.ip());
+        }
+    } else {
+        hosts.push(bind);
+    }
+    hosts
+        .into_iter()
+        .map(|h| match h {
+            std::net::IpAddr::V6(v6) => format!("http://[{v6}]:{port}/"),
+            v4 => format!("http://{v4}:{port}/"),
+        })
+        .collect()
 }
 
 /// Prints every diagnostic of every file; true when none is an error.

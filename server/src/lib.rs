@@ -1,0 +1,155 @@
+//! The Hempster server: an axum app that serves the HTTP API and a WebSocket hub where
+//! clients speak [`sim_core::protocol`]. One task per room owns the room (its lobby now, its
+//! world once racing lands); each socket task talks to its room through channels and never
+//! locks it.
+//!
+//! [`app`] builds the router from an [`AppState`], apart from `main`, so tests run the same
+//! server in-process on port 0.
+
+pub mod catalog;
+pub mod metrics;
+pub mod room;
+pub mod socket;
+
+use axum::Router;
+use axum::extract::{State, WebSocketUpgrade};
+use axum::http::header;
+use axum::response::{Html, IntoResponse, Json};
+use axum::routing::get;
+use catalog::Catalog;
+use metrics::Metrics;
+use room::Rooms;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Limits an operator sets on the command line.
+#[derive(Clone, Copy, Debug)]
+pub struct Limits {
+    /// Rooms open at once.
+    pub max_rooms: usize,
+    /// Players per room, whatever a host asks for.
+    pub max_players: u8,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_rooms: 32,
+            max_players: sim_core::protocol::MAX_PLAYERS,
+        }
+    }
+}
+
+/// What every handler shares.
+#[derive(Clone)]
+pub struct AppState {
+    pub catalog: Arc<Catalog>,
+    pub rooms: Rooms,
+    pub metrics: Arc<Metrics>,
+    pub limits: Limits,
+    /// The server's clock starts here: ticks since start are what `Pong` reports.
+    pub started: Instant,
+}
+
+impl AppState {
+    pub fn new(catalog: Catalog, limits: Limits) -> Self {
+        AppState {
+            catalog: Arc::new(catalog),
+            rooms: Rooms::default(),
+            metrics: Arc::new(Metrics::default()),
+            limits,
+            started: Instant::now(),
+        }
+    }
+
+    /// 120 Hz ticks since the server started.
+    pub fn tick(&self) -> u64 {
+        (self.started.elapsed().as_secs_f64() * sim_core::tick::TICK_HZ as f64) as u64
+    }
+}
+
+/// The whole HTTP surface.
+pub fn app(state: AppState) -> Router {
+    Router::new()
+        .route("/", get(index))
+        .route("/ws", get(ws))
+        .route("/healthz", get(|| async { "ok" }))
+        .route("/metrics", get(metrics_text))
+        .route("/api/tracks", get(tracks))
+        .route("/api/cars", get(cars))
+        .route("/api/rooms", get(rooms))
+        .with_state(state)
+}
+
+/// Until the web client lands: a plain page listing the open rooms, names escaped.
+async fn index(State(state): State<AppState>) -> Html<String> {
+    let rooms = state.rooms.summaries();
+    let mut html =
+        String::from("<!doctype html><meta charset=utf-8><title>Hempster</title><h1>Hempster</h1>");
+    if rooms.is_empty() {
+        html.push_str("<p>No rooms are open.</p>");
+    } else {
+        html.push_str("<ul>");
+        for r in rooms {
+            html.push_str(&format!(
+                "<li>{} on {} ({}/{} players)</li>",
+                escape(&r.code),
+                escape(&r.track),
+                r.players,
+                r.max_players
+            ));
+        }
+        html.push_str("</ul>");
+    }
+    Html(html)
+}
+
+/// Minimal HTML escaping for text nodes.
+pub fn escape(text: &str) -> String {
+    text.chars()
+        .map(|c| match c {
+            '<' => "&lt;".to_string(),
+            '>' => "&gt;".to_string(),
+            '&' => "&amp;".to_string(),
+            '"' => "&quot;".to_string(),
+            '\'' => "&#39;".to_string(),
+            c => c.to_string(),
+        })
+        .collect()
+}
+
+async fn ws(State(state): State<AppState>, upgrade: WebSocketUpgrade) -> impl IntoResponse {
+    upgrade
+        .max_message_size(sim_core::protocol::MAX_CLIENT_FRAME)
+        .on_upgrade(move |socket| socket::serve(socket, state))
+}
+
+async fn metrics_text(State(state): State<AppState>) -> impl IntoResponse {
+    (
+        [(header::CONTENT_TYPE, "text/plain; version=0.0.4")],
+        state.metrics.render(state.rooms.count()),
+    )
+}
+
+async fn tracks(State(state): State<AppState>) -> Json<serde_json::Value> {
+    Json(serde_json::to_value(&state.catalog.tracks).expect("plain data"))
+}
+
+async fn cars(State(state): State<AppState>) -> Json<serde_json::Value> {
+    Json(serde_json::to_value(&state.catalog.cars).expect("plain data"))
+}
+
+async fn rooms(State(state): State<AppState>) -> Json<serde_json::Value> {
+    let rooms: Vec<_> = state
+        .rooms
+        .summaries()
+        .into_iter()
+        .map(|r| {
+            serde_json::json!({
+                "code": r.code, "track": r.track, "laps": r.laps,
+                "players": r.players, "max_players": r.max_players, "racing": r.racing,
+            })
+        })
+        .collect();
+    Json(serde_json::Value::Array(rooms))
+}

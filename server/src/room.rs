@@ -1,0 +1,351 @@
+//! Rooms: a registry of open rooms and one task per room that owns its state. Sockets send
+//! a room [`RoomCommand`]s and get [`ServerMessage`]s back on their own outbox; nothing
+//! outside the task touches the room.
+//!
+//! Today a room is its lobby: players join with a name and a car or watch as spectators,
+//! mark themselves ready, and leave; the host's role passes to the longest-present player
+//! when the host leaves, and the room closes when the last member goes.
+
+use sim_core::protocol::{
+    LobbyPlayer, ROOM_CODE_ALPHABET, ROOM_CODE_LEN, Refusal, RoomSummary, ServerMessage,
+};
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use tokio::sync::{Notify, mpsc, oneshot, watch};
+
+/// Commands queued for a room beyond this are refused (the room is overloaded).
+const INBOX: usize = 256;
+
+/// A connection's outbox: what rooms (and the socket itself) queue for that client.
+/// Sending never waits: a client whose outbox is full is not reading (a slow consumer) and
+/// is kicked, so it can never stall a room.
+#[derive(Clone, Debug)]
+pub struct Outbox {
+    tx: mpsc::Sender<ServerMessage>,
+    kick: Arc<Notify>,
+}
+
+impl Outbox {
+    /// An outbox holding up to `capacity` messages, and the writer's end of it.
+    pub fn new(capacity: usize) -> (Outbox, mpsc::Receiver<ServerMessage>, Arc<Notify>) {
+        let (tx, rx) = mpsc::channel(capacity);
+        let kick = Arc::new(Notify::new());
+        (
+            Outbox {
+                tx,
+                kick: kick.clone(),
+            },
+            rx,
+            kick,
+        )
+    }
+
+    /// Queues `message`; false (and the client kicked) when the outbox is full, false when
+    /// the connection is gone.
+    pub fn send(&self, message: ServerMessage) -> bool {
+        match self.tx.try_send(message) {
+            Ok(()) => true,
+            Err(mpsc::error::TrySendError::Full(_)) => {
+                self.kick.notify_one();
+                false
+            }
+            Err(mpsc::error::TrySendError::Closed(_)) => false,
+        }
+    }
+
+    pub fn is_closed(&self) -> bool {
+        self.tx.is_closed()
+    }
+}
+
+/// What a socket asks of its room.
+#[derive(Debug)]
+pub enum RoomCommand {
+    /// Join as a player with `car`, or as a spectator when `car` is `None`. The reply is the
+    /// car id (`None` for a spectator) or why not.
+    Join {
+        client: u32,
+        name: String,
+        car: Option<String>,
+        outbox: Outbox,
+        reply: oneshot::Sender<Result<Option<u32>, Refusal>>,
+    },
+    Ready {
+        client: u32,
+        ready: bool,
+    },
+    Start {
+        client: u32,
+    },
+    Leave {
+        client: u32,
+    },
+}
+
+/// A room's address.
+#[derive(Clone, Debug)]
+pub struct RoomHandle {
+    pub code: String,
+    pub commands: mpsc::Sender<RoomCommand>,
+    summary: watch::Receiver<RoomSummary>,
+}
+
+/// The open rooms.
+#[derive(Clone, Default)]
+pub struct Rooms {
+    open: Arc<Mutex<BTreeMap<String, RoomHandle>>>,
+    created: Arc<AtomicU64>,
+}
+
+impl Rooms {
+    /// Opens a room and starts its task; the creator joins it next (as its host).
+    pub fn create(
+        &self,
+        track: &str,
+        laps: u8,
+        max_players: u8,
+        max_rooms: usize,
+    ) -> Result<RoomHandle, Refusal> {
+        let mut open = self.open.lock().expect("the room registry");
+        if open.len() >= max_rooms {
+            return Err(Refusal::TooManyRooms);
+        }
+        let code = loop {
+            let n = self.created.fetch_add(1, Ordering::Relaxed);
+            let code = room_code(n);
+            if !open.contains_key(&code) {
+                break code;
+            }
+        };
+        let summary = RoomSummary {
+            code: code.clone(),
+            track: track.to_string(),
+            laps,
+            players: 0,
+            max_players,
+            racing: false,
+        };
+        let (summary_tx, summary_rx) = watch::channel(summary.clone());
+        let (tx, rx) = mpsc::channel(INBOX);
+        let handle = RoomHandle {
+            code: code.clone(),
+            commands: tx,
+            summary: summary_rx,
+        };
+        open.insert(code.clone(), handle.clone());
+        let room = Room {
+            summary,
+            summary_tx,
+            members: Vec::new(),
+            next_car: 0,
+            rooms: self.clone(),
+        };
+        tokio::spawn(room.run(rx));
+        Ok(handle)
+    }
+
+    pub fn get(&self, code: &str) -> Option<RoomHandle> {
+        self.open
+            .lock()
+            .expect("the room registry")
+            .get(code)
+            .cloned()
+    }
+
+    pub fn summaries(&self) -> Vec<RoomSummary> {
+        let open = self.open.lock().expect("the room registry");
+        open.values().map(|h| h.summary.borrow().clone()).collect()
+    }
+
+    pub fn count(&self) -> usize {
+        self.open.lock().expect("the room registry").len()
+    }
+
+    fn remove(&self, code: &str) {
+        self.open.lock().expect("the room registry").remove(code);
+    }
+}
+
+/// The `n`th room code: `n` scrambled by a bijective mix (splitmix64), so codes do not
+/// count up visibly, then written in [`ROOM_CODE_ALPHABET`].
+fn room_code(n: u64) -> String {
+    let mut z = n.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^= z >> 31;
+    let alphabet = ROOM_CODE_ALPHABET.as_bytes();
+    (0..ROOM_CODE_LEN)
+        .map(|_| {
+            let c = alphabet[(z % alphabet.len() as u64) as usize] as char;
+            z /= alphabet.len() as u64;
+            c
+        })
+        .collect()
+}
+
+struct Member {
+    client: u32,
+    name: String,
+    /// Car id and blueprint; `None` for a spectator.
+    car: Option<(u32, String)>,
+    ready: bool,
+    outbox: Outbox,
+}
+
+struct Room {
+    summary: RoomSummary,
+    summary_tx: watch::Sender<RoomSummary>,
+    /// In joining order: the first player is the host.
+    members: Vec<Member>,
+    next_car: u32,
+    rooms: Rooms,
+}
+
+impl Room {
+    async fn run(mut self, mut commands: mpsc::Receiver<RoomCommand>) {
+        while let Some(command) = commands.recv().await {
+            let mut changed = self.handle(command);
+            let before = self.members.len();
+            self.members.retain(|m| !m.outbox.is_closed());
+            changed |= self.members.len() != before;
+            if self.members.is_empty() {
+                break;
+            }
+            if changed {
+                self.summary.players = self.players() as u8;
+                self.summary_tx.send_replace(self.summary.clone());
+                self.broadcast_lobby();
+            }
+        }
+        self.rooms.remove(&self.summary.code);
+    }
+
+    fn players(&self) -> usize {
+        self.members.iter().filter(|m| m.car.is_some()).count()
+    }
+
+    fn host(&self) -> Option<u32> {
+        self.members
+            .iter()
+            .find(|m| m.car.is_some())
+            .map(|m| m.client)
+    }
+
+    /// Acts on one command; true when the lobby changed.
+    fn handle(&mut self, command: RoomCommand) -> bool {
+        match command {
+            RoomCommand::Join {
+                client,
+                name,
+                car,
+                outbox,
+                reply,
+            } => {
+                let result = match car {
+                    Some(_) if self.players() >= self.summary.max_players as usize => {
+                        Err(Refusal::RoomFull)
+                    }
+                    Some(car) => {
+                        let id = self.next_car;
+                        self.next_car += 1;
+                        self.members.push(Member {
+                            client,
+                            name,
+                            car: Some((id, car)),
+                            ready: false,
+                            outbox,
+                        });
+                        Ok(Some(id))
+                    }
+                    None => {
+                        self.members.push(Member {
+                            client,
+                            name,
+                            car: None,
+                            ready: false,
+                            outbox,
+                        });
+                        Ok(None)
+                    }
+                };
+                let joined = result.is_ok();
+                let _ = reply.send(result);
+                joined
+            }
+            RoomCommand::Ready { client, ready } => {
+                match self.members.iter_mut().find(|m| m.client == client) {
+                    Some(m) if m.ready != ready => {
+                        m.ready = ready;
+                        true
+                    }
+                    _ => false,
+                }
+            }
+            RoomCommand::Start { client } => {
+                let refusal = if self.host() != Some(client) {
+                    Refusal::NotHost
+                } else {
+                    // The room simulation (countdown, race, results) is the next part of
+                    // the server; until it lands a start is refused with this reason.
+                    Refusal::Protocol("races are not served yet".into())
+                };
+                self.send_to(client, ServerMessage::Refused(refusal));
+                false
+            }
+            RoomCommand::Leave { client } => {
+                let before = self.members.len();
+                self.members.retain(|m| m.client != client);
+                self.members.len() != before
+            }
+        }
+    }
+
+    fn send_to(&mut self, client: u32, message: ServerMessage) {
+        if let Some(m) = self.members.iter().find(|m| m.client == client) {
+            m.outbox.send(message);
+        }
+    }
+
+    /// Everyone gets the lobby with their own `you`.
+    fn broadcast_lobby(&mut self) {
+        let host = self.host();
+        let players: Vec<LobbyPlayer> = self
+            .members
+            .iter()
+            .filter_map(|m| {
+                m.car.as_ref().map(|(id, car)| LobbyPlayer {
+                    id: *id,
+                    name: m.name.clone(),
+                    car: car.clone(),
+                    ready: m.ready,
+                    host: host == Some(m.client),
+                    bot: false,
+                })
+            })
+            .collect();
+        for m in &self.members {
+            m.outbox.send(ServerMessage::Lobby {
+                code: self.summary.code.clone(),
+                track: self.summary.track.clone(),
+                laps: self.summary.laps,
+                players: players.clone(),
+                you: m.car.as_ref().map(|(id, _)| *id),
+            });
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn room_codes_are_distinct_and_from_the_alphabet() {
+        let codes: std::collections::BTreeSet<String> = (0..10_000).map(room_code).collect();
+        assert_eq!(codes.len(), 10_000);
+        assert!(codes.iter().all(
+            |c| c.len() == ROOM_CODE_LEN && c.chars().all(|ch| ROOM_CODE_ALPHABET.contains(ch))
+        ));
+    }
+}

@@ -1,0 +1,295 @@
+//! One WebSocket connection: the hello/welcome handshake, the connection's [`Phase`], and
+//! every frame checked by [`protocol::decode_client`] before anything acts on it.
+//!
+//! Reactions to bad input, by kind: a frame that is too large, not binary, or not a message
+//! of the protocol closes the connection with the reason; a well-formed message that is out
+//! of place or out of range is answered with [`Refusal::Protocol`] and dropped; a client that
+//! does not read its messages is closed when its outbox fills. None of these reach a room.
+
+use crate::AppState;
+use crate::metrics::Metrics;
+use crate::room::{Outbox, RoomCommand, RoomHandle};
+use axum::extract::ws::{CloseFrame, Message, WebSocket, close_code};
+use futures_util::{SinkExt, StreamExt};
+use sim_core::protocol::{
+    self, ClientMessage, PROTOCOL_VERSION, Phase, ProtocolError, Refusal, ServerMessage,
+};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, Ordering};
+use tokio::sync::oneshot;
+
+/// Messages queued for one client before it counts as a slow consumer: a second of
+/// snapshots at 60 Hz and then some.
+pub const OUTBOX: usize = 128;
+
+static NEXT_CLIENT: AtomicU32 = AtomicU32::new(1);
+
+/// Serves one upgraded connection until it closes.
+pub async fn serve(socket: WebSocket, state: AppState) {
+    let metrics = state.metrics.clone();
+    Metrics::add(&metrics.connections, 1);
+    Metrics::add(&metrics.clients, 1);
+    let (mut sink, mut stream) = socket.split();
+    let (outbox, mut queue, kick) = Outbox::new(OUTBOX);
+    let (close_tx, mut close_rx) = oneshot::channel::<String>();
+
+    // The writer: everything this client is sent goes through its outbox, in order.
+    let writer_metrics = metrics.clone();
+    let writer = tokio::spawn(async move {
+        let reason = loop {
+            // Kicks first; then everything queued goes out before a close, so a refusal
+            // reaches the client ahead of the close that follows it.
+            tokio::select! {
+                biased;
+                _ = kick.notified() => break Some("too slow: outbox full".to_string()),
+                message = queue.recv() => {
+                    // Every sender gone: the reader has ended, perhaps with a reason.
+                    let Some(message) = message else { break close_rx.try_recv().ok() };
+                    match protocol::encode_server(&message) {
+                        Ok(bytes) => {
+                            Metrics::add(&writer_metrics.frames_out, 1);
+                            Metrics::add(&writer_metrics.bytes_out, bytes.len() as u64);
+                            if sink.send(Message::Binary(bytes.into())).await.is_err() {
+                                return;
+                            }
+                        }
+                        Err(e) => eprintln!("warning: not sent: {e}"),
+                    }
+                }
+                reason = &mut close_rx => break reason.ok(),
+            }
+        };
+        if let Some(reason) = reason {
+            let _ = sink
+                .send(Message::Close(Some(CloseFrame {
+                    code: close_code::POLICY,
+                    reason: reason.into(),
+                })))
+                .await;
+        }
+        let _ = sink.close().await;
+    });
+
+    let mut connection = Connection {
+        client: NEXT_CLIENT.fetch_add(1, Ordering::Relaxed),
+        phase: Phase::Connected,
+        name: String::new(),
+        room: None,
+        outbox,
+        state,
+    };
+    let mut close_reason = None;
+    while let Some(Ok(frame)) = stream.next().await {
+        let bytes = match frame {
+            Message::Binary(bytes) => bytes,
+            Message::Text(_) => {
+                close_reason = Some("binary frames only".to_string());
+                break;
+            }
+            Message::Close(_) => break,
+            Message::Ping(_) | Message::Pong(_) => continue,
+        };
+        Metrics::add(&metrics.frames_in, 1);
+        Metrics::add(&metrics.bytes_in, bytes.len() as u64);
+        match protocol::decode_client(&bytes, connection.phase) {
+            Ok(message) => {
+                if let Err(reason) = connection.handle(message).await {
+                    close_reason = Some(reason);
+                    break;
+                }
+            }
+            Err(e) => {
+                Metrics::add(&metrics.protocol_errors, 1);
+                match e {
+                    ProtocolError::TooLarge(..) | ProtocolError::Malformed(_) => {
+                        close_reason = Some(e.to_string());
+                        break;
+                    }
+                    ProtocolError::OutOfPhase(..) | ProtocolError::Invalid(..) => {
+                        connection.reply(ServerMessage::Refused(Refusal::Protocol(e.to_string())));
+                    }
+                }
+            }
+        }
+    }
+    connection.leave_room().await;
+    if let Some(reason) = close_reason {
+        let _ = close_tx.send(reason);
+    } else {
+        drop(close_tx);
+    }
+    drop(connection);
+    let _ = writer.await;
+    metrics.clients.fetch_sub(1, Ordering::Relaxed);
+}
+
+struct Connection {
+    client: u32,
+    phase: Phase,
+    name: String,
+    room: Option<RoomHandle>,
+    outbox: Outbox,
+    state: AppState,
+}
+
+impl Connection {
+    fn reply(&self, message: ServerMessage) {
+        self.outbox.send(message);
+    }
+
+    /// Acts on a checked message; an error ends the connection with that reason.
+    async fn handle(&mut self, message: ClientMessage) -> Result<(), String> {
+        match message {
+            ClientMessage::Hello { version, name, .. } => {
+                if version != PROTOCOL_VERSION {
+                    self.reply(ServerMessage::Refused(Refusal::Version {
+                        server: PROTOCOL_VERSION,
+                    }));
+                    return Err(format!(
+                        "protocol version {version}, this server speaks {PROTOCOL_VERSION}"
+                    ));
+                }
+                self.name = name;
+                self.phase = Phase::Lobby;
+                self.reply(ServerMessage::Welcome {
+                    version: PROTOCOL_VERSION,
+                    client: self.client,
+                    session: session_token(self.client),
+                    tick_hz: sim_core::tick::TICK_HZ as u16,
+                    snapshot_hz: 60,
+                });
+            }
+            ClientMessage::ListRooms => {
+                self.reply(ServerMessage::Rooms(self.state.rooms.summaries()));
+            }
+            ClientMessage::CreateRoom {
+                track,
+                laps,
+                max_players,
+                car,
+            } => {
+                let refusal = if self.state.catalog.track(&track).is_none() {
+                    Some(Refusal::UnknownTrack)
+                } else if !self.state.catalog.has_car(&car) {
+                    Some(Refusal::UnknownCar)
+                } else {
+                    None
+                };
+                if let Some(r) = refusal {
+                    self.reply(ServerMessage::Refused(r));
+                    return Ok(());
+                }
+                let slots = self.state.catalog.track(&track).map_or(0, |t| t.grid_slots);
+                let max_players = max_players
+                    .min(self.state.limits.max_players)
+                    .min(slots.min(u8::MAX as usize) as u8);
+                match self.state.rooms.create(
+                    &track,
+                    laps,
+                    max_players,
+                    self.state.limits.max_rooms,
+                ) {
+                    Ok(room) => self.join(room, Some(car)).await,
+                    Err(r) => self.reply(ServerMessage::Refused(r)),
+                }
+            }
+            ClientMessage::JoinRoom { code, car } => {
+                if !self.state.catalog.has_car(&car) {
+                    self.reply(ServerMessage::Refused(Refusal::UnknownCar));
+                    return Ok(());
+                }
+                match self.state.rooms.get(&code) {
+                    Some(room) => self.join(room, Some(car)).await,
+                    None => self.reply(ServerMessage::Refused(Refusal::NoSuchRoom)),
+                }
+            }
+            ClientMessage::Spectate { code } => match self.state.rooms.get(&code) {
+                Some(room) => self.join(room, None).await,
+                None => self.reply(ServerMessage::Refused(Refusal::NoSuchRoom)),
+            },
+            ClientMessage::Ready { ready } => {
+                self.tell_room(RoomCommand::Ready {
+                    client: self.client,
+                    ready,
+                })
+                .await
+            }
+            ClientMessage::Start => {
+                self.tell_room(RoomCommand::Start {
+                    client: self.client,
+                })
+                .await
+            }
+            ClientMessage::Leave => {
+                self.leave_room().await;
+                self.phase = Phase::Lobby;
+            }
+            ClientMessage::Ping { nonce } => self.reply(ServerMessage::Pong {
+                nonce,
+                tick: self.state.tick(),
+            }),
+            // Inputs and acks arrive only in phases a lobby-only room never enters.
+            ClientMessage::Inputs { .. } | ClientMessage::Ack { .. } => {}
+        }
+        Ok(())
+    }
+
+    async fn join(&mut self, room: RoomHandle, car: Option<String>) {
+        let (reply, answer) = oneshot::channel();
+        let spectator = car.is_none();
+        let sent = room
+            .commands
+            .send(RoomCommand::Join {
+                client: self.client,
+                name: self.name.clone(),
+                car,
+                outbox: self.outbox.clone(),
+                reply,
+            })
+            .await;
+        match (sent, answer.await) {
+            (Ok(()), Ok(Ok(_))) => {
+                self.room = Some(room);
+                self.phase = if spectator {
+                    Phase::Spectator
+                } else {
+                    Phase::Player
+                };
+            }
+            (Ok(()), Ok(Err(refusal))) => self.reply(ServerMessage::Refused(refusal)),
+            // The room closed between the lookup and the join.
+            _ => self.reply(ServerMessage::Refused(Refusal::NoSuchRoom)),
+        }
+    }
+
+    async fn tell_room(&self, command: RoomCommand) {
+        if let Some(room) = &self.room {
+            let _ = room.commands.send(command).await;
+        }
+    }
+
+    async fn leave_room(&mut self) {
+        if let Some(room) = self.room.take() {
+            let _ = room
+                .commands
+                .send(RoomCommand::Leave {
+                    client: self.client,
+                })
+                .await;
+        }
+    }
+}
+
+/// A token the client keeps to reconnect: the client id mixed with the clock and a heap
+/// address, so it is not guessable from the id alone (a LAN game's secret, not a
+/// cryptographic one).
+fn session_token(client: u32) -> u64 {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    let salt = nanos ^ (Arc::as_ptr(&Arc::new(0u8)) as u64).rotate_left(32);
+    let mut z = (u64::from(client) << 32) ^ salt ^ 0x9e37_79b9_7f4a_7c15;
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}

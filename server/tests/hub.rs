@@ -1,0 +1,401 @@
+//! The server in-process on port 0, driven by real WebSocket clients (tokio-tungstenite) and
+//! plain HTTP requests: the handshake, the lobby flow, and the reactions to bad input.
+
+use futures_util::{SinkExt, StreamExt};
+use hempster::catalog::Catalog;
+use hempster::{AppState, Limits, app};
+use sim_core::protocol::{
+    ClientMessage, InputFrame, LobbyPlayer, MAX_CLIENT_FRAME, PROTOCOL_VERSION, Refusal,
+    ServerMessage, decode_server, encode_client,
+};
+use std::net::SocketAddr;
+use std::time::Duration;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio_tungstenite::tungstenite::Message;
+
+type Ws =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+/// The ring and the built-in cars (loading every shipped track would cost seconds a test).
+fn catalog() -> Catalog {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
+    let bytes = std::fs::read(path).unwrap();
+    let (ring, _) = sim_core::track::glb::read("ring", &bytes).unwrap();
+    let mut catalog = Catalog::default();
+    catalog.add_track("ring".into(), ring);
+    catalog.add_builtin_cars();
+    catalog
+}
+
+async fn start(limits: Limits) -> SocketAddr {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let state = AppState::new(catalog(), limits);
+    tokio::spawn(async move { axum::serve(listener, app(state)).await.unwrap() });
+    addr
+}
+
+async fn connect(addr: SocketAddr) -> Ws {
+    let (ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
+        .await
+        .expect("the server accepts the upgrade");
+    ws
+}
+
+async fn send(ws: &mut Ws, msg: &ClientMessage) {
+    ws.send(Message::Binary(encode_client(msg).into()))
+        .await
+        .unwrap();
+}
+
+/// The next protocol message (5 s at most).
+async fn recv(ws: &mut Ws) -> ServerMessage {
+    loop {
+        let frame = tokio::time::timeout(Duration::from_secs(5), ws.next())
+            .await
+            .expect("a message within 5 s")
+            .expect("the connection is open")
+            .expect("a frame");
+        match frame {
+            Message::Binary(bytes) => return decode_server(&bytes).expect("a server message"),
+            Message::Ping(_) | Message::Pong(_) => continue,
+            other => panic!("unexpected frame {other:?}"),
+        }
+    }
+}
+
+/// Waits for the server to close: the close reason (empty when it just dropped).
+async fn closed(ws: &mut Ws) -> String {
+    loop {
+        match tokio::time::timeout(Duration::from_secs(5), ws.next())
+            .await
+            .expect("closed within 5 s")
+        {
+            Some(Ok(Message::Close(frame))) => {
+                return frame.map(|f| f.reason.to_string()).unwrap_or_default();
+            }
+            Some(Ok(_)) => continue,
+            Some(Err(_)) | None => return String::new(),
+        }
+    }
+}
+
+fn hello(name: &str) -> ClientMessage {
+    ClientMessage::Hello {
+        version: PROTOCOL_VERSION,
+        name: name.into(),
+        session: None,
+    }
+}
+
+/// Connected and welcomed: (socket, client id).
+async fn welcomed(addr: SocketAddr, name: &str) -> (Ws, u32) {
+    let mut ws = connect(addr).await;
+    send(&mut ws, &hello(name)).await;
+    match recv(&mut ws).await {
+        ServerMessage::Welcome {
+            version,
+            client,
+            tick_hz,
+            snapshot_hz,
+            ..
+        } => {
+            assert_eq!((version, tick_hz, snapshot_hz), (PROTOCOL_VERSION, 120, 60));
+            (ws, client)
+        }
+        other => panic!("expected a welcome, got {other:?}"),
+    }
+}
+
+/// The next lobby message: (code, players, you).
+async fn lobby(ws: &mut Ws) -> (String, Vec<LobbyPlayer>, Option<u32>) {
+    match recv(ws).await {
+        ServerMessage::Lobby {
+            code, players, you, ..
+        } => (code, players, you),
+        other => panic!("expected a lobby, got {other:?}"),
+    }
+}
+
+fn create(car: &str) -> ClientMessage {
+    ClientMessage::CreateRoom {
+        track: "ring".into(),
+        laps: 3,
+        max_players: 4,
+        car: car.into(),
+    }
+}
+
+#[tokio::test]
+async fn a_client_of_this_version_is_welcomed_with_distinct_ids() {
+    let addr = start(Limits::default()).await;
+    let (_a, id_a) = welcomed(addr, "Ada").await;
+    let (_b, id_b) = welcomed(addr, "Bob").await;
+    assert_ne!(id_a, id_b);
+}
+
+#[tokio::test]
+async fn another_protocol_version_is_refused_and_closed_with_the_reason() {
+    let addr = start(Limits::default()).await;
+    let mut ws = connect(addr).await;
+    send(
+        &mut ws,
+        &ClientMessage::Hello {
+            version: PROTOCOL_VERSION + 1,
+            name: "Ada".into(),
+            session: None,
+        },
+    )
+    .await;
+    assert_eq!(
+        recv(&mut ws).await,
+        ServerMessage::Refused(Refusal::Version {
+            server: PROTOCOL_VERSION
+        })
+    );
+    assert!(closed(&mut ws).await.contains("protocol version"));
+}
+
+#[tokio::test]
+async fn garbage_text_and_oversized_frames_close_the_connection() {
+    let addr = start(Limits::default()).await;
+    let mut ws = connect(addr).await;
+    ws.send(Message::Binary(vec![0xff, 0xff, 0xff].into()))
+        .await
+        .unwrap();
+    assert!(closed(&mut ws).await.contains("not a protocol message"));
+
+    let mut ws = connect(addr).await;
+    ws.send(Message::Text("hello?".into())).await.unwrap();
+    assert_eq!(closed(&mut ws).await, "binary frames only");
+
+    let mut ws = connect(addr).await;
+    let _ = ws
+        .send(Message::Binary(vec![0u8; MAX_CLIENT_FRAME + 1].into()))
+        .await;
+    // Refused by the socket's frame limit before any decoding.
+    closed(&mut ws).await;
+
+    // The server is unharmed.
+    welcomed(addr, "Ada").await;
+}
+
+#[tokio::test]
+async fn out_of_phase_and_out_of_range_messages_are_refused_but_the_client_stays() {
+    let addr = start(Limits::default()).await;
+    let mut ws = connect(addr).await;
+    // Inputs before the hello.
+    send(
+        &mut ws,
+        &ClientMessage::Inputs {
+            first: 0,
+            frames: vec![InputFrame::default()],
+        },
+    )
+    .await;
+    assert!(matches!(
+        recv(&mut ws).await,
+        ServerMessage::Refused(Refusal::Protocol(why)) if why.contains("Inputs")
+    ));
+    // A name too long.
+    send(&mut ws, &hello(&"x".repeat(100))).await;
+    assert!(matches!(
+        recv(&mut ws).await,
+        ServerMessage::Refused(Refusal::Protocol(why)) if why.contains("name")
+    ));
+    // Still connected: a proper hello is welcomed.
+    send(&mut ws, &hello("Ada")).await;
+    assert!(matches!(recv(&mut ws).await, ServerMessage::Welcome { .. }));
+    // Unknown track and car, unknown room.
+    send(
+        &mut ws,
+        &ClientMessage::CreateRoom {
+            track: "nowhere".into(),
+            laps: 3,
+            max_players: 4,
+            car: "p917".into(),
+        },
+    )
+    .await;
+    assert_eq!(
+        recv(&mut ws).await,
+        ServerMessage::Refused(Refusal::UnknownTrack)
+    );
+    send(&mut ws, &create("tractor")).await;
+    assert_eq!(
+        recv(&mut ws).await,
+        ServerMessage::Refused(Refusal::UnknownCar)
+    );
+    send(
+        &mut ws,
+        &ClientMessage::JoinRoom {
+            code: "ZZZZZ".into(),
+            car: "p917".into(),
+        },
+    )
+    .await;
+    assert_eq!(
+        recv(&mut ws).await,
+        ServerMessage::Refused(Refusal::NoSuchRoom)
+    );
+    send(&mut ws, &ClientMessage::Ping { nonce: 42 }).await;
+    assert!(matches!(
+        recv(&mut ws).await,
+        ServerMessage::Pong { nonce: 42, .. }
+    ));
+}
+
+#[tokio::test]
+async fn players_create_join_ready_and_the_host_role_passes_on() {
+    let addr = start(Limits::default()).await;
+    let (mut ada, _) = welcomed(addr, "<b>Ada</b>").await;
+    send(&mut ada, &create("p917")).await;
+    let (code, players, you) = lobby(&mut ada).await;
+    assert_eq!(players.len(), 1);
+    assert_eq!(you, Some(players[0].id));
+    assert!(players[0].host);
+    // The name is kept as the text it is.
+    assert_eq!(players[0].name, "<b>Ada</b>");
+
+    // The room is listed, over the protocol and over HTTP.
+    let (mut bob, _) = welcomed(addr, "Bob").await;
+    send(&mut bob, &ClientMessage::ListRooms).await;
+    match recv(&mut bob).await {
+        ServerMessage::Rooms(rooms) => {
+            assert_eq!(rooms.len(), 1);
+            assert_eq!(
+                (rooms[0].code.as_str(), rooms[0].players),
+                (code.as_str(), 1)
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    let api = http_get(addr, "/api/rooms").await;
+    assert!(api.contains(&code), "{api}");
+
+    send(
+        &mut bob,
+        &ClientMessage::JoinRoom {
+            code: code.clone(),
+            car: "hatch".into(),
+        },
+    )
+    .await;
+    let (_, players, bob_id) = lobby(&mut bob).await;
+    assert_eq!(players.len(), 2);
+    assert_eq!(lobby(&mut ada).await.1.len(), 2);
+
+    send(&mut bob, &ClientMessage::Ready { ready: true }).await;
+    let (_, players, _) = lobby(&mut ada).await;
+    let bob_row = players.iter().find(|p| Some(p.id) == bob_id).unwrap();
+    assert!(bob_row.ready && !bob_row.host && bob_row.car == "hatch");
+    lobby(&mut bob).await;
+
+    // Only the host starts.
+    send(&mut bob, &ClientMessage::Start).await;
+    assert_eq!(
+        recv(&mut bob).await,
+        ServerMessage::Refused(Refusal::NotHost)
+    );
+
+    // A spectator sees the players and is none of them.
+    let (mut cy, _) = welcomed(addr, "Cy").await;
+    send(&mut cy, &ClientMessage::Spectate { code: code.clone() }).await;
+    let (_, players, you) = lobby(&mut cy).await;
+    assert_eq!((players.len(), you), (2, None));
+    lobby(&mut ada).await;
+    lobby(&mut bob).await;
+
+    // The host goes: Bob is host now.
+    drop(ada);
+    let (_, players, _) = lobby(&mut bob).await;
+    assert_eq!(players.len(), 1);
+    assert!(players[0].host && Some(players[0].id) == bob_id);
+}
+
+#[tokio::test]
+async fn a_full_room_and_the_room_limit_refuse_more() {
+    let addr = start(Limits {
+        max_rooms: 1,
+        max_players: 1,
+    })
+    .await;
+    let (mut ada, _) = welcomed(addr, "Ada").await;
+    send(&mut ada, &create("p917")).await;
+    let (code, ..) = lobby(&mut ada).await;
+    let (mut bob, _) = welcomed(addr, "Bob").await;
+    send(
+        &mut bob,
+        &ClientMessage::JoinRoom {
+            code,
+            car: "hatch".into(),
+        },
+    )
+    .await;
+    assert_eq!(
+        recv(&mut bob).await,
+        ServerMessage::Refused(Refusal::RoomFull)
+    );
+    send(&mut bob, &create("hatch")).await;
+    assert_eq!(
+        recv(&mut bob).await,
+        ServerMessage::Refused(Refusal::TooManyRooms)
+    );
+}
+
+#[tokio::test]
+async fn a_room_closes_when_its_last_member_leaves() {
+    let addr = start(Limits::default()).await;
+    let (mut ada, _) = welcomed(addr, "Ada").await;
+    send(&mut ada, &create("p917")).await;
+    lobby(&mut ada).await;
+    assert!(
+        http_get(addr, "/metrics")
+            .await
+            .contains("hempster_rooms 1")
+    );
+    send(&mut ada, &ClientMessage::Leave).await;
+    // The room task ends once it has handled the leave.
+    for _ in 0..50 {
+        if http_get(addr, "/metrics")
+            .await
+            .contains("hempster_rooms 0")
+        {
+            return;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    panic!("the room is still open");
+}
+
+#[tokio::test]
+async fn the_http_api_lists_tracks_cars_and_health() {
+    let addr = start(Limits::default()).await;
+    assert!(http_get(addr, "/healthz").await.ends_with("ok"));
+    let tracks = http_get(addr, "/api/tracks").await;
+    assert!(
+        tracks.contains("\"name\":\"ring\"") && tracks.contains("\"grid_slots\":64"),
+        "{tracks}"
+    );
+    let cars = http_get(addr, "/api/cars").await;
+    assert!(cars.contains("p917") && cars.contains("hatch"), "{cars}");
+    let metrics = http_get(addr, "/metrics").await;
+    assert!(
+        metrics.contains("# TYPE hempster_clients gauge"),
+        "{metrics}"
+    );
+}
+
+/// A bare HTTP/1.1 GET: the response, headers and body.
+async fn http_get(addr: SocketAddr, path: &str) -> String {
+    let mut stream = tokio::net::TcpStream::connect(addr).await.unwrap();
+    stream
+        .write_all(
+            format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").as_bytes(),
+        )
+        .await
+        .unwrap();
+    let mut out = String::new();
+    stream.read_to_string(&mut out).await.unwrap();
+    out
+}
