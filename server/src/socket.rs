@@ -288,8 +288,5 @@ fn session_token(client: u32) -> u64 {
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as u64);
     let salt = nanos ^ (Arc::as_ptr(&Arc::new(0u8)) as u64).rotate_left(32);
-    let mut z = (u64::from(client) << 32) ^ salt ^ 0x9e37_79b9_7f4a_7c15;
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
+    crate::room::mix((u64::from(client) << 32) ^ salt)
 }
