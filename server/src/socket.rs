@@ -22,6 +22,9 @@ use tokio::sync::oneshot;
 /// snapshots at 60 Hz and then some.
 pub const OUTBOX: usize = 128;
 
+/// How long a closing handshake may take before the socket is dropped.
+const CLOSE_GRACE: std::time::Duration = std::time::Duration::from_secs(2);
+
 static NEXT_CLIENT: AtomicU32 = AtomicU32::new(1);
 
 /// Serves one upgraded connection until it closes.
@@ -32,6 +35,7 @@ pub async fn serve(socket: WebSocket, state: AppState) {
     let (mut sink, mut stream) = socket.split();
     let (outbox, mut queue, kick) = Outbox::new(OUTBOX);
     let (close_tx, mut close_rx) = oneshot::channel::<String>();
+    let (gone_tx, mut gone_rx) = oneshot::channel::<()>();
 
     // The writer: everything this client is sent goes through its outbox, in order.
     let writer_metrics = metrics.clone();
@@ -49,8 +53,16 @@ pub async fn serve(socket: WebSocket, state: AppState) {
                         Ok(bytes) => {
                             Metrics::add(&writer_metrics.frames_out, 1);
                             Metrics::add(&writer_metrics.bytes_out, bytes.len() as u64);
-                            if sink.send(Message::Binary(bytes.into())).await.is_err() {
-                                return;
+                            // A client that stops reading blocks this send; its kick still
+                            // ends the connection.
+                            tokio::select! {
+                                biased;
+                                _ = kick.notified() => break Some("too slow: outbox full".to_string()),
+                                sent = sink.send(Message::Binary(bytes.into())) => {
+                                    if sent.is_err() {
+                                        break None;
+                                    }
+                                }
                             }
                         }
                         Err(e) => eprintln!("warning: not sent: {e}"),
@@ -60,14 +72,15 @@ pub async fn serve(socket: WebSocket, state: AppState) {
             }
         };
         if let Some(reason) = reason {
-            let _ = sink
-                .send(Message::Close(Some(CloseFrame {
-                    code: close_code::POLICY,
-                    reason: reason.into(),
-                })))
-                .await;
+            // A stuck client may not take even the close frame: give it a moment.
+            let close = Message::Close(Some(CloseFrame {
+                code: close_code::POLICY,
+                reason: reason.into(),
+            }));
+            let _ = tokio::time::timeout(CLOSE_GRACE, sink.send(close)).await;
         }
-        let _ = sink.close().await;
+        let _ = tokio::time::timeout(CLOSE_GRACE, sink.close()).await;
+        let _ = gone_tx.send(());
     });
 
     let mut connection = Connection {
@@ -79,7 +92,13 @@ pub async fn serve(socket: WebSocket, state: AppState) {
         state,
     };
     let mut close_reason = None;
-    while let Some(Ok(frame)) = stream.next().await {
+    loop {
+        // The writer ends first when it kicks a slow client.
+        let frame = tokio::select! {
+            frame = stream.next() => frame,
+            _ = &mut gone_rx => break,
+        };
+        let Some(Ok(frame)) = frame else { break };
         let bytes = match frame {
             Message::Binary(bytes) => bytes,
             Message::Text(_) => {

@@ -28,7 +28,23 @@ fn catalog() -> Catalog {
 }
 
 async fn start(limits: Limits) -> SocketAddr {
-    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    serve_on(
+        tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap(),
+        limits,
+    )
+}
+
+/// A server whose sockets have small kernel send buffers (accepted sockets inherit the
+/// listener's), so a client that stops reading backs up into the server within a few
+/// hundred messages rather than megabytes.
+fn start_with_small_buffers() -> SocketAddr {
+    let socket = tokio::net::TcpSocket::new_v4().unwrap();
+    socket.set_send_buffer_size(8192).unwrap();
+    socket.bind("127.0.0.1:0".parse().unwrap()).unwrap();
+    serve_on(socket.listen(64).unwrap(), Limits::default())
+}
+
+fn serve_on(listener: tokio::net::TcpListener, limits: Limits) -> SocketAddr {
     let addr = listener.local_addr().unwrap();
     let state = AppState::new(catalog(), limits);
     tokio::spawn(async move { axum::serve(listener, app(state)).await.unwrap() });
@@ -398,4 +414,46 @@ async fn http_get(addr: SocketAddr, path: &str) -> String {
     let mut out = String::new();
     stream.read_to_string(&mut out).await.unwrap();
     out
+}
+
+#[tokio::test]
+async fn a_client_that_never_reads_is_dropped_and_the_room_goes_on() {
+    let addr = start_with_small_buffers();
+    let (mut ada, _) = welcomed(addr, "Ada").await;
+    send(&mut ada, &create("p917")).await;
+    let (code, ..) = lobby(&mut ada).await;
+
+    // A spectator on a socket with a tiny receive window, which then stops reading.
+    let socket = tokio::net::TcpSocket::new_v4().unwrap();
+    socket.set_recv_buffer_size(4096).unwrap();
+    let stream = socket.connect(addr).await.unwrap();
+    let stream = tokio_tungstenite::MaybeTlsStream::Plain(stream);
+    let (mut slow, _) = tokio_tungstenite::client_async(format!("ws://{addr}/ws"), stream)
+        .await
+        .unwrap();
+    send(&mut slow, &hello("Slow")).await;
+    recv(&mut slow).await;
+    send(&mut slow, &ClientMessage::Spectate { code }).await;
+    lobby(&mut ada).await;
+
+    // Every ready toggle sends the lobby to everyone, the slow one included. Ada's own
+    // round trips must keep flowing all along.
+    for k in 0..3000 {
+        send(&mut ada, &ClientMessage::Ready { ready: k % 2 == 0 }).await;
+        lobby(&mut ada).await;
+    }
+    for _ in 0..100 {
+        if http_get(addr, "/metrics")
+            .await
+            .contains("hempster_clients 1\n")
+        {
+            drop(slow);
+            return;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    panic!(
+        "the slow client is still connected: {}",
+        http_get(addr, "/metrics").await
+    );
 }
