@@ -4,10 +4,12 @@
 //!   clippy for the host and for wasm32, the workspace tests, and the WASM determinism test.
 //! - `cargo xtask bench`: the criterion tick benchmark, then native vs WASM tick cost.
 //! - `cargo xtask tracks`: regenerates the shipped tracks from their source files.
+//! - `cargo xtask run [-- ARGS]`: builds the web client and the server, runs `hempster serve`.
 //!
 //! Every step runs in the workspace root and fails fast with a non-zero exit.
 
 mod bench;
+mod run;
 mod test;
 mod tracks;
 mod wasm;
@@ -22,6 +24,7 @@ use std::time::Instant;
 const USAGE: &str = "usage: cargo xtask <command>
 
 commands:
+  run     build the web client and the server, then `hempster serve [-- ARGS]`
   test    formatting, clippy (host and wasm32), cargo test, WASM determinism
   bench   criterion tick benchmark, then native vs WASM cost per tick
   tracks  regenerate assets/tracks/*.glb from assets/tracks/src/*.json";
@@ -44,6 +47,11 @@ fn run_command(command: Option<&str>) -> Result<ExitCode> {
         Some("test") => test::run(&ws)?,
         Some("bench") => bench::run(&ws)?,
         Some("tracks") => tracks::run(&ws)?,
+        Some("run") => {
+            // `cargo xtask run -- --port 9000`: everything after `run` (and a `--`) is for serve.
+            let args: Vec<String> = std::env::args().skip(2).skip_while(|a| a == "--").collect();
+            run::run(&ws, &args)?
+        }
         _ => {
             eprintln!("{USAGE}");
             return Ok(ExitCode::from(2));

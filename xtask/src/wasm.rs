@@ -11,14 +11,19 @@ pub const TARGET: &str = "wasm32-unknown-unknown";
 /// The scripts use `node:` imports, `createRequire` and a global `performance`; 18 has them all.
 const MIN_NODE_MAJOR: u32 = 18;
 
-/// Installs the wasm32 target if this toolchain lacks it (a fresh machine does) and checks
-/// that Node.js is there.
-pub fn ensure_tools(ws: &Workspace) -> Result<()> {
+/// Installs the wasm32 target if this toolchain lacks it (a fresh machine does).
+pub fn ensure_target(ws: &Workspace) -> Result<()> {
     let installed = capture(&mut ws.command("rustup", ["target", "list", "--installed"]))
         .context("rustup is needed to install the wasm32-unknown-unknown target")?;
     if !installed.lines().any(|line| line.trim() == TARGET) {
         exec(&mut ws.command("rustup", ["target", "add", TARGET]))?;
     }
+    Ok(())
+}
+
+/// [`ensure_target`], and checks that Node.js is there (the WASM tests run in it).
+pub fn ensure_tools(ws: &Workspace) -> Result<()> {
+    ensure_target(ws)?;
 
     let missing = || {
         format!(
@@ -45,19 +50,33 @@ pub fn ensure_tools(ws: &Workspace) -> Result<()> {
 /// Builds `web-client` for wasm32 (release) and generates its Node.js bindings into
 /// `<target>/wasm-node/`, which it returns; the scripts in `tests/wasm/` load it from there.
 pub fn build_node_package(ws: &Workspace) -> Result<PathBuf> {
+    build_package(ws, "nodejs", "wasm-node", |b| b.nodejs(true))
+}
+
+/// The same build with browser (ES module) bindings in `<target>/wasm-web/`, for the page.
+pub fn build_web_package(ws: &Workspace) -> Result<PathBuf> {
+    build_package(ws, "web", "wasm-web", |b| b.web(true))
+}
+
+fn build_package(
+    ws: &Workspace,
+    flavour: &str,
+    folder: &str,
+    mode: impl FnOnce(&mut Bindgen) -> Result<&mut Bindgen, anyhow::Error>,
+) -> Result<PathBuf> {
     cargo_step(
         ws,
         &["build", "--release", "--target", TARGET, "-p", "web-client"],
     )?;
 
     let input = ws.target_dir.join(TARGET).join("release/web_client.wasm");
-    let out_dir = ws.target_dir.join("wasm-node");
+    let out_dir = ws.target_dir.join(folder);
     step(
-        &format!("wasm-bindgen --target nodejs -> {}", out_dir.display()),
+        &format!("wasm-bindgen --target {flavour} -> {}", out_dir.display()),
         || {
-            Bindgen::new()
-                .input_path(&input)
-                .nodejs(true)?
+            let mut bindgen = Bindgen::new();
+            bindgen.input_path(&input);
+            mode(&mut bindgen)?
                 .typescript(false)
                 .generate(&out_dir)
                 .with_context(|| format!("generating bindings for {}", input.display()))
