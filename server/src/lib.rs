@@ -9,6 +9,7 @@
 pub mod catalog;
 pub mod metrics;
 pub mod room;
+pub mod session;
 pub mod socket;
 
 use axum::Router;
@@ -29,6 +30,9 @@ pub struct Limits {
     pub max_rooms: usize,
     /// Players per room, whatever a host asks for.
     pub max_players: u8,
+    /// Room clocks run this many times faster than real time: 1 in play; tests race whole
+    /// laps in seconds with more.
+    pub time_scale: f64,
 }
 
 impl Default for Limits {
@@ -36,6 +40,7 @@ impl Default for Limits {
         Limits {
             max_rooms: 32,
             max_players: sim_core::protocol::MAX_PLAYERS,
+            time_scale: 1.0,
         }
     }
 }

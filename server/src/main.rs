@@ -144,6 +144,7 @@ fn serve(args: ServeArgs) -> Result<()> {
     let limits = hempster::Limits {
         max_rooms: args.max_rooms,
         max_players: args.max_players,
+        ..hempster::Limits::default()
     };
     let state = hempster::AppState::new(catalog, limits);
     let runtime = tokio::runtime::Runtime::new().context("starting the runtime")?;

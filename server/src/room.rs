@@ -2,16 +2,23 @@
 //! a room [`RoomCommand`]s and get [`ServerMessage`]s back on their own outbox; nothing
 //! outside the task touches the room.
 //!
-//! Today a room is its lobby: players join with a name and a car or watch as spectators,
-//! mark themselves ready, and leave; the host's role passes to the longest-present player
-//! when the host leaves, and the room closes when the last member goes.
+//! In its lobby, players join with a name and a car or watch as spectators, mark themselves
+//! ready, and leave; the host's role passes to the longest-present player when the host
+//! leaves, and the room closes when the last member goes. When the host starts, the room
+//! builds a [`Session`] and steps it on its own clock at 120 Hz, hearing inputs and
+//! telling everyone the countdown, laps, finishes and results; then it is a lobby again.
 
+use crate::session::{Driver, Entry, Session};
+use sim_core::protocol::InputFrame;
 use sim_core::protocol::{
     LobbyPlayer, ROOM_CODE_ALPHABET, ROOM_CODE_LEN, Refusal, RoomSummary, ServerMessage,
 };
+use sim_core::tick::{TICK_HZ, Tick};
+use sim_core::track::Track;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 use tokio::sync::{Notify, mpsc, oneshot, watch};
 
 /// Commands queued for a room beyond this are refused (the room is overloaded).
@@ -78,6 +85,13 @@ pub enum RoomCommand {
     Start {
         client: u32,
     },
+    /// A driver's inputs for ticks `first..` (dropped when the room is busy: a flood only
+    /// loses its own frames).
+    Inputs {
+        client: u32,
+        first: Tick,
+        frames: Vec<InputFrame>,
+    },
     Leave {
         client: u32,
     },
@@ -91,6 +105,25 @@ pub struct RoomHandle {
     summary: watch::Receiver<RoomSummary>,
 }
 
+impl RoomHandle {
+    /// Whether a race is running (the sockets switch their players' phase by it).
+    pub fn racing(&self) -> bool {
+        self.summary.borrow().racing
+    }
+}
+
+/// How a room is set up.
+#[derive(Clone)]
+pub struct RoomConfig {
+    pub track_name: String,
+    pub track: Arc<Track>,
+    pub laps: u8,
+    pub max_players: u8,
+    /// Room clocks run this many times faster than real time (1 in play; tests race in
+    /// seconds with more).
+    pub time_scale: f64,
+}
+
 /// The open rooms.
 #[derive(Clone, Default)]
 pub struct Rooms {
@@ -100,13 +133,7 @@ pub struct Rooms {
 
 impl Rooms {
     /// Opens a room and starts its task; the creator joins it next (as its host).
-    pub fn create(
-        &self,
-        track: &str,
-        laps: u8,
-        max_players: u8,
-        max_rooms: usize,
-    ) -> Result<RoomHandle, Refusal> {
+    pub fn create(&self, config: RoomConfig, max_rooms: usize) -> Result<RoomHandle, Refusal> {
         let mut open = self.open.lock().expect("the room registry");
         if open.len() >= max_rooms {
             return Err(Refusal::TooManyRooms);
@@ -120,10 +147,10 @@ impl Rooms {
         };
         let summary = RoomSummary {
             code: code.clone(),
-            track: track.to_string(),
-            laps,
+            track: config.track_name.clone(),
+            laps: config.laps,
             players: 0,
-            max_players,
+            max_players: config.max_players,
             racing: false,
         };
         let (summary_tx, summary_rx) = watch::channel(summary.clone());
@@ -140,6 +167,8 @@ impl Rooms {
             members: Vec::new(),
             next_car: 0,
             rooms: self.clone(),
+            config,
+            race: None,
         };
         tokio::spawn(room.run(rx));
         Ok(handle)
@@ -205,15 +234,55 @@ struct Room {
     members: Vec<Member>,
     next_car: u32,
     rooms: Rooms,
+    config: RoomConfig,
+    race: Option<Running>,
 }
+
+/// A race being stepped, and the wall-clock instant its tick 0 stood for.
+struct Running {
+    session: Session,
+    started: Instant,
+}
+
+/// Most ticks stepped in one wake-up when the room has fallen behind its clock (100 ms of
+/// play): past that it runs slow rather than spiral.
+const MAX_CATCH_UP: u32 = 12;
 
 impl Room {
     async fn run(mut self, mut commands: mpsc::Receiver<RoomCommand>) {
-        while let Some(command) = commands.recv().await {
+        let mut clock = tokio::time::interval(Duration::from_millis(1).max(
+            Duration::from_secs_f64(1.0 / (TICK_HZ as f64 * self.config.time_scale.max(1e-3))),
+        ));
+        clock.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        loop {
+            let command = tokio::select! {
+                command = commands.recv() => match command {
+                    Some(command) => command,
+                    None => break,
+                },
+                _ = clock.tick(), if self.race.is_some() => {
+                    if self.advance() {
+                        self.finish_race();
+                        self.broadcast_lobby();
+                    }
+                    continue;
+                }
+            };
             let mut changed = self.handle(command);
-            let before = self.members.len();
+            // Members whose connection is gone: out of the lobby, their cars to the autopilot.
+            let gone: Vec<u32> = self
+                .members
+                .iter()
+                .filter(|m| m.outbox.is_closed())
+                .map(|m| m.client)
+                .collect();
+            for client in &gone {
+                if let Some(running) = self.race.as_mut() {
+                    running.session.release(*client);
+                }
+            }
             self.members.retain(|m| !m.outbox.is_closed());
-            changed |= self.members.len() != before;
+            changed |= !gone.is_empty();
             if self.members.is_empty() {
                 break;
             }
@@ -235,6 +304,69 @@ impl Room {
             .iter()
             .find(|m| m.car.is_some())
             .map(|m| m.client)
+    }
+
+    /// Steps the race up to where the room's clock says it should be; true when it is over.
+    fn advance(&mut self) -> bool {
+        let Some(running) = self.race.as_mut() else {
+            return false;
+        };
+        let due = (running.started.elapsed().as_secs_f64()
+            * TICK_HZ as f64
+            * self.config.time_scale) as Tick;
+        let mut messages = Vec::new();
+        let mut steps = 0;
+        while running.session.tick() < due && steps < MAX_CATCH_UP && !running.session.is_over() {
+            messages.extend(running.session.step());
+            steps += 1;
+        }
+        let over = running.session.is_over();
+        for message in messages {
+            for m in &self.members {
+                m.outbox.send(message.clone());
+            }
+        }
+        over
+    }
+
+    /// Back to the lobby: nobody is ready for the next race yet.
+    fn finish_race(&mut self) {
+        self.race = None;
+        self.summary.racing = false;
+        self.summary_tx.send_replace(self.summary.clone());
+        for m in &mut self.members {
+            m.ready = false;
+        }
+    }
+
+    fn start_race(&mut self) -> Result<(), Refusal> {
+        let entries: Vec<Entry> = self
+            .members
+            .iter()
+            .filter_map(|m| {
+                m.car.as_ref().map(|(id, car)| Entry {
+                    car: *id,
+                    blueprint: car.clone(),
+                    driver: Driver::Person(m.client),
+                })
+            })
+            .collect();
+        let session = Session::new(&self.config.track, u32::from(self.config.laps), &entries)
+            .map_err(Refusal::Protocol)?;
+        let countdown = ServerMessage::Countdown {
+            now: session.tick(),
+            go: session.go(),
+        };
+        for m in &self.members {
+            m.outbox.send(countdown.clone());
+        }
+        self.race = Some(Running {
+            session,
+            started: Instant::now(),
+        });
+        self.summary.racing = true;
+        self.summary_tx.send_replace(self.summary.clone());
+        Ok(())
     }
 
     /// Acts on one command; true when the lobby changed.
@@ -288,17 +420,32 @@ impl Room {
                 }
             }
             RoomCommand::Start { client } => {
-                let refusal = if self.host() != Some(client) {
-                    Refusal::NotHost
+                let result = if self.host() != Some(client) {
+                    Err(Refusal::NotHost)
+                } else if self.race.is_some() {
+                    Err(Refusal::RaceRunning)
                 } else {
-                    // The room simulation (countdown, race, results) is the next part of
-                    // the server; until it lands a start is refused with this reason.
-                    Refusal::Protocol("races are not served yet".into())
+                    self.start_race()
                 };
-                self.send_to(client, ServerMessage::Refused(refusal));
+                if let Err(refusal) = result {
+                    self.send_to(client, ServerMessage::Refused(refusal));
+                }
+                false
+            }
+            RoomCommand::Inputs {
+                client,
+                first,
+                frames,
+            } => {
+                if let Some(running) = self.race.as_mut() {
+                    running.session.push_inputs(client, first, &frames);
+                }
                 false
             }
             RoomCommand::Leave { client } => {
+                if let Some(running) = self.race.as_mut() {
+                    running.session.release(client);
+                }
                 let before = self.members.len();
                 self.members.retain(|m| m.client != client);
                 self.members.len() != before

@@ -8,7 +8,7 @@
 
 use crate::AppState;
 use crate::metrics::Metrics;
-use crate::room::{Outbox, RoomCommand, RoomHandle};
+use crate::room::{Outbox, RoomCommand, RoomConfig, RoomHandle};
 use axum::extract::ws::{CloseFrame, Message, WebSocket, close_code};
 use futures_util::{SinkExt, StreamExt};
 use sim_core::protocol::{
@@ -110,6 +110,7 @@ pub async fn serve(socket: WebSocket, state: AppState) {
         };
         Metrics::add(&metrics.frames_in, 1);
         Metrics::add(&metrics.bytes_in, bytes.len() as u64);
+        connection.refresh_phase();
         match protocol::decode_client(&bytes, connection.phase) {
             Ok(message) => {
                 if let Err(reason) = connection.handle(message).await {
@@ -152,6 +153,16 @@ struct Connection {
 }
 
 impl Connection {
+    /// A player drives while the room races, and is back in the lobby after.
+    fn refresh_phase(&mut self) {
+        let racing = self.room.as_ref().is_some_and(RoomHandle::racing);
+        self.phase = match self.phase {
+            Phase::Player if racing => Phase::Racing,
+            Phase::Racing if !racing => Phase::Player,
+            phase => phase,
+        };
+    }
+
     fn reply(&self, message: ServerMessage) {
         self.outbox.send(message);
     }
@@ -202,12 +213,14 @@ impl Connection {
                 let max_players = max_players
                     .min(self.state.limits.max_players)
                     .min(slots.min(u8::MAX as usize) as u8);
-                match self.state.rooms.create(
-                    &track,
+                let config = RoomConfig {
+                    track: self.state.catalog.track_data[&track].clone(),
+                    track_name: track,
                     laps,
                     max_players,
-                    self.state.limits.max_rooms,
-                ) {
+                    time_scale: self.state.limits.time_scale,
+                };
+                match self.state.rooms.create(config, self.state.limits.max_rooms) {
                     Ok(room) => self.join(room, Some(car)).await,
                     Err(r) => self.reply(ServerMessage::Refused(r)),
                 }
@@ -247,8 +260,18 @@ impl Connection {
                 nonce,
                 tick: self.state.tick(),
             }),
-            // Inputs and acks arrive only in phases a lobby-only room never enters.
-            ClientMessage::Inputs { .. } | ClientMessage::Ack { .. } => {}
+            ClientMessage::Inputs { first, frames } => {
+                if let Some(room) = &self.room {
+                    // Never wait on a busy room for inputs: a flood loses only its own frames.
+                    let _ = room.commands.try_send(RoomCommand::Inputs {
+                        client: self.client,
+                        first,
+                        frames,
+                    });
+                }
+            }
+            // Snapshots (and so their acks) arrive with the snapshot coding.
+            ClientMessage::Ack { .. } => {}
         }
         Ok(())
     }

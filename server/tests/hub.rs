@@ -334,6 +334,7 @@ async fn a_full_room_and_the_room_limit_refuse_more() {
     let addr = start(Limits {
         max_rooms: 1,
         max_players: 1,
+        ..Limits::default()
     })
     .await;
     let (mut ada, _) = welcomed(addr, "Ada").await;
@@ -456,4 +457,87 @@ async fn a_client_that_never_reads_is_dropped_and_the_room_goes_on() {
         "the slow client is still connected: {}",
         http_get(addr, "/metrics").await
     );
+}
+
+#[tokio::test]
+async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
+    // A hundred times real time: a lap of the ring in about a second.
+    let addr = start(Limits {
+        time_scale: 100.0,
+        ..Limits::default()
+    })
+    .await;
+    let (mut ada, _) = welcomed(addr, "Ada").await;
+    send(
+        &mut ada,
+        &ClientMessage::CreateRoom {
+            track: "ring".into(),
+            laps: 1,
+            max_players: 4,
+            car: "p917".into(),
+        },
+    )
+    .await;
+    let (code, ..) = lobby(&mut ada).await;
+    let (mut bob, _) = welcomed(addr, "Bob").await;
+    send(
+        &mut bob,
+        &ClientMessage::JoinRoom {
+            code: code.clone(),
+            car: "hatch".into(),
+        },
+    )
+    .await;
+    lobby(&mut bob).await;
+    lobby(&mut ada).await;
+    let (mut cy, _) = welcomed(addr, "Cy").await;
+    send(&mut cy, &ClientMessage::Spectate { code }).await;
+    lobby(&mut cy).await;
+    lobby(&mut ada).await;
+    lobby(&mut bob).await;
+
+    send(&mut ada, &ClientMessage::Start).await;
+    for ws in [&mut ada, &mut bob, &mut cy] {
+        assert_eq!(recv(ws).await, ServerMessage::Countdown { now: 0, go: 360 });
+    }
+    // Racing now: inputs are taken (a refusal would arrive first otherwise).
+    send(
+        &mut ada,
+        &ClientMessage::Inputs {
+            first: 0,
+            frames: vec![InputFrame::default(); 10],
+        },
+    )
+    .await;
+    send(&mut ada, &ClientMessage::Ping { nonce: 1 }).await;
+    assert!(matches!(
+        recv(&mut ada).await,
+        ServerMessage::Pong { nonce: 1, .. }
+    ));
+    // Both drivers walk away; the autopilot brings their cars home.
+    drop(ada);
+    drop(bob);
+    let mut laps = Vec::new();
+    let mut finished = Vec::new();
+    let results = loop {
+        match tokio::time::timeout(Duration::from_secs(60), recv(&mut cy))
+            .await
+            .expect("the race ends within a minute")
+        {
+            ServerMessage::Lap { id, .. } => laps.push(id),
+            ServerMessage::Finished { id, place, .. } => finished.push((id, place)),
+            ServerMessage::Results(results) => break results,
+            ServerMessage::Lobby { .. } => {}
+            other => panic!("unexpected {other:?}"),
+        }
+    };
+    // Car 0 is Ada's 917, car 1 Bob's hatch: the 917 wins, both finish their one lap.
+    laps.sort();
+    assert_eq!(laps, [0, 1]);
+    assert_eq!(finished, [(0, 1), (1, 2)]);
+    assert_eq!(results.len(), 2);
+    assert!(results.iter().all(|r| r.finished && r.laps == 1));
+    // Then the room is a lobby again, for Cy alone.
+    let (_, players, you) = lobby(&mut cy).await;
+    assert_eq!((players.len(), you), (0, None));
 }

@@ -1,0 +1,365 @@
+//! A race in a room: the authoritative world, the race rules and every car's inputs. The
+//! room task owns it and steps it on the room's clock; nothing else touches it.
+//!
+//! Inputs arrive stamped with the tick they are for and wait in a per-car jitter buffer;
+//! each tick a car applies the input stamped for it, or holds its last one when none came
+//! (a late or lost packet). Inputs for ticks already stepped are dropped, and a car buffers
+//! at most [`MAX_AHEAD`] ticks ahead. Cars without a person (bots, and players who left)
+//! are driven by the autopilot.
+
+use sim_core::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic, place_on};
+use sim_core::blueprint::{BUILTIN_CARS, builtin_source, load_assembly};
+use sim_core::ids::EntityId;
+use sim_core::input::DriverInput;
+use sim_core::progress::{DriveLine, Projection};
+use sim_core::protocol::{InputFrame, ResultEntry, ServerMessage};
+use sim_core::race::{CarObservation, Phase, Race, RaceEvent, RaceRules};
+use sim_core::tick::Tick;
+use sim_core::track::Track;
+use sim_core::world::{Spawn, World};
+use sim_core::world_space::WorldPosition;
+use std::collections::BTreeMap;
+
+/// Furthest ahead of the room's clock a car's inputs may be buffered, ticks (one second).
+pub const MAX_AHEAD: Tick = 120;
+
+/// Who drives a car.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Driver {
+    /// A connected person, by client id.
+    Person(u32),
+    /// The autopilot.
+    Autopilot,
+}
+
+/// One entry on the grid.
+#[derive(Clone, Debug)]
+pub struct Entry {
+    /// The id the lobby gave the car (as the protocol names cars).
+    pub car: u32,
+    /// Built-in blueprint name (`p917`, `hatch`).
+    pub blueprint: String,
+    pub driver: Driver,
+}
+
+struct Car {
+    car: u32,
+    id: EntityId,
+    driver: Driver,
+    held: InputFrame,
+    pending: BTreeMap<Tick, InputFrame>,
+    pilot: Autopilot,
+    last: Projection,
+}
+
+pub struct Session {
+    world: World,
+    race: Race,
+    line: DriveLine,
+    cars: Vec<Car>,
+}
+
+impl Session {
+    /// The grid in `entries` order on `track`'s slots, the countdown starting now.
+    pub fn new(track: &Track, laps: u32, entries: &[Entry]) -> Result<Session, String> {
+        if entries.len() > track.start_slots.len() {
+            return Err(format!(
+                "{} cars for {} grid slots",
+                entries.len(),
+                track.start_slots.len()
+            ));
+        }
+        let mut world = World::on_track(track)?;
+        let line = DriveLine::new(track.drive_line.clone());
+        let source = builtin_source();
+        let mut cars = Vec::with_capacity(entries.len());
+        for (entry, slot) in entries.iter().zip(&track.start_slots) {
+            let path = BUILTIN_CARS
+                .iter()
+                .find(|(name, _)| *name == entry.blueprint)
+                .map(|(_, path)| *path)
+                .ok_or_else(|| format!("no car `{}`", entry.blueprint))?;
+            let assembly = load_assembly(&source, path)
+                .map_err(|e| format!("{}: {} errors", entry.blueprint, e.len()))?
+                .assembly;
+            let id = world.spawn(&assembly, Spawn::on_slot(slot, 0.0));
+            cars.push(Car {
+                car: entry.car,
+                id,
+                driver: entry.driver.clone(),
+                held: InputFrame::default(),
+                pending: BTreeMap::new(),
+                pilot: Autopilot::for_car(&world, id, line.clone(), AutopilotTuning::default()),
+                last: line.project(slot.position),
+            });
+        }
+        let grid: Vec<_> = cars
+            .iter()
+            .map(|c| (c.id, world.world_position(c.id).expect("spawned")))
+            .collect();
+        let rules = RaceRules {
+            laps: laps.max(1),
+            ..RaceRules::default()
+        };
+        let race = Race::new(line.clone(), rules, world.tick(), &grid);
+        Ok(Session {
+            world,
+            race,
+            line,
+            cars,
+        })
+    }
+
+    pub fn tick(&self) -> Tick {
+        self.world.tick()
+    }
+
+    pub fn go(&self) -> Tick {
+        match self.race.phase() {
+            Phase::Countdown { go } => go,
+            _ => 0,
+        }
+    }
+
+    pub fn is_over(&self) -> bool {
+        self.race.phase() == Phase::Over
+    }
+
+    pub fn state_digest(&self) -> u64 {
+        self.world.state_digest()
+    }
+
+    /// Buffers a person's inputs for ticks `first..`; the ones already stepped, or too far
+    /// ahead, are dropped. Returns the number kept.
+    pub fn push_inputs(&mut self, client: u32, first: Tick, frames: &[InputFrame]) -> usize {
+        let now = self.world.tick();
+        let Some(car) = self
+            .cars
+            .iter_mut()
+            .find(|c| c.driver == Driver::Person(client))
+        else {
+            return 0;
+        };
+        let mut kept = 0;
+        for (k, frame) in frames.iter().enumerate() {
+            let tick = first.saturating_add(k as Tick);
+            if tick >= now && tick <= now + MAX_AHEAD {
+                car.pending.insert(tick, *frame);
+                kept += 1;
+            }
+        }
+        kept
+    }
+
+    /// A person left: the autopilot takes the car home.
+    pub fn release(&mut self, client: u32) {
+        for car in &mut self.cars {
+            if car.driver == Driver::Person(client) {
+                car.driver = Driver::Autopilot;
+                car.pending.clear();
+            }
+        }
+    }
+
+    /// One 120 Hz tick; returns what everyone should hear about it.
+    pub fn step(&mut self) -> Vec<ServerMessage> {
+        let tick = self.world.tick();
+        let traffic: Vec<Traffic> = self
+            .cars
+            .iter_mut()
+            .map(|c| {
+                let view = CarView::of(&self.world, c.id).expect("spawned");
+                c.last = self.line.project_near(view.position, c.last);
+                let (s, lateral) = place_on(&self.line, c.last, view.position);
+                Traffic {
+                    s,
+                    lateral,
+                    speed: view.velocity.length(),
+                }
+            })
+            .collect();
+        for c in &mut self.cars {
+            let input = match c.driver {
+                Driver::Person(_) => {
+                    // Stale entries (a tick already gone) cannot remain: they were dropped
+                    // on arrival or are consumed here in order.
+                    while let Some((&t, _)) = c.pending.first_key_value() {
+                        if t >= tick {
+                            break;
+                        }
+                        c.pending.pop_first();
+                    }
+                    // A gear request counts on its own tick only, not while held.
+                    let fresh = c.pending.remove(&tick);
+                    if let Some(frame) = fresh {
+                        c.held = frame;
+                    }
+                    let input = c.held.to_input();
+                    DriverInput {
+                        shift: if fresh.is_some() { input.shift } else { 0 },
+                        ..input
+                    }
+                }
+                Driver::Autopilot => {
+                    let view = CarView::of(&self.world, c.id).expect("spawned");
+                    c.pilot.drive_in_traffic(&view, &traffic)
+                }
+            };
+            self.world.set_input(c.id, self.race.gate(tick, input));
+        }
+        self.world.step();
+        let observations: Vec<CarObservation> = self
+            .cars
+            .iter()
+            .map(|c| {
+                let frame = self.world.body_frame(c.id).expect("spawned");
+                CarObservation {
+                    id: c.id,
+                    position: self.world.world_position(c.id).expect("spawned"),
+                    velocity: frame.linvel.as_dvec3(),
+                    up: (frame.rotation * glam::Vec3::Z).as_dvec3(),
+                }
+            })
+            .collect();
+        let mut out = Vec::new();
+        for event in self.race.update(self.world.tick(), &observations) {
+            let car_of = |id: EntityId| self.cars.iter().find(|c| c.id == id).map(|c| c.car);
+            match event {
+                RaceEvent::Lap {
+                    car,
+                    lap,
+                    time,
+                    best,
+                } => out.extend(car_of(car).map(|id| ServerMessage::Lap {
+                    id,
+                    lap,
+                    time,
+                    best,
+                })),
+                RaceEvent::Finished {
+                    car, place, total, ..
+                } => out.extend(car_of(car).map(|id| ServerMessage::Finished { id, place, total })),
+                RaceEvent::WrongWay { car, on } => {
+                    out.extend(car_of(car).map(|id| ServerMessage::WrongWay { id, on }))
+                }
+                RaceEvent::Reset {
+                    car,
+                    position,
+                    heading,
+                } => {
+                    let spawn = Spawn {
+                        position: WorldPosition::from_world(position),
+                        heading,
+                        speed: 0.0,
+                    };
+                    self.world.reset_car(car, spawn);
+                    if let Some(c) = self.cars.iter_mut().find(|c| c.id == car) {
+                        c.last = self.line.project(position);
+                    }
+                }
+                RaceEvent::Over => out.push(ServerMessage::Results(self.results())),
+                RaceEvent::Countdown { .. } | RaceEvent::Go { .. } => {}
+            }
+        }
+        out
+    }
+
+    pub fn results(&self) -> Vec<ResultEntry> {
+        self.race
+            .results()
+            .iter()
+            .filter_map(|r| {
+                let car = self.cars.iter().find(|c| c.id == r.car)?;
+                Some(ResultEntry {
+                    id: car.car,
+                    place: r.place,
+                    finished: r.finished,
+                    laps: r.laps,
+                    total: r.total,
+                    best: r.best,
+                })
+            })
+            .collect()
+    }
+
+    /// The input the car of `client` applied last (for tests and the netcode harness).
+    pub fn held_input(&self, client: u32) -> Option<InputFrame> {
+        self.cars
+            .iter()
+            .find(|c| c.driver == Driver::Person(client))
+            .map(|c| c.held)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ring() -> Track {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
+        sim_core::track::glb::read("ring", &std::fs::read(path).unwrap())
+            .unwrap()
+            .0
+    }
+
+    fn person(car: u32, client: u32) -> Entry {
+        Entry {
+            car,
+            blueprint: "hatch".into(),
+            driver: Driver::Person(client),
+        }
+    }
+
+    fn frame(throttle: u8) -> InputFrame {
+        InputFrame {
+            throttle,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn each_input_applies_on_its_tick_and_a_gap_holds_the_last() {
+        let mut s = Session::new(&ring(), 1, &[person(0, 7)]).unwrap();
+        // Ticks 0..3 arrive, tick 3 is lost, tick 4 arrives.
+        assert_eq!(s.push_inputs(7, 0, &[frame(10), frame(20), frame(30)]), 3);
+        assert_eq!(s.push_inputs(7, 4, &[frame(50)]), 1);
+        let mut seen = Vec::new();
+        for _ in 0..6 {
+            s.step();
+            seen.push(s.held_input(7).unwrap().throttle);
+        }
+        assert_eq!(seen, [10, 20, 30, 30, 50, 50]);
+        // Late and far-future inputs are dropped; another client's are ignored.
+        assert_eq!(s.push_inputs(7, 2, &[frame(99)]), 0);
+        assert_eq!(s.push_inputs(7, s.tick() + MAX_AHEAD + 1, &[frame(99)]), 0);
+        assert_eq!(s.push_inputs(8, s.tick(), &[frame(99)]), 0);
+    }
+
+    #[test]
+    fn the_same_inputs_give_the_same_race() {
+        let run = || {
+            let mut s = Session::new(
+                &ring(),
+                1,
+                &[
+                    person(0, 1),
+                    Entry {
+                        car: 1,
+                        blueprint: "p917".into(),
+                        driver: Driver::Autopilot,
+                    },
+                ],
+            )
+            .unwrap();
+            for t in 0..1200 {
+                if t % 4 == 0 {
+                    let throttle = if t < 600 { 255 } else { 0 };
+                    s.push_inputs(1, t, &[frame(throttle); 4]);
+                }
+                s.step();
+            }
+            s.state_digest()
+        };
+        assert_eq!(run(), run());
+    }
+}
