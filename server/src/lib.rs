@@ -11,6 +11,7 @@ pub mod metrics;
 pub mod room;
 pub mod session;
 pub mod socket;
+pub mod store;
 
 use axum::Router;
 use axum::extract::{State, WebSocketUpgrade};
@@ -22,6 +23,7 @@ use metrics::Metrics;
 use room::Rooms;
 use std::sync::Arc;
 use std::time::Instant;
+use store::Store;
 
 /// Limits an operator sets on the command line.
 #[derive(Clone, Copy, Debug)]
@@ -52,17 +54,19 @@ pub struct AppState {
     pub rooms: Rooms,
     pub metrics: Arc<Metrics>,
     pub limits: Limits,
+    pub store: Store,
     /// The server's clock starts here: ticks since start are what `Pong` reports.
     pub started: Instant,
 }
 
 impl AppState {
-    pub fn new(catalog: Catalog, limits: Limits) -> Self {
+    pub fn new(catalog: Catalog, limits: Limits, store: Store) -> Self {
         AppState {
             catalog: Arc::new(catalog),
             rooms: Rooms::default(),
             metrics: Arc::new(Metrics::default()),
             limits,
+            store,
             started: Instant::now(),
         }
     }
@@ -83,6 +87,7 @@ pub fn app(state: AppState) -> Router {
         .route("/api/tracks", get(tracks))
         .route("/api/cars", get(cars))
         .route("/api/rooms", get(rooms))
+        .route("/api/results", get(results))
         .with_state(state)
 }
 
@@ -142,6 +147,26 @@ async fn tracks(State(state): State<AppState>) -> Json<serde_json::Value> {
 
 async fn cars(State(state): State<AppState>) -> Json<serde_json::Value> {
     Json(serde_json::to_value(&state.catalog.cars).expect("plain data"))
+}
+
+/// The newest races with their results, and the best lap per track and car.
+async fn results(State(state): State<AppState>) -> impl IntoResponse {
+    let store = state.store.clone();
+    let read = tokio::task::spawn_blocking(move || {
+        Ok::<_, rusqlite::Error>((store.recent(20)?, store.best_laps()?))
+    })
+    .await;
+    match read {
+        Ok(Ok((races, best))) => {
+            Json(serde_json::json!({ "races": races, "best_laps": best })).into_response()
+        }
+        Ok(Err(e)) => (
+            axum::http::StatusCode::INTERNAL_SERVER_ERROR,
+            format!("database: {e}"),
+        )
+            .into_response(),
+        Err(e) => (axum::http::StatusCode::INTERNAL_SERVER_ERROR, e.to_string()).into_response(),
+    }
 }
 
 async fn rooms(State(state): State<AppState>) -> Json<serde_json::Value> {

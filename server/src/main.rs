@@ -47,6 +47,9 @@ struct ServeArgs {
     /// Folder of the tracks (.glb) the server offers.
     #[arg(long, default_value = "assets/tracks")]
     tracks: PathBuf,
+    /// Folder of the results database (`hempster.sqlite`), created if missing.
+    #[arg(long, default_value = "hempster-data")]
+    data_dir: PathBuf,
     /// Most rooms open at once.
     #[arg(long, default_value_t = 32)]
     max_rooms: usize,
@@ -146,7 +149,13 @@ fn serve(args: ServeArgs) -> Result<()> {
         max_players: args.max_players,
         ..hempster::Limits::default()
     };
-    let state = hempster::AppState::new(catalog, limits);
+    let store = hempster::store::Store::open(&args.data_dir).with_context(|| {
+        format!(
+            "opening the results database in {}",
+            args.data_dir.display()
+        )
+    })?;
+    let state = hempster::AppState::new(catalog, limits, store);
     let runtime = tokio::runtime::Runtime::new().context("starting the runtime")?;
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::bind((args.bind, args.port))

@@ -9,6 +9,7 @@
 //! telling everyone the countdown, laps, finishes and results; then it is a lobby again.
 
 use crate::session::{Driver, Entry, Session};
+use crate::store::{RaceRecord, ResultRecord, Store};
 use sim_core::protocol::InputFrame;
 use sim_core::protocol::{
     LobbyPlayer, ROOM_CODE_ALPHABET, ROOM_CODE_LEN, Refusal, RoomSummary, ServerMessage,
@@ -122,6 +123,8 @@ pub struct RoomConfig {
     /// Room clocks run this many times faster than real time (1 in play; tests race in
     /// seconds with more).
     pub time_scale: f64,
+    /// Where finished races go.
+    pub store: Store,
 }
 
 /// The open rooms.
@@ -242,6 +245,8 @@ struct Room {
 struct Running {
     session: Session,
     started: Instant,
+    /// Car id to (driver's name, blueprint) as the grid formed: drivers may leave.
+    grid: BTreeMap<u32, (String, String)>,
 }
 
 /// Most ticks stepped in one wake-up when the room has fallen behind its clock (100 ms of
@@ -329,9 +334,45 @@ impl Room {
         over
     }
 
-    /// Back to the lobby: nobody is ready for the next race yet.
+    /// Stores the race (one transaction, off the room's thread) and goes back to the lobby,
+    /// where nobody is ready for the next race yet.
     fn finish_race(&mut self) {
-        self.race = None;
+        if let Some(running) = self.race.take() {
+            let record = RaceRecord {
+                room: self.summary.code.clone(),
+                track: self.config.track_name.clone(),
+                laps: u32::from(self.config.laps),
+                ended_at: std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_secs() as i64),
+                results: running
+                    .session
+                    .lap_results()
+                    .into_iter()
+                    .map(|(r, lap_ticks)| {
+                        let (name, blueprint) =
+                            running.grid.get(&r.id).cloned().unwrap_or_default();
+                        ResultRecord {
+                            car: r.id,
+                            name,
+                            blueprint,
+                            place: r.place,
+                            finished: r.finished,
+                            laps: r.laps,
+                            total_ticks: r.total,
+                            best_lap_ticks: r.best,
+                            lap_ticks,
+                        }
+                    })
+                    .collect(),
+            };
+            let store = self.config.store.clone();
+            tokio::task::spawn_blocking(move || {
+                if let Err(e) = store.record(&record) {
+                    eprintln!("warning: race in room {} not stored: {e}", record.room);
+                }
+            });
+        }
         self.summary.racing = false;
         self.summary_tx.send_replace(self.summary.clone());
         for m in &mut self.members {
@@ -360,9 +401,19 @@ impl Room {
         for m in &self.members {
             m.outbox.send(countdown.clone());
         }
+        let grid = self
+            .members
+            .iter()
+            .filter_map(|m| {
+                m.car
+                    .as_ref()
+                    .map(|(id, car)| (*id, (m.name.clone(), car.clone())))
+            })
+            .collect();
         self.race = Some(Running {
             session,
             started: Instant::now(),
+            grid,
         });
         self.summary.racing = true;
         self.summary_tx.send_replace(self.summary.clone());

@@ -265,19 +265,28 @@ impl Session {
     }
 
     pub fn results(&self) -> Vec<ResultEntry> {
+        self.lap_results()
+            .into_iter()
+            .map(|(entry, _)| entry)
+            .collect()
+    }
+
+    /// [`Session::results`] with every car's lap times, ticks.
+    pub fn lap_results(&self) -> Vec<(ResultEntry, Vec<Tick>)> {
         self.race
             .results()
-            .iter()
+            .into_iter()
             .filter_map(|r| {
                 let car = self.cars.iter().find(|c| c.id == r.car)?;
-                Some(ResultEntry {
+                let entry = ResultEntry {
                     id: car.car,
                     place: r.place,
                     finished: r.finished,
                     laps: r.laps,
                     total: r.total,
                     best: r.best,
-                })
+                };
+                Some((entry, r.lap_times))
             })
             .collect()
     }

@@ -219,6 +219,7 @@ impl Connection {
                     laps,
                     max_players,
                     time_scale: self.state.limits.time_scale,
+                    store: self.state.store.clone(),
                 };
                 match self.state.rooms.create(config, self.state.limits.max_rooms) {
                     Ok(room) => self.join(room, Some(car)).await,

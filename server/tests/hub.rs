@@ -46,7 +46,8 @@ fn start_with_small_buffers() -> SocketAddr {
 
 fn serve_on(listener: tokio::net::TcpListener, limits: Limits) -> SocketAddr {
     let addr = listener.local_addr().unwrap();
-    let state = AppState::new(catalog(), limits);
+    let store = hempster::store::Store::in_memory().unwrap();
+    let state = AppState::new(catalog(), limits, store);
     tokio::spawn(async move { axum::serve(listener, app(state)).await.unwrap() });
     addr
 }
@@ -540,4 +541,31 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
     // Then the room is a lobby again, for Cy alone.
     let (_, players, you) = lobby(&mut cy).await;
     assert_eq!((players.len(), you), (0, None));
+    // And the race is in the database, names, cars and lap times with it.
+    for _ in 0..100 {
+        let body = http_get(addr, "/api/results").await;
+        let Some(json) = body.split("\r\n\r\n").nth(1) else {
+            continue;
+        };
+        let json: serde_json::Value = serde_json::from_str(json).unwrap();
+        if let Some(race) = json["races"].as_array().and_then(|r| r.first()) {
+            assert_eq!(race["track"], "ring");
+            let rows = race["results"].as_array().unwrap();
+            assert_eq!(rows.len(), 2);
+            assert_eq!(
+                (&rows[0]["name"], &rows[0]["blueprint"]),
+                (&"Ada".into(), &"p917".into())
+            );
+            assert_eq!(
+                (&rows[1]["name"], &rows[1]["blueprint"]),
+                (&"Bob".into(), &"hatch".into())
+            );
+            assert_eq!(rows[0]["lap_ticks"].as_array().unwrap().len(), 1);
+            assert_eq!(rows[0]["total_ticks"], results[0].total.unwrap());
+            assert_eq!(json["best_laps"].as_array().unwrap().len(), 2);
+            return;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    panic!("the race never reached the database");
 }

@@ -1,0 +1,291 @@
+//! Results and lap records in SQLite (`<data-dir>/hempster.sqlite`). A race is written in
+//! one transaction when it ends, so a crash or `kill -9` loses at most the race in progress;
+//! WAL mode keeps readers (the API) off the writer's back.
+
+use rusqlite::{Connection, params};
+use serde::Serialize;
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+/// One car's line in a finished race.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ResultRecord {
+    pub car: u32,
+    pub name: String,
+    /// Built-in car name (`p917`, `hatch`).
+    pub blueprint: String,
+    pub place: u32,
+    pub finished: bool,
+    pub laps: u32,
+    /// Ticks from the start, for a finisher.
+    pub total_ticks: Option<u64>,
+    pub best_lap_ticks: Option<u64>,
+    pub lap_ticks: Vec<u64>,
+}
+
+/// A race as it is stored.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RaceRecord {
+    pub room: String,
+    pub track: String,
+    pub laps: u32,
+    /// Seconds since the Unix epoch when it ended.
+    pub ended_at: i64,
+    pub results: Vec<ResultRecord>,
+}
+
+/// The best lap driven on a track in a car.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BestLap {
+    pub track: String,
+    pub blueprint: String,
+    pub name: String,
+    pub lap_ticks: u64,
+}
+
+#[derive(Clone)]
+pub struct Store {
+    db: Arc<Mutex<Connection>>,
+}
+
+const SCHEMA: &str = "
+PRAGMA journal_mode = WAL;
+CREATE TABLE IF NOT EXISTS races (
+    id INTEGER PRIMARY KEY,
+    room TEXT NOT NULL,
+    track TEXT NOT NULL,
+    laps INTEGER NOT NULL,
+    ended_at INTEGER NOT NULL
+);
+CREATE TABLE IF NOT EXISTS results (
+    race INTEGER NOT NULL REFERENCES races(id),
+    car INTEGER NOT NULL,
+    name TEXT NOT NULL,
+    blueprint TEXT NOT NULL,
+    place INTEGER NOT NULL,
+    finished INTEGER NOT NULL,
+    laps INTEGER NOT NULL,
+    total_ticks INTEGER,
+    best_lap_ticks INTEGER,
+    PRIMARY KEY (race, car)
+);
+CREATE TABLE IF NOT EXISTS laps (
+    race INTEGER NOT NULL REFERENCES races(id),
+    car INTEGER NOT NULL,
+    lap INTEGER NOT NULL,
+    ticks INTEGER NOT NULL,
+    PRIMARY KEY (race, car, lap)
+);
+";
+
+impl Store {
+    /// Opens (creating if needed) the database in `dir`.
+    pub fn open(dir: &Path) -> rusqlite::Result<Store> {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| rusqlite::Error::InvalidPath(format!("{}: {e}", dir.display()).into()))?;
+        Store::with(Connection::open(dir.join("hempster.sqlite"))?)
+    }
+
+    /// A database in memory (tests, and `--data-dir` left out of a throwaway server).
+    pub fn in_memory() -> rusqlite::Result<Store> {
+        Store::with(Connection::open_in_memory()?)
+    }
+
+    fn with(conn: Connection) -> rusqlite::Result<Store> {
+        conn.execute_batch(SCHEMA)?;
+        Ok(Store {
+            db: Arc::new(Mutex::new(conn)),
+        })
+    }
+
+    /// Writes a whole race in one transaction.
+    pub fn record(&self, race: &RaceRecord) -> rusqlite::Result<i64> {
+        let mut db = self.db.lock().expect("the database");
+        let tx = db.transaction()?;
+        tx.execute(
+            "INSERT INTO races (room, track, laps, ended_at) VALUES (?1, ?2, ?3, ?4)",
+            params![race.room, race.track, race.laps, race.ended_at],
+        )?;
+        let id = tx.last_insert_rowid();
+        for r in &race.results {
+            tx.execute(
+                "INSERT INTO results (race, car, name, blueprint, place, finished, laps, \
+                 total_ticks, best_lap_ticks) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)",
+                params![
+                    id,
+                    r.car,
+                    r.name,
+                    r.blueprint,
+                    r.place,
+                    r.finished,
+                    r.laps,
+                    r.total_ticks.map(|t| t as i64),
+                    r.best_lap_ticks.map(|t| t as i64)
+                ],
+            )?;
+            for (k, ticks) in r.lap_ticks.iter().enumerate() {
+                tx.execute(
+                    "INSERT INTO laps (race, car, lap, ticks) VALUES (?1, ?2, ?3, ?4)",
+                    params![id, r.car, k as i64 + 1, *ticks as i64],
+                )?;
+            }
+        }
+        tx.commit()?;
+        Ok(id)
+    }
+
+    /// The newest `limit` races, newest first, with their results in place order.
+    pub fn recent(&self, limit: usize) -> rusqlite::Result<Vec<RaceRecord>> {
+        let db = self.db.lock().expect("the database");
+        let mut races = db.prepare(
+            "SELECT id, room, track, laps, ended_at FROM races ORDER BY id DESC LIMIT ?1",
+        )?;
+        let mut results = db.prepare(
+            "SELECT car, name, blueprint, place, finished, laps, total_ticks, best_lap_ticks \
+             FROM results WHERE race = ?1 ORDER BY place",
+        )?;
+        let mut laps =
+            db.prepare("SELECT ticks FROM laps WHERE race = ?1 AND car = ?2 ORDER BY lap")?;
+        let heads: Vec<(i64, String, String, u32, i64)> = races
+            .query_map([limit as i64], |row| {
+                Ok((
+                    row.get(0)?,
+                    row.get(1)?,
+                    row.get(2)?,
+                    row.get(3)?,
+                    row.get(4)?,
+                ))
+            })?
+            .collect::<Result<_, _>>()?;
+        let mut out = Vec::with_capacity(heads.len());
+        for (id, room, track, lap_count, ended_at) in heads {
+            let mut rows: Vec<ResultRecord> = results
+                .query_map([id], |row| {
+                    Ok(ResultRecord {
+                        car: row.get(0)?,
+                        name: row.get(1)?,
+                        blueprint: row.get(2)?,
+                        place: row.get(3)?,
+                        finished: row.get(4)?,
+                        laps: row.get(5)?,
+                        total_ticks: row.get::<_, Option<i64>>(6)?.map(|t| t as u64),
+                        best_lap_ticks: row.get::<_, Option<i64>>(7)?.map(|t| t as u64),
+                        lap_ticks: Vec::new(),
+                    })
+                })?
+                .collect::<Result<_, _>>()?;
+            for r in &mut rows {
+                r.lap_ticks = laps
+                    .query_map(params![id, r.car], |row| row.get::<_, i64>(0))?
+                    .map(|t| t.map(|t| t as u64))
+                    .collect::<Result<_, _>>()?;
+            }
+            out.push(RaceRecord {
+                room,
+                track,
+                laps: lap_count,
+                ended_at,
+                results: rows,
+            });
+        }
+        Ok(out)
+    }
+
+    /// The best lap on every track in every car, and who drove it.
+    pub fn best_laps(&self) -> rusqlite::Result<Vec<BestLap>> {
+        let db = self.db.lock().expect("the database");
+        let mut q = db.prepare(
+            "SELECT r.track, res.blueprint, res.name, MIN(l.ticks) FROM laps l \
+             JOIN races r ON r.id = l.race \
+             JOIN results res ON res.race = l.race AND res.car = l.car \
+             GROUP BY r.track, res.blueprint ORDER BY r.track, res.blueprint",
+        )?;
+        q.query_map([], |row| {
+            Ok(BestLap {
+                track: row.get(0)?,
+                blueprint: row.get(1)?,
+                name: row.get(2)?,
+                lap_ticks: row.get::<_, i64>(3)? as u64,
+            })
+        })?
+        .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn race(room: &str, best: u64) -> RaceRecord {
+        RaceRecord {
+            room: room.into(),
+            track: "ring".into(),
+            laps: 2,
+            ended_at: 1_800_000_000,
+            results: vec![
+                ResultRecord {
+                    car: 0,
+                    name: "<b>Ada</b>".into(),
+                    blueprint: "p917".into(),
+                    place: 1,
+                    finished: true,
+                    laps: 2,
+                    total_ticks: Some(best + 9000),
+                    best_lap_ticks: Some(best),
+                    lap_ticks: vec![9000, best],
+                },
+                ResultRecord {
+                    car: 1,
+                    name: "Bob".into(),
+                    blueprint: "hatch".into(),
+                    place: 2,
+                    finished: false,
+                    laps: 1,
+                    total_ticks: None,
+                    best_lap_ticks: Some(12_000),
+                    lap_ticks: vec![12_000],
+                },
+            ],
+        }
+    }
+
+    #[test]
+    fn a_race_reads_back_as_it_was_written() {
+        let store = Store::in_memory().unwrap();
+        store.record(&race("K7M2Q", 8700)).unwrap();
+        assert_eq!(store.recent(10).unwrap(), vec![race("K7M2Q", 8700)]);
+    }
+
+    #[test]
+    fn best_laps_are_per_track_and_car_across_races() {
+        let store = Store::in_memory().unwrap();
+        store.record(&race("AAAAA", 8700)).unwrap();
+        store.record(&race("BBBBB", 8650)).unwrap();
+        let best = store.best_laps().unwrap();
+        assert_eq!(best.len(), 2);
+        assert_eq!(
+            (best[0].blueprint.as_str(), best[0].lap_ticks),
+            ("hatch", 12_000)
+        );
+        assert_eq!(
+            (best[1].blueprint.as_str(), best[1].lap_ticks),
+            ("p917", 8650)
+        );
+        // Newest first.
+        assert_eq!(store.recent(1).unwrap()[0].room, "BBBBB");
+    }
+
+    #[test]
+    fn races_survive_reopening_the_file() {
+        let dir = std::env::temp_dir().join(format!("hempster-store-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        Store::open(&dir)
+            .unwrap()
+            .record(&race("K7M2Q", 8700))
+            .unwrap();
+        // A new process on the same folder sees the committed race.
+        let again = Store::open(&dir).unwrap();
+        assert_eq!(again.recent(10).unwrap().len(), 1);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
