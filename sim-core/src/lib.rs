@@ -22,6 +22,7 @@ pub mod progress;
 pub mod protocol;
 pub mod race;
 pub mod scenario;
+pub mod snapshot;
 pub mod suspension;
 pub mod telemetry;
 pub mod tick;
