@@ -247,7 +247,13 @@ struct Running {
     started: Instant,
     /// Car id to (driver's name, blueprint) as the grid formed: drivers may leave.
     grid: BTreeMap<u32, (String, String)>,
+    /// When the last snapshot went out, and its sequence number.
+    last_snapshot: Option<Instant>,
+    seq: u32,
 }
+
+/// Snapshots go out this often in wall-clock time, whatever the room's time scale (60 Hz).
+const SNAPSHOT_PERIOD: Duration = Duration::from_micros(16_667);
 
 /// Most ticks stepped in one wake-up when the room has fallen behind its clock (100 ms of
 /// play): past that it runs slow rather than spiral.
@@ -331,6 +337,23 @@ impl Room {
                 m.outbox.send(message.clone());
             }
         }
+        let due = running
+            .last_snapshot
+            .is_none_or(|t| t.elapsed() >= SNAPSHOT_PERIOD);
+        if steps > 0 && due && !over {
+            running.last_snapshot = Some(Instant::now());
+            running.seq = running.seq.wrapping_add(1);
+            let (reference, poses) = running.session.poses();
+            for m in &self.members {
+                m.outbox.send(ServerMessage::Snapshot {
+                    seq: running.seq,
+                    tick: running.session.tick(),
+                    reference,
+                    last_input: running.session.last_input(m.client),
+                    poses: poses.clone(),
+                });
+            }
+        }
         over
     }
 
@@ -397,6 +420,7 @@ impl Room {
         let countdown = ServerMessage::Countdown {
             now: session.tick(),
             go: session.go(),
+            grid: session.grid(),
         };
         for m in &self.members {
             m.outbox.send(countdown.clone());
@@ -414,6 +438,8 @@ impl Room {
             session,
             started: Instant::now(),
             grid,
+            last_snapshot: None,
+            seq: 0,
         });
         self.summary.racing = true;
         self.summary_tx.send_replace(self.summary.clone());

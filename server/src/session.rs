@@ -14,6 +14,7 @@ use sim_core::input::DriverInput;
 use sim_core::progress::{DriveLine, Projection};
 use sim_core::protocol::{InputFrame, ResultEntry, ServerMessage};
 use sim_core::race::{CarObservation, Phase, Race, RaceEvent, RaceRules};
+use sim_core::snapshot::{BitWriter, Pose, write_pose};
 use sim_core::tick::Tick;
 use sim_core::track::Track;
 use sim_core::world::{Spawn, World};
@@ -47,6 +48,8 @@ struct Car {
     id: EntityId,
     driver: Driver,
     held: InputFrame,
+    /// The newest tick whose own input was applied.
+    applied: Option<Tick>,
     pending: BTreeMap<Tick, InputFrame>,
     pilot: Autopilot,
     last: Projection,
@@ -88,6 +91,7 @@ impl Session {
                 id,
                 driver: entry.driver.clone(),
                 held: InputFrame::default(),
+                applied: None,
                 pending: BTreeMap::new(),
                 pilot: Autopilot::for_car(&world, id, line.clone(), AutopilotTuning::default()),
                 last: line.project(slot.position),
@@ -193,6 +197,7 @@ impl Session {
                     let fresh = c.pending.remove(&tick);
                     if let Some(frame) = fresh {
                         c.held = frame;
+                        c.applied = Some(tick);
                     }
                     let input = c.held.to_input();
                     DriverInput {
@@ -269,6 +274,34 @@ impl Session {
             .into_iter()
             .map(|(entry, _)| entry)
             .collect()
+    }
+
+    /// Car ids in grid order (the order of the poses in a snapshot).
+    pub fn grid(&self) -> Vec<u32> {
+        self.cars.iter().map(|c| c.car).collect()
+    }
+
+    /// Every car's pose packed against the world's origin cell: (reference cell, bytes).
+    pub fn poses(&self) -> ([i32; 3], Vec<u8>) {
+        let reference = self.world.origin();
+        let mut w = BitWriter::default();
+        for c in &self.cars {
+            let frame = self.world.body_frame(c.id).expect("spawned");
+            let pose = Pose {
+                position: WorldPosition::from_relative(reference, frame.translation),
+                rotation: frame.rotation,
+            };
+            write_pose(&mut w, reference, &pose);
+        }
+        (reference.to_array(), w.into_bytes())
+    }
+
+    /// The newest tick of `client`'s own inputs that has been applied.
+    pub fn last_input(&self, client: u32) -> Option<Tick> {
+        self.cars
+            .iter()
+            .find(|c| c.driver == Driver::Person(client))
+            .and_then(|c| c.applied)
     }
 
     /// [`Session::results`] with every car's lap times, ticks.

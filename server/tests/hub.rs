@@ -499,7 +499,14 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
 
     send(&mut ada, &ClientMessage::Start).await;
     for ws in [&mut ada, &mut bob, &mut cy] {
-        assert_eq!(recv(ws).await, ServerMessage::Countdown { now: 0, go: 360 });
+        assert_eq!(
+            recv(ws).await,
+            ServerMessage::Countdown {
+                now: 0,
+                go: 360,
+                grid: vec![0, 1]
+            }
+        );
     }
     // Racing now: inputs are taken (a refusal would arrive first otherwise).
     send(
@@ -511,15 +518,26 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
     )
     .await;
     send(&mut ada, &ClientMessage::Ping { nonce: 1 }).await;
-    assert!(matches!(
-        recv(&mut ada).await,
-        ServerMessage::Pong { nonce: 1, .. }
-    ));
+    let mut ada_last_input = None;
+    loop {
+        match recv(&mut ada).await {
+            ServerMessage::Pong { nonce: 1, .. } => break,
+            ServerMessage::Snapshot { last_input, .. } => {
+                ada_last_input = last_input.or(ada_last_input)
+            }
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+    // Her snapshots name the newest of her inputs applied: one of ticks 0..10 by now, or
+    // none yet if the snapshots so far went out before them.
+    assert!(ada_last_input.is_none_or(|t| t < 10), "{ada_last_input:?}");
     // Both drivers walk away; the autopilot brings their cars home.
     drop(ada);
     drop(bob);
     let mut laps = Vec::new();
     let mut finished = Vec::new();
+    let mut snapshots = 0;
+    let mut last_tick = 0;
     let results = loop {
         match tokio::time::timeout(Duration::from_secs(60), recv(&mut cy))
             .await
@@ -529,9 +547,28 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
             ServerMessage::Finished { id, place, .. } => finished.push((id, place)),
             ServerMessage::Results(results) => break results,
             ServerMessage::Lobby { .. } => {}
+            ServerMessage::Snapshot {
+                tick,
+                reference,
+                last_input,
+                poses,
+                ..
+            } => {
+                // Both cars' poses, on the ring (within 1.5 km of the grid), time moving on.
+                let reference = glam::IVec3::from_array(reference);
+                let mut r = sim_core::snapshot::BitReader::new(&poses);
+                for _ in 0..2 {
+                    let pose = sim_core::snapshot::read_pose(&mut r, reference).unwrap();
+                    assert!(pose.position.to_world().length() < 1500.0);
+                }
+                assert!(tick > last_tick && last_input.is_none());
+                last_tick = tick;
+                snapshots += 1;
+            }
             other => panic!("unexpected {other:?}"),
         }
     };
+    assert!(snapshots > 10, "{snapshots} snapshots");
     // Car 0 is Ada's 917, car 1 Bob's hatch: the 917 wins, both finish their one lap.
     laps.sort();
     assert_eq!(laps, [0, 1]);

@@ -199,10 +199,23 @@ pub enum ServerMessage {
         /// This client's car id, or `None` for a spectator.
         you: Option<u32>,
     },
-    /// The race starts at tick `go`; `now` is the server's tick as this was sent.
+    /// The race starts at tick `go`; `now` is the server's tick as this was sent. `grid`
+    /// lists the car ids in grid order: the order of the poses in every snapshot.
     Countdown {
         now: Tick,
         go: Tick,
+        grid: Vec<u32>,
+    },
+    /// The world after tick `tick`: every car's pose in grid order, packed by
+    /// [`crate::snapshot::write_pose`] against cell `reference`, and the newest tick of this
+    /// client's inputs the server has applied (for reconciliation; `None` for spectators and
+    /// before the first).
+    Snapshot {
+        seq: u32,
+        tick: Tick,
+        reference: [i32; 3],
+        last_input: Option<Tick>,
+        poses: Vec<u8>,
     },
     Lap {
         id: u32,
@@ -698,7 +711,18 @@ mod tests {
                 }],
                 you: Some(0),
             },
-            ServerMessage::Countdown { now: 10, go: 370 },
+            ServerMessage::Countdown {
+                now: 10,
+                go: 370,
+                grid: vec![0, 1, 2],
+            },
+            ServerMessage::Snapshot {
+                seq: 7,
+                tick: 400,
+                reference: [0, -1, 0],
+                last_input: Some(398),
+                poses: vec![1, 2, 3],
+            },
             ServerMessage::Results(vec![ResultEntry {
                 id: 0,
                 place: 1,
