@@ -6,6 +6,7 @@
 //! [`app`] builds the router from an [`AppState`], apart from `main`, so tests run the same
 //! server in-process on port 0.
 
+pub mod bot;
 pub mod catalog;
 pub mod metrics;
 pub mod room;

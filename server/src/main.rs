@@ -34,6 +34,30 @@ enum Command {
     Sim(SimArgs),
     /// Start the multiplayer server.
     Serve(ServeArgs),
+    /// Join a room with autopilot clients (load tests, demos); prints their traffic as JSON.
+    Bot(BotArgs),
+}
+
+#[derive(clap::Args)]
+struct BotArgs {
+    /// The server's WebSocket.
+    #[arg(long, default_value = "ws://127.0.0.1:8080/ws")]
+    url: String,
+    /// Room code to join.
+    #[arg(long)]
+    room: String,
+    /// Bots to start.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
+    count: u32,
+    /// Stop after this many seconds (default: when the race's results arrive).
+    #[arg(long)]
+    seconds: Option<f64>,
+    /// Built-in car to drive.
+    #[arg(long, default_value = "p917")]
+    car: String,
+    /// Folder with the room's track (the bots steer along its drive line).
+    #[arg(long, default_value = "assets/tracks")]
+    tracks: PathBuf,
 }
 
 #[derive(clap::Args)]
@@ -128,6 +152,7 @@ fn main() -> ExitCode {
         Command::Check { files } => check(&files),
         Command::Sim(args) => sim(args).map(|()| true),
         Command::Serve(args) => serve(args).map(|()| true),
+        Command::Bot(args) => bots(args).map(|()| true),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,
@@ -173,6 +198,36 @@ fn serve(args: ServeArgs) -> Result<()> {
             .await
             .context("serving")
     })
+}
+
+fn bots(args: BotArgs) -> Result<()> {
+    let started = std::time::Instant::now();
+    let config = hempster::bot::BotConfig {
+        url: args.url,
+        room: args.room,
+        count: args.count,
+        seconds: args.seconds,
+        car: args.car,
+        tracks: args.tracks,
+    };
+    let runtime = tokio::runtime::Runtime::new().context("starting the runtime")?;
+    let stats = runtime
+        .block_on(hempster::bot::run(config))
+        .map_err(anyhow::Error::msg)?;
+    let seconds = started.elapsed().as_secs_f64();
+    let bytes: u64 = stats.iter().map(|s| s.bytes_received).sum();
+    println!(
+        "{}",
+        serde_json::json!({
+            "bots": stats.len(),
+            "seconds": seconds,
+            "snapshots": stats.iter().map(|s| s.snapshots).sum::<u64>(),
+            "inputs_sent": stats.iter().map(|s| s.inputs_sent).sum::<u64>(),
+            "finished": stats.iter().filter(|s| s.finished).count(),
+            "kbit_per_s_down_per_bot": bytes as f64 * 8.0 / 1000.0 / seconds / stats.len().max(1) as f64,
+        })
+    );
+    Ok(())
 }
 
 /// The URLs a browser can open: loopback, and the machine's LAN address when it listens on

@@ -606,3 +606,94 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
     }
     panic!("the race never reached the database");
 }
+
+#[tokio::test]
+async fn bots_join_over_the_network_and_drive_from_snapshots() {
+    // Four times real time: a 917's lap of the ring takes about 20 s of the test's clock.
+    let addr = start(Limits {
+        time_scale: 4.0,
+        ..Limits::default()
+    })
+    .await;
+    let (mut host, _) = welcomed(addr, "Host").await;
+    send(
+        &mut host,
+        &ClientMessage::CreateRoom {
+            track: "ring".into(),
+            laps: 1,
+            max_players: 4,
+            car: "hatch".into(),
+        },
+    )
+    .await;
+    let (code, ..) = lobby(&mut host).await;
+    let bots = tokio::spawn(hempster::bot::run(hempster::bot::BotConfig {
+        url: format!("ws://{addr}/ws"),
+        room: code,
+        count: 2,
+        seconds: Some(9.0),
+        car: "p917".into(),
+        tracks: concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks").into(),
+    }));
+    // Both bots join and are ready.
+    loop {
+        let (_, players, _) = lobby(&mut host).await;
+        if players.len() == 3 && players.iter().filter(|p| p.ready).count() == 2 {
+            break;
+        }
+    }
+    send(&mut host, &ClientMessage::Start).await;
+    let grid = match recv(&mut host).await {
+        ServerMessage::Countdown { grid, .. } => grid,
+        other => panic!("{other:?}"),
+    };
+    // The host stands on the grid; the bots drive off. Watch 8 s of wall clock (32 s of
+    // racing less the countdown).
+    let line = {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
+        let (ring, _) = sim_core::track::glb::read("ring", &std::fs::read(path).unwrap()).unwrap();
+        sim_core::progress::DriveLine::new(ring.drive_line)
+    };
+    let until = tokio::time::Instant::now() + Duration::from_secs(8);
+    let mut last = Vec::new();
+    while tokio::time::Instant::now() < until {
+        if let ServerMessage::Snapshot {
+            reference, poses, ..
+        } = recv(&mut host).await
+        {
+            let mut r = sim_core::snapshot::BitReader::new(&poses);
+            last = grid
+                .iter()
+                .map(|_| {
+                    sim_core::snapshot::read_pose(&mut r, glam::IVec3::from_array(reference))
+                        .unwrap()
+                        .position
+                        .to_world()
+                })
+                .collect();
+        }
+    }
+    // The host's car (first on the grid) is where it started; each bot has covered at least
+    // a kilometre of the lap and is on the road (within 8 m of the line).
+    let progress: Vec<(f64, f64)> = last
+        .iter()
+        .map(|&p| {
+            let proj = line.project(p);
+            (proj.s, proj.distance)
+        })
+        .collect();
+    assert!(progress[0].0 > line.length() - 100.0, "{progress:?}");
+    for &(s, distance) in &progress[1..] {
+        assert!(
+            (1000.0..3000.0).contains(&s) && distance < 8.0,
+            "{progress:?}"
+        );
+    }
+    let stats = bots.await.unwrap().unwrap();
+    assert!(
+        stats
+            .iter()
+            .all(|s| s.snapshots > 100 && s.inputs_sent > 100),
+        "{stats:?}"
+    );
+}

@@ -1,0 +1,242 @@
+//! `hempster bot`: real WebSocket clients that join a room and drive with the autopilot,
+//! for load tests and demos. A bot sees only what any client sees: the lobby, the countdown
+//! and the snapshots. Its speed and yaw rate come from consecutive snapshot poses; its
+//! inputs go out stamped a few ticks ahead of the newest snapshot, so they wait in the
+//! server's jitter buffer rather than arrive late.
+
+use futures_util::{SinkExt, StreamExt};
+use glam::{DVec3, IVec3, Vec3};
+use sim_core::autopilot::{Autopilot, AutopilotTuning, CarLimits, CarView, Traffic, place_on};
+use sim_core::blueprint::{BUILTIN_CARS, builtin_source, load_assembly};
+use sim_core::progress::DriveLine;
+use sim_core::protocol::{
+    ClientMessage, InputFrame, PROTOCOL_VERSION, ServerMessage, decode_server, encode_client,
+};
+use sim_core::snapshot::{BitReader, read_pose};
+use sim_core::tick::{TICK_HZ, Tick};
+use sim_core::world::{Spawn, World};
+use sim_core::world_space::WorldPosition;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+use tokio_tungstenite::tungstenite::Message;
+
+/// Inputs are stamped this many ticks after the newest snapshot's (25 ms of lead).
+pub const INPUT_LEAD: Tick = 3;
+/// Each input message carries this many ticks (a snapshot comes every two).
+pub const INPUT_SPAN: usize = 4;
+
+#[derive(Clone, Debug)]
+pub struct BotConfig {
+    /// `ws://HOST:PORT/ws`.
+    pub url: String,
+    pub room: String,
+    pub count: u32,
+    /// Stop after this long; `None`: when the race's results arrive.
+    pub seconds: Option<f64>,
+    /// Built-in car name.
+    pub car: String,
+    /// Where the bots find the track the room races on.
+    pub tracks: PathBuf,
+}
+
+/// What one bot saw.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BotStats {
+    pub snapshots: u64,
+    pub bytes_received: u64,
+    pub inputs_sent: u64,
+    /// The bot's car took the flag.
+    pub finished: bool,
+}
+
+/// Runs `config.count` bots at once; their stats in order.
+pub async fn run(config: BotConfig) -> Result<Vec<BotStats>, String> {
+    let tasks: Vec<_> = (0..config.count)
+        .map(|k| tokio::spawn(bot(config.clone(), format!("bot {}", k + 1))))
+        .collect();
+    let mut out = Vec::new();
+    for t in tasks {
+        out.push(t.await.map_err(|e| e.to_string())??);
+    }
+    Ok(out)
+}
+
+/// The autopilot's view of a car rebuilt from two snapshot poses.
+struct Tracker {
+    last: Option<(Tick, DVec3, Vec3, f32)>,
+}
+
+impl Tracker {
+    fn view(&mut self, tick: Tick, position: DVec3, rotation: glam::Quat) -> CarView {
+        let forward = rotation * Vec3::Y;
+        let heading = libm::atan2f(-forward.x, forward.y);
+        let (velocity, yaw_rate) = match self.last {
+            Some((t0, p0, _, h0)) if tick > t0 => {
+                let dt = (tick - t0) as f64 / TICK_HZ as f64;
+                let turn = libm::atan2f(libm::sinf(heading - h0), libm::cosf(heading - h0));
+                (((position - p0) / dt).as_vec3(), turn / dt as f32)
+            }
+            Some((_, _, v, _)) => (v, 0.0),
+            None => (Vec3::ZERO, 0.0),
+        };
+        self.last = Some((tick, position, velocity, heading));
+        CarView {
+            position,
+            forward,
+            velocity,
+            yaw_rate,
+            drive_slip: None,
+            brake_slip: None,
+        }
+    }
+}
+
+async fn bot(config: BotConfig, name: String) -> Result<BotStats, String> {
+    let deadline = config
+        .seconds
+        .map(|s| Instant::now() + Duration::from_secs_f64(s));
+    let (mut ws, _) = tokio_tungstenite::connect_async(&config.url)
+        .await
+        .map_err(|e| format!("{}: {e}", config.url))?;
+    let mut stats = BotStats::default();
+    let hello = ClientMessage::Hello {
+        version: PROTOCOL_VERSION,
+        name,
+        session: None,
+    };
+    let join = ClientMessage::JoinRoom {
+        code: config.room.clone(),
+        car: config.car.clone(),
+    };
+    for m in [hello, join] {
+        ws.send(Message::Binary(encode_client(&m).into()))
+            .await
+            .map_err(|e| e.to_string())?;
+    }
+    let limits = car_limits(&config.car)?;
+    let mut you = None;
+    let mut track_name = String::new();
+    let mut ready_sent = false;
+    let mut pilot: Option<(Autopilot, DriveLine)> = None;
+    let mut grid: Vec<u32> = Vec::new();
+    let mut trackers: Vec<Tracker> = Vec::new();
+    loop {
+        let wait = deadline.map_or(Duration::from_secs(3600), |d| {
+            d.saturating_duration_since(Instant::now())
+        });
+        let frame = match tokio::time::timeout(wait, ws.next()).await {
+            Err(_) => break,
+            Ok(None) | Ok(Some(Err(_))) => break,
+            Ok(Some(Ok(frame))) => frame,
+        };
+        let Message::Binary(bytes) = frame else {
+            continue;
+        };
+        stats.bytes_received += bytes.len() as u64;
+        let reply = match decode_server(&bytes).map_err(|e| e.to_string())? {
+            ServerMessage::Refused(r) => return Err(format!("refused: {r:?}")),
+            ServerMessage::Lobby { track, you: me, .. } => {
+                you = me;
+                track_name = track;
+                if ready_sent {
+                    None
+                } else {
+                    ready_sent = true;
+                    Some(ClientMessage::Ready { ready: true })
+                }
+            }
+            ServerMessage::Countdown { grid: g, .. } => {
+                grid = g;
+                let line = load_line(&config.tracks, &track_name)?;
+                let autopilot = Autopilot::new(line.clone(), limits, AutopilotTuning::default());
+                pilot = Some((autopilot, line));
+                trackers = grid.iter().map(|_| Tracker { last: None }).collect();
+                None
+            }
+            ServerMessage::Snapshot {
+                tick,
+                reference,
+                poses,
+                ..
+            } => {
+                stats.snapshots += 1;
+                let (Some(me), Some((autopilot, line))) = (you, pilot.as_mut()) else {
+                    continue;
+                };
+                let reference = IVec3::from_array(reference);
+                let mut r = BitReader::new(&poses);
+                let mut others = Vec::with_capacity(grid.len());
+                let mut mine = None;
+                for (&car, tracker) in grid.iter().zip(&mut trackers) {
+                    let pose = read_pose(&mut r, reference).ok_or("a short snapshot")?;
+                    let view = tracker.view(tick, pose.position.to_world(), pose.rotation);
+                    if car == me {
+                        mine = Some(view);
+                    } else {
+                        others.push(view);
+                    }
+                }
+                let Some(view) = mine else { continue };
+                let traffic: Vec<Traffic> = others
+                    .iter()
+                    .map(|o| {
+                        let (s, lateral) = place_on(line, line.project(o.position), o.position);
+                        Traffic {
+                            s,
+                            lateral,
+                            speed: o.velocity.length(),
+                        }
+                    })
+                    .collect();
+                let input = autopilot.drive_in_traffic(&view, &traffic);
+                stats.inputs_sent += 1;
+                Some(ClientMessage::Inputs {
+                    first: tick + INPUT_LEAD,
+                    frames: vec![InputFrame::from_input(input); INPUT_SPAN],
+                })
+            }
+            ServerMessage::Finished { id, .. } if Some(id) == you => {
+                stats.finished = true;
+                None
+            }
+            ServerMessage::Results(_) if deadline.is_none() => break,
+            _ => None,
+        };
+        if let Some(m) = reply {
+            ws.send(Message::Binary(encode_client(&m).into()))
+                .await
+                .map_err(|e| e.to_string())?;
+        }
+    }
+    let _ = ws.close(None).await;
+    Ok(stats)
+}
+
+/// The autopilot's limits for a built-in car (from a car spawned in a scratch world).
+fn car_limits(car: &str) -> Result<CarLimits, String> {
+    let path = BUILTIN_CARS
+        .iter()
+        .find(|(n, _)| *n == car)
+        .map(|(_, p)| *p)
+        .ok_or_else(|| format!("no built-in car `{car}`"))?;
+    let assembly = load_assembly(&builtin_source(), path)
+        .map_err(|e| format!("{car}: {} errors", e.len()))?
+        .assembly;
+    let mut world = World::flat(WorldPosition::from_world(DVec3::ZERO));
+    let id = world.spawn(
+        &assembly,
+        Spawn {
+            position: WorldPosition::from_world(DVec3::ZERO),
+            heading: 0.0,
+            speed: 0.0,
+        },
+    );
+    Ok(CarLimits::of(world.vehicle(id).expect("spawned")))
+}
+
+fn load_line(dir: &std::path::Path, track: &str) -> Result<DriveLine, String> {
+    let path = dir.join(format!("{track}.glb"));
+    let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let (track, _) = sim_core::track::glb::read(track, &bytes)?;
+    Ok(DriveLine::new(track.drive_line))
+}
