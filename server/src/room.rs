@@ -86,6 +86,11 @@ pub enum RoomCommand {
     Start {
         client: u32,
     },
+    /// The host asks for `count` autopilot drivers.
+    SetBots {
+        client: u32,
+        count: u8,
+    },
     /// A driver's inputs for ticks `first..` (dropped when the room is busy: a flood only
     /// loses its own frames).
     Inputs {
@@ -172,6 +177,7 @@ impl Rooms {
             rooms: self.clone(),
             config,
             race: None,
+            bots: Vec::new(),
         };
         tokio::spawn(room.run(rx));
         Ok(handle)
@@ -197,6 +203,11 @@ impl Rooms {
     fn remove(&self, code: &str) {
         self.open.lock().expect("the room registry").remove(code);
     }
+}
+
+/// The lobby name of the `k`th autopilot driver.
+fn bot_name(k: usize) -> String {
+    format!("Autopilot {}", k + 1)
 }
 
 /// splitmix64's finalizer: a bijection of u64 that scatters consecutive inputs.
@@ -239,6 +250,8 @@ struct Room {
     rooms: Rooms,
     config: RoomConfig,
     race: Option<Running>,
+    /// Autopilot drivers on the grid after the people: (car id, blueprint).
+    bots: Vec<(u32, String)>,
 }
 
 /// A race being stepped, and the wall-clock instant its tick 0 stood for.
@@ -306,8 +319,9 @@ impl Room {
         self.rooms.remove(&self.summary.code);
     }
 
+    /// People with cars, and bots: what the player limit counts.
     fn players(&self) -> usize {
-        self.members.iter().filter(|m| m.car.is_some()).count()
+        self.members.iter().filter(|m| m.car.is_some()).count() + self.bots.len()
     }
 
     fn host(&self) -> Option<u32> {
@@ -414,6 +428,11 @@ impl Room {
                     driver: Driver::Person(m.client),
                 })
             })
+            .chain(self.bots.iter().map(|(id, car)| Entry {
+                car: *id,
+                blueprint: car.clone(),
+                driver: Driver::Autopilot,
+            }))
             .collect();
         let session = Session::new(&self.config.track, u32::from(self.config.laps), &entries)
             .map_err(Refusal::Protocol)?;
@@ -433,6 +452,12 @@ impl Room {
                     .as_ref()
                     .map(|(id, car)| (*id, (m.name.clone(), car.clone())))
             })
+            .chain(
+                self.bots
+                    .iter()
+                    .enumerate()
+                    .map(|(k, (id, car))| (*id, (bot_name(k), car.clone()))),
+            )
             .collect();
         self.race = Some(Running {
             session,
@@ -509,6 +534,28 @@ impl Room {
                 }
                 false
             }
+            RoomCommand::SetBots { client, count } => {
+                if self.host() != Some(client) {
+                    self.send_to(client, ServerMessage::Refused(Refusal::NotHost));
+                    return false;
+                }
+                let people = self.players() - self.bots.len();
+                let room = (self.summary.max_players as usize).saturating_sub(people);
+                let want = (count as usize).min(room);
+                let before = self.bots.len();
+                self.bots.truncate(want);
+                while self.bots.len() < want {
+                    // Bots alternate the two built-in cars.
+                    let car = if self.bots.len() % 2 == 0 {
+                        "p917"
+                    } else {
+                        "hatch"
+                    };
+                    self.bots.push((self.next_car, car.to_string()));
+                    self.next_car += 1;
+                }
+                self.bots.len() != before
+            }
             RoomCommand::Inputs {
                 client,
                 first,
@@ -552,6 +599,19 @@ impl Room {
                     bot: false,
                 })
             })
+            .chain(
+                self.bots
+                    .iter()
+                    .enumerate()
+                    .map(|(k, (id, car))| LobbyPlayer {
+                        id: *id,
+                        name: bot_name(k),
+                        car: car.clone(),
+                        ready: true,
+                        host: false,
+                        bot: true,
+                    }),
+            )
             .collect();
         for m in &self.members {
             m.outbox.send(ServerMessage::Lobby {

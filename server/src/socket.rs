@@ -253,6 +253,13 @@ impl Connection {
                 })
                 .await
             }
+            ClientMessage::SetBots { count } => {
+                self.tell_room(RoomCommand::SetBots {
+                    client: self.client,
+                    count,
+                })
+                .await
+            }
             ClientMessage::Leave => {
                 self.leave_room().await;
                 self.phase = Phase::Lobby;

@@ -697,3 +697,49 @@ async fn bots_join_over_the_network_and_drive_from_snapshots() {
         "{stats:?}"
     );
 }
+
+#[tokio::test]
+async fn the_host_fills_empty_slots_with_autopilot_drivers() {
+    let addr = start(Limits::default()).await;
+    let (mut ada, _) = welcomed(addr, "Ada").await;
+    send(&mut ada, &create("p917")).await; // at most 4 players
+    let (code, ..) = lobby(&mut ada).await;
+    send(&mut ada, &ClientMessage::SetBots { count: 10 }).await;
+    let (_, players, _) = lobby(&mut ada).await;
+    // Capped by the room: Ada and three bots, ready, never the host.
+    assert_eq!(players.len(), 4);
+    let bots: Vec<_> = players.iter().filter(|p| p.bot).collect();
+    assert_eq!(bots.len(), 3);
+    assert!(
+        bots.iter()
+            .all(|b| b.ready && !b.host && b.name.starts_with("Autopilot"))
+    );
+    // A bot's slot is a player's: the room is full for Bob.
+    let (mut bob, _) = welcomed(addr, "Bob").await;
+    let join = ClientMessage::JoinRoom {
+        code,
+        car: "hatch".into(),
+    };
+    send(&mut bob, &join).await;
+    assert_eq!(
+        recv(&mut bob).await,
+        ServerMessage::Refused(Refusal::RoomFull)
+    );
+    send(&mut ada, &ClientMessage::SetBots { count: 1 }).await;
+    assert_eq!(lobby(&mut ada).await.1.len(), 2);
+    send(&mut bob, &join).await;
+    lobby(&mut bob).await;
+    lobby(&mut ada).await;
+    // Only the host sets bots.
+    send(&mut bob, &ClientMessage::SetBots { count: 2 }).await;
+    assert_eq!(
+        recv(&mut bob).await,
+        ServerMessage::Refused(Refusal::NotHost)
+    );
+    // The bot races: people first on the grid, then the bot.
+    send(&mut ada, &ClientMessage::Start).await;
+    match recv(&mut ada).await {
+        ServerMessage::Countdown { grid, .. } => assert_eq!(grid.len(), 3),
+        other => panic!("{other:?}"),
+    }
+}

@@ -105,6 +105,10 @@ pub enum ClientMessage {
     },
     /// The host starts the race.
     Start,
+    /// The host sets how many autopilot drivers fill grid slots (within the player limit).
+    SetBots {
+        count: u8,
+    },
     /// Controls for ticks `first`, `first + 1`, ...
     Inputs {
         first: Tick,
@@ -295,6 +299,7 @@ impl ClientMessage {
             ClientMessage::Spectate { .. } => "Spectate",
             ClientMessage::Ready { .. } => "Ready",
             ClientMessage::Start => "Start",
+            ClientMessage::SetBots { .. } => "SetBots",
             ClientMessage::Inputs { .. } => "Inputs",
             ClientMessage::Ack { .. } => "Ack",
             ClientMessage::Leave => "Leave",
@@ -313,7 +318,7 @@ impl ClientMessage {
             M::ListRooms | M::CreateRoom { .. } | M::JoinRoom { .. } | M::Spectate { .. } => {
                 phase == P::Lobby
             }
-            M::Ready { .. } | M::Start => phase == P::Player,
+            M::Ready { .. } | M::Start | M::SetBots { .. } => phase == P::Player,
             M::Inputs { .. } => phase == P::Racing,
             M::Ack { .. } => matches!(phase, P::Racing | P::Spectator),
         }
@@ -494,6 +499,7 @@ mod tests {
             ),
             (ClientMessage::Ready { ready: true }, Phase::Player),
             (ClientMessage::Start, Phase::Player),
+            (ClientMessage::SetBots { count: 3 }, Phase::Player),
             (
                 ClientMessage::Inputs {
                     first: 1_000_000,
