@@ -546,7 +546,7 @@ impl Room {
                 self.bots.truncate(want);
                 while self.bots.len() < want {
                     // Bots alternate the two built-in cars.
-                    let car = if self.bots.len() % 2 == 0 {
+                    let car = if self.bots.len().is_multiple_of(2) {
                         "p917"
                     } else {
                         "hatch"
