@@ -3,8 +3,67 @@
 use std::fmt::Write;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-#[derive(Debug, Default)]
+/// Cumulative histogram buckets in the Prometheus way: `bounds` are the `le` limits.
+#[derive(Debug)]
+pub struct Histogram {
+    bounds: &'static [f64],
+    /// One count per bound, and one for +Inf.
+    counts: Vec<AtomicU64>,
+    /// Sum of the observations, in millionths of the unit (atomic integers).
+    sum_micro: AtomicU64,
+}
+
+impl Histogram {
+    pub fn new(bounds: &'static [f64]) -> Self {
+        Histogram {
+            bounds,
+            counts: (0..=bounds.len()).map(|_| AtomicU64::new(0)).collect(),
+            sum_micro: AtomicU64::new(0),
+        }
+    }
+
+    pub fn observe(&self, value: f64) {
+        let k = self
+            .bounds
+            .iter()
+            .position(|&b| value <= b)
+            .unwrap_or(self.bounds.len());
+        self.counts[k].fetch_add(1, Ordering::Relaxed);
+        self.sum_micro
+            .fetch_add((value * 1e6) as u64, Ordering::Relaxed);
+    }
+
+    fn render(&self, out: &mut String, name: &str, help: &str) {
+        let _ = writeln!(out, "# HELP hempster_{name} {help}");
+        let _ = writeln!(out, "# TYPE hempster_{name} histogram");
+        let mut cumulative = 0;
+        for (k, count) in self.counts.iter().enumerate() {
+            cumulative += count.load(Ordering::Relaxed);
+            let le = self
+                .bounds
+                .get(k)
+                .map_or("+Inf".to_string(), |b| b.to_string());
+            let _ = writeln!(out, "hempster_{name}_bucket{{le=\"{le}\"}} {cumulative}");
+        }
+        let sum = self.sum_micro.load(Ordering::Relaxed) as f64 / 1e6;
+        let _ = writeln!(out, "hempster_{name}_sum {sum}");
+        let _ = writeln!(out, "hempster_{name}_count {cumulative}");
+    }
+}
+
+/// Tick durations, s: 50 µs to 10 ms (the target is 2 ms at p99 for 64 cars).
+const TICK_BOUNDS: &[f64] = &[
+    0.000_05, 0.000_1, 0.000_2, 0.000_5, 0.001, 0.002, 0.005, 0.01,
+];
+/// Snapshot sizes, bytes.
+const SNAPSHOT_BOUNDS: &[f64] = &[64.0, 128.0, 256.0, 512.0, 1024.0, 4096.0, 16384.0];
+
+#[derive(Debug)]
 pub struct Metrics {
+    /// One room tick: physics, race rules, and the snapshot when one is due.
+    pub tick_seconds: Histogram,
+    /// Snapshot payloads (the packed poses and header), bytes.
+    pub snapshot_bytes: Histogram,
     pub connections: AtomicU64,
     pub clients: AtomicU64,
     pub frames_in: AtomicU64,
@@ -12,6 +71,22 @@ pub struct Metrics {
     pub bytes_in: AtomicU64,
     pub bytes_out: AtomicU64,
     pub protocol_errors: AtomicU64,
+}
+
+impl Default for Metrics {
+    fn default() -> Self {
+        Metrics {
+            tick_seconds: Histogram::new(TICK_BOUNDS),
+            snapshot_bytes: Histogram::new(SNAPSHOT_BOUNDS),
+            connections: AtomicU64::new(0),
+            clients: AtomicU64::new(0),
+            frames_in: AtomicU64::new(0),
+            frames_out: AtomicU64::new(0),
+            bytes_in: AtomicU64::new(0),
+            bytes_out: AtomicU64::new(0),
+            protocol_errors: AtomicU64::new(0),
+        }
+    }
 }
 
 impl Metrics {
@@ -70,6 +145,13 @@ impl Metrics {
             "Frames refused by the protocol checks.",
             get(&self.protocol_errors),
         );
+        self.tick_seconds.render(
+            &mut out,
+            "tick_seconds",
+            "Room tick durations: physics, race rules and the snapshot when one is due.",
+        );
+        self.snapshot_bytes
+            .render(&mut out, "snapshot_bytes", "Snapshot sizes as encoded.");
         out
     }
 }

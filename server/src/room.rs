@@ -130,6 +130,8 @@ pub struct RoomConfig {
     pub time_scale: f64,
     /// Where finished races go.
     pub store: Store,
+    /// Where tick durations and snapshot sizes are counted.
+    pub metrics: Arc<crate::metrics::Metrics>,
 }
 
 /// The open rooms.
@@ -341,8 +343,11 @@ impl Room {
             * self.config.time_scale) as Tick;
         let mut messages = Vec::new();
         let mut steps = 0;
+        let mut durations = Vec::new();
         while running.session.tick() < due && steps < MAX_CATCH_UP && !running.session.is_over() {
+            let t0 = Instant::now();
             messages.extend(running.session.step());
+            durations.push(t0.elapsed().as_secs_f64());
             steps += 1;
         }
         let over = running.session.is_over();
@@ -355,7 +360,8 @@ impl Room {
             .last_snapshot
             .is_none_or(|t| t.elapsed() >= SNAPSHOT_PERIOD);
         if steps > 0 && due && !over {
-            running.last_snapshot = Some(Instant::now());
+            let t0 = Instant::now();
+            running.last_snapshot = Some(t0);
             running.seq = running.seq.wrapping_add(1);
             let (reference, poses) = running.session.poses();
             for m in &self.members {
@@ -367,6 +373,22 @@ impl Room {
                     poses: poses.clone(),
                 });
             }
+            let size = sim_core::protocol::encode_server(&ServerMessage::Snapshot {
+                seq: running.seq,
+                tick: running.session.tick(),
+                reference,
+                last_input: None,
+                poses,
+            })
+            .map_or(0, |b| b.len());
+            self.config.metrics.snapshot_bytes.observe(size as f64);
+            // The snapshot belongs to the tick it follows.
+            if let Some(last) = durations.last_mut() {
+                *last += t0.elapsed().as_secs_f64();
+            }
+        }
+        for d in durations {
+            self.config.metrics.tick_seconds.observe(d);
         }
         over
     }

@@ -220,6 +220,7 @@ impl Connection {
                     max_players,
                     time_scale: self.state.limits.time_scale,
                     store: self.state.store.clone(),
+                    metrics: self.state.metrics.clone(),
                 };
                 match self.state.rooms.create(config, self.state.limits.max_rooms) {
                     Ok(room) => self.join(room, Some(car)).await,

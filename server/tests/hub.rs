@@ -569,6 +569,17 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
         }
     };
     assert!(snapshots > 10, "{snapshots} snapshots");
+    // The room timed its ticks and sized its snapshots for /metrics.
+    let metrics = http_get(addr, "/metrics").await;
+    let count = |name: &str| -> u64 {
+        metrics
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("hempster_{name}_count ")))
+            .and_then(|v| v.trim().parse().ok())
+            .unwrap_or(0)
+    };
+    assert!(count("tick_seconds") > 10_000, "{metrics}");
+    assert!(count("snapshot_bytes") >= snapshots, "{metrics}");
     // Car 0 is Ada's 917, car 1 Bob's hatch: the 917 wins, both finish their one lap.
     laps.sort();
     assert_eq!(laps, [0, 1]);
