@@ -1,13 +1,14 @@
 //! Quantized car poses for snapshots: what a client needs to draw a remote car, in at most
 //! 12 bytes (the design's target for an absolute, not delta-coded, car).
 //!
-//! A pose is the car's world-space cell, its local position in that cell and its rotation.
-//! The cell is sent as an offset from the snapshot's reference cell: one bit when it is the
-//! same (nearly always: a cell is 1024 m), else three signed bytes. The local position is
-//! quantized to 1/256 m (±2 mm) over a cell's ±512 m, 18 bits an axis, and the rotation
-//! as the smallest three components of its unit quaternion, 11 bits each, plus 2 bits naming
-//! the dropped largest one (under 0.1°: a millimetre or two at a car's nose). Same cell:
-//! 1 + 54 + 35 = 90 bits, 11.25 bytes in a packed list, 12 bytes alone.
+//! A pose is the car's position in world space and its rotation. The position is sent
+//! relative to the centre of the snapshot's reference cell, quantized to 1/256 m (±2 mm),
+//! 20 bits an axis: ±2048 m, which holds a whole circuit (the ring spans 1.3 km) with one
+//! flag bit. A car farther out (the long road's far end) sends its own cell as three signed
+//! bytes of offset and its position within it. The rotation is the smallest three components
+//! of its unit quaternion, 11 bits each, plus 2 bits naming the dropped largest one (under
+//! 0.1°: a millimetre or two at a car's nose). Near the reference: 1 + 60 + 35 = 96 bits,
+//! 12 bytes.
 //!
 //! Delta coding against an acknowledged snapshot comes on top of this (the protocol issue's
 //! next part); this is the absolute form it falls back to.
@@ -17,8 +18,10 @@ use glam::{IVec3, Quat, Vec3};
 
 /// Position quantum, m.
 pub const POSITION_STEP: f32 = 1.0 / 256.0;
-/// Bits per local position axis: ±512 m in [`POSITION_STEP`]s.
-pub const POSITION_BITS: u32 = 18;
+/// Bits per position axis: ±2048 m in [`POSITION_STEP`]s.
+pub const POSITION_BITS: u32 = 20;
+/// Farthest a position may lie from the reference cell's centre without its own cell, m.
+pub const NEAR_RANGE: f32 = 2048.0 - 2.0 * POSITION_STEP;
 /// Bits per smallest-three quaternion component.
 pub const ROTATION_BITS: u32 = 11;
 /// Most bytes one pose takes (a car in a different cell from the reference).
@@ -96,18 +99,22 @@ const SMALLEST_RANGE: f32 = std::f32::consts::FRAC_1_SQRT_2;
 
 /// Appends `pose`, taken relative to snapshot reference cell `reference`.
 pub fn write_pose(w: &mut BitWriter, reference: IVec3, pose: &Pose) {
-    // Re-express in the nearest cell, so the local part is within ±512 m.
-    let p = WorldPosition::from_relative(pose.position.cell, pose.position.local);
-    let offset = p.cell - reference;
-    if offset == IVec3::ZERO {
+    // Cell offsets beyond ±2 cells are far from f32 trouble: the sum is exact enough there.
+    let offset = pose.position.cell - reference;
+    let near = pose.position.local + (offset.as_vec3() * CELL_SIZE);
+    let local = if offset.abs().max_element() <= 2 && near.abs().max_element() <= NEAR_RANGE {
         w.write(0, 1);
+        near
     } else {
+        // Its own cell, the nearest one, so the local part is within ±512 m.
+        let p = WorldPosition::from_relative(pose.position.cell, pose.position.local);
         w.write(1, 1);
-        for c in offset.to_array() {
+        for c in (p.cell - reference).to_array() {
             w.write(c.clamp(-128, 127) as i8 as u8 as u32, 8);
         }
-    }
-    for c in p.local.to_array() {
+        p.local
+    };
+    for c in local.to_array() {
         w.write(quantize(c, POSITION_STEP, POSITION_BITS), POSITION_BITS);
     }
     let q = pose.rotation.normalize();
@@ -145,6 +152,8 @@ pub fn read_pose(r: &mut BitReader, reference: IVec3) -> Option<Pose> {
     for c in &mut local {
         *c = dequantize(r.read(POSITION_BITS)?, POSITION_STEP, POSITION_BITS);
     }
+    // Near the reference the position may lie in a neighbouring cell: say which.
+    let p = WorldPosition::from_relative(cell, Vec3::from_array(local));
     let largest = r.read(2)? as usize;
     let step = 2.0 * SMALLEST_RANGE / ((1 << ROTATION_BITS) - 1) as f32;
     let mut comps = [0.0f32; 4];
@@ -157,10 +166,7 @@ pub fn read_pose(r: &mut BitReader, reference: IVec3) -> Option<Pose> {
     }
     comps[largest] = libm::sqrtf((1.0 - sum).max(0.0));
     Some(Pose {
-        position: WorldPosition {
-            cell,
-            local: Vec3::from_array(local),
-        },
+        position: p,
         rotation: Quat::from_array(comps).normalize(),
     })
 }
@@ -195,9 +201,13 @@ mod tests {
     }
 
     #[test]
-    fn a_pose_in_the_reference_cell_takes_12_bytes() {
+    fn a_pose_within_two_kilometres_takes_12_bytes() {
         let p = pose(DVec3::new(-300.5, 411.25, 12.0), 1.0, 0.1, -0.05);
         assert_eq!(pose_bytes(IVec3::ZERO, &p), 12);
+        // The ring's far corner is in another cell but near enough.
+        let corner = pose(DVec3::new(-800.0, 1000.0, 15.0), 0.0, 0.0, 0.0);
+        assert_ne!(corner.position.cell, IVec3::ZERO);
+        assert_eq!(pose_bytes(IVec3::ZERO, &corner), 12);
         // Another cell costs three bytes more, still within the limit.
         let far = pose(DVec3::new(12_300.0, -2_500.0, 30.0), 0.0, 0.0, 0.0);
         assert_eq!(pose_bytes(IVec3::ZERO, &far), MAX_POSE_BYTES);
@@ -267,8 +277,8 @@ mod tests {
             write_pose(&mut w, IVec3::ZERO, p);
         }
         let bytes = w.into_bytes();
-        // 16 x 90 bits = 180 bytes: 11.25 bytes a car.
-        assert_eq!(bytes.len(), 180);
+        // 16 x 96 bits = 192 bytes: 12 bytes a car.
+        assert_eq!(bytes.len(), 192);
         let mut r = BitReader::new(&bytes);
         for p in &poses {
             let got = read_pose(&mut r, IVec3::ZERO).unwrap();

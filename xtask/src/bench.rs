@@ -1,6 +1,7 @@
 //! `cargo xtask bench`: the criterion tick benchmark, the cost of a tick natively and in
 //! WASM side by side (the design's target: WASM within 2x native, with the same digest), and
-//! the cost of a race tick on the ring (autopilots, race rules and collisions included).
+//! the cost of a race tick on the ring (autopilots, race rules and collisions included), and
+//! the server's room tick with its snapshots.
 
 use crate::{Workspace, capture, cargo_step, step, wasm};
 use anyhow::{Context, Result, bail};
@@ -21,6 +22,19 @@ struct RaceTiming {
     median_us_per_tick: f64,
     p99_us_per_tick: f64,
     us_per_car_tick: f64,
+}
+
+/// Room sizes for the server table.
+const ROOM_SIZES: [&str; 4] = ["1", "8", "16", "64"];
+
+/// What `room_timing` prints per room size.
+#[derive(Deserialize)]
+struct RoomTiming {
+    cars: u32,
+    p50_us: f64,
+    p99_us: f64,
+    snapshot_bytes: u32,
+    kbit_per_s_per_client: f64,
 }
 
 /// What `tick_timing` and `bench.mjs` print per fleet size.
@@ -129,6 +143,38 @@ pub fn run(ws: &Workspace) -> Result<()> {
         println!(
             "{:>5} {:>17.2} {:>14.2} {:>19.3}",
             t.cars, t.median_us_per_tick, t.p99_us_per_tick, t.us_per_car_tick
+        );
+    }
+
+    let mut room = vec![
+        "run",
+        "--release",
+        "-p",
+        "hempster",
+        "--example",
+        "room_timing",
+        "--",
+    ];
+    room.extend(ROOM_SIZES);
+    let mut printed = String::new();
+    step(&format!("cargo {}", room.join(" ")), || {
+        printed = capture(&mut ws.cargo(&room))?;
+        Ok(())
+    })?;
+    println!(
+        "\nserver room tick: physics, rules and a snapshot encoded for every client every other \
+         tick (targets: 64 cars p99 <= 2000 us; 16 cars <= 64 kbit/s down per client)"
+    );
+    println!(
+        "{:>5} {:>9} {:>9} {:>15} {:>22}",
+        "cars", "p50 µs", "p99 µs", "snapshot bytes", "kbit/s down per client"
+    );
+    for line in printed.lines().filter(|l| !l.trim().is_empty()) {
+        let t: RoomTiming =
+            serde_json::from_str(line).with_context(|| format!("room_timing printed {line:?}"))?;
+        println!(
+            "{:>5} {:>9.1} {:>9.1} {:>15} {:>22.1}",
+            t.cars, t.p50_us, t.p99_us, t.snapshot_bytes, t.kbit_per_s_per_client
         );
     }
     Ok(())

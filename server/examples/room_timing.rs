@@ -1,0 +1,73 @@
+//! The cost of a room tick on the server for `cargo xtask bench`: physics, race rules and,
+//! every other tick, the snapshot built and encoded once for every client (one client a car),
+//! as `hempster serve` does it, without the sockets.
+//!
+//! Usage: `cargo run --release -p hempster --example room_timing -- [cars...]` (default
+//! 1 8 16 64). Autopilot drivers race the ring; after the countdown and 5 s of racing, 30 s
+//! of ticks are timed one by one. Prints one JSON line per size:
+//! `{"cars","p50_us","p99_us","snapshot_bytes","kbit_per_s_per_client"}`.
+
+use hempster::session::{Driver, Entry, Session};
+use sim_core::protocol::{ServerMessage, encode_server};
+use sim_core::tick::TICK_HZ;
+use std::time::Instant;
+
+const WARMUP_TICKS: u64 = 360 + 5 * TICK_HZ as u64;
+const TIMED_TICKS: u64 = 30 * TICK_HZ as u64;
+/// WebSocket framing of a server frame of 126..65535 bytes (unmasked).
+const FRAME_HEADER: usize = 4;
+
+fn main() {
+    let mut sizes: Vec<u32> = std::env::args()
+        .skip(1)
+        .map(|a| a.parse().expect("car counts are whole numbers"))
+        .collect();
+    if sizes.is_empty() {
+        sizes = vec![1, 8, 16, 64];
+    }
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
+    let bytes = std::fs::read(path).expect("the shipped ring");
+    let (ring, _) = sim_core::track::glb::read("ring", &bytes).expect("a valid track");
+    for n in sizes {
+        let entries: Vec<Entry> = (0..n)
+            .map(|k| Entry {
+                car: k,
+                blueprint: if k % 2 == 0 { "p917" } else { "hatch" }.into(),
+                driver: Driver::Autopilot,
+            })
+            .collect();
+        let mut session = Session::new(&ring, 3, &entries).expect("a session");
+        while session.tick() < WARMUP_TICKS {
+            session.step();
+        }
+        let mut us = Vec::with_capacity(TIMED_TICKS as usize);
+        let mut snapshot_bytes = 0;
+        for _ in 0..TIMED_TICKS {
+            let t0 = Instant::now();
+            session.step();
+            if session.tick().is_multiple_of(2) {
+                let (reference, poses) = session.poses();
+                for client in 0..n {
+                    let frame = encode_server(&ServerMessage::Snapshot {
+                        seq: session.tick() as u32 / 2,
+                        tick: session.tick(),
+                        reference,
+                        last_input: Some(session.tick() - u64::from(client % 3)),
+                        poses: poses.clone(),
+                    })
+                    .expect("fits a frame");
+                    snapshot_bytes = frame.len();
+                    std::hint::black_box(frame);
+                }
+            }
+            us.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+        us.sort_by(f64::total_cmp);
+        let kbit = (snapshot_bytes + FRAME_HEADER) as f64 * 60.0 * 8.0 / 1000.0;
+        println!(
+            "{{\"cars\":{n},\"p50_us\":{:.1},\"p99_us\":{:.1},\"snapshot_bytes\":{snapshot_bytes},\"kbit_per_s_per_client\":{kbit:.1}}}",
+            us[us.len() / 2],
+            us[us.len() * 99 / 100]
+        );
+    }
+}
