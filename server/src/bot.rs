@@ -20,8 +20,10 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
 
-/// Inputs are stamped this many ticks after the newest snapshot's (25 ms of lead).
+/// Inputs are first stamped this many ticks after the newest snapshot's (25 ms of lead);
+/// while the snapshots show them arriving too late the lead grows, up to [`MAX_LEAD`].
 pub const INPUT_LEAD: Tick = 3;
+pub const MAX_LEAD: Tick = 60;
 /// Each input message carries this many ticks (a snapshot comes every two).
 pub const INPUT_SPAN: usize = 4;
 
@@ -120,6 +122,7 @@ async fn bot(config: BotConfig, name: String) -> Result<BotStats, String> {
     let mut pilot: Option<(Autopilot, DriveLine)> = None;
     let mut grid: Vec<u32> = Vec::new();
     let mut trackers: Vec<Tracker> = Vec::new();
+    let mut lead = INPUT_LEAD;
     loop {
         let wait = deadline.map_or(Duration::from_secs(3600), |d| {
             d.saturating_duration_since(Instant::now())
@@ -157,9 +160,14 @@ async fn bot(config: BotConfig, name: String) -> Result<BotStats, String> {
                 tick,
                 reference,
                 poses,
+                last_input,
                 ..
             } => {
                 stats.snapshots += 1;
+                // Our newest applied input should be about as new as the snapshot.
+                if stats.inputs_sent > 0 && last_input.is_none_or(|t| t + 4 < tick) {
+                    lead = (lead + 1).min(MAX_LEAD);
+                }
                 let (Some(me), Some((autopilot, line))) = (you, pilot.as_mut()) else {
                     continue;
                 };
@@ -191,9 +199,16 @@ async fn bot(config: BotConfig, name: String) -> Result<BotStats, String> {
                 let input = autopilot.drive_in_traffic(&view, &traffic);
                 stats.inputs_sent += 1;
                 Some(ClientMessage::Inputs {
-                    first: tick + INPUT_LEAD,
+                    first: tick + lead,
                     frames: vec![InputFrame::from_input(input); INPUT_SPAN],
                 })
+            }
+            ServerMessage::CarRemoved { id } => {
+                if let Some(k) = grid.iter().position(|&c| c == id) {
+                    grid.remove(k);
+                    trackers.remove(k);
+                }
+                None
             }
             ServerMessage::Finished { id, .. } if Some(id) == you => {
                 stats.finished = true;

@@ -56,6 +56,9 @@ pub struct AppState {
     pub metrics: Arc<Metrics>,
     pub limits: Limits,
     pub store: Store,
+    /// Session tokens handed out, to the client id they stand for: a client that reconnects
+    /// with its token is that client again (and gets its parked car back).
+    pub sessions: Arc<std::sync::Mutex<std::collections::BTreeMap<u64, u32>>>,
     /// The server's clock starts here: ticks since start are what `Pong` reports.
     pub started: Instant,
 }
@@ -68,6 +71,7 @@ impl AppState {
             metrics: Arc::new(Metrics::default()),
             limits,
             store,
+            sessions: Arc::default(),
             started: Instant::now(),
         }
     }

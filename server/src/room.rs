@@ -291,6 +291,9 @@ impl Room {
                         self.finish_race();
                         self.broadcast_lobby();
                     }
+                    if self.abandoned() {
+                        break;
+                    }
                     continue;
                 }
             };
@@ -304,12 +307,12 @@ impl Room {
                 .collect();
             for client in &gone {
                 if let Some(running) = self.race.as_mut() {
-                    running.session.release(*client);
+                    running.session.park(*client);
                 }
             }
             self.members.retain(|m| !m.outbox.is_closed());
             changed |= !gone.is_empty();
-            if self.members.is_empty() {
+            if self.abandoned() {
                 break;
             }
             if changed {
@@ -319,6 +322,15 @@ impl Room {
             }
         }
         self.rooms.remove(&self.summary.code);
+    }
+
+    /// Nobody is here, and no parked car is waiting for its driver to come back.
+    fn abandoned(&self) -> bool {
+        self.members.is_empty()
+            && !self
+                .race
+                .as_ref()
+                .is_some_and(|r| r.session.awaits_anyone())
     }
 
     /// People with cars, and bots: what the player limit counts.
@@ -503,7 +515,29 @@ impl Room {
                 outbox,
                 reply,
             } => {
+                // A driver back within the grace period gets the parked car again.
+                let reclaimed = match (&car, self.race.as_mut()) {
+                    (Some(_), Some(running)) => running.session.reclaim(client),
+                    _ => None,
+                };
+                let blueprint = reclaimed.and_then(|id| {
+                    self.race
+                        .as_ref()
+                        .and_then(|r| r.grid.get(&id))
+                        .map(|(_, b)| b.clone())
+                });
                 let result = match car {
+                    Some(_) if reclaimed.is_some() => {
+                        let id = reclaimed.expect("just checked");
+                        self.members.push(Member {
+                            client,
+                            name,
+                            car: Some((id, blueprint.unwrap_or_default())),
+                            ready: true,
+                            outbox,
+                        });
+                        Ok(Some(id))
+                    }
                     Some(_) if self.players() >= self.summary.max_players as usize => {
                         Err(Refusal::RoomFull)
                     }
@@ -590,7 +624,7 @@ impl Room {
             }
             RoomCommand::Leave { client } => {
                 if let Some(running) = self.race.as_mut() {
-                    running.session.release(client);
+                    running.session.park(client);
                 }
                 let before = self.members.len();
                 self.members.retain(|m| m.client != client);

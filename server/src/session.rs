@@ -23,6 +23,8 @@ use std::collections::BTreeMap;
 
 /// Furthest ahead of the room's clock a car's inputs may be buffered, ticks (one second).
 pub const MAX_AHEAD: Tick = 120;
+/// How long a parked car waits for its driver to reconnect, ticks (30 s).
+pub const GRACE: Tick = 30 * 120;
 
 /// Who drives a car.
 #[derive(Clone, Debug, PartialEq)]
@@ -31,6 +33,9 @@ pub enum Driver {
     Person(u32),
     /// The autopilot.
     Autopilot,
+    /// Its person has gone: the autopilot pulls it over and stops it off the racing line;
+    /// it leaves the race at tick `until` unless the person comes back first.
+    Parked { client: u32, until: Tick },
 }
 
 /// One entry on the grid.
@@ -60,6 +65,8 @@ pub struct Session {
     race: Race,
     line: DriveLine,
     cars: Vec<Car>,
+    /// Every entry's entity and car id, removed cars included (for the results).
+    ids: Vec<(EntityId, u32)>,
 }
 
 impl Session {
@@ -106,11 +113,13 @@ impl Session {
             ..RaceRules::default()
         };
         let race = Race::new(line.clone(), rules, world.tick(), &grid);
+        let ids = cars.iter().map(|c| (c.id, c.car)).collect();
         Ok(Session {
             world,
             race,
             line,
             cars,
+            ids,
         })
     }
 
@@ -155,14 +164,35 @@ impl Session {
         kept
     }
 
-    /// A person left: the autopilot takes the car home.
-    pub fn release(&mut self, client: u32) {
+    /// A person left: their car pulls over and waits [`GRACE`] ticks for them.
+    pub fn park(&mut self, client: u32) {
+        let until = self.world.tick() + GRACE;
         for car in &mut self.cars {
             if car.driver == Driver::Person(client) {
-                car.driver = Driver::Autopilot;
+                car.driver = Driver::Parked { client, until };
                 car.pending.clear();
+                car.pilot.pull_over(true);
             }
         }
+    }
+
+    /// Whether some parked car still waits for its driver.
+    pub fn awaits_anyone(&self) -> bool {
+        self.cars
+            .iter()
+            .any(|c| matches!(c.driver, Driver::Parked { .. }))
+    }
+
+    /// The person is back: their parked car, if it is still in the race, is theirs again.
+    /// Returns its car id.
+    pub fn reclaim(&mut self, client: u32) -> Option<u32> {
+        let car = self
+            .cars
+            .iter_mut()
+            .find(|c| matches!(c.driver, Driver::Parked { client: c0, .. } if c0 == client))?;
+        car.driver = Driver::Person(client);
+        car.pilot.pull_over(false);
+        Some(car.car)
     }
 
     /// One 120 Hz tick; returns what everyone should hear about it.
@@ -205,7 +235,7 @@ impl Session {
                         ..input
                     }
                 }
-                Driver::Autopilot => {
+                Driver::Autopilot | Driver::Parked { .. } => {
                     let view = CarView::of(&self.world, c.id).expect("spawned");
                     c.pilot.drive_in_traffic(&view, &traffic)
                 }
@@ -227,6 +257,23 @@ impl Session {
             })
             .collect();
         let mut out = Vec::new();
+        // Parked cars whose time is up leave the world and the grid.
+        let now = self.world.tick();
+        let expired: Vec<(EntityId, u32)> = self
+            .cars
+            .iter()
+            .filter(|c| matches!(c.driver, Driver::Parked { until, .. } if now >= until))
+            .map(|c| (c.id, c.car))
+            .collect();
+        for (id, car) in expired {
+            self.world.remove_car(id);
+            self.cars.retain(|c| c.id != id);
+            out.push(ServerMessage::CarRemoved { id: car });
+        }
+        let observations: Vec<CarObservation> = observations
+            .into_iter()
+            .filter(|o| self.cars.iter().any(|c| c.id == o.id))
+            .collect();
         for event in self.race.update(self.world.tick(), &observations) {
             let car_of = |id: EntityId| self.cars.iter().find(|c| c.id == id).map(|c| c.car);
             match event {
@@ -310,9 +357,9 @@ impl Session {
             .results()
             .into_iter()
             .filter_map(|r| {
-                let car = self.cars.iter().find(|c| c.id == r.car)?;
+                let &(_, car) = self.ids.iter().find(|(id, _)| *id == r.car)?;
                 let entry = ResultEntry {
-                    id: car.car,
+                    id: car,
                     place: r.place,
                     finished: r.finished,
                     laps: r.laps,

@@ -170,7 +170,11 @@ impl Connection {
     /// Acts on a checked message; an error ends the connection with that reason.
     async fn handle(&mut self, message: ClientMessage) -> Result<(), String> {
         match message {
-            ClientMessage::Hello { version, name, .. } => {
+            ClientMessage::Hello {
+                version,
+                name,
+                session,
+            } => {
                 if version != PROTOCOL_VERSION {
                     self.reply(ServerMessage::Refused(Refusal::Version {
                         server: PROTOCOL_VERSION,
@@ -181,10 +185,25 @@ impl Connection {
                 }
                 self.name = name;
                 self.phase = Phase::Lobby;
+                let token = {
+                    let mut sessions = self.state.sessions.lock().expect("the session table");
+                    match session.and_then(|t| sessions.get(&t).map(|&c| (t, c))) {
+                        // Back again: the same client, as the rooms know it.
+                        Some((token, client)) => {
+                            self.client = client;
+                            token
+                        }
+                        None => {
+                            let token = session_token(self.client);
+                            sessions.insert(token, self.client);
+                            token
+                        }
+                    }
+                };
                 self.reply(ServerMessage::Welcome {
                     version: PROTOCOL_VERSION,
                     client: self.client,
-                    session: session_token(self.client),
+                    session: token,
                     tick_hz: sim_core::tick::TICK_HZ as u16,
                     snapshot_hz: 60,
                 });

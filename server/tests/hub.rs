@@ -491,6 +491,10 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
     .await;
     lobby(&mut bob).await;
     lobby(&mut ada).await;
+    // One autopilot driver to race.
+    send(&mut ada, &ClientMessage::SetBots { count: 1 }).await;
+    lobby(&mut ada).await;
+    lobby(&mut bob).await;
     let (mut cy, _) = welcomed(addr, "Cy").await;
     send(&mut cy, &ClientMessage::Spectate { code }).await;
     lobby(&mut cy).await;
@@ -504,7 +508,7 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
             ServerMessage::Countdown {
                 now: 0,
                 go: 360,
-                grid: vec![0, 1]
+                grid: vec![0, 1, 2]
             }
         );
     }
@@ -531,9 +535,12 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
     // Her snapshots name the newest of her inputs applied: one of ticks 0..10 by now, or
     // none yet if the snapshots so far went out before them.
     assert!(ada_last_input.is_none_or(|t| t < 10), "{ada_last_input:?}");
-    // Both drivers walk away; the autopilot brings their cars home.
+    // Both people walk away: their cars pull over, and leave the race when nobody comes
+    // back for them within the grace period; the bot races on.
     drop(ada);
     drop(bob);
+    let mut grid = vec![0u32, 1, 2];
+    let mut removed = Vec::new();
     let mut laps = Vec::new();
     let mut finished = Vec::new();
     let mut snapshots = 0;
@@ -545,6 +552,10 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
         {
             ServerMessage::Lap { id, .. } => laps.push(id),
             ServerMessage::Finished { id, place, .. } => finished.push((id, place)),
+            ServerMessage::CarRemoved { id } => {
+                removed.push(id);
+                grid.retain(|&c| c != id);
+            }
             ServerMessage::Results(results) => break results,
             ServerMessage::Lobby { .. } => {}
             ServerMessage::Snapshot {
@@ -554,13 +565,17 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
                 poses,
                 ..
             } => {
-                // Both cars' poses, on the ring (within 1.5 km of the grid), time moving on.
+                // A pose for every car still on the grid, on the ring, time moving on.
                 let reference = glam::IVec3::from_array(reference);
                 let mut r = sim_core::snapshot::BitReader::new(&poses);
-                for _ in 0..2 {
+                for _ in &grid {
                     let pose = sim_core::snapshot::read_pose(&mut r, reference).unwrap();
                     assert!(pose.position.to_world().length() < 1500.0);
                 }
+                assert!(
+                    r.read(1)
+                        .is_none_or(|_| poses.len() * 8 - grid.len() * 96 < 8)
+                );
                 assert!(tick > last_tick && last_input.is_none());
                 last_tick = tick;
                 snapshots += 1;
@@ -569,6 +584,8 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
         }
     };
     assert!(snapshots > 10, "{snapshots} snapshots");
+    removed.sort();
+    assert_eq!(removed, [0, 1]);
     // The room timed its ticks and sized its snapshots for /metrics.
     let metrics = http_get(addr, "/metrics").await;
     let count = |name: &str| -> u64 {
@@ -580,15 +597,15 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
     };
     assert!(count("tick_seconds") > 10_000, "{metrics}");
     assert!(count("snapshot_bytes") >= snapshots, "{metrics}");
-    // Car 0 is Ada's 917, car 1 Bob's hatch: the 917 wins, both finish their one lap.
-    laps.sort();
-    assert_eq!(laps, [0, 1]);
-    assert_eq!(finished, [(0, 1), (1, 2)]);
-    assert_eq!(results.len(), 2);
-    assert!(results.iter().all(|r| r.finished && r.laps == 1));
-    // Then the room is a lobby again, for Cy alone.
+    // The bot (car 2) laps and wins; the parked cars are classified as not finished.
+    assert_eq!(laps, [2]);
+    assert_eq!(finished, [(2, 1)]);
+    assert_eq!(results.len(), 3);
+    assert!(results[0].id == 2 && results[0].finished && results[0].laps == 1);
+    assert!(results[1..].iter().all(|r| !r.finished));
+    // Then the room is a lobby again, for Cy alone (and the bot).
     let (_, players, you) = lobby(&mut cy).await;
-    assert_eq!((players.len(), you), (0, None));
+    assert_eq!((players.len(), you), (1, None));
     // And the race is in the database, names, cars and lap times with it.
     for _ in 0..100 {
         let body = http_get(addr, "/api/results").await;
@@ -599,23 +616,110 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
         if let Some(race) = json["races"].as_array().and_then(|r| r.first()) {
             assert_eq!(race["track"], "ring");
             let rows = race["results"].as_array().unwrap();
-            assert_eq!(rows.len(), 2);
+            assert_eq!(rows.len(), 3);
             assert_eq!(
                 (&rows[0]["name"], &rows[0]["blueprint"]),
-                (&"Ada".into(), &"p917".into())
-            );
-            assert_eq!(
-                (&rows[1]["name"], &rows[1]["blueprint"]),
-                (&"Bob".into(), &"hatch".into())
+                (&"Autopilot 1".into(), &"p917".into())
             );
             assert_eq!(rows[0]["lap_ticks"].as_array().unwrap().len(), 1);
             assert_eq!(rows[0]["total_ticks"], results[0].total.unwrap());
-            assert_eq!(json["best_laps"].as_array().unwrap().len(), 2);
+            let names: Vec<&str> = rows[1..]
+                .iter()
+                .map(|r| r["name"].as_str().unwrap())
+                .collect();
+            assert!(
+                names.contains(&"Ada") && names.contains(&"Bob"),
+                "{names:?}"
+            );
+            assert_eq!(json["best_laps"].as_array().unwrap().len(), 1);
             return;
         }
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     panic!("the race never reached the database");
+}
+
+#[tokio::test]
+async fn a_driver_who_reconnects_with_the_session_token_gets_the_car_back() {
+    let addr = start(Limits {
+        time_scale: 4.0,
+        ..Limits::default()
+    })
+    .await;
+    let mut ada = connect(addr).await;
+    send(&mut ada, &hello("Ada")).await;
+    let (client, token) = match recv(&mut ada).await {
+        ServerMessage::Welcome {
+            client, session, ..
+        } => (client, session),
+        other => panic!("{other:?}"),
+    };
+    send(&mut ada, &create("p917")).await;
+    let (code, ..) = lobby(&mut ada).await;
+    send(&mut ada, &ClientMessage::SetBots { count: 1 }).await;
+    lobby(&mut ada).await;
+    send(&mut ada, &ClientMessage::Start).await;
+    assert!(matches!(
+        recv(&mut ada).await,
+        ServerMessage::Countdown { .. }
+    ));
+    // The connection drops mid-countdown.
+    drop(ada);
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    // Back with the token: the same client, and joining the room takes car 0 again.
+    let mut ada = connect(addr).await;
+    send(
+        &mut ada,
+        &ClientMessage::Hello {
+            version: PROTOCOL_VERSION,
+            name: "Ada".into(),
+            session: Some(token),
+        },
+    )
+    .await;
+    match recv(&mut ada).await {
+        ServerMessage::Welcome {
+            client: again,
+            session,
+            ..
+        } => assert_eq!((again, session), (client, token)),
+        other => panic!("{other:?}"),
+    }
+    send(
+        &mut ada,
+        &ClientMessage::JoinRoom {
+            code,
+            car: "p917".into(),
+        },
+    )
+    .await;
+    // Her inputs count again: the snapshots report them applied.
+    let mut applied = None;
+    for _ in 0..400 {
+        match recv(&mut ada).await {
+            ServerMessage::Lobby { you, .. } => assert_eq!(you, Some(0)),
+            ServerMessage::Snapshot {
+                tick, last_input, ..
+            } => {
+                applied = last_input;
+                if applied.is_some() {
+                    break;
+                }
+                // Well ahead of the room's clock, which runs four times real time here.
+                send(
+                    &mut ada,
+                    &ClientMessage::Inputs {
+                        first: tick + 40,
+                        frames: vec![InputFrame::default(); 8],
+                    },
+                )
+                .await;
+            }
+            ServerMessage::CarRemoved { id } => panic!("car {id} removed"),
+            _ => {}
+        }
+    }
+    assert!(applied.is_some(), "her inputs were never applied");
 }
 
 #[tokio::test]

@@ -215,6 +215,8 @@ pub struct Autopilot {
     /// The lane the driver aims along, m left of the line, and the one it is moving to.
     lane: f32,
     lane_target: f32,
+    /// Pulling over: to the left edge of the road, and stop.
+    stopping: bool,
 }
 
 impl Autopilot {
@@ -231,6 +233,7 @@ impl Autopilot {
             trim: 0.0,
             lane: 0.0,
             lane_target: 0.0,
+            stopping: false,
         }
     }
 
@@ -238,6 +241,12 @@ impl Autopilot {
     pub fn for_car(world: &World, id: EntityId, line: DriveLine, tuning: AutopilotTuning) -> Self {
         let limits = CarLimits::of(world.vehicle(id).expect("a car in the world"));
         Autopilot::new(line, limits, tuning)
+    }
+
+    /// From now on (or no longer) the driver pulls over to the left edge of the road and
+    /// stops there, out of the racing line (a car whose driver has gone).
+    pub fn pull_over(&mut self, stop: bool) {
+        self.stopping = stop;
     }
 
     pub fn line(&self) -> &DriveLine {
@@ -337,7 +346,9 @@ impl Autopilot {
         let beside = others
             .clone()
             .any(|o| along(o).abs() < 10.0 && (lo..hi).contains(&o.lateral));
-        if let Some(slow) = held_up.filter(|_| self.straight_ahead(s, t.pass_room)) {
+        if self.stopping {
+            self.lane_target = t.max_lane;
+        } else if let Some(slow) = held_up.filter(|_| self.straight_ahead(s, t.pass_room)) {
             // Pull out beside it, on the nearer side that is clear from 10 m behind to 40 m
             // ahead and on the road.
             let mut sides = [slow.lateral + t.lane_change, slow.lateral - t.lane_change];
@@ -389,7 +400,11 @@ impl Autopilot {
         let steering = (delta / max).clamp(-1.0, 1.0);
 
         // Speed: the plan a little ahead, held by throttle or brake.
-        let mut target = self.planned_speed(projection.s + (t.speed_preview * v) as f64);
+        let mut target = if self.stopping {
+            0.0
+        } else {
+            self.planned_speed(projection.s + (t.speed_preview * v) as f64)
+        };
         if let Some(limit) = follow {
             target = target.min(limit.max(0.0));
         }
@@ -407,6 +422,13 @@ impl Autopilot {
             let over = -slip / (t.abs_slip * peak);
             if over > 0.7 {
                 brake *= ((1.0 - over) / 0.3).clamp(0.2, 1.0);
+            }
+        }
+        if self.stopping {
+            // No creeping once it is all but stopped: hold it on the brakes.
+            throttle = 0.0;
+            if v < 2.0 {
+                brake = 1.0;
             }
         }
         DriverInput {

@@ -236,6 +236,11 @@ pub enum ServerMessage {
         id: u32,
         on: bool,
     },
+    /// Car `id` has left the race (its driver did not come back in time): drop it from the
+    /// grid, and so from the poses of every later snapshot.
+    CarRemoved {
+        id: u32,
+    },
     Results(Vec<ResultEntry>),
     Pong {
         nonce: u32,

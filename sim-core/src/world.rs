@@ -362,6 +362,17 @@ impl World {
         self.car_index(id).map(|i| &self.cars[i].vehicle)
     }
 
+    /// Takes car `id` out of the world: its body, its collider and its vehicle. Returns
+    /// false for an unknown id. Its ids stay taken (ids are never reused).
+    pub fn remove_car(&mut self, id: EntityId) -> bool {
+        let Some(index) = self.car_index(id) else {
+            return false;
+        };
+        let car = self.cars.remove(index);
+        self.physics.remove_body(car.body);
+        true
+    }
+
     /// Ids of every car's body, in spawn order.
     pub fn car_ids(&self) -> Vec<EntityId> {
         self.cars.iter().map(|c| c.vehicle.id).collect()

@@ -279,3 +279,42 @@ fn a_917_with_a_convex_hull_body_also_stays_inside_the_ring_wall() {
     assert!(widest < RING_WALL - 0.5, "{widest} m from the line");
     assert!(p.z > slot.position.z, "fell to {p}");
 }
+
+#[test]
+fn a_removed_car_leaves_the_others_driving_as_if_it_had_never_been() {
+    use sim_core::blueprint::{builtin_source, load_assembly};
+    use sim_core::input::DriverInput;
+    use sim_core::world::{Spawn, World};
+    use sim_core::world_space::WorldPosition;
+    let hatch = load_assembly(&builtin_source(), "Hatch.xml")
+        .unwrap()
+        .assembly;
+    let at = |x: f64| Spawn {
+        position: WorldPosition::from_world(glam::DVec3::new(x, 0.0, 0.0)),
+        heading: 0.0,
+        speed: 10.0,
+    };
+    let run = |with_other: bool| {
+        let mut world = World::flat(WorldPosition::from_world(glam::DVec3::ZERO));
+        let other = with_other.then(|| world.spawn(&hatch, at(-50.0)));
+        let id = world.spawn(&hatch, at(0.0));
+        if let Some(other) = other {
+            assert!(world.remove_car(other));
+            assert!(!world.remove_car(other), "gone already");
+            assert!(world.vehicle(other).is_none());
+        }
+        world.set_input(
+            id,
+            DriverInput {
+                throttle: 0.5,
+                ..Default::default()
+            },
+        );
+        for _ in 0..240 {
+            world.step();
+        }
+        world.world_position(id).unwrap()
+    };
+    // Far apart, never touching: the survivor's path is the lone car's to the bit.
+    assert_eq!(run(true), run(false));
+}
