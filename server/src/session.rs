@@ -67,6 +67,9 @@ pub struct Session {
     cars: Vec<Car>,
     /// Every entry's entity and car id, removed cars included (for the results).
     ids: Vec<(EntityId, u32)>,
+    /// Every person's input as applied: (tick, car id, frame). Replayed into a session built
+    /// from the same entries, it gives the same race to the bit.
+    log: Vec<(Tick, u32, InputFrame)>,
 }
 
 impl Session {
@@ -120,6 +123,7 @@ impl Session {
             line,
             cars,
             ids,
+            log: Vec::new(),
         })
     }
 
@@ -176,6 +180,11 @@ impl Session {
         }
     }
 
+    /// The inputs applied so far, in order: (tick, car id, frame).
+    pub fn input_log(&self) -> &[(Tick, u32, InputFrame)] {
+        &self.log
+    }
+
     /// Whether some parked car still waits for its driver.
     pub fn awaits_anyone(&self) -> bool {
         self.cars
@@ -228,6 +237,7 @@ impl Session {
                     if let Some(frame) = fresh {
                         c.held = frame;
                         c.applied = Some(tick);
+                        self.log.push((tick, c.car, frame));
                     }
                     let input = c.held.to_input();
                     DriverInput {
@@ -422,6 +432,55 @@ mod tests {
         assert_eq!(s.push_inputs(7, 2, &[frame(99)]), 0);
         assert_eq!(s.push_inputs(7, s.tick() + MAX_AHEAD + 1, &[frame(99)]), 0);
         assert_eq!(s.push_inputs(8, s.tick(), &[frame(99)]), 0);
+    }
+
+    #[test]
+    fn an_input_log_replayed_gives_the_same_state_digest() {
+        let entries = [
+            person(0, 1),
+            Entry {
+                car: 1,
+                blueprint: "p917".into(),
+                driver: Driver::Autopilot,
+            },
+        ];
+        // Live: inputs arrive in batches, some late (dropped), some ticks without any.
+        let mut live = Session::new(&ring(), 1, &entries).unwrap();
+        for t in 0..1500u64 {
+            if t % 5 == 0 {
+                let steer = ((t / 100) % 3) as i8 * 40 - 40;
+                let frames: Vec<InputFrame> = (0..3)
+                    .map(|k| InputFrame {
+                        steering: steer,
+                        throttle: if t < 900 { 255 } else { 0 },
+                        brake: if t >= 1200 { 200 } else { 0 },
+                        shift: if t == 600 && k == 0 { 1 } else { 0 },
+                        ..Default::default()
+                    })
+                    .collect();
+                // Every seventh batch comes two ticks late.
+                let first = if t % 35 == 0 { t.saturating_sub(2) } else { t };
+                live.push_inputs(1, first, &frames);
+            }
+            live.step();
+        }
+        // Replay: each logged frame on its tick, nothing else.
+        let mut replay = Session::new(&ring(), 1, &entries).unwrap();
+        let mut log = live.input_log().iter().peekable();
+        for t in 0..1500u64 {
+            while let Some(&&(tick, car, frame)) = log.peek() {
+                if tick != t {
+                    break;
+                }
+                assert_eq!(car, 0);
+                replay.push_inputs(1, tick, &[frame]);
+                log.next();
+            }
+            replay.step();
+        }
+        assert!(live.input_log().len() > 500);
+        assert_eq!(replay.state_digest(), live.state_digest());
+        assert_eq!(replay.input_log(), live.input_log());
     }
 
     #[test]
