@@ -18,6 +18,7 @@ pub mod engine;
 pub mod gearbox;
 pub mod ids;
 pub mod input;
+pub mod interpolation;
 pub mod progress;
 pub mod protocol;
 pub mod race;
