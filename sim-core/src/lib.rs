@@ -19,6 +19,7 @@ pub mod gearbox;
 pub mod ids;
 pub mod input;
 pub mod interpolation;
+pub mod prediction;
 pub mod progress;
 pub mod protocol;
 pub mod race;

@@ -279,6 +279,43 @@ impl World {
         ids[0]
     }
 
+    /// Everything that makes car `id` move as it does: its body's pose and velocities (the
+    /// position in world space, so another world can take it) and its vehicle state.
+    pub fn car_state(&self, id: EntityId) -> Option<CarState> {
+        let car = &self.cars[self.car_index(id)?];
+        let rb = &self.physics.bodies[car.body];
+        Some(CarState {
+            position: WorldPosition::from_relative(self.origin, rb.translation()),
+            rotation: *rb.rotation(),
+            linvel: rb.linvel(),
+            angvel: rb.angvel(),
+            vehicle: car.vehicle.state.clone(),
+            input: car.vehicle.input,
+        })
+    }
+
+    /// Puts car `id` into `state` (from [`World::car_state`], perhaps of another world).
+    pub fn set_car_state(&mut self, id: EntityId, state: &CarState) -> bool {
+        let Some(index) = self.car_index(id) else {
+            return false;
+        };
+        let car = &mut self.cars[index];
+        car.vehicle.state = state.vehicle.clone();
+        car.vehicle.input = state.input;
+        let rb = &mut self.physics.bodies[car.body];
+        let translation = state.position.relative_to(self.origin);
+        rb.set_position(Pose::from_parts(translation, state.rotation), true);
+        rb.set_linvel(state.linvel, true);
+        rb.set_angvel(state.angvel, true);
+        true
+    }
+
+    /// Sets the tick counter: a client replaying its inputs after a correction steps the
+    /// same ticks again.
+    pub fn set_tick(&mut self, tick: Tick) {
+        self.tick = tick;
+    }
+
     /// Puts car `id` back at `spawn` as [`World::spawn`] would: settled on its springs,
     /// facing the heading at the forward speed, not turning, with its engine, gearbox,
     /// wheels and tyres as at spawn. The driver's input is kept. Returns false for an
@@ -513,6 +550,17 @@ fn chassis_collider(col: &ColliderBlueprint) -> ColliderBuilder {
         }
         None => cuboid(),
     }
+}
+
+/// One car's whole dynamic state (see [`World::car_state`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CarState {
+    pub position: WorldPosition,
+    pub rotation: Quat,
+    pub linvel: Vec3,
+    pub angvel: Vec3,
+    pub vehicle: crate::vehicle::VehicleState,
+    pub input: DriverInput,
 }
 
 /// The chassis as the vehicle model sees it.
