@@ -7,16 +7,17 @@
 //! at most [`MAX_AHEAD`] ticks ahead. Cars without a person (bots, and players who left)
 //! are driven by the autopilot.
 
-use sim_core::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic, place_on};
+use sim_core::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic};
 use sim_core::blueprint::{BUILTIN_CARS, builtin_source, load_assembly};
 use sim_core::ids::EntityId;
 use sim_core::input::DriverInput;
 use sim_core::progress::{DriveLine, Projection};
 use sim_core::protocol::{InputFrame, ResultEntry, ServerMessage};
 use sim_core::race::{CarObservation, Phase, Race, RaceEvent, RaceRules};
+use sim_core::scenario::observe;
 use sim_core::snapshot::{BitWriter, Pose, write_pose};
 use sim_core::tick::Tick;
-use sim_core::track::Track;
+use sim_core::track::{StartSlot, Track};
 use sim_core::world::{Spawn, World};
 use sim_core::world_space::WorldPosition;
 use std::collections::BTreeMap;
@@ -207,21 +208,18 @@ impl Session {
     /// One 120 Hz tick; returns what everyone should hear about it.
     pub fn step(&mut self) -> Vec<ServerMessage> {
         let tick = self.world.tick();
+        let views: Vec<CarView> = self
+            .cars
+            .iter()
+            .map(|c| CarView::of(&self.world, c.id).expect("spawned"))
+            .collect();
         let traffic: Vec<Traffic> = self
             .cars
             .iter_mut()
-            .map(|c| {
-                let view = CarView::of(&self.world, c.id).expect("spawned");
-                c.last = self.line.project_near(view.position, c.last);
-                let (s, lateral) = place_on(&self.line, c.last, view.position);
-                Traffic {
-                    s,
-                    lateral,
-                    speed: view.velocity.length(),
-                }
-            })
+            .zip(&views)
+            .map(|(c, view)| Traffic::of(&self.line, &mut c.last, view))
             .collect();
-        for c in &mut self.cars {
+        for (c, view) in self.cars.iter_mut().zip(&views) {
             let input = match c.driver {
                 Driver::Person(_) => {
                     // Stale entries (a tick already gone) cannot remain: they were dropped
@@ -246,8 +244,7 @@ impl Session {
                     }
                 }
                 Driver::Autopilot | Driver::Parked { .. } => {
-                    let view = CarView::of(&self.world, c.id).expect("spawned");
-                    c.pilot.drive_in_traffic(&view, &traffic)
+                    c.pilot.drive_in_traffic(view, &traffic)
                 }
             };
             self.world.set_input(c.id, self.race.gate(tick, input));
@@ -256,15 +253,7 @@ impl Session {
         let observations: Vec<CarObservation> = self
             .cars
             .iter()
-            .map(|c| {
-                let frame = self.world.body_frame(c.id).expect("spawned");
-                CarObservation {
-                    id: c.id,
-                    position: self.world.world_position(c.id).expect("spawned"),
-                    velocity: frame.linvel.as_dvec3(),
-                    up: (frame.rotation * glam::Vec3::Z).as_dvec3(),
-                }
-            })
+            .map(|c| observe(&self.world, c.id).expect("spawned"))
             .collect();
         let mut out = Vec::new();
         // Parked cars whose time is up leave the world and the grid.
@@ -309,12 +298,8 @@ impl Session {
                     position,
                     heading,
                 } => {
-                    let spawn = Spawn {
-                        position: WorldPosition::from_world(position),
-                        heading,
-                        speed: 0.0,
-                    };
-                    self.world.reset_car(car, spawn);
+                    self.world
+                        .reset_car(car, Spawn::on_slot(&StartSlot { position, heading }, 0.0));
                     if let Some(c) = self.cars.iter_mut().find(|c| c.id == car) {
                         c.last = self.line.project(position);
                     }

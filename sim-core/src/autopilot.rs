@@ -153,6 +153,20 @@ pub struct Traffic {
     pub speed: f32,
 }
 
+impl Traffic {
+    /// A car as the others see it: `last`, its previous projection on `line`, moves on to
+    /// where `view` is.
+    pub fn of(line: &DriveLine, last: &mut Projection, view: &CarView) -> Traffic {
+        *last = line.project_near(view.position, *last);
+        let (s, lateral) = place_on(line, *last, view.position);
+        Traffic {
+            s,
+            lateral,
+            speed: view.velocity.length(),
+        }
+    }
+}
+
 /// Where a point lies relative to a line: (arc length, offset to the left of it), m.
 pub fn place_on(line: &DriveLine, projection: Projection, p: DVec3) -> (f64, f32) {
     let (q, dir) = line.point_at(projection.s);

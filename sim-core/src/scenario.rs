@@ -9,7 +9,7 @@
 //! under the [`Race`] rules. Nothing here does I/O: the CLI reads scripts and writes
 //! telemetry.
 
-use crate::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic, place_on};
+use crate::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic};
 use crate::blueprint::{Assembly, BUILTIN_CARS, builtin_source, load_assembly};
 use crate::ids::EntityId;
 use crate::input::DriverInput;
@@ -17,7 +17,7 @@ use crate::progress::{DriveLine, LapCounter, Projection};
 use crate::race::{CarObservation, Phase, Race, RaceEvent, RaceRules};
 use crate::telemetry::Telemetry;
 use crate::tick::{TICK_DT, TICK_HZ, Tick};
-use crate::track::Track;
+use crate::track::{StartSlot, Track};
 use crate::world::{GRAVITY, Spawn, World};
 use crate::world_space::WorldPosition;
 use glam::{DVec3, Quat, Vec3};
@@ -791,13 +791,8 @@ impl HeadlessRace {
         self.views.clear();
         for e in &mut self.entrants {
             let view = CarView::of(&self.world, e.id).expect("spawned");
-            e.last = self.line.project_near(view.position, e.last);
-            let (s, lateral) = place_on(&self.line, e.last, view.position);
-            self.traffic.push(Traffic {
-                s,
-                lateral,
-                speed: view.velocity.length(),
-            });
+            self.traffic
+                .push(Traffic::of(&self.line, &mut e.last, &view));
             self.views.push(view);
         }
         let tick = self.world.tick();
@@ -809,15 +804,7 @@ impl HeadlessRace {
         let observations: Vec<CarObservation> = self
             .entrants
             .iter()
-            .map(|e| {
-                let frame = self.world.body_frame(e.id).expect("spawned");
-                CarObservation {
-                    id: e.id,
-                    position: self.world.world_position(e.id).expect("spawned"),
-                    velocity: frame.linvel.as_dvec3(),
-                    up: (frame.rotation * Vec3::Z).as_dvec3(),
-                }
-            })
+            .map(|e| observe(&self.world, e.id).expect("spawned"))
             .collect();
         for event in self.race.update(self.world.tick(), &observations) {
             if let RaceEvent::Reset {
@@ -826,12 +813,8 @@ impl HeadlessRace {
                 heading,
             } = event
             {
-                let spawn = Spawn {
-                    position: WorldPosition::from_world(position),
-                    heading,
-                    speed: 0.0,
-                };
-                self.world.reset_car(car, spawn);
+                self.world
+                    .reset_car(car, Spawn::on_slot(&StartSlot { position, heading }, 0.0));
                 if let Some(e) = self.entrants.iter_mut().find(|e| e.id == car) {
                     e.resets += 1;
                     e.last = self.line.project(position);
@@ -879,6 +862,17 @@ impl HeadlessRace {
             "state_digest": format!("{:016x}", self.world.state_digest()),
         })
     }
+}
+
+/// What the race rules need of car `id` after the world's last step.
+pub fn observe(world: &World, id: EntityId) -> Option<CarObservation> {
+    let frame = world.body_frame(id)?;
+    Some(CarObservation {
+        id,
+        position: world.world_position(id)?,
+        velocity: frame.linvel.as_dvec3(),
+        up: (frame.rotation * Vec3::Z).as_dvec3(),
+    })
 }
 
 /// Runs a whole race (see [`HeadlessRace`]) and returns [`HeadlessRace::report`].
