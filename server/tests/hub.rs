@@ -134,11 +134,23 @@ async fn lobby(ws: &mut Ws) -> (String, Vec<LobbyPlayer>, Option<u32>) {
     }
 }
 
-fn create(car: &str) -> ClientMessage {
+/// A room on the ring for at most 4 players, `laps` long.
+fn create_laps(car: &str, laps: u8) -> ClientMessage {
     ClientMessage::CreateRoom {
         track: "ring".into(),
-        laps: 3,
+        laps,
         max_players: 4,
+        car: car.into(),
+    }
+}
+
+fn create(car: &str) -> ClientMessage {
+    create_laps(car, 3)
+}
+
+fn join(code: &str, car: &str) -> ClientMessage {
+    ClientMessage::JoinRoom {
+        code: code.into(),
         car: car.into(),
     }
 }
@@ -243,14 +255,7 @@ async fn out_of_phase_and_out_of_range_messages_are_refused_but_the_client_stays
         recv(&mut ws).await,
         ServerMessage::Refused(Refusal::UnknownCar)
     );
-    send(
-        &mut ws,
-        &ClientMessage::JoinRoom {
-            code: "ZZZZZ".into(),
-            car: "p917".into(),
-        },
-    )
-    .await;
+    send(&mut ws, &join("ZZZZZ", "p917")).await;
     assert_eq!(
         recv(&mut ws).await,
         ServerMessage::Refused(Refusal::NoSuchRoom)
@@ -290,14 +295,7 @@ async fn players_create_join_ready_and_the_host_role_passes_on() {
     let api = http_get(addr, "/api/rooms").await;
     assert!(api.contains(&code), "{api}");
 
-    send(
-        &mut bob,
-        &ClientMessage::JoinRoom {
-            code: code.clone(),
-            car: "hatch".into(),
-        },
-    )
-    .await;
+    send(&mut bob, &join(&code, "hatch")).await;
     let (_, players, bob_id) = lobby(&mut bob).await;
     assert_eq!(players.len(), 2);
     assert_eq!(lobby(&mut ada).await.1.len(), 2);
@@ -342,14 +340,7 @@ async fn a_full_room_and_the_room_limit_refuse_more() {
     send(&mut ada, &create("p917")).await;
     let (code, ..) = lobby(&mut ada).await;
     let (mut bob, _) = welcomed(addr, "Bob").await;
-    send(
-        &mut bob,
-        &ClientMessage::JoinRoom {
-            code,
-            car: "hatch".into(),
-        },
-    )
-    .await;
+    send(&mut bob, &join(&code, "hatch")).await;
     assert_eq!(
         recv(&mut bob).await,
         ServerMessage::Refused(Refusal::RoomFull)
@@ -469,26 +460,10 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
     })
     .await;
     let (mut ada, _) = welcomed(addr, "Ada").await;
-    send(
-        &mut ada,
-        &ClientMessage::CreateRoom {
-            track: "ring".into(),
-            laps: 1,
-            max_players: 4,
-            car: "p917".into(),
-        },
-    )
-    .await;
+    send(&mut ada, &create_laps("p917", 1)).await;
     let (code, ..) = lobby(&mut ada).await;
     let (mut bob, _) = welcomed(addr, "Bob").await;
-    send(
-        &mut bob,
-        &ClientMessage::JoinRoom {
-            code: code.clone(),
-            car: "hatch".into(),
-        },
-    )
-    .await;
+    send(&mut bob, &join(&code, "hatch")).await;
     lobby(&mut bob).await;
     lobby(&mut ada).await;
     // One autopilot driver to race.
@@ -685,14 +660,7 @@ async fn a_driver_who_reconnects_with_the_session_token_gets_the_car_back() {
         } => assert_eq!((again, session), (client, token)),
         other => panic!("{other:?}"),
     }
-    send(
-        &mut ada,
-        &ClientMessage::JoinRoom {
-            code,
-            car: "p917".into(),
-        },
-    )
-    .await;
+    send(&mut ada, &join(&code, "p917")).await;
     // Her inputs count again: the snapshots report them applied.
     let mut applied = None;
     for _ in 0..400 {
@@ -731,16 +699,7 @@ async fn bots_join_over_the_network_and_drive_from_snapshots() {
     })
     .await;
     let (mut host, _) = welcomed(addr, "Host").await;
-    send(
-        &mut host,
-        &ClientMessage::CreateRoom {
-            track: "ring".into(),
-            laps: 1,
-            max_players: 4,
-            car: "hatch".into(),
-        },
-    )
-    .await;
+    send(&mut host, &create_laps("hatch", 1)).await;
     let (code, ..) = lobby(&mut host).await;
     let bots = tokio::spawn(hempster::bot::run(hempster::bot::BotConfig {
         url: format!("ws://{addr}/ws"),
@@ -831,18 +790,15 @@ async fn the_host_fills_empty_slots_with_autopilot_drivers() {
     );
     // A bot's slot is a player's: the room is full for Bob.
     let (mut bob, _) = welcomed(addr, "Bob").await;
-    let join = ClientMessage::JoinRoom {
-        code,
-        car: "hatch".into(),
-    };
-    send(&mut bob, &join).await;
+    let request = join(&code, "hatch");
+    send(&mut bob, &request).await;
     assert_eq!(
         recv(&mut bob).await,
         ServerMessage::Refused(Refusal::RoomFull)
     );
     send(&mut ada, &ClientMessage::SetBots { count: 1 }).await;
     assert_eq!(lobby(&mut ada).await.1.len(), 2);
-    send(&mut bob, &join).await;
+    send(&mut bob, &request).await;
     lobby(&mut bob).await;
     lobby(&mut ada).await;
     // Only the host sets bots.

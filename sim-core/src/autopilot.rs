@@ -566,31 +566,7 @@ mod tests {
     #[test]
     fn the_plan_brakes_before_a_corner() {
         // A 1 km straight then a hairpin: speed falls as v² = v_c² + 2 a d approaching it.
-        let mut knots: Vec<DVec3> = (0..=100)
-            .map(|k| DVec3::new(k as f64 * 10.0, 0.0, 0.0))
-            .collect();
-        for k in 1..20 {
-            let a = -std::f64::consts::FRAC_PI_2 + k as f64 / 20.0 * std::f64::consts::PI;
-            knots.push(DVec3::new(
-                1000.0 + 20.0 * libm::cos(a),
-                20.0 + 20.0 * libm::sin(a),
-                0.0,
-            ));
-        }
-        knots.extend(
-            (0..=100)
-                .rev()
-                .map(|k| DVec3::new(k as f64 * 10.0, 40.0, 0.0)),
-        );
-        for k in 1..20 {
-            let a = std::f64::consts::FRAC_PI_2 + k as f64 / 20.0 * std::f64::consts::PI;
-            knots.push(DVec3::new(
-                20.0 * libm::cos(a),
-                20.0 + 20.0 * libm::sin(a),
-                0.0,
-            ));
-        }
-        let line = DriveLine::new(knots);
+        let line = stadium(1000.0, 20.0, 20);
         let pilot = Autopilot::new(line, limits(), AutopilotTuning::default());
         let corner = pilot.planned_speed(1000.0 + 31.4);
         let a_brake = 0.45 * 9.81;
@@ -605,33 +581,31 @@ mod tests {
         assert!(pilot.planned_speed(500.0) <= 85.0);
     }
 
-    /// A 2 km straight east, a 100 m radius half circle, the straight back west, and the
-    /// half circle home: a stadium.
-    fn stadium() -> DriveLine {
-        let mut knots: Vec<DVec3> = (0..200)
+    /// A stadium: a straight of `length` m east from the origin (knots every 10 m), a half
+    /// circle of `radius` m in `arc` segments, the straight back west and the half circle
+    /// home.
+    fn stadium(length: f64, radius: f64, arc: usize) -> DriveLine {
+        let n = (length / 10.0) as usize;
+        let half_circle = |centre_x: f64, from: f64| {
+            (1..arc).map(move |k| {
+                let a = from + k as f64 / arc as f64 * std::f64::consts::PI;
+                DVec3::new(
+                    centre_x + radius * libm::cos(a),
+                    radius + radius * libm::sin(a),
+                    0.0,
+                )
+            })
+        };
+        let mut knots: Vec<DVec3> = (0..=n)
             .map(|k| DVec3::new(k as f64 * 10.0, 0.0, 0.0))
             .collect();
-        for k in 0..32 {
-            let a = -std::f64::consts::FRAC_PI_2 + k as f64 / 32.0 * std::f64::consts::PI;
-            knots.push(DVec3::new(
-                2000.0 + 100.0 * libm::cos(a),
-                100.0 + 100.0 * libm::sin(a),
-                0.0,
-            ));
-        }
+        knots.extend(half_circle(length, -std::f64::consts::FRAC_PI_2));
         knots.extend(
-            (1..=200)
+            (0..=n)
                 .rev()
-                .map(|k| DVec3::new(k as f64 * 10.0, 200.0, 0.0)),
+                .map(|k| DVec3::new(k as f64 * 10.0, 2.0 * radius, 0.0)),
         );
-        for k in 0..32 {
-            let a = std::f64::consts::FRAC_PI_2 + k as f64 / 32.0 * std::f64::consts::PI;
-            knots.push(DVec3::new(
-                100.0 * libm::cos(a),
-                100.0 + 100.0 * libm::sin(a),
-                0.0,
-            ));
-        }
+        knots.extend(half_circle(0.0, std::f64::consts::FRAC_PI_2));
         DriveLine::new(knots)
     }
 
@@ -655,14 +629,26 @@ mod tests {
             speed: 20.0,
         };
         // Alone at 30 m/s on the straight: full throttle towards the planned 85 m/s.
-        let mut pilot = Autopilot::new(stadium(), limits(), AutopilotTuning::default());
+        let mut pilot = Autopilot::new(
+            stadium(2000.0, 100.0, 32),
+            limits(),
+            AutopilotTuning::default(),
+        );
         assert_eq!(pilot.drive(&eastbound(300.0, 30.0)).throttle, 1.0);
         // 30 m behind a car doing 20 m/s, inside the 0.6 s x 30 m/s + 6 m gap: brakes.
-        let mut pilot = Autopilot::new(stadium(), limits(), AutopilotTuning::default());
+        let mut pilot = Autopilot::new(
+            stadium(2000.0, 100.0, 32),
+            limits(),
+            AutopilotTuning::default(),
+        );
         let input = pilot.drive_in_traffic(&eastbound(300.0, 30.0), &[slow]);
         assert!(input.throttle == 0.0 && input.brake > 0.0, "{input:?}");
         // The same car in the other lane is no reason to slow down.
-        let mut pilot = Autopilot::new(stadium(), limits(), AutopilotTuning::default());
+        let mut pilot = Autopilot::new(
+            stadium(2000.0, 100.0, 32),
+            limits(),
+            AutopilotTuning::default(),
+        );
         let beside = Traffic {
             lateral: 3.5,
             ..slow
@@ -679,7 +665,7 @@ mod tests {
     fn a_held_up_driver_pulls_out_to_pass_on_a_straight_but_not_before_a_corner() {
         let tuning = AutopilotTuning::default();
         let pass = |x: f64| {
-            let mut pilot = Autopilot::new(stadium(), limits(), tuning);
+            let mut pilot = Autopilot::new(stadium(2000.0, 100.0, 32), limits(), tuning);
             let slow = Traffic {
                 s: x + 30.0,
                 lateral: 0.0,
