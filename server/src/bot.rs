@@ -1,8 +1,9 @@
 //! `hempster bot`: real WebSocket clients that join a room and drive with the autopilot,
 //! for load tests and demos. A bot sees only what any client sees: the lobby, the countdown
-//! and the snapshots. Its speed and yaw rate come from consecutive snapshot poses; its
-//! inputs go out stamped a few ticks ahead of the newest snapshot, so they wait in the
-//! server's jitter buffer rather than arrive late.
+//! and the snapshots, which it decodes against the baselines it acknowledged as a browser
+//! does. Its view of each car (position, heading, velocity, yaw rate) comes from the
+//! snapshot's quantized state; its inputs go out stamped a few ticks ahead of the newest
+//! snapshot, so they wait in the server's jitter buffer rather than arrive late.
 
 use futures_util::{SinkExt, StreamExt};
 use glam::{DVec3, IVec3, Vec3};
@@ -10,10 +11,11 @@ use sim_core::autopilot::{Autopilot, AutopilotTuning, CarLimits, CarView, Traffi
 use sim_core::blueprint::{BUILTIN_CARS, builtin_source, load_assembly};
 use sim_core::progress::DriveLine;
 use sim_core::protocol::{
-    ClientMessage, InputFrame, PROTOCOL_VERSION, ServerMessage, decode_server, encode_client,
+    ClientMessage, InputFrame, MAX_INPUTS_PER_MESSAGE, PROTOCOL_VERSION, ServerMessage,
+    decode_server, encode_client,
 };
-use sim_core::snapshot::{BitReader, read_pose};
-use sim_core::tick::{TICK_HZ, Tick};
+use sim_core::snapshot::{CLIENT_HISTORY, CarSnapshot, SnapshotHistory};
+use sim_core::tick::Tick;
 use sim_core::world::{Spawn, World};
 use sim_core::world_space::WorldPosition;
 use std::path::PathBuf;
@@ -24,7 +26,9 @@ use tokio_tungstenite::tungstenite::Message;
 /// while the snapshots show them arriving too late the lead grows, up to [`MAX_LEAD`].
 pub const INPUT_LEAD: Tick = 3;
 pub const MAX_LEAD: Tick = 60;
-/// Each input message carries this many ticks (a snapshot comes every two).
+/// Each input message carries at least this many ticks (a snapshot comes every two), and
+/// always the ticks until the next snapshot is due and two more, so a room whose clock runs
+/// faster than real time (tests) never holds a stale input between a bot's messages.
 pub const INPUT_SPAN: usize = 4;
 
 #[derive(Clone, Debug)]
@@ -47,6 +51,8 @@ pub struct BotStats {
     pub snapshots: u64,
     pub bytes_received: u64,
     pub inputs_sent: u64,
+    /// Snapshots that named a baseline this bot no longer had.
+    pub undecoded: u64,
     /// The bot's car took the flag.
     pub finished: bool,
 }
@@ -63,33 +69,16 @@ pub async fn run(config: BotConfig) -> Result<Vec<BotStats>, String> {
     Ok(out)
 }
 
-/// The autopilot's view of a car rebuilt from two snapshot poses.
-struct Tracker {
-    last: Option<(Tick, DVec3, Vec3, f32)>,
-}
-
-impl Tracker {
-    fn view(&mut self, tick: Tick, position: DVec3, rotation: glam::Quat) -> CarView {
-        let forward = rotation * Vec3::Y;
-        let heading = libm::atan2f(-forward.x, forward.y);
-        let (velocity, yaw_rate) = match self.last {
-            Some((t0, p0, _, h0)) if tick > t0 => {
-                let dt = (tick - t0) as f64 / TICK_HZ as f64;
-                let turn = libm::atan2f(libm::sinf(heading - h0), libm::cosf(heading - h0));
-                (((position - p0) / dt).as_vec3(), turn / dt as f32)
-            }
-            Some((_, _, v, _)) => (v, 0.0),
-            None => (Vec3::ZERO, 0.0),
-        };
-        self.last = Some((tick, position, velocity, heading));
-        CarView {
-            position,
-            forward,
-            velocity,
-            yaw_rate,
-            drive_slip: None,
-            brake_slip: None,
-        }
+/// The autopilot's view of a car from its snapshot.
+fn view_of(car: &CarSnapshot) -> CarView {
+    let forward = car.rotation() * Vec3::Y;
+    CarView {
+        position: car.position().to_world(),
+        forward,
+        velocity: car.linvel(),
+        yaw_rate: car.angvel().z,
+        drive_slip: None,
+        brake_slip: None,
     }
 }
 
@@ -121,8 +110,9 @@ async fn bot(config: BotConfig, name: String) -> Result<BotStats, String> {
     let mut ready_sent = false;
     let mut pilot: Option<(Autopilot, DriveLine)> = None;
     let mut grid: Vec<u32> = Vec::new();
-    let mut trackers: Vec<Tracker> = Vec::new();
+    let mut history = SnapshotHistory::new(CLIENT_HISTORY);
     let mut lead = INPUT_LEAD;
+    let mut last_tick: Option<Tick> = None;
     loop {
         let wait = deadline.map_or(Duration::from_secs(3600), |d| {
             d.saturating_duration_since(Instant::now())
@@ -136,16 +126,16 @@ async fn bot(config: BotConfig, name: String) -> Result<BotStats, String> {
             continue;
         };
         stats.bytes_received += bytes.len() as u64;
-        let reply = match decode_server(&bytes).map_err(|e| e.to_string())? {
+        let replies = match decode_server(&bytes).map_err(|e| e.to_string())? {
             ServerMessage::Refused(r) => return Err(format!("refused: {r:?}")),
             ServerMessage::Lobby { track, you: me, .. } => {
                 you = me;
                 track_name = track;
                 if ready_sent {
-                    None
+                    vec![]
                 } else {
                     ready_sent = true;
-                    Some(ClientMessage::Ready { ready: true })
+                    vec![ClientMessage::Ready { ready: true }]
                 }
             }
             ServerMessage::Countdown { grid: g, .. } => {
@@ -153,78 +143,92 @@ async fn bot(config: BotConfig, name: String) -> Result<BotStats, String> {
                 let line = load_line(&config.tracks, &track_name)?;
                 let autopilot = Autopilot::new(line.clone(), limits, AutopilotTuning::default());
                 pilot = Some((autopilot, line));
-                trackers = grid.iter().map(|_| Tracker { last: None }).collect();
-                None
+                history.clear();
+                vec![]
             }
             ServerMessage::Snapshot {
+                seq,
                 tick,
+                baseline,
                 reference,
-                poses,
+                cars,
                 last_input,
-                ..
             } => {
                 stats.snapshots += 1;
+                let gap = last_tick.map_or(2, |t| tick.saturating_sub(t));
+                last_tick = Some(tick);
                 // Our newest applied input should be about as new as the snapshot.
                 if stats.inputs_sent > 0 && last_input.is_none_or(|t| t + 4 < tick) {
                     lead = (lead + 1).min(MAX_LEAD);
                 }
-                let (Some(me), Some((autopilot, line))) = (you, pilot.as_mut()) else {
+                let reference = IVec3::from_array(reference);
+                let Some(decoded) = history.receive(seq, tick, baseline, reference, &cars, &grid)
+                else {
+                    // A baseline we no longer have: say nothing, the server goes absolute.
+                    stats.undecoded += 1;
                     continue;
                 };
-                let reference = IVec3::from_array(reference);
-                let mut r = BitReader::new(&poses);
-                let mut others = Vec::with_capacity(grid.len());
+                let mut replies = vec![ClientMessage::Ack { snapshot: seq }];
+                let (Some(me), Some((autopilot, line))) = (you, pilot.as_mut()) else {
+                    send(&mut ws, &replies).await?;
+                    continue;
+                };
                 let mut mine = None;
-                for (&car, tracker) in grid.iter().zip(&mut trackers) {
-                    let pose = read_pose(&mut r, reference).ok_or("a short snapshot")?;
-                    let view = tracker.view(tick, pose.position.to_world(), pose.rotation);
-                    if car == me {
+                let mut traffic = Vec::with_capacity(grid.len());
+                for (car, snapshot) in &decoded.cars {
+                    let view = view_of(snapshot);
+                    if *car == me {
                         mine = Some(view);
                     } else {
-                        others.push(view);
-                    }
-                }
-                let Some(view) = mine else { continue };
-                let traffic: Vec<Traffic> = others
-                    .iter()
-                    .map(|o| {
-                        let (s, lateral) = place_on(line, line.project(o.position), o.position);
-                        Traffic {
+                        let (s, lateral) =
+                            place_on(line, line.project(view.position), view.position);
+                        traffic.push(Traffic {
                             s,
                             lateral,
-                            speed: o.velocity.length(),
-                        }
-                    })
-                    .collect();
-                let input = autopilot.drive_in_traffic(&view, &traffic);
-                stats.inputs_sent += 1;
-                Some(ClientMessage::Inputs {
-                    first: tick + lead,
-                    frames: vec![InputFrame::from_input(input); INPUT_SPAN],
-                })
+                            speed: view.velocity.length(),
+                        });
+                    }
+                }
+                if let Some(view) = mine {
+                    let input = autopilot.drive_in_traffic(&view, &traffic);
+                    stats.inputs_sent += 1;
+                    replies.push(ClientMessage::Inputs {
+                        first: tick + lead,
+                        frames: vec![
+                            InputFrame::from_input(input);
+                            (gap as usize + 2).clamp(INPUT_SPAN, MAX_INPUTS_PER_MESSAGE)
+                        ],
+                    });
+                }
+                replies
             }
             ServerMessage::CarRemoved { id } => {
-                if let Some(k) = grid.iter().position(|&c| c == id) {
-                    grid.remove(k);
-                    trackers.remove(k);
-                }
-                None
+                grid.retain(|&c| c != id);
+                vec![]
             }
             ServerMessage::Finished { id, .. } if Some(id) == you => {
                 stats.finished = true;
-                None
+                vec![]
             }
             ServerMessage::Results(_) if deadline.is_none() => break,
-            _ => None,
+            _ => vec![],
         };
-        if let Some(m) = reply {
-            ws.send(Message::Binary(encode_client(&m).into()))
-                .await
-                .map_err(|e| e.to_string())?;
-        }
+        send(&mut ws, &replies).await?;
     }
     let _ = ws.close(None).await;
     Ok(stats)
+}
+
+async fn send<S>(ws: &mut S, messages: &[ClientMessage]) -> Result<(), String>
+where
+    S: futures_util::Sink<Message, Error = tokio_tungstenite::tungstenite::Error> + Unpin,
+{
+    for m in messages {
+        ws.send(Message::Binary(encode_client(m).into()))
+            .await
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
 }
 
 /// The autopilot's limits for a built-in car (from a car spawned in a scratch world).

@@ -14,6 +14,7 @@ use sim_core::protocol::InputFrame;
 use sim_core::protocol::{
     LobbyPlayer, ROOM_CODE_ALPHABET, ROOM_CODE_LEN, Refusal, RoomSummary, ServerMessage,
 };
+use sim_core::snapshot::{SERVER_HISTORY, SnapshotHistory};
 use sim_core::tick::{TICK_HZ, Tick};
 use sim_core::track::Track;
 use std::collections::BTreeMap;
@@ -98,6 +99,11 @@ pub enum RoomCommand {
         first: Tick,
         frames: Vec<InputFrame>,
     },
+    /// The newest snapshot a client decoded: the baseline for its next ones.
+    Ack {
+        client: u32,
+        seq: u32,
+    },
     Leave {
         client: u32,
     },
@@ -180,6 +186,7 @@ impl Rooms {
             config,
             race: None,
             bots: Vec::new(),
+            seq: 0,
         };
         tokio::spawn(room.run(rx));
         Ok(handle)
@@ -241,6 +248,8 @@ struct Member {
     car: Option<(u32, String)>,
     ready: bool,
     outbox: Outbox,
+    /// The newest snapshot of this race the client acknowledged.
+    acked: Option<u32>,
 }
 
 struct Room {
@@ -254,6 +263,9 @@ struct Room {
     race: Option<Running>,
     /// Autopilot drivers on the grid after the people: (car id, blueprint).
     bots: Vec<(u32, String)>,
+    /// The last snapshot's sequence number; it runs on across races, so an
+    /// acknowledgement from an earlier race never names a baseline of this one.
+    seq: u32,
 }
 
 /// A race being stepped, and the wall-clock instant its tick 0 stood for.
@@ -262,9 +274,10 @@ struct Running {
     started: Instant,
     /// Car id to (driver's name, blueprint) as the grid formed: drivers may leave.
     grid: BTreeMap<u32, (String, String)>,
-    /// When the last snapshot went out, and its sequence number.
+    /// When the last snapshot went out.
     last_snapshot: Option<Instant>,
-    seq: u32,
+    /// What the last snapshots carried, by sequence number: the baselines of the deltas.
+    history: SnapshotHistory,
 }
 
 /// Snapshots go out this often in wall-clock time, whatever the room's time scale (60 Hz).
@@ -374,26 +387,32 @@ impl Room {
         if steps > 0 && due && !over {
             let t0 = Instant::now();
             running.last_snapshot = Some(t0);
-            running.seq = running.seq.wrapping_add(1);
-            let (reference, poses) = running.session.poses();
+            self.seq = self.seq.wrapping_add(1);
+            let seq = self.seq;
+            let (reference, cars) = running.session.cars();
+            // One encoding per baseline in use: on a LAN every client acknowledged the same.
+            let mut packed: Vec<(Option<u32>, Vec<u8>)> = Vec::new();
             for m in &self.members {
+                let baseline = m.acked.filter(|&b| running.history.get(b).is_some());
+                let bytes = match packed.iter().find(|(b, _)| *b == baseline) {
+                    Some((_, bytes)) => bytes.clone(),
+                    None => {
+                        let bytes =
+                            cars.encode(reference, baseline.and_then(|b| running.history.get(b)));
+                        packed.push((baseline, bytes.clone()));
+                        bytes
+                    }
+                };
                 m.outbox.send(ServerMessage::Snapshot {
-                    seq: running.seq,
+                    seq,
                     tick: running.session.tick(),
-                    reference,
+                    baseline,
+                    reference: reference.to_array(),
                     last_input: running.session.last_input(m.client),
-                    poses: poses.clone(),
+                    cars: bytes,
                 });
             }
-            let size = sim_core::protocol::encode_server(&ServerMessage::Snapshot {
-                seq: running.seq,
-                tick: running.session.tick(),
-                reference,
-                last_input: None,
-                poses,
-            })
-            .map_or(0, |b| b.len());
-            self.config.metrics.snapshot_bytes.observe(size as f64);
+            running.history.push(seq, cars);
             // The snapshot belongs to the tick it follows.
             if let Some(last) = durations.last_mut() {
                 *last += t0.elapsed().as_secs_f64();
@@ -498,8 +517,11 @@ impl Room {
             started: Instant::now(),
             grid,
             last_snapshot: None,
-            seq: 0,
+            history: SnapshotHistory::new(SERVER_HISTORY),
         });
+        for m in &mut self.members {
+            m.acked = None;
+        }
         self.summary.racing = true;
         self.summary_tx.send_replace(self.summary.clone());
         Ok(())
@@ -535,6 +557,7 @@ impl Room {
                             car: Some((id, blueprint.unwrap_or_default())),
                             ready: true,
                             outbox,
+                            acked: None,
                         });
                         Ok(Some(id))
                     }
@@ -550,6 +573,7 @@ impl Room {
                             car: Some((id, car)),
                             ready: false,
                             outbox,
+                            acked: None,
                         });
                         Ok(Some(id))
                     }
@@ -560,6 +584,7 @@ impl Room {
                             car: None,
                             ready: false,
                             outbox,
+                            acked: None,
                         });
                         Ok(None)
                     }
@@ -619,6 +644,17 @@ impl Room {
             } => {
                 if let Some(running) = self.race.as_mut() {
                     running.session.push_inputs(client, first, &frames);
+                }
+                false
+            }
+            RoomCommand::Ack { client, seq } => {
+                // Only a snapshot already sent can be a baseline (the history check at the
+                // next snapshot drops the rest).
+                if let Some(m) = self.members.iter_mut().find(|m| m.client == client)
+                    && seq <= self.seq
+                    && m.acked.is_none_or(|a| seq > a)
+                {
+                    m.acked = Some(seq);
                 }
                 false
             }

@@ -7,6 +7,7 @@
 //! at most [`MAX_AHEAD`] ticks ahead. Cars without a person (bots, and players who left)
 //! are driven by the autopilot.
 
+use glam::IVec3;
 use sim_core::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic};
 use sim_core::blueprint::{BUILTIN_CARS, builtin_source, load_assembly};
 use sim_core::ids::EntityId;
@@ -15,11 +16,10 @@ use sim_core::progress::{DriveLine, Projection};
 use sim_core::protocol::{InputFrame, ResultEntry, ServerMessage};
 use sim_core::race::{CarObservation, Phase, Race, RaceEvent, RaceRules};
 use sim_core::scenario::observe;
-use sim_core::snapshot::{BitWriter, Pose, write_pose};
+use sim_core::snapshot::{CarSnapshot, SnapshotCars};
 use sim_core::tick::Tick;
 use sim_core::track::{StartSlot, Track};
 use sim_core::world::{Spawn, World};
-use sim_core::world_space::WorldPosition;
 use std::collections::BTreeMap;
 
 /// Furthest ahead of the room's clock a car's inputs may be buffered, ticks (one second).
@@ -253,7 +253,7 @@ impl Session {
         let observations: Vec<CarObservation> = self
             .cars
             .iter()
-            .map(|c| observe(&self.world, c.id).expect("spawned"))
+            .map(|c| observe(&self.world, c.id, c.driver == Driver::Autopilot).expect("spawned"))
             .collect();
         let mut out = Vec::new();
         // Parked cars whose time is up leave the world and the grid.
@@ -323,19 +323,25 @@ impl Session {
         self.cars.iter().map(|c| c.car).collect()
     }
 
-    /// Every car's pose packed against the world's origin cell: (reference cell, bytes).
-    pub fn poses(&self) -> ([i32; 3], Vec<u8>) {
+    /// Every car's state quantized against the world's origin cell, in grid order, keyed by
+    /// car id: what the next snapshot carries.
+    pub fn cars(&self) -> (IVec3, SnapshotCars) {
         let reference = self.world.origin();
-        let mut w = BitWriter::default();
-        for c in &self.cars {
-            let frame = self.world.body_frame(c.id).expect("spawned");
-            let pose = Pose {
-                position: WorldPosition::from_relative(reference, frame.translation),
-                rotation: frame.rotation,
-            };
-            write_pose(&mut w, reference, &pose);
-        }
-        (reference.to_array(), w.into_bytes())
+        let cars = self
+            .cars
+            .iter()
+            .map(|c| {
+                let state = self.world.car_state(c.id).expect("spawned");
+                (c.car, CarSnapshot::of(reference, &state))
+            })
+            .collect();
+        (
+            reference,
+            SnapshotCars {
+                tick: self.world.tick(),
+                cars,
+            },
+        )
     }
 
     /// The newest tick of `client`'s own inputs that has been applied.

@@ -51,6 +51,9 @@ pub async fn serve(socket: WebSocket, state: AppState) {
                     let Some(message) = message else { break close_rx.try_recv().ok() };
                     match protocol::encode_server(&message) {
                         Ok(bytes) => {
+                            if matches!(message, ServerMessage::Snapshot { .. }) {
+                                writer_metrics.snapshot_bytes.observe(bytes.len() as f64);
+                            }
                             Metrics::add(&writer_metrics.frames_out, 1);
                             Metrics::add(&writer_metrics.bytes_out, bytes.len() as u64);
                             // A client that stops reading blocks this send; its kick still
@@ -298,8 +301,15 @@ impl Connection {
                     });
                 }
             }
-            // Snapshots (and so their acks) arrive with the snapshot coding.
-            ClientMessage::Ack { .. } => {}
+            ClientMessage::Ack { snapshot } => {
+                if let Some(room) = &self.room {
+                    // Like inputs: a busy room may lose an ack; the next one replaces it.
+                    let _ = room.commands.try_send(RoomCommand::Ack {
+                        client: self.client,
+                        seq: snapshot,
+                    });
+                }
+            }
         }
         Ok(())
     }

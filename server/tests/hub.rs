@@ -8,6 +8,7 @@ use sim_core::protocol::{
     ClientMessage, InputFrame, LobbyPlayer, MAX_CLIENT_FRAME, PROTOCOL_VERSION, Refusal,
     ServerMessage, decode_server, encode_client,
 };
+use sim_core::snapshot::{CLIENT_HISTORY, SnapshotCars, SnapshotHistory};
 use std::net::SocketAddr;
 use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -535,22 +536,22 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
             ServerMessage::Lobby { .. } => {}
             ServerMessage::Snapshot {
                 tick,
+                baseline,
                 reference,
                 last_input,
-                poses,
+                cars,
                 ..
             } => {
-                // A pose for every car still on the grid, on the ring, time moving on.
+                // Cy never acknowledges: every snapshot is absolute, a car for every car still
+                // on the grid, on the ring, time moving on.
+                assert_eq!(baseline, None);
                 let reference = glam::IVec3::from_array(reference);
-                let mut r = sim_core::snapshot::BitReader::new(&poses);
-                for _ in &grid {
-                    let pose = sim_core::snapshot::read_pose(&mut r, reference).unwrap();
-                    assert!(pose.position.to_world().length() < 1500.0);
+                let decoded =
+                    SnapshotCars::decode(&cars, reference, None, tick, &grid).expect("whole cars");
+                for (_, car) in &decoded.cars {
+                    assert!(car.position().to_world().length() < 1500.0);
                 }
-                assert!(
-                    r.read(1)
-                        .is_none_or(|_| poses.len() * 8 - grid.len() * 96 < 8)
-                );
+                assert_eq!(decoded.encode(reference, None), cars, "nothing left over");
                 assert!(tick > last_tick && last_input.is_none());
                 last_tick = tick;
                 snapshots += 1;
@@ -730,25 +731,45 @@ async fn bots_join_over_the_network_and_drive_from_snapshots() {
     };
     let until = tokio::time::Instant::now() + Duration::from_secs(8);
     let mut last = Vec::new();
+    // The host acknowledges what it decodes, as a browser does: after the first few, every
+    // snapshot is a delta against one of its acknowledgements.
+    let mut history = SnapshotHistory::new(CLIENT_HISTORY);
+    let (mut deltas, mut total) = (0, 0);
+    let mut host_start = None;
     while tokio::time::Instant::now() < until {
         if let ServerMessage::Snapshot {
-            reference, poses, ..
+            seq,
+            tick,
+            baseline,
+            reference,
+            cars,
+            ..
         } = recv(&mut host).await
         {
-            let mut r = sim_core::snapshot::BitReader::new(&poses);
-            last = grid
+            let reference = glam::IVec3::from_array(reference);
+            let decoded = history
+                .receive(seq, tick, baseline, reference, &cars, &grid)
+                .expect("every baseline named is one the host kept");
+            last = decoded
+                .cars
                 .iter()
-                .map(|_| {
-                    sim_core::snapshot::read_pose(&mut r, glam::IVec3::from_array(reference))
-                        .unwrap()
-                        .position
-                        .to_world()
-                })
+                .map(|(_, c)| c.position().to_world())
                 .collect();
+            host_start = host_start.or(Some(last[0]));
+            total += 1;
+            deltas += usize::from(baseline.is_some());
+            send(&mut host, &ClientMessage::Ack { snapshot: seq }).await;
         }
     }
-    // The host's car (first on the grid) is where it started; each bot has covered at least
-    // a kilometre of the lap and is on the road (within 8 m of the line).
+    assert!(
+        total > 100 && deltas + 5 >= total,
+        "{deltas} deltas of {total}"
+    );
+    // The host's car (first on the grid) is where it started: standing idle, it is parked,
+    // not reset, and the bot behind it has not pushed it away. Each bot is on its way and
+    // on the road (within 8 m of the line): the one beside the host a kilometre and more,
+    // the one behind it less, as it stands behind the host until the stuck rule puts it on
+    // the line (about 10 s).
     let progress: Vec<(f64, f64)> = last
         .iter()
         .map(|&p| {
@@ -756,18 +777,20 @@ async fn bots_join_over_the_network_and_drive_from_snapshots() {
             (proj.s, proj.distance)
         })
         .collect();
-    assert!(progress[0].0 > line.length() - 100.0, "{progress:?}");
+    let stats = bots.await.unwrap().unwrap();
+    let host_moved = (last[0] - host_start.expect("snapshots")).length();
+    assert!(host_moved < 0.5, "{host_moved} m {progress:?}");
+    assert!(progress[1].0 > 1000.0, "{progress:?}");
     for &(s, distance) in &progress[1..] {
         assert!(
-            (1000.0..3000.0).contains(&s) && distance < 8.0,
-            "{progress:?}"
+            (200.0..3000.0).contains(&s) && distance < 8.0,
+            "{progress:?} {stats:?}"
         );
     }
-    let stats = bots.await.unwrap().unwrap();
     assert!(
         stats
             .iter()
-            .all(|s| s.snapshots > 100 && s.inputs_sent > 100),
+            .all(|s| s.snapshots > 100 && s.inputs_sent > 100 && s.undecoded == 0),
         "{stats:?}"
     );
 }

@@ -16,6 +16,10 @@ use crate::vehicle::Vehicle;
 use crate::world::{GRAVITY, World};
 use glam::{DVec3, Vec3};
 
+/// Centre-to-centre lateral distance under which two cars side by side touch, m (the
+/// shipped cars are 1.8 to 2.0 m wide).
+const CAR_WIDTH: f32 = 2.0;
+
 /// How the autopilot drives.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AutopilotTuning {
@@ -345,9 +349,15 @@ impl Autopilot {
         };
         let others = traffic.iter().filter(|o| along(o).abs() > 0.5);
         let in_lane = |o: &Traffic, lane: f32| (o.lateral - lane).abs() < t.lane_width;
+        // The car ahead in the lane being driven to; or a standing car still in the way of
+        // where this car actually is (pulling out from behind it, the lane clears it before
+        // the car does).
         let leader = others
             .clone()
-            .filter(|o| in_lane(o, self.lane) && along(o) > 0.0 && along(o) < 150.0)
+            .filter(|o| {
+                let in_the_way = o.speed < 1.0 && (o.lateral - lateral).abs() < CAR_WIDTH;
+                (in_lane(o, self.lane) || in_the_way) && along(o) > 0.0 && along(o) < 150.0
+            })
             .min_by(|a, b| along(a).total_cmp(&along(b)));
         let plan_here = self.planned_speed(s);
         let held_up = leader.filter(|o| along(o) < 50.0 && o.speed < plan_here - 1.5);
@@ -682,5 +692,38 @@ mod tests {
         assert!((lane.abs() - 1.0).abs() < 0.02, "{lane}");
         // 100 m before the hairpin there is no room to pass: it stays behind, on the line.
         assert_eq!(pass(1900.0), 0.0);
+    }
+
+    #[test]
+    fn a_driver_pulling_out_from_behind_a_standing_car_does_not_drive_into_it() {
+        // Regression: a car standing on the grid (its player idle) with a car 8 m behind it
+        // in the same column. The one behind pulls out; its lane cleared the standing car
+        // before its body did, it went to full throttle and pushed the standing car 60 m.
+        let standing = Traffic {
+            s: 308.0,
+            lateral: 3.5,
+            speed: 0.0,
+        };
+        let mut pilot = Autopilot::new(
+            stadium(2000.0, 100.0, 32),
+            limits(),
+            AutopilotTuning::default(),
+        );
+        // The driver sits 2.5 m left of the line, its lane already moved to the line.
+        let car = CarView {
+            position: DVec3::new(300.0, 2.5, 0.0),
+            ..eastbound(300.0, 2.0)
+        };
+        pilot.drive_in_traffic(&car, &[standing]);
+        pilot.lane = 0.0;
+        pilot.lane_target = 0.0;
+        let input = pilot.drive_in_traffic(&car, &[standing]);
+        assert!(input.throttle < 0.5 && input.brake > 0.0, "{input:?}");
+        // Once its body is clear of the standing car, it goes.
+        let clear = CarView {
+            position: DVec3::new(300.0, 1.0, 0.0),
+            ..car
+        };
+        assert_eq!(pilot.drive_in_traffic(&clear, &[standing]).throttle, 1.0);
     }
 }

@@ -5,20 +5,50 @@
 //! server applied exactly what the client predicted with, the replay lands where the
 //! prediction was; if an input arrived too late and the server held the previous one, the
 //! replay corrects the car, and [`Prediction::reconcile`] says by how much.
+//!
+//! Snapshots carry the car quantized ([`CarSnapshot`]), not its whole state. The client
+//! also remembers its own predicted state after each tick; [`Prediction::reconcile_snapshot`]
+//! quantizes the prediction for the snapshot's tick the same way and compares integers. Within
+//! [`TOLERANCE`] quanta the prediction stands untouched (with on-time inputs it is equal);
+//! beyond, the server's pose, velocities, engine speed and gear go into the predicted state
+//! of that tick (wheel spin, suspension and tyres stay as predicted) and the inputs since are
+//! replayed.
 
 use crate::ids::EntityId;
 use crate::input::DriverInput;
+use crate::snapshot::CarSnapshot;
 use crate::tick::Tick;
+use crate::vehicle::Vehicle;
 use crate::world::{CarState, World};
+use glam::{IVec3, Quat, Vec3};
 use std::collections::VecDeque;
 
 /// Inputs remembered for replay: two seconds at 120 Hz.
 pub const HISTORY: usize = 240;
 
-/// The local car's unacknowledged inputs.
+/// How far, in quanta of any field (4 mm of position, 6 cm/s of velocity, ...), the
+/// quantized prediction may be from a snapshot and stand. Once corrected from a quantized
+/// snapshot, the client is off the server by up to half a quantum, which can round to one
+/// quantum next time: with 0 such a car is corrected on most snapshots (by quantization
+/// noise, 3 mm each in the netcode harness); with 1, a twelfth as often; raising it further
+/// lets real errors grow before they are corrected.
+pub const TOLERANCE: u32 = 1;
+
+/// The local car's unacknowledged inputs and its predicted states.
 #[derive(Clone, Debug, Default)]
 pub struct Prediction {
     inputs: VecDeque<(Tick, DriverInput)>,
+    /// The car's state after each predicted tick (keyed by the world's tick after it).
+    states: VecDeque<(Tick, CarState)>,
+}
+
+/// What [`Prediction::reconcile_snapshot`] did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Correction {
+    /// The prediction matched the snapshot within [`TOLERANCE`].
+    None,
+    /// The car was put into the snapshot's state and replayed; it moved this far, m.
+    Moved(f64),
 }
 
 impl Prediction {
@@ -28,6 +58,66 @@ impl Prediction {
             self.inputs.pop_front();
         }
         self.inputs.push_back((tick, input));
+    }
+
+    /// Remembers car `id`'s state as `world` has it now (call after each step).
+    pub fn record_state(&mut self, world: &World, id: EntityId) {
+        let Some(state) = world.car_state(id) else {
+            return;
+        };
+        while self.states.back().is_some_and(|(t, _)| *t >= world.tick()) {
+            self.states.pop_back();
+        }
+        if self.states.len() == HISTORY {
+            self.states.pop_front();
+        }
+        self.states.push_back((world.tick(), state));
+    }
+
+    /// The state remembered for after tick `tick`.
+    pub fn predicted(&self, tick: Tick) -> Option<&CarState> {
+        self.states
+            .iter()
+            .rev()
+            .find(|(t, _)| *t == tick)
+            .map(|(_, s)| s)
+    }
+
+    /// The server says: after its tick `server_tick` car `id` was `snapshot` (quantized
+    /// against cell `reference`). Leaves the prediction alone when it quantizes to within
+    /// [`TOLERANCE`] of that, else corrects and replays as [`Prediction::reconcile`] does.
+    pub fn reconcile_snapshot(
+        &mut self,
+        world: &mut World,
+        id: EntityId,
+        reference: IVec3,
+        server_tick: Tick,
+        snapshot: &CarSnapshot,
+    ) -> Correction {
+        while self.states.front().is_some_and(|(t, _)| *t < server_tick) {
+            self.states.pop_front();
+        }
+        let predicted = match self.predicted(server_tick) {
+            Some(p) if CarSnapshot::of(reference, p).distance(snapshot) <= TOLERANCE => {
+                while self.inputs.front().is_some_and(|&(t, _)| t < server_tick) {
+                    self.inputs.pop_front();
+                }
+                return Correction::None;
+            }
+            Some(p) => p.clone(),
+            // Nothing predicted for that tick (a snapshot from before the first input, or
+            // older than the history): start from the car as it is.
+            None => match world.car_state(id) {
+                Some(s) => s,
+                None => return Correction::None,
+            },
+        };
+        let mut state = predicted.clone();
+        snapshot.apply_to(&mut state);
+        if let Some(vehicle) = world.vehicle(id) {
+            carry_wheel_spin(vehicle, &predicted, &mut state);
+        }
+        Correction::Moved(self.reconcile(world, id, server_tick, &state))
     }
 
     /// Inputs still held for replay.
@@ -56,15 +146,45 @@ impl Prediction {
         }
         world.set_car_state(id, state);
         world.set_tick(server_tick);
-        for &(t, input) in self.inputs.iter().take_while(|&&(t, _)| t < now) {
+        // The server's state and the replayed ones replace what was predicted.
+        self.record_state(world, id);
+        let replay: Vec<(Tick, DriverInput)> = self
+            .inputs
+            .iter()
+            .take_while(|&&(t, _)| t < now)
+            .copied()
+            .collect();
+        for (t, input) in replay {
             debug_assert_eq!(t, world.tick());
             world.set_input(id, input);
             world.step();
+            self.record_state(world, id);
         }
         world.set_tick(now);
         world
             .world_position(id)
             .map_or(0.0, |p| p.distance(predicted))
+    }
+}
+
+/// Moves each wheel's spin with the ground speed the correction gave its hub, keeping its
+/// slip speed (ω·r − v): a rolling wheel stays rolling, a spinning one spinning. Without
+/// this a car corrected to a stop would keep its predicted wheel spin and roll off again.
+fn carry_wheel_spin(vehicle: &Vehicle, predicted: &CarState, corrected: &mut CarState) {
+    for (w, s) in vehicle
+        .wheels
+        .iter()
+        .zip(corrected.vehicle.wheels.iter_mut())
+    {
+        let susp = &w.suspension;
+        let lever = susp.mount - vehicle.centre_of_mass;
+        let heading = Quat::from_axis_angle(susp.steer_axis, s.steer) * Vec3::Y;
+        let speed = |linvel: Vec3, angvel: Vec3, rotation: Quat| {
+            (linvel + angvel.cross(rotation * lever)).dot(rotation * heading)
+        };
+        let before = speed(predicted.linvel, predicted.angvel, predicted.rotation);
+        let after = speed(corrected.linvel, corrected.angvel, corrected.rotation);
+        s.omega += (after - before) / w.tyre.radius.max(0.05);
     }
 }
 
@@ -78,7 +198,7 @@ mod tests {
     use std::collections::BTreeMap;
 
     /// A driver's inputs: nothing while the first inputs are in flight (as on a grid before
-    /// the start), then throttle, a weave, a brake.
+    /// the start), then first gear, throttle, a weave, a brake.
     fn input(t: Tick) -> DriverInput {
         if t < 30 {
             return DriverInput::default();
@@ -87,14 +207,17 @@ mod tests {
             steering: 0.3 * libm::sinf(t as f32 / 60.0),
             throttle: if t < 700 { 0.8 } else { 0.0 },
             brake: if t >= 900 { 0.6 } else { 0.0 },
+            shift: i8::from(t == 30),
             ..Default::default()
         }
     }
 
     /// A server and a client, inputs crossing with `delay(t)` ticks of latency each way;
     /// the server holds the last input when one is late (as the room's jitter buffer does).
-    /// Returns the corrections the client made, m.
-    fn harness(lead: Tick, delay: impl Fn(Tick) -> Tick) -> Vec<f64> {
+    /// Returns the corrections the client made, m. With `quantized` the server sends
+    /// snapshots ([`CarSnapshot`]) rather than its whole state, and a reconciliation that
+    /// leaves the prediction alone counts as `None`.
+    fn harness(lead: Tick, delay: impl Fn(Tick) -> Tick, quantized: bool) -> Vec<Option<f64>> {
         let hatch = load_assembly(&builtin_source(), "Hatch.xml")
             .unwrap()
             .assembly;
@@ -118,12 +241,14 @@ mod tests {
         for t in 0..1200 {
             // The client: predicts tick t + lead at once and sends it.
             let stamped = t + lead;
-            // The client runs `lead` ticks ahead of the server; it starts there.
-            while client.tick() < stamped {
+            // The client runs `lead` ticks ahead of the server: while the server steps tick
+            // t, the client steps tick t + lead (and those before it, at the start).
+            while client.tick() <= stamped {
                 let i = input(client.tick());
                 prediction.record(client.tick(), i);
                 client.set_input(cid, i);
                 client.step();
+                prediction.record_state(&client, cid);
                 to_server
                     .entry(t + delay(t))
                     .or_default()
@@ -135,6 +260,8 @@ mod tests {
                     jitter.insert(tick, i);
                 }
             }
+            // A held input repeats its controls but not its gear request (as in the room).
+            held.shift = 0;
             if let Some(i) = jitter.remove(&server.tick()) {
                 held = i;
             }
@@ -148,42 +275,68 @@ mod tests {
                     .push((server.tick(), state));
             }
             for (tick, state) in to_client.remove(&t).unwrap_or_default() {
-                corrections.push(prediction.reconcile(&mut client, cid, tick, &state));
+                corrections.push(if quantized {
+                    let origin = client.origin();
+                    let snapshot = CarSnapshot::of(origin, &state);
+                    match prediction.reconcile_snapshot(&mut client, cid, origin, tick, &snapshot) {
+                        Correction::None => None,
+                        Correction::Moved(d) => Some(d),
+                    }
+                } else {
+                    Some(prediction.reconcile(&mut client, cid, tick, &state))
+                });
             }
         }
         corrections
+    }
+
+    fn worst(corrections: &[Option<f64>]) -> f64 {
+        corrections.iter().flatten().cloned().fold(0.0, f64::max)
     }
 
     #[test]
     fn with_inputs_on_time_the_prediction_needs_no_correction() {
         // 50 ms each way (6 ticks), inputs stamped 8 ticks ahead: all arrive in time and the
         // replays land exactly where the predictions were.
-        let corrections = harness(8, |_| 6);
+        let corrections = harness(8, |_| 6, false);
         assert!(corrections.len() > 500);
+        assert_eq!(worst(&corrections), 0.0);
+        // From quantized snapshots the prediction quantizes to the same integers: never
+        // touched at all.
+        let quantized = harness(8, |_| 6, true);
+        assert!(quantized.len() > 500);
         assert!(
-            corrections.iter().all(|&c| c == 0.0),
+            quantized.iter().all(Option::is_none),
             "{:?}",
-            corrections.iter().cloned().fold(0.0, f64::max)
+            worst(&quantized)
         );
     }
 
     #[test]
     fn late_inputs_are_corrected_and_the_correction_is_measured() {
-        // 100 ms RTT ± 20 ms: 4 to 8 ticks each way, inputs stamped only 4 ahead, so some
-        // arrive late and the server holds the previous one; the client corrects.
-        let delay = |t: Tick| 4 + (t * 7919 % 5);
-        let corrections = harness(4, delay);
-        let worst = corrections.iter().cloned().fold(0.0, f64::max);
-        let mean = corrections.iter().sum::<f64>() / corrections.len() as f64;
-        println!(
-            "corrections: mean {mean:.3e} m, worst {worst:.3e} m over {}",
-            corrections.len()
-        );
-        assert!(worst > 0.0, "some inputs were late");
-        // A held input for a tick or two moves a car by millimetres, not metres.
-        assert!(worst < 0.05, "{worst} m");
+        // 100 ms RTT ± 20 ms: 5 to 7 ticks (42 to 58 ms) each way, inputs stamped only 6
+        // ahead, so a third of them arrive a tick late and the server holds the previous
+        // one; the client corrects.
+        let delay = |t: Tick| 5 + (t * 7919 % 3);
+        for quantized in [false, true] {
+            let corrections = harness(6, delay, quantized);
+            let moved: Vec<f64> = corrections.iter().flatten().cloned().collect();
+            let worst = worst(&corrections);
+            let mean = moved.iter().sum::<f64>() / corrections.len() as f64;
+            println!(
+                "quantized {quantized}: {} of {} snapshots corrected, mean {mean:.3e} m, worst {worst:.3e} m",
+                moved.iter().filter(|&&d| d > 0.0).count(),
+                corrections.len()
+            );
+            assert!(worst > 0.0, "some inputs were late");
+            // A held input for a tick or two moves a car by millimetres, not metres; from
+            // quantized snapshots the correction is within a few quanta (2 mm each).
+            assert!(worst < 0.05, "{worst} m");
+        }
         // With enough lead for the worst delay, none.
-        let safe = harness(10, delay);
-        assert!(safe.iter().all(|&c| c == 0.0));
+        let safe = harness(7, delay, false);
+        assert_eq!(worst(&safe), 0.0);
+        let safe = harness(7, delay, true);
+        assert!(safe.iter().all(Option::is_none));
     }
 }

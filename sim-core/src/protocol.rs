@@ -16,7 +16,7 @@ use crate::tick::Tick;
 use serde::{Deserialize, Serialize};
 
 /// Bumped on every incompatible change to either enum.
-pub const PROTOCOL_VERSION: u16 = 1;
+pub const PROTOCOL_VERSION: u16 = 2;
 /// Largest frame a client may send, bytes: a hello or a full input batch fits many times.
 pub const MAX_CLIENT_FRAME: usize = 1024;
 /// Largest frame the server sends, bytes (a 64-car snapshot or a long room list).
@@ -204,22 +204,25 @@ pub enum ServerMessage {
         you: Option<u32>,
     },
     /// The race starts at tick `go`; `now` is the server's tick as this was sent. `grid`
-    /// lists the car ids in grid order: the order of the poses in every snapshot.
+    /// lists the car ids in grid order: the order of the cars in every snapshot.
     Countdown {
         now: Tick,
         go: Tick,
         grid: Vec<u32>,
     },
-    /// The world after tick `tick`: every car's pose in grid order, packed by
-    /// [`crate::snapshot::write_pose`] against cell `reference`, and the newest tick of this
-    /// client's inputs the server has applied (for reconciliation; `None` for spectators and
-    /// before the first).
+    /// The world after tick `tick`: every car's state ([`crate::snapshot::CarSnapshot`]) in
+    /// grid order, packed by [`crate::snapshot::SnapshotCars::encode`] against cell
+    /// `reference`, delta-coded against this client's snapshot `baseline` (one it
+    /// acknowledged) or absolute when `None`; and the newest tick of this client's inputs
+    /// the server has applied (for reconciliation; `None` for spectators and before the
+    /// first). Acknowledge each decoded one with [`ClientMessage::Ack`].
     Snapshot {
         seq: u32,
         tick: Tick,
+        baseline: Option<u32>,
         reference: [i32; 3],
         last_input: Option<Tick>,
-        poses: Vec<u8>,
+        cars: Vec<u8>,
     },
     Lap {
         id: u32,
@@ -237,7 +240,7 @@ pub enum ServerMessage {
         on: bool,
     },
     /// Car `id` has left the race (its driver did not come back in time): drop it from the
-    /// grid, and so from the poses of every later snapshot.
+    /// grid, and so from every later snapshot.
     CarRemoved {
         id: u32,
     },
@@ -730,9 +733,10 @@ mod tests {
             ServerMessage::Snapshot {
                 seq: 7,
                 tick: 400,
+                baseline: Some(5),
                 reference: [0, -1, 0],
                 last_input: Some(398),
-                poses: vec![1, 2, 3],
+                cars: vec![1, 2, 3],
             },
             ServerMessage::Results(vec![ResultEntry {
                 id: 0,

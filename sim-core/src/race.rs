@@ -24,7 +24,7 @@
 //! - **Wrong way.** On once the car has moved against the line faster than
 //!   `wrong_way_speed` for `wrong_way_time`; off as soon as it moves forward along the line
 //!   at any speed. The delay is the hysteresis: a car spinning round does not flash it.
-//! - **Resets.** A car that is stuck, upside down, fallen below the line or lost far from
+//! - **Resets.** A car that is stuck (standing while its driver gives it throttle), upside down, fallen below the line or lost far from
 //!   it is put back on the line `reset_back` behind its projection (but not behind the start
 //!   of the sector it is in, so it does not have to earn that sector again), facing along
 //!   the line. Resets only ever move a car back, so a reset cannot earn progress, let alone
@@ -122,6 +122,11 @@ pub struct CarObservation {
     pub velocity: DVec3,
     /// The body's up axis in world space (unit).
     pub up: DVec3,
+    /// The driver is trying to move: an autopilot racing, or a person giving over 5 %
+    /// throttle. Only such a car can be stuck: a person standing idle or a car pulled over
+    /// for its absent driver is parked, and resetting it onto the racing line would put it
+    /// in everyone's way.
+    pub trying: bool,
 }
 
 /// Where the race stands.
@@ -480,7 +485,7 @@ impl Race {
 
         let stuck = held(
             &mut car.slow_since,
-            obs.velocity.length() < rules.stuck_speed,
+            obs.velocity.length() < rules.stuck_speed && obs.trying,
             tick,
         )
         .is_some_and(|t| t >= rules.stuck_time);
@@ -605,6 +610,8 @@ mod tests {
         /// Added to its place on the line, m.
         offset: DVec3,
         up: DVec3,
+        /// Its driver gives throttle.
+        trying: bool,
     }
 
     fn car(id: u32, s: f64, speed: f64) -> Scripted {
@@ -615,6 +622,7 @@ mod tests {
             stop_at: None,
             offset: DVec3::ZERO,
             up: DVec3::Z,
+            trying: true,
         }
     }
 
@@ -626,6 +634,7 @@ mod tests {
                 position: p + self.offset,
                 velocity: d * self.speed,
                 up: self.up,
+                trying: self.trying,
             }
         }
 
@@ -974,6 +983,16 @@ mod tests {
         assert_eq!(resets[0].3, -FRAC_PI_2);
         assert_eq!(resets[1].0, GO + 961 + 600 + 1 + 600);
         assert!(near(resets[1].2, DVec3::new(140.0, 0.0, 0.0)));
+    }
+
+    #[test]
+    fn a_car_standing_idle_is_parked_not_stuck() {
+        // Its driver gives no throttle (a player yet to start, a car pulled over): it stands
+        // where it is for a minute, and is never put on the racing line.
+        let mut run = Run::new(RaceRules::default(), vec![car(1, -10.1, 0.0)]);
+        run.cars[0].trying = false;
+        run.until(GO + 60 * TICK_HZ as u64, |_, _| {});
+        assert_eq!(run.resets(), []);
     }
 
     #[test]

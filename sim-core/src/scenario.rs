@@ -804,7 +804,7 @@ impl HeadlessRace {
         let observations: Vec<CarObservation> = self
             .entrants
             .iter()
-            .map(|e| observe(&self.world, e.id).expect("spawned"))
+            .map(|e| observe(&self.world, e.id, true).expect("spawned"))
             .collect();
         for event in self.race.update(self.world.tick(), &observations) {
             if let RaceEvent::Reset {
@@ -864,14 +864,16 @@ impl HeadlessRace {
     }
 }
 
-/// What the race rules need of car `id` after the world's last step.
-pub fn observe(world: &World, id: EntityId) -> Option<CarObservation> {
+/// What the race rules need of car `id` after the world's last step; `autopilot` when an
+/// autopilot races it (always trying to move).
+pub fn observe(world: &World, id: EntityId, autopilot: bool) -> Option<CarObservation> {
     let frame = world.body_frame(id)?;
     Some(CarObservation {
         id,
         position: world.world_position(id)?,
         velocity: frame.linvel.as_dvec3(),
         up: (frame.rotation * Vec3::Z).as_dvec3(),
+        trying: autopilot || world.vehicle(id)?.input.throttle > 0.05,
     })
 }
 
