@@ -8,6 +8,7 @@
 
 pub mod bot;
 pub mod catalog;
+pub mod discovery;
 pub mod metrics;
 pub mod room;
 pub mod session;
@@ -61,6 +62,8 @@ pub struct AppState {
     pub sessions: Arc<std::sync::Mutex<std::collections::BTreeMap<u64, u32>>>,
     /// The server's clock starts here: ticks since start are what `Pong` reports.
     pub started: Instant,
+    /// LAN discovery, when it runs (`hempster serve` starts it unless `--no-mdns`).
+    pub discovery: Option<Arc<discovery::Discovery>>,
 }
 
 impl AppState {
@@ -73,6 +76,7 @@ impl AppState {
             store,
             sessions: Arc::default(),
             started: Instant::now(),
+            discovery: None,
         }
     }
 
@@ -93,6 +97,7 @@ pub fn app(state: AppState) -> Router {
         .route("/api/cars", get(cars))
         .route("/api/rooms", get(rooms))
         .route("/api/results", get(results))
+        .route("/api/servers", get(servers))
         .with_state(state)
 }
 
@@ -172,6 +177,16 @@ async fn results(State(state): State<AppState>) -> impl IntoResponse {
             .into_response(),
         Err(e) => (axum::http::StatusCode::INTERNAL_SERVER_ERROR, e.to_string()).into_response(),
     }
+}
+
+/// The other servers this one hears on the LAN (empty when discovery is off).
+async fn servers(State(state): State<AppState>) -> Json<serde_json::Value> {
+    let peers = state
+        .discovery
+        .as_ref()
+        .map(|d| d.peers())
+        .unwrap_or_default();
+    Json(serde_json::to_value(peers).expect("plain data"))
 }
 
 async fn rooms(State(state): State<AppState>) -> Json<serde_json::Value> {

@@ -80,6 +80,19 @@ struct ServeArgs {
     /// Most players in one room.
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u8).range(1..=64))]
     max_players: u8,
+    /// The name other servers and the browsers' server lists show (default: host:port).
+    #[arg(long)]
+    name: Option<String>,
+    /// Do not announce this server on the LAN nor listen for others (mDNS).
+    #[arg(long)]
+    no_mdns: bool,
+    /// Room clocks run this many times faster than real time (tests and demos race a lap in
+    /// seconds).
+    #[arg(long, default_value_t = 1.0, hide = true)]
+    time_scale: f64,
+    /// UDP port for mDNS: 5353 on a real network; others keep a test network apart.
+    #[arg(long, default_value_t = hempster::discovery::MDNS_PORT)]
+    mdns_port: u16,
 }
 
 #[derive(clap::Args)]
@@ -172,7 +185,7 @@ fn serve(args: ServeArgs) -> Result<()> {
     let limits = hempster::Limits {
         max_rooms: args.max_rooms,
         max_players: args.max_players,
-        ..hempster::Limits::default()
+        time_scale: args.time_scale.clamp(0.01, 100.0),
     };
     let store = hempster::store::Store::open(&args.data_dir).with_context(|| {
         format!(
@@ -180,7 +193,7 @@ fn serve(args: ServeArgs) -> Result<()> {
             args.data_dir.display()
         )
     })?;
-    let state = hempster::AppState::new(catalog, limits, store);
+    let mut state = hempster::AppState::new(catalog, limits, store);
     let runtime = tokio::runtime::Runtime::new().context("starting the runtime")?;
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::bind((args.bind, args.port))
@@ -190,6 +203,22 @@ fn serve(args: ServeArgs) -> Result<()> {
         println!("Hempster is serving. Open one of:");
         for url in urls(args.bind, port) {
             println!("  {url}");
+        }
+        // A server bound to loopback only is not on the LAN: nothing to announce.
+        if !args.no_mdns && !args.bind.is_loopback() {
+            let name = args
+                .name
+                .clone()
+                .unwrap_or_else(|| format!("{}:{port}", hempster::discovery::host_label()));
+            match hempster::discovery::Discovery::start(&name, port, args.mdns_port) {
+                Ok(d) => {
+                    println!(
+                        "Announced on the LAN as \"{name}\" (mDNS); /api/servers lists the others."
+                    );
+                    state.discovery = Some(std::sync::Arc::new(d));
+                }
+                Err(e) => eprintln!("warning: no LAN discovery (mDNS): {e}"),
+            }
         }
         axum::serve(listener, hempster::app(state))
             .with_graceful_shutdown(async {
@@ -230,22 +259,26 @@ fn bots(args: BotArgs) -> Result<()> {
     Ok(())
 }
 
-/// The URLs a browser can open: loopback, and the machine's LAN address when it listens on
-/// all interfaces (found by asking the OS which local address would route outward; no
-/// packet is sent).
+/// The URLs a browser can open: loopback, and every address of the machine's up
+/// interfaces when it listens on all of them.
 fn urls(bind: std::net::IpAddr, port: u16) -> Vec<String> {
     let mut hosts = Vec::new();
     if bind.is_unspecified() {
         hosts.push(std::net::IpAddr::from([127, 0, 0, 1]));
-        let lan = std::net::UdpSocket::bind("0.0.0.0:0")
-            .and_then(|s| s.connect("192.0.2.1:9").map(|()| s))
-            .and_then(|s| s.local_addr());
-        if let Ok(addr) = lan
-            && !addr.ip().is_loopback()
-            && !addr.ip().is_unspecified()
-        {
-            hosts.push(addr.ip());
-        }
+        let mut lan: Vec<std::net::IpAddr> = if_addrs::get_if_addrs()
+            .unwrap_or_default()
+            .into_iter()
+            .map(|i| i.ip())
+            // IPv6 link-local addresses need a zone a browser URL cannot carry.
+            .filter(|ip| {
+                !ip.is_loopback()
+                    && (bind.is_ipv6() || ip.is_ipv4())
+                    && !matches!(ip, std::net::IpAddr::V6(v6) if v6.is_unicast_link_local())
+            })
+            .collect();
+        lan.sort();
+        lan.dedup();
+        hosts.extend(lan);
     } else {
         hosts.push(bind);
     }

@@ -1,160 +1,17 @@
 //! The server in-process on port 0, driven by real WebSocket clients (tokio-tungstenite) and
 //! plain HTTP requests: the handshake, the lobby flow, and the reactions to bad input.
 
-use futures_util::{SinkExt, StreamExt};
-use hempster::catalog::Catalog;
+mod common;
+
+use common::*;
+use futures_util::SinkExt;
 use hempster::{AppState, Limits, app};
 use sim_core::protocol::{
-    ClientMessage, InputFrame, LobbyPlayer, MAX_CLIENT_FRAME, PROTOCOL_VERSION, Refusal,
-    ServerMessage, decode_server, encode_client,
+    ClientMessage, InputFrame, MAX_CLIENT_FRAME, PROTOCOL_VERSION, Refusal, ServerMessage,
 };
 use sim_core::snapshot::{CLIENT_HISTORY, SnapshotCars, SnapshotHistory};
-use std::net::SocketAddr;
 use std::time::Duration;
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_tungstenite::tungstenite::Message;
-
-type Ws =
-    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
-
-/// The ring and the built-in cars (loading every shipped track would cost seconds a test).
-fn catalog() -> Catalog {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
-    let bytes = std::fs::read(path).unwrap();
-    let (ring, _) = sim_core::track::glb::read("ring", &bytes).unwrap();
-    let mut catalog = Catalog::default();
-    catalog.add_track("ring".into(), ring);
-    catalog.add_builtin_cars();
-    catalog
-}
-
-async fn start(limits: Limits) -> SocketAddr {
-    serve_on(
-        tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap(),
-        limits,
-    )
-}
-
-/// A server whose sockets have small kernel send buffers (accepted sockets inherit the
-/// listener's), so a client that stops reading backs up into the server within a few
-/// hundred messages rather than megabytes.
-fn start_with_small_buffers() -> SocketAddr {
-    let socket = tokio::net::TcpSocket::new_v4().unwrap();
-    socket.set_send_buffer_size(8192).unwrap();
-    socket.bind("127.0.0.1:0".parse().unwrap()).unwrap();
-    serve_on(socket.listen(64).unwrap(), Limits::default())
-}
-
-fn serve_on(listener: tokio::net::TcpListener, limits: Limits) -> SocketAddr {
-    let addr = listener.local_addr().unwrap();
-    let store = hempster::store::Store::in_memory().unwrap();
-    let state = AppState::new(catalog(), limits, store);
-    tokio::spawn(async move { axum::serve(listener, app(state)).await.unwrap() });
-    addr
-}
-
-async fn connect(addr: SocketAddr) -> Ws {
-    let (ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
-        .await
-        .expect("the server accepts the upgrade");
-    ws
-}
-
-async fn send(ws: &mut Ws, msg: &ClientMessage) {
-    ws.send(Message::Binary(encode_client(msg).into()))
-        .await
-        .unwrap();
-}
-
-/// The next protocol message (5 s at most).
-async fn recv(ws: &mut Ws) -> ServerMessage {
-    loop {
-        let frame = tokio::time::timeout(Duration::from_secs(5), ws.next())
-            .await
-            .expect("a message within 5 s")
-            .expect("the connection is open")
-            .expect("a frame");
-        match frame {
-            Message::Binary(bytes) => return decode_server(&bytes).expect("a server message"),
-            Message::Ping(_) | Message::Pong(_) => continue,
-            other => panic!("unexpected frame {other:?}"),
-        }
-    }
-}
-
-/// Waits for the server to close: the close reason (empty when it just dropped).
-async fn closed(ws: &mut Ws) -> String {
-    loop {
-        match tokio::time::timeout(Duration::from_secs(5), ws.next())
-            .await
-            .expect("closed within 5 s")
-        {
-            Some(Ok(Message::Close(frame))) => {
-                return frame.map(|f| f.reason.to_string()).unwrap_or_default();
-            }
-            Some(Ok(_)) => continue,
-            Some(Err(_)) | None => return String::new(),
-        }
-    }
-}
-
-fn hello(name: &str) -> ClientMessage {
-    ClientMessage::Hello {
-        version: PROTOCOL_VERSION,
-        name: name.into(),
-        session: None,
-    }
-}
-
-/// Connected and welcomed: (socket, client id).
-async fn welcomed(addr: SocketAddr, name: &str) -> (Ws, u32) {
-    let mut ws = connect(addr).await;
-    send(&mut ws, &hello(name)).await;
-    match recv(&mut ws).await {
-        ServerMessage::Welcome {
-            version,
-            client,
-            tick_hz,
-            snapshot_hz,
-            ..
-        } => {
-            assert_eq!((version, tick_hz, snapshot_hz), (PROTOCOL_VERSION, 120, 60));
-            (ws, client)
-        }
-        other => panic!("expected a welcome, got {other:?}"),
-    }
-}
-
-/// The next lobby message: (code, players, you).
-async fn lobby(ws: &mut Ws) -> (String, Vec<LobbyPlayer>, Option<u32>) {
-    match recv(ws).await {
-        ServerMessage::Lobby {
-            code, players, you, ..
-        } => (code, players, you),
-        other => panic!("expected a lobby, got {other:?}"),
-    }
-}
-
-/// A room on the ring for at most 4 players, `laps` long.
-fn create_laps(car: &str, laps: u8) -> ClientMessage {
-    ClientMessage::CreateRoom {
-        track: "ring".into(),
-        laps,
-        max_players: 4,
-        car: car.into(),
-    }
-}
-
-fn create(car: &str) -> ClientMessage {
-    create_laps(car, 3)
-}
-
-fn join(code: &str, car: &str) -> ClientMessage {
-    ClientMessage::JoinRoom {
-        code: code.into(),
-        car: car.into(),
-    }
-}
 
 #[tokio::test]
 async fn a_client_of_this_version_is_welcomed_with_distinct_ids() {
@@ -397,19 +254,6 @@ async fn the_http_api_lists_tracks_cars_and_health() {
 }
 
 /// A bare HTTP/1.1 GET: the response, headers and body.
-async fn http_get(addr: SocketAddr, path: &str) -> String {
-    let mut stream = tokio::net::TcpStream::connect(addr).await.unwrap();
-    stream
-        .write_all(
-            format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").as_bytes(),
-        )
-        .await
-        .unwrap();
-    let mut out = String::new();
-    stream.read_to_string(&mut out).await.unwrap();
-    out
-}
-
 #[tokio::test]
 async fn a_client_that_never_reads_is_dropped_and_the_room_goes_on() {
     let addr = start_with_small_buffers();
@@ -835,5 +679,55 @@ async fn the_host_fills_empty_slots_with_autopilot_drivers() {
     match recv(&mut ada).await {
         ServerMessage::Countdown { grid, .. } => assert_eq!(grid.len(), 3),
         other => panic!("{other:?}"),
+    }
+}
+
+#[tokio::test]
+async fn two_servers_on_the_lan_find_each_other_and_list_each_other() {
+    // mDNS on a port of this test's own, so it meets neither a real server nor another
+    // test run's.
+    let mdns_port = 45_000 + (std::process::id() % 10_000) as u16;
+    let mut addrs = Vec::new();
+    for name in ["Garage", "Pit lane"] {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        let mut state = AppState::new(
+            catalog(),
+            Limits::default(),
+            hempster::store::Store::in_memory().unwrap(),
+        );
+        let discovery = hempster::discovery::Discovery::start(name, addr.port(), mdns_port)
+            .expect("an mDNS daemon");
+        state.discovery = Some(std::sync::Arc::new(discovery));
+        tokio::spawn(async move { axum::serve(listener, app(state)).await.unwrap() });
+        addrs.push(addr);
+    }
+    // Each lists the other (and not itself), with its port and protocol version, within a
+    // few seconds of announcing.
+    let listed = |body: &str| -> Vec<serde_json::Value> {
+        let json = body.split("\r\n\r\n").nth(1).unwrap_or("[]");
+        serde_json::from_str(json).unwrap_or_default()
+    };
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(15);
+    loop {
+        let a = listed(&http_get(addrs[0], "/api/servers").await);
+        let b = listed(&http_get(addrs[1], "/api/servers").await);
+        let sees = |list: &[serde_json::Value], name: &str, port: u16| {
+            list.iter().any(|p| {
+                p["name"] == name
+                    && p["port"] == port
+                    && p["version"] == sim_core::protocol::PROTOCOL_VERSION
+            })
+        };
+        if sees(&a, "Pit lane", addrs[1].port()) && sees(&b, "Garage", addrs[0].port()) {
+            assert_eq!(a.len(), 1, "{a:?}");
+            assert_eq!(b.len(), 1, "{b:?}");
+            break;
+        }
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "not heard within 15 s: {a:?} {b:?}"
+        );
+        tokio::time::sleep(Duration::from_millis(200)).await;
     }
 }

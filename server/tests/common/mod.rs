@@ -1,0 +1,169 @@
+//! What the server's integration tests share: the in-process server on port 0 and a
+//! WebSocket client that speaks the protocol.
+#![allow(dead_code)] // each test file uses its own share of these
+
+use futures_util::{SinkExt, StreamExt};
+use hempster::catalog::Catalog;
+use hempster::{AppState, Limits, app};
+use sim_core::protocol::{
+    ClientMessage, LobbyPlayer, PROTOCOL_VERSION, ServerMessage, decode_server, encode_client,
+};
+use std::net::SocketAddr;
+use std::time::Duration;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio_tungstenite::tungstenite::Message;
+
+pub type Ws =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+/// The ring and the built-in cars (loading every shipped track would cost seconds a test).
+pub fn catalog() -> Catalog {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
+    let bytes = std::fs::read(path).unwrap();
+    let (ring, _) = sim_core::track::glb::read("ring", &bytes).unwrap();
+    let mut catalog = Catalog::default();
+    catalog.add_track("ring".into(), ring);
+    catalog.add_builtin_cars();
+    catalog
+}
+
+pub async fn start(limits: Limits) -> SocketAddr {
+    serve_on(
+        tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap(),
+        limits,
+    )
+}
+
+/// A server whose sockets have small kernel send buffers (accepted sockets inherit the
+/// listener's), so a client that stops reading backs up into the server within a few
+/// hundred messages rather than megabytes.
+pub fn start_with_small_buffers() -> SocketAddr {
+    let socket = tokio::net::TcpSocket::new_v4().unwrap();
+    socket.set_send_buffer_size(8192).unwrap();
+    socket.bind("127.0.0.1:0".parse().unwrap()).unwrap();
+    serve_on(socket.listen(64).unwrap(), Limits::default())
+}
+
+pub fn serve_on(listener: tokio::net::TcpListener, limits: Limits) -> SocketAddr {
+    let addr = listener.local_addr().unwrap();
+    let store = hempster::store::Store::in_memory().unwrap();
+    let state = AppState::new(catalog(), limits, store);
+    tokio::spawn(async move { axum::serve(listener, app(state)).await.unwrap() });
+    addr
+}
+
+pub async fn connect(addr: SocketAddr) -> Ws {
+    let (ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
+        .await
+        .expect("the server accepts the upgrade");
+    ws
+}
+
+pub async fn send(ws: &mut Ws, msg: &ClientMessage) {
+    ws.send(Message::Binary(encode_client(msg).into()))
+        .await
+        .unwrap();
+}
+
+/// The next protocol message (5 s at most).
+pub async fn recv(ws: &mut Ws) -> ServerMessage {
+    loop {
+        let frame = tokio::time::timeout(Duration::from_secs(5), ws.next())
+            .await
+            .expect("a message within 5 s")
+            .expect("the connection is open")
+            .expect("a frame");
+        match frame {
+            Message::Binary(bytes) => return decode_server(&bytes).expect("a server message"),
+            Message::Ping(_) | Message::Pong(_) => continue,
+            other => panic!("unexpected frame {other:?}"),
+        }
+    }
+}
+
+/// Waits for the server to close: the close reason (empty when it just dropped).
+pub async fn closed(ws: &mut Ws) -> String {
+    loop {
+        match tokio::time::timeout(Duration::from_secs(5), ws.next())
+            .await
+            .expect("closed within 5 s")
+        {
+            Some(Ok(Message::Close(frame))) => {
+                return frame.map(|f| f.reason.to_string()).unwrap_or_default();
+            }
+            Some(Ok(_)) => continue,
+            Some(Err(_)) | None => return String::new(),
+        }
+    }
+}
+
+pub fn hello(name: &str) -> ClientMessage {
+    ClientMessage::Hello {
+        version: PROTOCOL_VERSION,
+        name: name.into(),
+        session: None,
+    }
+}
+
+/// Connected and welcomed: (socket, client id).
+pub async fn welcomed(addr: SocketAddr, name: &str) -> (Ws, u32) {
+    let mut ws = connect(addr).await;
+    send(&mut ws, &hello(name)).await;
+    match recv(&mut ws).await {
+        ServerMessage::Welcome {
+            version,
+            client,
+            tick_hz,
+            snapshot_hz,
+            ..
+        } => {
+            assert_eq!((version, tick_hz, snapshot_hz), (PROTOCOL_VERSION, 120, 60));
+            (ws, client)
+        }
+        other => panic!("expected a welcome, got {other:?}"),
+    }
+}
+
+/// The next lobby message: (code, players, you).
+pub async fn lobby(ws: &mut Ws) -> (String, Vec<LobbyPlayer>, Option<u32>) {
+    match recv(ws).await {
+        ServerMessage::Lobby {
+            code, players, you, ..
+        } => (code, players, you),
+        other => panic!("expected a lobby, got {other:?}"),
+    }
+}
+
+/// A room on the ring for at most 4 players, `laps` long.
+pub fn create_laps(car: &str, laps: u8) -> ClientMessage {
+    ClientMessage::CreateRoom {
+        track: "ring".into(),
+        laps,
+        max_players: 4,
+        car: car.into(),
+    }
+}
+
+pub fn create(car: &str) -> ClientMessage {
+    create_laps(car, 3)
+}
+
+pub fn join(code: &str, car: &str) -> ClientMessage {
+    ClientMessage::JoinRoom {
+        code: code.into(),
+        car: car.into(),
+    }
+}
+
+pub async fn http_get(addr: SocketAddr, path: &str) -> String {
+    let mut stream = tokio::net::TcpStream::connect(addr).await.unwrap();
+    stream
+        .write_all(
+            format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").as_bytes(),
+        )
+        .await
+        .unwrap();
+    let mut out = String::new();
+    stream.read_to_string(&mut out).await.unwrap();
+    out
+}
