@@ -255,7 +255,15 @@ fn car_limits(car: &str) -> Result<CarLimits, String> {
 
 fn load_line(dir: &std::path::Path, track: &str) -> Result<DriveLine, String> {
     let path = dir.join(format!("{track}.glb"));
-    let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let bytes = match std::fs::read(&path) {
+        Ok(bytes) => bytes,
+        // A shipped track is in the binary too.
+        Err(e) => crate::catalog::BUILTIN_TRACKS
+            .iter()
+            .find(|(name, _)| *name == track)
+            .map(|(_, bytes)| bytes.to_vec())
+            .ok_or_else(|| format!("{}: {e}", path.display()))?,
+    };
     let (track, _) = sim_core::track::glb::read(track, &bytes)?;
     Ok(DriveLine::new(track.drive_line))
 }

@@ -1,4 +1,5 @@
-//! What the server offers: the tracks in its assets folder that pass `check`, and the
+//! What the server offers: the tracks in its assets folder that pass `check` (or the
+//! shipped tracks compiled into the binary, so one copied file is a whole server), and the
 //! built-in cars.
 
 use serde::Serialize;
@@ -31,7 +32,46 @@ pub struct Catalog {
     pub track_data: BTreeMap<String, Arc<Track>>,
 }
 
+/// The shipped tracks, compiled in: (name, glTF binary).
+pub const BUILTIN_TRACKS: &[(&str, &[u8])] = &[
+    (
+        "long_road",
+        include_bytes!("../../assets/tracks/long_road.glb"),
+    ),
+    (
+        "proving_ground",
+        include_bytes!("../../assets/tracks/proving_ground.glb"),
+    ),
+    ("ring", include_bytes!("../../assets/tracks/ring.glb")),
+];
+
 impl Catalog {
+    /// The shipped tracks and the built-in cars, from the binary alone.
+    pub fn builtin() -> Catalog {
+        let mut catalog = Catalog::default();
+        for (name, bytes) in BUILTIN_TRACKS {
+            catalog.offer(
+                name,
+                sim_core::track::glb::read(name, bytes).map(|(t, _)| t),
+                name,
+            );
+        }
+        catalog.add_builtin_cars();
+        catalog
+    }
+
+    /// Adds `loaded` as track `name` if it loaded and passes the track check; else says on
+    /// stderr why `source` is not offered.
+    fn offer(&mut self, name: &str, loaded: Result<Track, String>, source: &str) {
+        match loaded {
+            Ok(track) if sim_core::track::check::check(&track).is_empty() => {
+                self.add_track(name.to_string(), track);
+            }
+            Ok(_) => eprintln!("warning: {source} fails the track check; not offered"),
+            Err(e) => eprintln!("warning: {source}: {e}; not offered"),
+        }
+    }
+
     /// Every `*.glb` in `dir` that loads and passes the track check (others are skipped with
     /// a warning on stderr), and the built-in cars.
     pub fn load(dir: &Path) -> Catalog {
@@ -51,16 +91,7 @@ impl Catalog {
             let loaded = std::fs::read(path)
                 .map_err(|e| e.to_string())
                 .and_then(|bytes| sim_core::track::glb::read(&name, &bytes).map(|(t, _)| t));
-            match loaded {
-                Ok(track) if sim_core::track::check::check(&track).is_empty() => {
-                    catalog.add_track(name, track);
-                }
-                Ok(_) => eprintln!(
-                    "warning: {} fails the track check; not offered",
-                    path.display()
-                ),
-                Err(e) => eprintln!("warning: {}: {e}; not offered", path.display()),
-            }
+            catalog.offer(&name, loaded, &path.display().to_string());
         }
         catalog.add_builtin_cars();
         catalog
@@ -95,5 +126,24 @@ impl Catalog {
 
     pub fn has_car(&self, name: &str) -> bool {
         self.cars.iter().any(|c| c.name == name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_binary_alone_offers_the_shipped_tracks_as_the_folder_does() {
+        let builtin = Catalog::builtin();
+        let folder = Catalog::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../assets/tracks"
+        )));
+        let names = |c: &Catalog| c.tracks.iter().map(|t| t.name.clone()).collect::<Vec<_>>();
+        assert_eq!(names(&builtin), ["long_road", "proving_ground", "ring"]);
+        assert_eq!(names(&builtin), names(&folder));
+        assert_eq!(builtin.track("ring").unwrap().grid_slots, 64);
+        assert_eq!(builtin.cars.len(), 2);
     }
 }

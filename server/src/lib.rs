@@ -14,6 +14,7 @@ pub mod room;
 pub mod session;
 pub mod socket;
 pub mod store;
+pub mod web;
 
 use axum::Router;
 use axum::extract::{State, WebSocketUpgrade};
@@ -64,6 +65,8 @@ pub struct AppState {
     pub started: Instant,
     /// LAN discovery, when it runs (`hempster serve` starts it unless `--no-mdns`).
     pub discovery: Option<Arc<discovery::Discovery>>,
+    /// The web client's files (`/pkg/`).
+    pub web: web::WebFiles,
 }
 
 impl AppState {
@@ -77,6 +80,7 @@ impl AppState {
             sessions: Arc::default(),
             started: Instant::now(),
             discovery: None,
+            web: web::WebFiles::new(None),
         }
     }
 
@@ -98,6 +102,7 @@ pub fn app(state: AppState) -> Router {
         .route("/api/rooms", get(rooms))
         .route("/api/results", get(results))
         .route("/api/servers", get(servers))
+        .route("/pkg/{*path}", get(web::serve))
         .with_state(state)
 }
 

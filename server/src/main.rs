@@ -68,9 +68,10 @@ struct ServeArgs {
     /// Port to listen on (0: any free port).
     #[arg(long, default_value_t = 8080)]
     port: u16,
-    /// Folder of the tracks (.glb) the server offers.
-    #[arg(long, default_value = "assets/tracks")]
-    tracks: PathBuf,
+    /// Folder of the tracks (.glb) the server offers (default: assets/tracks when there,
+    /// else the shipped tracks compiled into the binary).
+    #[arg(long)]
+    tracks: Option<PathBuf>,
     /// Folder of the results database (`hempster.sqlite`), created if missing.
     #[arg(long, default_value = "hempster-data")]
     data_dir: PathBuf,
@@ -83,6 +84,10 @@ struct ServeArgs {
     /// The name other servers and the browsers' server lists show (default: host:port).
     #[arg(long)]
     name: Option<String>,
+    /// Folder of the web client's build, for files the binary does not embed (release
+    /// binaries from `cargo xtask dist` embed it).
+    #[arg(long, default_value = "target/wasm-web")]
+    web: PathBuf,
     /// Do not announce this server on the LAN nor listen for others (mDNS).
     #[arg(long)]
     no_mdns: bool,
@@ -178,9 +183,19 @@ fn main() -> ExitCode {
 }
 
 fn serve(args: ServeArgs) -> Result<()> {
-    let catalog = hempster::catalog::Catalog::load(&args.tracks);
+    let folder = args
+        .tracks
+        .clone()
+        .or_else(|| Some(PathBuf::from("assets/tracks")).filter(|d| d.is_dir()));
+    let catalog = match &folder {
+        Some(dir) => hempster::catalog::Catalog::load(dir),
+        None => hempster::catalog::Catalog::builtin(),
+    };
     if catalog.tracks.is_empty() {
-        bail!("no raceable track in {}", args.tracks.display());
+        bail!(
+            "no raceable track in {}",
+            folder.map_or("the binary".into(), |d| d.display().to_string())
+        );
     }
     let limits = hempster::Limits {
         max_rooms: args.max_rooms,
@@ -194,6 +209,7 @@ fn serve(args: ServeArgs) -> Result<()> {
         )
     })?;
     let mut state = hempster::AppState::new(catalog, limits, store);
+    state.web = hempster::web::WebFiles::new(Some(args.web.clone()));
     let runtime = tokio::runtime::Runtime::new().context("starting the runtime")?;
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::bind((args.bind, args.port))
@@ -204,6 +220,7 @@ fn serve(args: ServeArgs) -> Result<()> {
         for url in urls(args.bind, port) {
             println!("  {url}");
         }
+        println!("{}.", state.web.describe());
         // A server bound to loopback only is not on the LAN: nothing to announce.
         if !args.no_mdns && !args.bind.is_loopback() {
             let name = args

@@ -62,7 +62,7 @@ const SNAPSHOT_BOUNDS: &[f64] = &[64.0, 128.0, 256.0, 512.0, 1024.0, 4096.0, 163
 pub struct Metrics {
     /// One room tick: physics, race rules, and the snapshot when one is due.
     pub tick_seconds: Histogram,
-    /// Snapshot payloads (the packed poses and header), bytes.
+    /// Snapshot frames as sent (header and the packed cars), bytes.
     pub snapshot_bytes: Histogram,
     pub connections: AtomicU64,
     pub clients: AtomicU64,
@@ -71,6 +71,9 @@ pub struct Metrics {
     pub bytes_in: AtomicU64,
     pub bytes_out: AtomicU64,
     pub protocol_errors: AtomicU64,
+    /// Every tick's duration, s, when recording (load benchmarks want exact percentiles, not
+    /// buckets); `None` in a normal server.
+    pub tick_log: Option<std::sync::Mutex<Vec<f32>>>,
 }
 
 impl Default for Metrics {
@@ -85,11 +88,28 @@ impl Default for Metrics {
             bytes_in: AtomicU64::new(0),
             bytes_out: AtomicU64::new(0),
             protocol_errors: AtomicU64::new(0),
+            tick_log: None,
         }
     }
 }
 
 impl Metrics {
+    /// Metrics that also keep every tick's duration ([`Metrics::tick_log`]).
+    pub fn recording() -> Self {
+        Metrics {
+            tick_log: Some(std::sync::Mutex::new(Vec::new())),
+            ..Metrics::default()
+        }
+    }
+
+    /// One room tick took `seconds`.
+    pub fn tick(&self, seconds: f64) {
+        self.tick_seconds.observe(seconds);
+        if let Some(log) = &self.tick_log {
+            log.lock().expect("the tick log").push(seconds as f32);
+        }
+    }
+
     pub fn add(counter: &AtomicU64, n: u64) {
         counter.fetch_add(n, Ordering::Relaxed);
     }

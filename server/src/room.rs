@@ -419,7 +419,7 @@ impl Room {
             }
         }
         for d in durations {
-            self.config.metrics.tick_seconds.observe(d);
+            self.config.metrics.tick(d);
         }
         over
     }

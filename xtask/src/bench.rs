@@ -1,7 +1,8 @@
 //! `cargo xtask bench`: the criterion tick benchmark, the cost of a tick natively and in
 //! WASM side by side (the design's target: WASM within 2x native, with the same digest), and
 //! the cost of a race tick on the ring (autopilots, race rules and collisions included), and
-//! the server's room tick with its snapshots.
+//! the server's room tick with its snapshots, and the server under load through real
+//! sockets (one room of 16 clients, many rooms at once).
 
 use crate::{Workspace, capture, cargo_step, step, wasm};
 use anyhow::{Context, Result, bail};
@@ -33,8 +34,22 @@ struct RoomTiming {
     cars: u32,
     p50_us: f64,
     p99_us: f64,
-    snapshot_bytes: u32,
+    snapshot_bytes: f64,
+    bytes_per_car: f64,
     kbit_per_s_per_client: f64,
+}
+
+/// What `socket_load` prints per test.
+#[derive(Deserialize)]
+struct SocketLoad {
+    test: String,
+    rooms: u32,
+    cars_per_room: u32,
+    p50_us: f64,
+    p99_us: f64,
+    kbit_per_s_down_per_client: f64,
+    snapshot_bytes: f64,
+    deltas: f64,
 }
 
 /// What `tick_timing` and `bench.mjs` print per fleet size.
@@ -162,19 +177,64 @@ pub fn run(ws: &Workspace) -> Result<()> {
         Ok(())
     })?;
     println!(
-        "\nserver room tick: physics, rules and a snapshot encoded for every client every other \
-         tick (targets: 64 cars p99 <= 2000 us; 16 cars <= 64 kbit/s down per client)"
+        "\nserver room tick: physics, rules and a snapshot delta-coded and framed for every \
+         client every other tick (targets: 64 cars p99 <= 2000 us; 16 cars <= 64 kbit/s down \
+         per client, 6 bytes a car)"
     );
     println!(
-        "{:>5} {:>9} {:>9} {:>15} {:>22}",
-        "cars", "p50 µs", "p99 µs", "snapshot bytes", "kbit/s down per client"
+        "{:>5} {:>9} {:>9} {:>15} {:>13} {:>22}",
+        "cars", "p50 µs", "p99 µs", "snapshot bytes", "bytes a car", "kbit/s down per client"
     );
     for line in printed.lines().filter(|l| !l.trim().is_empty()) {
         let t: RoomTiming =
             serde_json::from_str(line).with_context(|| format!("room_timing printed {line:?}"))?;
         println!(
-            "{:>5} {:>9.1} {:>9.1} {:>15} {:>22.1}",
-            t.cars, t.p50_us, t.p99_us, t.snapshot_bytes, t.kbit_per_s_per_client
+            "{:>5} {:>9.1} {:>9.1} {:>15.1} {:>13.2} {:>22.1}",
+            t.cars, t.p50_us, t.p99_us, t.snapshot_bytes, t.bytes_per_car, t.kbit_per_s_per_client
+        );
+    }
+
+    let load = [
+        "run",
+        "--release",
+        "-p",
+        "hempster",
+        "--example",
+        "socket_load",
+    ];
+    let mut printed = String::new();
+    step(&format!("cargo {}", load.join(" ")), || {
+        printed = capture(&mut ws.cargo(load))?;
+        Ok(())
+    })?;
+    println!(
+        "\nthrough real sockets on loopback (clients decode and acknowledge every snapshot; one \
+         room: 15 bot clients driving; many rooms: a host client each, server autopilots)"
+    );
+    println!(
+        "{:>18} {:>6} {:>5} {:>9} {:>9} {:>15} {:>8} {:>22}",
+        "test",
+        "rooms",
+        "cars",
+        "p50 µs",
+        "p99 µs",
+        "snapshot bytes",
+        "deltas",
+        "kbit/s down per client"
+    );
+    for line in printed.lines().filter(|l| !l.trim().is_empty()) {
+        let t: SocketLoad =
+            serde_json::from_str(line).with_context(|| format!("socket_load printed {line:?}"))?;
+        println!(
+            "{:>18} {:>6} {:>5} {:>9.1} {:>9.1} {:>15.1} {:>7.1}% {:>22.1}",
+            t.test,
+            t.rooms,
+            t.cars_per_room,
+            t.p50_us,
+            t.p99_us,
+            t.snapshot_bytes,
+            t.deltas * 100.0,
+            t.kbit_per_s_down_per_client
         );
     }
     Ok(())
