@@ -274,8 +274,8 @@ struct Running {
     started: Instant,
     /// Car id to (driver's name, blueprint) as the grid formed: drivers may leave.
     grid: BTreeMap<u32, (String, String)>,
-    /// When the last snapshot went out.
-    last_snapshot: Option<Instant>,
+    /// When the next snapshot is due.
+    next_snapshot: Instant,
     /// What the last snapshots carried, by sequence number: the baselines of the deltas.
     history: SnapshotHistory,
 }
@@ -381,12 +381,15 @@ impl Room {
                 m.outbox.send(message.clone());
             }
         }
-        let due = running
-            .last_snapshot
-            .is_none_or(|t| t.elapsed() >= SNAPSHOT_PERIOD);
+        let due = Instant::now() >= running.next_snapshot;
         if steps > 0 && due && !over {
             let t0 = Instant::now();
-            running.last_snapshot = Some(t0);
+            // On a fixed schedule, not a period after the last one: the room wakes once a
+            // tick, and waiting a whole period from a late wake-up would send at 40 Hz.
+            running.next_snapshot += SNAPSHOT_PERIOD;
+            if running.next_snapshot <= t0 {
+                running.next_snapshot = t0 + SNAPSHOT_PERIOD;
+            }
             self.seq = self.seq.wrapping_add(1);
             let seq = self.seq;
             let (reference, cars) = running.session.cars();
@@ -516,7 +519,7 @@ impl Room {
             session,
             started: Instant::now(),
             grid,
-            last_snapshot: None,
+            next_snapshot: Instant::now(),
             history: SnapshotHistory::new(SERVER_HISTORY),
         });
         for m in &mut self.members {

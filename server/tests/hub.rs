@@ -731,3 +731,30 @@ async fn two_servers_on_the_lan_find_each_other_and_list_each_other() {
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
 }
+
+#[tokio::test]
+async fn snapshots_go_out_sixty_times_a_second_not_forty() {
+    // Regression: the room waited a whole period after each snapshot, so with one wake-up a
+    // tick most snapshots slipped to the next tick: about 43 a second.
+    let addr = start(Limits::default()).await;
+    let (mut host, _) = welcomed(addr, "Host").await;
+    send(&mut host, &create("hatch")).await;
+    lobby(&mut host).await;
+    send(&mut host, &ClientMessage::Start).await;
+    loop {
+        if let ServerMessage::Countdown { .. } = recv(&mut host).await {
+            break;
+        }
+    }
+    let from = tokio::time::Instant::now();
+    let mut snapshots = 0;
+    while from.elapsed() < Duration::from_secs(2) {
+        if let ServerMessage::Snapshot { .. } = recv(&mut host).await {
+            snapshots += 1;
+        }
+    }
+    assert!(
+        (110..=125).contains(&snapshots),
+        "{snapshots} snapshots in 2 s"
+    );
+}
