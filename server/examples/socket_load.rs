@@ -2,7 +2,9 @@
 //! port, its clients real WebSocket connections that decode and acknowledge every snapshot.
 //!
 //! 1. One room of `--cars` (16): a host and `cars - 1` `hempster bot` clients, autopilots
-//!    driving from the snapshots; `--seconds` (20) of racing after the countdown.
+//!    driving from the snapshots, in a process of their own as real clients would be (in
+//!    the server's process their work on the same two runtime threads tripled the rooms'
+//!    p99); `--seconds` (20) of racing after the countdown.
 //! 2. `--rooms` (8) rooms of `--room-cars` (8) at once: a host client each (standing on its
 //!    grid, acknowledging), the other cars the server's own autopilots.
 //!
@@ -30,6 +32,13 @@ use tokio_tungstenite::tungstenite::Message;
 
 type Ws =
     tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+fn arg_str(name: &str) -> Option<String> {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|k| args.get(k + 1).cloned())
+}
 
 fn arg(name: &str, default: u32) -> u32 {
     let args: Vec<String> = std::env::args().collect();
@@ -136,6 +145,18 @@ async fn watch(mut ws: Ws, seconds: f64) -> (u64, f64, u64, u64, u64) {
 
 fn percentiles(metrics: &Metrics) -> (f64, f64) {
     let mut log = std::mem::take(&mut *metrics.tick_log.as_ref().unwrap().lock().unwrap());
+    if let Ok(skip) = std::env::var("SKIP") {
+        let k: usize = skip.parse().unwrap();
+        let w: Vec<f32> = log.iter().skip(k).cloned().collect();
+        let mut m = w.clone();
+        m.sort_by(f32::total_cmp);
+        eprintln!(
+            "after {k}: p99 {} max {} first-k max {}",
+            m[(m.len() - 1) * 99 / 100] * 1e6,
+            m[m.len() - 1] * 1e6,
+            log.iter().take(k).cloned().fold(0.0f32, f32::max) * 1e6
+        );
+    }
     log.sort_by(f32::total_cmp);
     let at = |q: f64| f64::from(log[((log.len() - 1) as f64 * q) as usize]) * 1e6;
     if log.is_empty() {
@@ -203,6 +224,21 @@ async fn server() -> (SocketAddr, Arc<Metrics>) {
 
 #[tokio::main]
 async fn main() {
+    if let Some(url) = arg_str("--bots-for") {
+        let stats = hempster::bot::run(hempster::bot::BotConfig {
+            url,
+            room: arg_str("--room").expect("--room"),
+            count: arg("--count", 15),
+            seconds: Some(f64::from(arg("--seconds", 30))),
+            car: "p917".into(),
+            tracks: concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks").into(),
+        })
+        .await
+        .expect("bots ran");
+        let undecoded: u64 = stats.iter().map(|s| s.undecoded).sum();
+        assert_eq!(undecoded, 0, "every snapshot decoded");
+        return;
+    }
     let cars = arg("--cars", 16);
     let seconds = f64::from(arg("--seconds", 20));
     let rooms = arg("--rooms", 8);
@@ -211,14 +247,13 @@ async fn main() {
     // 1. One room, every car a real client.
     let (addr, metrics) = server().await;
     let (mut ws, code) = host(addr, cars as u8).await;
-    let bots = tokio::spawn(hempster::bot::run(hempster::bot::BotConfig {
-        url: format!("ws://{addr}/ws"),
-        room: code,
-        count: cars - 1,
-        seconds: Some(seconds + 10.0),
-        car: "p917".into(),
-        tracks: concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks").into(),
-    }));
+    // The bots: this program again, in bot mode.
+    let mut bots = std::process::Command::new(std::env::current_exe().expect("this program"))
+        .args(["--bots-for", &format!("ws://{addr}/ws"), "--room", &code])
+        .args(["--count", &(cars - 1).to_string()])
+        .args(["--seconds", &(seconds as u32 + 10).to_string()])
+        .spawn()
+        .expect("the bot process");
     // Start once every bot is in and ready.
     loop {
         if let Some((ServerMessage::Lobby { players, .. }, _)) = next(&mut ws).await
@@ -229,24 +264,9 @@ async fn main() {
         }
     }
     send(&mut ws, &ClientMessage::Start).await;
-    let started = Instant::now();
     metrics.tick_log.as_ref().unwrap().lock().unwrap().clear();
     let seen = watch(ws, seconds).await;
-    let bot_stats = bots.await.expect("bots").expect("bots ran");
-    let bot_seconds = started.elapsed().as_secs_f64();
-    // The bots' own view of the download (whole run, countdown and lobby included).
-    let bot_kbit = bot_stats
-        .iter()
-        .map(|s| s.bytes_received as f64)
-        .sum::<f64>()
-        * 8.0
-        / 1000.0
-        / bot_seconds
-        / bot_stats.len() as f64;
-    eprintln!(
-        "bots: {:.1} kbit/s down each over {bot_seconds:.0} s",
-        bot_kbit
-    );
+    let _ = bots.wait();
     report("one_room_sockets", 1, cars, &metrics, &[seen]);
 
     // 2. Many rooms at once.

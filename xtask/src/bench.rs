@@ -209,7 +209,7 @@ pub fn run(ws: &Workspace) -> Result<()> {
     })?;
     println!(
         "\nthrough real sockets on loopback (clients decode and acknowledge every snapshot; one \
-         room: 15 bot clients driving; many rooms: a host client each, server autopilots)"
+         room: 15 bot clients driving, in a process of their own; many rooms: a host client each, server autopilots)"
     );
     println!(
         "{:>18} {:>6} {:>5} {:>9} {:>9} {:>15} {:>8} {:>22}",
