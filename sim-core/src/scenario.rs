@@ -718,6 +718,8 @@ struct Entrant {
     /// The car's last projection on the line, for the others' view of it.
     last: Projection,
     resets: u32,
+    /// A person's controls, when a person drives it rather than its autopilot.
+    manual: Option<DriverInput>,
 }
 
 impl HeadlessRace {
@@ -746,6 +748,7 @@ impl HeadlessRace {
                 pilot: Autopilot::for_car(&world, id, line.clone(), AutopilotTuning::default()),
                 last: line.project(slot.position),
                 resets: 0,
+                manual: None,
             });
         }
         let rules = RaceRules {
@@ -775,6 +778,22 @@ impl HeadlessRace {
         &self.world
     }
 
+    /// Hands car `k` (grid order) to a person who gives it `input` from the next tick on,
+    /// or back to its autopilot with `None`. A person's gear request applies once.
+    pub fn drive(&mut self, k: usize, input: Option<DriverInput>) {
+        if let Some(e) = self.entrants.get_mut(k) {
+            e.manual = input;
+        }
+    }
+
+    /// The cars in grid order: (entity id, blueprint name).
+    pub fn entrants(&self) -> Vec<(EntityId, &str)> {
+        self.entrants
+            .iter()
+            .map(|e| (e.id, e.blueprint.as_str()))
+            .collect()
+    }
+
     pub fn race(&self) -> &Race {
         &self.race
     }
@@ -797,14 +816,21 @@ impl HeadlessRace {
         }
         let tick = self.world.tick();
         for (e, view) in self.entrants.iter_mut().zip(&self.views) {
-            let input = e.pilot.drive_in_traffic(view, &self.traffic);
+            let input = match e.manual.as_mut() {
+                Some(manual) => {
+                    let input = *manual;
+                    manual.shift = 0;
+                    input
+                }
+                None => e.pilot.drive_in_traffic(view, &self.traffic),
+            };
             self.world.set_input(e.id, self.race.gate(tick, input));
         }
         self.world.step();
         let observations: Vec<CarObservation> = self
             .entrants
             .iter()
-            .map(|e| observe(&self.world, e.id, true).expect("spawned"))
+            .map(|e| observe(&self.world, e.id, e.manual.is_none()).expect("spawned"))
             .collect();
         for event in self.race.update(self.world.tick(), &observations) {
             if let RaceEvent::Reset {

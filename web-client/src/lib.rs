@@ -5,6 +5,10 @@
 //! native-vs-WASM benchmark (`BenchFleet`, timed by `cargo xtask bench`). The renderer,
 //! input, audio and UI glue come later.
 
+pub mod camera;
+pub mod game;
+pub mod mesh;
+
 use sim_core::bench::Fleet;
 use wasm_bindgen::prelude::*;
 

@@ -1,0 +1,19 @@
+// The shadow pass: depth only, from the sun, once per cascade (the cascade's matrix comes
+// in the per-draw uniform's second slot).
+
+struct Model {
+    model: mat4x4<f32>,
+    tint: vec4<f32>,
+};
+
+struct Cascade {
+    light_view_proj: mat4x4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> cascade: Cascade;
+@group(1) @binding(0) var<uniform> model: Model;
+
+@vertex
+fn vs(@location(0) pos: vec3<f32>) -> @builtin(position) vec4<f32> {
+    return cascade.light_view_proj * model.model * vec4<f32>(pos, 1.0);
+}

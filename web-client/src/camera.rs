@@ -1,0 +1,209 @@
+//! Cameras (seed 4.2.3): a chase camera that follows the car from behind and above on a
+//! spring, a cockpit camera at the driver's eyes, and a free-fly camera for spectators;
+//! and the matrices the renderer needs, all relative to the camera's own position (the
+//! renderer subtracts it from every origin in `f64` first).
+
+use glam::camera::rh::proj::directx;
+use glam::camera::rh::view::look_to_mat4;
+use glam::{DMat3, DVec3, Mat4, Vec3};
+
+/// Which camera is looking.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CameraMode {
+    Chase,
+    Cockpit,
+    Free,
+}
+
+impl CameraMode {
+    /// The next one, for the camera key.
+    pub fn next(self) -> CameraMode {
+        match self {
+            CameraMode::Chase => CameraMode::Cockpit,
+            CameraMode::Cockpit => CameraMode::Free,
+            CameraMode::Free => CameraMode::Chase,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            CameraMode::Chase => "chase",
+            CameraMode::Cockpit => "cockpit",
+            CameraMode::Free => "free",
+        }
+    }
+}
+
+/// Where the camera is and where it looks.
+#[derive(Clone, Copy, Debug)]
+pub struct Camera {
+    pub mode: CameraMode,
+    /// World m.
+    pub eye: DVec3,
+    /// Unit view direction.
+    pub forward: Vec3,
+    /// Vertical field of view, rad.
+    pub fov_y: f32,
+    /// The free camera's yaw and pitch, rad.
+    pub yaw: f32,
+    pub pitch: f32,
+}
+
+/// The chase camera's spring: how far behind and above the car, m, and how fast it closes
+/// on that point (1/s; raising it makes the camera stiffer).
+pub const CHASE_BACK: f64 = 7.0;
+pub const CHASE_UP: f64 = 2.4;
+pub const CHASE_RATE: f64 = 6.0;
+
+impl Camera {
+    pub fn new() -> Camera {
+        Camera {
+            mode: CameraMode::Chase,
+            eye: DVec3::ZERO,
+            forward: Vec3::Y,
+            fov_y: 60f32.to_radians(),
+            yaw: 0.0,
+            pitch: -0.2,
+        }
+    }
+
+    /// Follows a car at `position` with body rotation `rotation` over `dt` seconds.
+    pub fn follow(&mut self, position: DVec3, rotation: glam::Quat, dt: f64) {
+        let forward = (rotation * Vec3::Y).as_dvec3();
+        let flat = DVec3::new(forward.x, forward.y, 0.0).normalize_or(DVec3::Y);
+        match self.mode {
+            CameraMode::Chase => {
+                let want = position - flat * CHASE_BACK + DVec3::Z * CHASE_UP;
+                // A camera far from where it should be (the first frame, a reset) jumps.
+                if self.eye.distance(want) > 50.0 {
+                    self.eye = want;
+                } else {
+                    let k = 1.0 - (-CHASE_RATE * dt).exp();
+                    self.eye += (want - self.eye) * k;
+                }
+                let target = position + DVec3::Z * 1.0 + flat * 2.0;
+                self.forward = (target - self.eye).normalize_or(flat).as_vec3();
+            }
+            CameraMode::Cockpit => {
+                let m = DMat3::from_quat(rotation.as_dquat());
+                self.eye = position + m * DVec3::new(-0.35, -0.2, 0.75);
+                self.forward = forward.as_vec3();
+            }
+            CameraMode::Free => {
+                self.forward = Vec3::new(
+                    -libm::sinf(self.yaw) * libm::cosf(self.pitch),
+                    libm::cosf(self.yaw) * libm::cosf(self.pitch),
+                    libm::sinf(self.pitch),
+                );
+            }
+        }
+    }
+
+    /// Moves the free camera `ahead`, `right`, `up` metres and turns it.
+    pub fn fly(&mut self, ahead: f64, right: f64, up: f64, yaw: f32, pitch: f32) {
+        self.yaw += yaw;
+        self.pitch = (self.pitch + pitch).clamp(-1.5, 1.5);
+        let f = self.forward.as_dvec3();
+        let r = f.cross(DVec3::Z).normalize_or(DVec3::X);
+        self.eye += f * ahead + r * right + DVec3::Z * up;
+    }
+
+    /// Camera-relative world to clip space: reversed depth, infinite far plane.
+    pub fn view_proj(&self, aspect: f32) -> Mat4 {
+        // Depth 0..1 and y up in clip space: WebGPU's conventions (glam's "directx" ones).
+        let view = look_to_mat4(Vec3::ZERO, self.forward, Vec3::Z);
+        let proj = directx::perspective_infinite_reverse(self.fov_y, aspect, 0.1);
+        proj * view
+    }
+
+    /// `p` (world m) relative to the eye, ready for `f32`.
+    pub fn relative(&self, p: DVec3) -> Vec3 {
+        (p - self.eye).as_vec3()
+    }
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Camera::new()
+    }
+}
+
+/// The sun's view of a shadow cascade: an orthographic box `radius` m around the point
+/// `centre` (camera-relative), looking along `-sun`, depth 0 to 1 over ±`depth` m. The
+/// box is snapped to whole shadow-map texels (`texels` across) so that the shadows do not
+/// shimmer as the camera moves.
+pub fn cascade(sun: Vec3, centre: Vec3, radius: f32, depth: f32, texels: u32) -> Mat4 {
+    let up = if sun.z.abs() > 0.99 { Vec3::Y } else { Vec3::Z };
+    let view = look_to_mat4(Vec3::ZERO, -sun, up);
+    let texel = 2.0 * radius / texels as f32;
+    let c = view.transform_point3(centre);
+    let snapped = Vec3::new(
+        (c.x / texel).round() * texel,
+        (c.y / texel).round() * texel,
+        c.z,
+    );
+    let proj = directx::orthographic(
+        snapped.x - radius,
+        snapped.x + radius,
+        snapped.y - radius,
+        snapped.y + radius,
+        -snapped.z - depth,
+        -snapped.z + depth,
+    );
+    proj * view
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{Quat, Vec4Swizzles};
+
+    #[test]
+    fn the_chase_camera_settles_behind_and_above_and_looks_at_the_car() {
+        let mut cam = Camera::new();
+        let car = DVec3::new(10_000.0, -20_000.0, 5.0);
+        // Heading west: the car's +y points to -x.
+        let rotation = Quat::from_rotation_z(std::f32::consts::FRAC_PI_2);
+        for _ in 0..600 {
+            cam.follow(car, rotation, 1.0 / 60.0);
+        }
+        let offset = cam.eye - car;
+        assert!(
+            (offset.x - CHASE_BACK).abs() < 1e-3 && (offset.z - CHASE_UP).abs() < 1e-6,
+            "{offset}"
+        );
+        // The car is ahead of the camera and on screen, below the middle.
+        let vp = cam.view_proj(16.0 / 9.0);
+        let clip = vp * cam.relative(car).extend(1.0);
+        let ndc = clip.xyz() / clip.w;
+        assert!(ndc.x.abs() < 0.01 && ndc.y < 0.0 && ndc.y > -0.9, "{ndc}");
+        // Reversed depth: nearer is larger, inside 0..1.
+        assert!(ndc.z > 0.0 && ndc.z < 1.0);
+    }
+
+    #[test]
+    fn a_cascade_covers_its_radius_and_snaps_to_texels() {
+        let sun = Vec3::new(0.3, -0.4, 0.8).normalize();
+        let m = cascade(sun, Vec3::ZERO, 50.0, 500.0, 2048);
+        for p in [
+            Vec3::new(30.0, 0.0, 0.0),
+            Vec3::new(0.0, -30.0, 2.0),
+            Vec3::new(-20.0, 20.0, 0.0),
+        ] {
+            let q = m.project_point3(p);
+            assert!(
+                q.x.abs() <= 1.0 && q.y.abs() <= 1.0 && (0.0..=1.0).contains(&q.z),
+                "{p} -> {q}"
+            );
+        }
+        // Moving the centre by a fraction of a texel moves no point across the map (only
+        // the depth range follows it).
+        let texel = 100.0 / 2048.0;
+        let a = cascade(sun, Vec3::new(0.0, 0.0, 0.0), 50.0, 500.0, 2048);
+        let b = cascade(sun, Vec3::new(0.2 * texel, 0.0, 0.0), 50.0, 500.0, 2048);
+        for p in [Vec3::new(3.0, 4.0, 0.0), Vec3::new(-17.0, 2.5, 1.0)] {
+            let (qa, qb) = (a.project_point3(p), b.project_point3(p));
+            assert!((qa.truncate() - qb.truncate()).length() < 1e-6, "{qa} {qb}");
+        }
+    }
+}

@@ -1,0 +1,243 @@
+//! A local game: the player's car and autopilot opponents racing on a track, simulated
+//! entirely in the browser with sim-core (the `?play=local` mode). Pure logic, so it is
+//! tested natively; the page steps it at 120 Hz and reads [`GameState`] for the HUD and for
+//! `window.hempster.state()`.
+
+use serde::Serialize;
+use sim_core::blueprint::{Assembly, BUILTIN_CARS, builtin_source, load_assembly};
+use sim_core::input::DriverInput;
+use sim_core::race::Phase;
+use sim_core::scenario::{HeadlessRace, RaceConfig};
+use sim_core::tick::{TICK_HZ, Tick};
+use sim_core::track::Track;
+
+/// Most autopilot opponents a local game takes (the grid has more slots; the browser's
+/// budget is the limit).
+pub const MAX_AI: u32 = 15;
+
+/// One car as the HUD and the automation API see it.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct CarState {
+    pub id: u32,
+    pub name: String,
+    pub speed_kmh: f32,
+    pub rpm: f32,
+    pub gear: i8,
+    /// Laps completed.
+    pub lap: u32,
+    /// Race position, 1 for the leader.
+    pub rank: u32,
+    /// World metres.
+    pub position: [f64; 3],
+}
+
+/// The whole game as `window.hempster.state()` returns it (plus `fps`, which the page adds).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct GameState {
+    pub mode: &'static str,
+    pub tick: Tick,
+    /// `countdown`, `racing` or `over`.
+    pub phase: &'static str,
+    /// Seconds to Go during the countdown.
+    pub countdown_s: f64,
+    pub laps: u32,
+    /// Index of the player's car in `cars`.
+    pub player: usize,
+    /// The player's lap in progress and best lap, s.
+    pub lap_time_s: f64,
+    pub best_lap_s: Option<f64>,
+    pub cars: Vec<CarState>,
+}
+
+/// The player's car and `ai` autopilots on `track`.
+pub struct LocalGame {
+    race: HeadlessRace,
+    names: Vec<String>,
+    player: usize,
+    go: Tick,
+}
+
+/// The built-in car called `name` (`p917`, `hatch`).
+pub fn builtin_car(name: &str) -> Result<Assembly, String> {
+    let path = BUILTIN_CARS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, p)| *p)
+        .ok_or_else(|| {
+            let known: Vec<&str> = BUILTIN_CARS.iter().map(|(n, _)| *n).collect();
+            format!("no car `{name}` (there are {})", known.join(", "))
+        })?;
+    load_assembly(&builtin_source(), path)
+        .map(|l| l.assembly)
+        .map_err(|e| format!("{name}: {} blueprint errors", e.len()))
+}
+
+impl LocalGame {
+    /// The player starts from the back of the grid, behind `ai` autopilots that alternate
+    /// the two built-in cars.
+    pub fn new(track: &Track, car: &str, ai: u32, laps: u32) -> Result<LocalGame, String> {
+        let ai = ai.min(MAX_AI);
+        let player_car = builtin_car(car)?;
+        let opponents = [builtin_car("p917")?, builtin_car("hatch")?];
+        let cars: Vec<&Assembly> = (0..=ai)
+            .map(|k| {
+                if k == ai {
+                    &player_car
+                } else {
+                    &opponents[k as usize % 2]
+                }
+            })
+            .collect();
+        // HeadlessRace gives slot k the k-th blueprint in turn: with one blueprint a slot,
+        // the list is the grid.
+        let config = RaceConfig {
+            cars: ai + 1,
+            laps: laps.max(1),
+            max_ticks: None,
+        };
+        let mut race = HeadlessRace::new(&cars, track, &config)?;
+        let player = ai as usize;
+        race.drive(player, Some(DriverInput::default()));
+        let names = (0..=ai)
+            .map(|k| {
+                if k == ai {
+                    "You".to_string()
+                } else {
+                    format!("Autopilot {}", k + 1)
+                }
+            })
+            .collect();
+        let go = match race.race().phase() {
+            Phase::Countdown { go } => go,
+            _ => 0,
+        };
+        Ok(LocalGame {
+            race,
+            names,
+            player,
+            go,
+        })
+    }
+
+    /// One 120 Hz tick with the player's controls.
+    pub fn step(&mut self, input: DriverInput) {
+        self.race.drive(self.player, Some(input.sanitized()));
+        self.race.step();
+    }
+
+    pub fn race(&self) -> &HeadlessRace {
+        &self.race
+    }
+
+    pub fn player(&self) -> usize {
+        self.player
+    }
+
+    pub fn state(&self) -> GameState {
+        let world = self.race.world();
+        let tick = world.tick();
+        let standings = self.race.race().standings();
+        let results = self.race.race().results();
+        let seconds = |t: Tick| t as f64 / f64::from(TICK_HZ);
+        let cars = self
+            .race
+            .entrants()
+            .iter()
+            .zip(&self.names)
+            .map(|(&(id, _), name)| {
+                let frame = world.body_frame(id).expect("spawned");
+                let vehicle = world.vehicle(id).expect("spawned");
+                let standing = standings.iter().find(|s| s.car == id);
+                CarState {
+                    id: id.0,
+                    name: name.clone(),
+                    speed_kmh: frame.linvel.length() * 3.6,
+                    rpm: vehicle.rpm(),
+                    gear: vehicle.state.gearbox.gear,
+                    lap: standing.map_or(0, |s| s.laps),
+                    rank: standing.map_or(0, |s| s.position),
+                    position: world.world_position(id).expect("spawned").to_array(),
+                }
+            })
+            .collect();
+        let me = self.race.entrants()[self.player].0;
+        let mine = results.iter().find(|r| r.car == me);
+        let done: Tick = mine.map_or(0, |r| r.lap_times.iter().sum());
+        let (phase, countdown_s) = match self.race.race().phase() {
+            Phase::Countdown { go } => ("countdown", seconds(go.saturating_sub(tick))),
+            Phase::Racing => ("racing", 0.0),
+            Phase::Over => ("over", 0.0),
+        };
+        GameState {
+            mode: "local",
+            tick,
+            phase,
+            countdown_s,
+            laps: self.race.race().rules().laps,
+            player: self.player,
+            lap_time_s: seconds(tick.saturating_sub(self.go + done)),
+            best_lap_s: mine.and_then(|r| r.best).map(seconds),
+            cars,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sim_core::track::glb;
+
+    fn ring() -> Track {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
+        glb::read("ring", &std::fs::read(path).unwrap()).unwrap().0
+    }
+
+    #[test]
+    fn the_player_starts_last_and_drives_only_by_its_inputs() {
+        let mut game = LocalGame::new(&ring(), "hatch", 3, 2).unwrap();
+        let s = game.state();
+        assert_eq!((s.cars.len(), s.player, s.phase), (4, 3, "countdown"));
+        assert_eq!(s.cars[3].name, "You");
+        assert!((s.countdown_s - 3.0).abs() < 0.01, "{}", s.countdown_s);
+        // Through the countdown and 4 s past Go with no input: the autopilots leave, the
+        // player's car stands.
+        for _ in 0..(3 + 4) * TICK_HZ {
+            game.step(DriverInput::default());
+        }
+        let s = game.state();
+        assert_eq!(s.phase, "racing");
+        assert!(s.cars[3].speed_kmh < 1.0, "{:?}", s.cars[3]);
+        assert!(
+            s.cars[..3].iter().all(|c| c.speed_kmh > 40.0),
+            "{:?}",
+            s.cars
+        );
+        // Full throttle for 3 s: it goes (the automatic box takes first gear itself).
+        let throttle = DriverInput {
+            throttle: 1.0,
+            ..Default::default()
+        };
+        for _ in 0..3 * TICK_HZ {
+            game.step(throttle);
+        }
+        let s = game.state();
+        assert!(s.cars[3].speed_kmh > 30.0, "{:?}", s.cars[3]);
+        assert!(
+            s.cars[3].gear >= 1 && s.cars[3].rpm > 1000.0,
+            "{:?}",
+            s.cars[3]
+        );
+        // The lap clock runs from Go: 7 s.
+        assert!((s.lap_time_s - 7.0).abs() < 0.02, "{}", s.lap_time_s);
+        // Ranks are a permutation of 1..=4.
+        let mut ranks: Vec<u32> = s.cars.iter().map(|c| c.rank).collect();
+        ranks.sort();
+        assert_eq!(ranks, [1, 2, 3, 4]);
+    }
+
+    #[test]
+    fn an_unknown_car_is_a_clear_error() {
+        let err = LocalGame::new(&ring(), "tractor", 1, 1).err().unwrap();
+        assert!(err.contains("tractor") && err.contains("p917"), "{err}");
+    }
+}

@@ -1,0 +1,275 @@
+//! What the renderer draws, as plain vertex data: the track's surfaces cut into chunks, each
+//! with an `f64` origin in the world and `f32` vertices relative to it (the GPU gets the
+//! origin minus the camera, so the picture is as steady 20 km out as at the origin), and the
+//! cars as a body, a glass house and a wheel, sized from the vehicle.
+
+use glam::{DVec3, Vec3};
+use sim_core::track::{SurfaceKind, Track};
+use sim_core::vehicle::Vehicle;
+
+/// Edge of a track chunk, m.
+pub const CHUNK: f64 = 256.0;
+
+/// One vertex: position, normal, and base colour with roughness in alpha.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Vertex {
+    pub position: [f32; 3],
+    pub normal: [f32; 3],
+    pub color: [f32; 4],
+}
+
+/// Triangles around `origin` (world m); vertices are relative to it.
+#[derive(Clone, Debug, Default)]
+pub struct Mesh {
+    pub origin: DVec3,
+    pub vertices: Vec<Vertex>,
+}
+
+/// Base colour and roughness of a track surface.
+pub fn surface_color(kind: SurfaceKind, at: DVec3) -> [f32; 4] {
+    match kind {
+        SurfaceKind::Asphalt => [0.16, 0.16, 0.17, 0.85],
+        // Red and white in 2 m stripes.
+        SurfaceKind::Kerb => {
+            if ((at.x + at.y) / 2.0).floor().rem_euclid(2.0) < 1.0 {
+                [0.75, 0.08, 0.06, 0.6]
+            } else {
+                [0.85, 0.85, 0.82, 0.6]
+            }
+        }
+        SurfaceKind::Grass => [0.16, 0.34, 0.09, 0.95],
+        SurfaceKind::Gravel => [0.52, 0.46, 0.36, 1.0],
+        SurfaceKind::Wall => [0.58, 0.58, 0.6, 0.7],
+    }
+}
+
+/// The track's surfaces as flat-shaded triangles in [`CHUNK`]-sized chunks (a triangle
+/// goes to the chunk of its first vertex).
+pub fn track_meshes(track: &Track) -> Vec<Mesh> {
+    let mut chunks: std::collections::BTreeMap<(i64, i64), Mesh> = Default::default();
+    for surface in &track.meshes {
+        for tri in &surface.triangles {
+            let p = tri.map(|i| surface.vertices[i as usize]);
+            let key = (
+                (p[0].x / CHUNK).floor() as i64,
+                (p[0].y / CHUNK).floor() as i64,
+            );
+            let mesh = chunks.entry(key).or_insert_with(|| Mesh {
+                origin: DVec3::new(key.0 as f64 * CHUNK, key.1 as f64 * CHUNK, 0.0),
+                vertices: Vec::new(),
+            });
+            let normal = (p[1] - p[0])
+                .cross(p[2] - p[0])
+                .normalize_or_zero()
+                .as_vec3();
+            let color = surface_color(surface.surface, (p[0] + p[1] + p[2]) / 3.0);
+            for q in p {
+                mesh.vertices.push(Vertex {
+                    position: (q - mesh.origin).as_vec3().to_array(),
+                    normal: normal.to_array(),
+                    color,
+                });
+            }
+        }
+    }
+    chunks.into_values().collect()
+}
+
+/// A box of half extents `half` around `centre`, in `color`.
+pub fn cuboid(centre: Vec3, half: Vec3, color: [f32; 4]) -> Vec<Vertex> {
+    let mut out = Vec::with_capacity(36);
+    for axis in 0..3 {
+        for sign in [-1.0f32, 1.0] {
+            let mut n = Vec3::ZERO;
+            n[axis] = sign;
+            let (u, v) = match axis {
+                0 => (Vec3::Y, Vec3::Z),
+                1 => (Vec3::Z, Vec3::X),
+                _ => (Vec3::X, Vec3::Y),
+            };
+            // Counter-clockwise seen from outside.
+            let (u, v) = if sign > 0.0 { (u, v) } else { (v, u) };
+            let corner = |a: f32, b: f32| centre + (n + u * a + v * b) * half;
+            let quad = [
+                corner(-1.0, -1.0),
+                corner(1.0, -1.0),
+                corner(1.0, 1.0),
+                corner(-1.0, 1.0),
+            ];
+            for k in [0, 1, 2, 0, 2, 3] {
+                out.push(Vertex {
+                    position: quad[k].to_array(),
+                    normal: n.to_array(),
+                    color,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// A wheel: a 16-sided cylinder of `radius` and `width` about the x axis, centred on the
+/// origin, with a lighter band so its spin shows.
+pub fn wheel(radius: f32, width: f32) -> Vec<Vertex> {
+    const SIDES: usize = 16;
+    let mut out = Vec::new();
+    let rubber = [0.05, 0.05, 0.05, 0.9];
+    let rim = [0.6, 0.6, 0.62, 0.3];
+    let at = |k: usize| {
+        let a = k as f32 / SIDES as f32 * std::f32::consts::TAU;
+        (libm::cosf(a), libm::sinf(a))
+    };
+    for k in 0..SIDES {
+        let ((c0, s0), (c1, s1)) = (at(k), at(k + 1));
+        let p = |x: f32, c: f32, s: f32| Vec3::new(x, c * radius, s * radius);
+        let h = width / 2.0;
+        let color = if k % 4 == 0 { rim } else { rubber };
+        let n = Vec3::new(0.0, (c0 + c1) / 2.0, (s0 + s1) / 2.0).normalize();
+        for q in [
+            p(-h, c0, s0),
+            p(h, c0, s0),
+            p(h, c1, s1),
+            p(-h, c0, s0),
+            p(h, c1, s1),
+            p(-h, c1, s1),
+        ] {
+            out.push(Vertex {
+                position: q.to_array(),
+                normal: n.to_array(),
+                color,
+            });
+        }
+        // The two faces.
+        for (x, nx) in [(-h, -1.0f32), (h, 1.0)] {
+            let tri = [Vec3::new(x, 0.0, 0.0), p(x, c0, s0), p(x, c1, s1)];
+            let tri = if nx > 0.0 {
+                tri
+            } else {
+                [tri[0], tri[2], tri[1]]
+            };
+            for q in tri {
+                out.push(Vertex {
+                    position: q.to_array(),
+                    normal: [nx, 0.0, 0.0],
+                    color: rim,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// A car as drawn: body and glass in the body frame, and where its wheels are.
+#[derive(Clone, Debug)]
+pub struct CarModel {
+    pub body: Vec<Vertex>,
+    pub glass: Vec<Vertex>,
+    pub wheel: Vec<Vertex>,
+    /// Each wheel's hub in the body frame at the static ride height.
+    pub hubs: Vec<Vec3>,
+}
+
+/// A body box spanning the wheels (plus overhangs), a glass house on it, and the wheels of
+/// `vehicle`, in `paint`.
+pub fn car_model(vehicle: &Vehicle, paint: [f32; 3]) -> CarModel {
+    let hubs: Vec<Vec3> = vehicle
+        .wheels
+        .iter()
+        .map(|w| w.suspension.mount + w.suspension.axis * w.suspension.spring_length * 0.8)
+        .collect();
+    let (mut lo, mut hi) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+    for h in &hubs {
+        lo = lo.min(*h);
+        hi = hi.max(*h);
+    }
+    let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);
+    let width = vehicle.wheels.first().map_or(0.2, |w| w.width.max(0.15));
+    let floor = lo.z - radius * 0.3;
+    let centre = Vec3::new((lo.x + hi.x) / 2.0, (lo.y + hi.y) / 2.0, floor + 0.35);
+    let half = Vec3::new((hi.x - lo.x) / 2.0 + 0.05, (hi.y - lo.y) / 2.0 + 0.8, 0.35);
+    let body = cuboid(centre, half, [paint[0], paint[1], paint[2], 0.35]);
+    let glass = cuboid(
+        centre + Vec3::new(0.0, -0.1 * half.y, half.z + 0.25),
+        Vec3::new(half.x * 0.8, half.y * 0.4, 0.25),
+        [0.1, 0.14, 0.18, 0.05],
+    );
+    CarModel {
+        body,
+        glass,
+        wheel: wheel(radius, width),
+        hubs,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_cuboid_faces_outwards_with_counter_clockwise_triangles() {
+        let b = cuboid(Vec3::new(1.0, 2.0, 3.0), Vec3::new(1.0, 2.0, 0.5), [1.0; 4]);
+        assert_eq!(b.len(), 36);
+        for tri in b.chunks(3) {
+            let p: Vec<Vec3> = tri.iter().map(|v| Vec3::from_array(v.position)).collect();
+            let winding = (p[1] - p[0]).cross(p[2] - p[0]).normalize();
+            let n = Vec3::from_array(tri[0].normal);
+            assert!(winding.dot(n) > 0.99, "{winding} vs {n}");
+            // Each face sits at the box's extent along its normal.
+            let centre = Vec3::new(1.0, 2.0, 3.0);
+            let d = (p[0] - centre).dot(n);
+            assert!((d - (Vec3::new(1.0, 2.0, 0.5) * n.abs()).length()).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn the_ring_cuts_into_chunks_whose_vertices_stay_near_their_origin() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
+        let (ring, _) = sim_core::track::glb::read("ring", &std::fs::read(path).unwrap()).unwrap();
+        let chunks = track_meshes(&ring);
+        let triangles: usize = ring.meshes.iter().map(|m| m.triangles.len()).sum();
+        assert_eq!(
+            chunks.iter().map(|c| c.vertices.len()).sum::<usize>(),
+            3 * triangles
+        );
+        assert!(chunks.len() > 4, "{}", chunks.len());
+        for c in &chunks {
+            for v in &c.vertices {
+                // A triangle may reach past its chunk, never far (the longest edge).
+                assert!(
+                    Vec3::from_array(v.position).truncate().max_element() < (CHUNK + 200.0) as f32
+                );
+                assert!(
+                    (Vec3::from_array(v.normal).length() - 1.0).abs() < 1e-3
+                        || v.normal == [0.0; 3]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_car_model_sits_on_its_wheels() {
+        let assembly = crate::game::builtin_car("p917").unwrap();
+        let mut world = sim_core::world::World::flat(
+            sim_core::world_space::WorldPosition::from_world(DVec3::ZERO),
+        );
+        let id = world.spawn(
+            &assembly,
+            sim_core::world::Spawn {
+                position: sim_core::world_space::WorldPosition::from_world(DVec3::ZERO),
+                heading: 0.0,
+                speed: 0.0,
+            },
+        );
+        let model = car_model(world.vehicle(id).unwrap(), [0.8, 0.1, 0.1]);
+        assert_eq!(model.hubs.len(), 4);
+        assert_eq!(model.body.len(), 36);
+        // Front wheels ahead of the rear ones (+y forward), left and right apart.
+        let ys: Vec<f32> = model.hubs.iter().map(|h| h.y).collect();
+        assert!(
+            ys.iter().cloned().fold(f32::MIN, f32::max)
+                - ys.iter().cloned().fold(f32::MAX, f32::min)
+                > 2.0
+        );
+    }
+}
