@@ -1,6 +1,6 @@
 //! Embeds the web client in the binary when `HEMPSTER_WEB_DIR` names its build (`cargo xtask
 //! dist` and `cargo xtask run` set it to `target/wasm-web`): every file under it becomes a
-//! static byte slice, served under `/pkg/`. Without it the table is empty and the server
+//! static byte slice, served by its path under `/`. Without it the table is empty and the server
 //! reads the files from disk (`hempster serve --web DIR`).
 
 use std::path::{Path, PathBuf};
@@ -21,7 +21,7 @@ fn files(dir: &Path, out: &mut Vec<PathBuf>) {
 
 fn main() {
     println!("cargo:rerun-if-env-changed=HEMPSTER_WEB_DIR");
-    let mut table = String::from("/// Embedded web client files: (path under `/pkg/`, bytes).\n");
+    let mut table = String::from("/// Embedded web client files: (path, bytes).\n");
     table.push_str("pub static EMBEDDED: &[(&str, &[u8])] = &[\n");
     if let Ok(dir) = std::env::var("HEMPSTER_WEB_DIR") {
         let dir = PathBuf::from(dir);

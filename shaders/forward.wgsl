@@ -35,6 +35,10 @@ fn vs(
     return out;
 }
 
+// Depth bias of the comparison, in the cascade's depth units (its range is 1200 m: 1e-4 is
+// 12 cm). Raising it lifts acne and detaches contact shadows.
+const SHADOW_BIAS: f32 = 1e-4;
+
 fn lit_fraction(rel: vec3<f32>, n: vec3<f32>) -> f32 {
     let dist = length(rel);
     var layer = 0;
@@ -53,7 +57,7 @@ fn lit_fraction(rel: vec3<f32>, n: vec3<f32>) -> f32 {
     for (var y = -1; y <= 1; y++) {
         for (var x = -1; x <= 1; x++) {
             sum += textureSampleCompareLevel(
-                shadow_map, shadow_sampler, uv + vec2<f32>(f32(x), f32(y)) * texel, layer, p.z - 0.0015);
+                shadow_map, shadow_sampler, uv + vec2<f32>(f32(x), f32(y)) * texel, layer, p.z - SHADOW_BIAS);
         }
     }
     return sum / 9.0;

@@ -30,6 +30,8 @@ pub struct Catalog {
     pub cars: Vec<CarInfo>,
     /// The loaded tracks by name, for the rooms.
     pub track_data: BTreeMap<String, Arc<Track>>,
+    /// Their glTF files, for the browsers (`/tracks/NAME.glb`).
+    pub track_files: BTreeMap<String, Arc<Vec<u8>>>,
 }
 
 /// The shipped tracks, compiled in: (name, glTF binary).
@@ -50,25 +52,33 @@ impl Catalog {
     pub fn builtin() -> Catalog {
         let mut catalog = Catalog::default();
         for (name, bytes) in BUILTIN_TRACKS {
-            catalog.offer(
-                name,
-                sim_core::track::glb::read(name, bytes).map(|(t, _)| t),
-                name,
-            );
+            let loaded = sim_core::track::glb::read(name, bytes).map(|(t, _)| t);
+            if catalog.offer(name, loaded, name) {
+                catalog
+                    .track_files
+                    .insert(name.to_string(), Arc::new(bytes.to_vec()));
+            }
         }
         catalog.add_builtin_cars();
         catalog
     }
 
-    /// Adds `loaded` as track `name` if it loaded and passes the track check; else says on
-    /// stderr why `source` is not offered.
-    fn offer(&mut self, name: &str, loaded: Result<Track, String>, source: &str) {
+    /// Adds `loaded` as track `name` if it loaded and passes the track check (true); else
+    /// says on stderr why `source` is not offered.
+    fn offer(&mut self, name: &str, loaded: Result<Track, String>, source: &str) -> bool {
         match loaded {
             Ok(track) if sim_core::track::check::check(&track).is_empty() => {
                 self.add_track(name.to_string(), track);
+                true
             }
-            Ok(_) => eprintln!("warning: {source} fails the track check; not offered"),
-            Err(e) => eprintln!("warning: {source}: {e}; not offered"),
+            Ok(_) => {
+                eprintln!("warning: {source} fails the track check; not offered");
+                false
+            }
+            Err(e) => {
+                eprintln!("warning: {source}: {e}; not offered");
+                false
+            }
         }
     }
 
@@ -88,10 +98,15 @@ impl Catalog {
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_default();
-            let loaded = std::fs::read(path)
-                .map_err(|e| e.to_string())
+            let bytes = std::fs::read(path).map_err(|e| e.to_string());
+            let loaded = bytes
+                .clone()
                 .and_then(|bytes| sim_core::track::glb::read(&name, &bytes).map(|(t, _)| t));
-            catalog.offer(&name, loaded, &path.display().to_string());
+            if catalog.offer(&name, loaded, &path.display().to_string())
+                && let Ok(bytes) = bytes
+            {
+                catalog.track_files.insert(name, Arc::new(bytes));
+            }
         }
         catalog.add_builtin_cars();
         catalog
@@ -145,5 +160,11 @@ mod tests {
         assert_eq!(names(&builtin), names(&folder));
         assert_eq!(builtin.track("ring").unwrap().grid_slots, 64);
         assert_eq!(builtin.cars.len(), 2);
+        // Both keep the files for the browsers, byte for byte.
+        assert_eq!(
+            builtin.track_files.keys().collect::<Vec<_>>(),
+            folder.track_files.keys().collect::<Vec<_>>()
+        );
+        assert_eq!(builtin.track_files["ring"], folder.track_files["ring"]);
     }
 }

@@ -93,7 +93,7 @@ impl AppState {
 /// The whole HTTP surface.
 pub fn app(state: AppState) -> Router {
     Router::new()
-        .route("/", get(index))
+        .route("/", get(root))
         .route("/ws", get(ws))
         .route("/healthz", get(|| async { "ok" }))
         .route("/metrics", get(metrics_text))
@@ -102,11 +102,43 @@ pub fn app(state: AppState) -> Router {
         .route("/api/rooms", get(rooms))
         .route("/api/results", get(results))
         .route("/api/servers", get(servers))
-        .route("/pkg/{*path}", get(web::serve))
+        .route("/tracks/{file}", get(track_file))
+        .fallback(web::serve)
         .with_state(state)
 }
 
-/// Until the web client lands: a plain page listing the open rooms, names escaped.
+/// `GET /tracks/NAME.glb`: a track's glTF file, for the browser's world and picture.
+async fn track_file(
+    State(state): State<AppState>,
+    axum::extract::Path(file): axum::extract::Path<String>,
+) -> axum::response::Response {
+    let bytes = file
+        .strip_suffix(".glb")
+        .and_then(|name| state.catalog.track_files.get(name));
+    match bytes {
+        Some(b) => (
+            [(header::CONTENT_TYPE, "model/gltf-binary")],
+            b.as_ref().clone(),
+        )
+            .into_response(),
+        None => (axum::http::StatusCode::NOT_FOUND, "no such track").into_response(),
+    }
+}
+
+/// `/`: the web client's page, or, where this server has none (a build without it), a plain
+/// page listing the open rooms.
+async fn root(State(state): State<AppState>) -> axum::response::Response {
+    match state.web.get("index.html") {
+        Some(page) => (
+            [(header::CONTENT_TYPE, "text/html; charset=utf-8")],
+            page.into_owned(),
+        )
+            .into_response(),
+        None => index(State(state)).await.into_response(),
+    }
+}
+
+/// The plain page listing the open rooms, names escaped.
 async fn index(State(state): State<AppState>) -> Html<String> {
     let rooms = state.rooms.summaries();
     let mut html =

@@ -86,7 +86,7 @@ struct ServeArgs {
     name: Option<String>,
     /// Folder of the web client's build, for files the binary does not embed (release
     /// binaries from `cargo xtask dist` embed it).
-    #[arg(long, default_value = "target/wasm-web")]
+    #[arg(long, default_value = "target/web")]
     web: PathBuf,
     /// Do not announce this server on the LAN nor listen for others (mDNS).
     #[arg(long)]

@@ -1,9 +1,9 @@
-//! The web client's files under `/pkg/`: the WASM module and its JavaScript bindings, from
-//! the table the build embedded (release binaries made by `cargo xtask dist`), else from a
-//! folder on disk (a development build; `hempster serve --web DIR`).
+//! The web client's files: its page, script and style, and under `pkg/` the WASM module
+//! and its JavaScript bindings, from the table the build embedded (release binaries made by
+//! `cargo xtask dist`), else from a folder on disk (`hempster serve --web DIR`).
 
-use axum::extract::{Path, State};
-use axum::http::{StatusCode, header};
+use axum::extract::State;
+use axum::http::{StatusCode, Uri, header};
 use axum::response::{IntoResponse, Response};
 use std::path::PathBuf;
 
@@ -82,11 +82,12 @@ pub fn content_type(path: &str) -> &'static str {
     }
 }
 
-/// `GET /pkg/{*path}`.
-pub async fn serve(State(state): State<crate::AppState>, Path(path): Path<String>) -> Response {
-    match state.web.get(&path) {
+/// Any path no route took: a web client file, or 404.
+pub async fn serve(State(state): State<crate::AppState>, uri: Uri) -> Response {
+    let path = uri.path().trim_start_matches('/');
+    match state.web.get(path) {
         Some(bytes) => (
-            [(header::CONTENT_TYPE, content_type(&path))],
+            [(header::CONTENT_TYPE, content_type(path))],
             bytes.into_owned(),
         )
             .into_response(),

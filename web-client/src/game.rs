@@ -29,6 +29,8 @@ pub struct CarState {
     pub rank: u32,
     /// World metres.
     pub position: [f64; 3],
+    /// Where the car points, rad anticlockwise from +y (north), seen from above.
+    pub heading: f32,
 }
 
 /// The whole game as `window.hempster.state()` returns it (plus `fps`, which the page adds).
@@ -157,6 +159,10 @@ impl LocalGame {
                     lap: standing.map_or(0, |s| s.laps),
                     rank: standing.map_or(0, |s| s.position),
                     position: world.world_position(id).expect("spawned").to_array(),
+                    heading: {
+                        let f = frame.rotation * glam::Vec3::Y;
+                        libm::atan2f(-f.x, f.y)
+                    },
                 }
             })
             .collect();

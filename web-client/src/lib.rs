@@ -1,13 +1,19 @@
-//! The Hempster browser client.
+//! The Hempster browser client: sim-core in WASM (a local race, and later the online
+//! client's prediction), a wgpu renderer on WebGPU (shadow, sky, forward and transparent
+//! passes), and the page's handle on both ([`client::Client`]); the menus, HUD, input and
+//! audio are HTML, CSS and a thin script in `www/`. The game logic, meshes and cameras are
+//! plain Rust and tested natively; the renderer and the page glue exist only in wasm32.
 //!
-//! Today it only exposes sim-core to JavaScript, for the WASM determinism test
-//! (`run_scenario`, compared against the native digests by `cargo xtask test`) and the
-//! native-vs-WASM benchmark (`BenchFleet`, timed by `cargo xtask bench`). The renderer,
-//! input, audio and UI glue come later.
+//! It also exposes sim-core to JavaScript for the WASM determinism test (`run_scenario`)
+//! and the native-vs-WASM benchmark (`BenchFleet`).
 
 pub mod camera;
+#[cfg(target_arch = "wasm32")]
+pub mod client;
 pub mod game;
 pub mod mesh;
+#[cfg(target_arch = "wasm32")]
+pub mod render;
 
 use sim_core::bench::Fleet;
 use wasm_bindgen::prelude::*;

@@ -1,6 +1,7 @@
 //! `cargo xtask dist`: the release binary with the web client embedded, at
-//! `target/release/hempster`, ready to copy to a LAN box. It builds the web package, builds
-//! the server with `HEMPSTER_WEB_DIR` pointing at it (the server's build script embeds every
+//! `target/release/hempster`, ready to copy to a LAN box. It builds the web client
+//! (`target/web`: the page and the WASM package), builds the server with `HEMPSTER_WEB_DIR`
+//! pointing at it (the server's build script embeds every
 //! file), then starts the binary from another folder and checks that it serves the WASM
 //! module byte for byte without the build folder.
 
@@ -13,7 +14,7 @@ use std::process::{Command, Stdio};
 /// Builds the embedded release binary and returns its path.
 pub fn build(ws: &Workspace) -> Result<PathBuf> {
     wasm::ensure_target(ws)?;
-    let web = wasm::build_web_package(ws)?;
+    let web = wasm::build_web(ws)?;
     step(
         "cargo build --release -p hempster (web client embedded)",
         || {
@@ -28,7 +29,7 @@ pub fn build(ws: &Workspace) -> Result<PathBuf> {
 
 pub fn run(ws: &Workspace) -> Result<()> {
     let binary = build(ws)?;
-    let web = ws.target_dir.join("wasm-web");
+    let web = ws.target_dir.join("web");
     step("the binary serves the embedded web client", || {
         verify(&binary, &web)
     })?;
@@ -78,22 +79,32 @@ fn verify(binary: &Path, web: &Path) -> Result<()> {
         if !tracks.contains("\"ring\"") {
             bail!("/api/tracks without the ring: {tracks}");
         }
-        for entry in std::fs::read_dir(web)? {
-            let path = entry?.path();
-            let name = path
-                .file_name()
-                .and_then(|n| n.to_str())
-                .context("a name")?;
-            let want = std::fs::read(&path)?;
-            let got = get(&addr, &format!("/pkg/{name}"))?;
-            if got != want {
-                bail!(
-                    "/pkg/{name}: {} bytes served, {} built",
-                    got.len(),
-                    want.len()
-                );
+        // Every file of the build, by its path under the folder.
+        let mut dirs = vec![web.to_path_buf()];
+        let mut checked = 0;
+        while let Some(dir) = dirs.pop() {
+            for entry in std::fs::read_dir(&dir)? {
+                let path = entry?.path();
+                if path.is_dir() {
+                    dirs.push(path);
+                    continue;
+                }
+                let name = path.strip_prefix(web)?.to_string_lossy().replace('\\', "/");
+                let want = std::fs::read(&path)?;
+                let got = get(&addr, &format!("/{name}"))?;
+                if got != want {
+                    bail!("/{name}: {} bytes served, {} built", got.len(), want.len());
+                }
+                println!("/{name}: {} bytes, identical", got.len());
+                checked += 1;
             }
-            println!("/pkg/{name}: {} bytes, identical", got.len());
+        }
+        if checked == 0 {
+            bail!("no web files in {}", web.display());
+        }
+        // And the page itself at `/`.
+        if get(&addr, "/")? != std::fs::read(web.join("index.html"))? {
+            bail!("/ is not the web client's page");
         }
         Ok(())
     })();

@@ -1,4 +1,5 @@
-//! `cargo xtask test`: the one test command, from toolchain setup to the WASM determinism test.
+//! `cargo xtask test`: the one test command, from toolchain setup to the WASM determinism test
+//! and the browser tests.
 
 use crate::{Workspace, capture, cargo_step, exec, step, succeeds, wasm};
 use anyhow::{Context, Result, bail};
@@ -47,11 +48,69 @@ pub fn run(ws: &Workspace) -> Result<()> {
     }
     let package = wasm::build_node_package(ws)?;
     step("wasm determinism", || determinism(ws, &package))?;
+    browser_tests(ws)?;
     println!(
         "\nall tests passed ({:.0} s)",
         start.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// The browser's path: Debian's Chromium (installed by apt when missing; `CHROMIUM` names
+/// another).
+fn ensure_chromium(ws: &Workspace) -> Result<String> {
+    if let Ok(path) = std::env::var("CHROMIUM") {
+        return Ok(path);
+    }
+    let path = "/usr/bin/chromium";
+    if !Path::new(path).exists() {
+        println!("Chromium is missing: installing Debian's package");
+        let apt = |args: &[&str]| {
+            exec(
+                ws.command("apt-get", args)
+                    .env("DEBIAN_FRONTEND", "noninteractive"),
+            )
+        };
+        apt(&["install", "-y", "--no-install-recommends", "chromium"])
+            .or_else(|_| {
+                apt(&["update"])
+                    .and_then(|()| apt(&["install", "-y", "--no-install-recommends", "chromium"]))
+            })
+            .context("the browser tests need Chromium: `apt-get install -y chromium` (as root)")?;
+    }
+    Ok(path.to_string())
+}
+
+/// The web client in Chromium (WebGPU on SwiftShader) against a real `hempster serve`:
+/// `tests/e2e/*.test.mjs` with Node's test runner and playwright-core from npm.
+fn browser_tests(ws: &Workspace) -> Result<()> {
+    let chromium = step("browser test tools", || {
+        let e2e = ws.root.join("tests/e2e");
+        if !e2e.join("node_modules/playwright-core").exists() {
+            exec(
+                ws.command("npm", ["ci", "--no-audit", "--no-fund"])
+                    .current_dir(&e2e),
+            )?;
+        }
+        Ok(())
+    })
+    .and_then(|()| ensure_chromium(ws))?;
+    let web = wasm::build_web(ws)?;
+    cargo_step(ws, &["build", "-p", "hempster"])?;
+    step("browser tests", || {
+        let tests: Vec<_> = std::fs::read_dir(ws.root.join("tests/e2e"))?
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.to_string_lossy().ends_with(".test.mjs"))
+            .collect();
+        exec(
+            ws.command("node", ["--test", "--test-concurrency=1"])
+                .args(&tests)
+                .env("HEMPSTER_BIN", ws.target_dir.join("debug/hempster"))
+                .env("HEMPSTER_WEB", &web)
+                .env("CHROMIUM", &chromium),
+        )
+    })
 }
 
 fn ensure_lint_tools(ws: &Workspace) -> Result<()> {

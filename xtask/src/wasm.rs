@@ -58,6 +58,33 @@ pub fn build_web_package(ws: &Workspace) -> Result<PathBuf> {
     build_package(ws, "web", "wasm-web", |b| b.web(true))
 }
 
+/// The whole web client in `<target>/web/`: the page, script and style from
+/// `web-client/www/`, and the browser package under `pkg/`. The server serves this folder
+/// (and `cargo xtask dist` embeds it).
+pub fn build_web(ws: &Workspace) -> Result<PathBuf> {
+    let pkg = build_web_package(ws)?;
+    let out = ws.target_dir.join("web");
+    step(&format!("assemble {}", out.display()), || {
+        let _ = std::fs::remove_dir_all(&out);
+        std::fs::create_dir_all(out.join("pkg"))?;
+        for (from, to) in [
+            (ws.root.join("web-client/www"), out.clone()),
+            (pkg.clone(), out.join("pkg")),
+        ] {
+            for entry in
+                std::fs::read_dir(&from).with_context(|| format!("reading {}", from.display()))?
+            {
+                let path = entry?.path();
+                if path.is_file() {
+                    std::fs::copy(&path, to.join(path.file_name().expect("a file name")))?;
+                }
+            }
+        }
+        Ok(())
+    })?;
+    Ok(out)
+}
+
 fn build_package(
     ws: &Workspace,
     flavour: &str,

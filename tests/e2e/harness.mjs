@@ -1,0 +1,108 @@
+// What the browser tests share: a `hempster serve` of their own on a free loopback port,
+// Debian's Chromium with WebGPU on SwiftShader, and a PNG decoder for screenshots.
+import { spawn } from 'node:child_process';
+import { mkdtempSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join } from 'node:path';
+import { inflateSync } from 'node:zlib';
+import { chromium } from 'playwright-core';
+
+// Headless Chromium 156 here needs SwiftShader for Vulkan and for ANGLE, and its WebGPU
+// adapter only with --enable-unsafe-swiftshader; with ANGLE on Vulkan the canvas never
+// reaches the screenshot. No background networking: this machine's network is closed.
+export const CHROMIUM_ARGS = [
+  '--no-sandbox', '--enable-unsafe-webgpu', '--enable-unsafe-swiftshader',
+  '--enable-features=Vulkan', '--use-vulkan=swiftshader', '--use-angle=swiftshader', '--use-gl=angle',
+  '--disable-quic', '--disable-background-networking', '--disable-component-update', '--disable-sync',
+];
+
+/** Starts the server binary (HEMPSTER_BIN) on the web folder (HEMPSTER_WEB); resolves to
+ * `{ url, stop }` once it prints its address. */
+export function startServer() {
+  const bin = process.env.HEMPSTER_BIN;
+  const web = process.env.HEMPSTER_WEB;
+  if (!bin || !web) throw new Error('HEMPSTER_BIN and HEMPSTER_WEB must be set (cargo xtask test sets them)');
+  const data = mkdtempSync(join(tmpdir(), 'hempster-e2e-'));
+  const child = spawn(bin, ['serve', '--bind', '127.0.0.1', '--port', '0', '--no-mdns', '--web', web, '--data-dir', data],
+    { stdio: ['ignore', 'pipe', 'inherit'] });
+  return new Promise((resolve, reject) => {
+    let out = '';
+    child.on('exit', (code) => reject(new Error(`the server exited (${code}) before serving:\n${out}`)));
+    child.stdout.on('data', (chunk) => {
+      out += chunk;
+      const m = out.match(/http:\/\/127\.0\.0\.1:(\d+)\//);
+      if (m) {
+        child.removeAllListeners('exit');
+        resolve({ url: `http://127.0.0.1:${m[1]}`, stop: () => child.kill('SIGKILL'), child });
+      }
+    });
+  });
+}
+
+export async function launch() {
+  return chromium.launch({ executablePath: process.env.CHROMIUM || '/usr/bin/chromium', args: CHROMIUM_ARGS });
+}
+
+/** A PNG (8-bit RGB or RGBA, as Chromium writes them) as `{ width, height, at(x, y) }`,
+ * `at` taking fractions of the size and giving [r, g, b] in 0..255. */
+export function decodePng(buf) {
+  let pos = 8;
+  let width = 0, height = 0, channels = 0;
+  const idat = [];
+  while (pos < buf.length) {
+    const len = buf.readUInt32BE(pos);
+    const type = buf.toString('ascii', pos + 4, pos + 8);
+    const data = buf.subarray(pos + 8, pos + 8 + len);
+    if (type === 'IHDR') {
+      width = data.readUInt32BE(0);
+      height = data.readUInt32BE(4);
+      if (data[8] !== 8) throw new Error('only 8-bit PNGs');
+      channels = { 2: 3, 6: 4 }[data[9]];
+      if (!channels) throw new Error(`PNG colour type ${data[9]}`);
+    } else if (type === 'IDAT') {
+      idat.push(data);
+    }
+    pos += 12 + len;
+  }
+  const raw = inflateSync(Buffer.concat(idat));
+  const stride = width * channels;
+  const pixels = Buffer.alloc(height * stride);
+  for (let y = 0; y < height; y++) {
+    const filter = raw[y * (stride + 1)];
+    const line = raw.subarray(y * (stride + 1) + 1, (y + 1) * (stride + 1));
+    for (let x = 0; x < stride; x++) {
+      const a = x >= channels ? pixels[y * stride + x - channels] : 0;
+      const b = y > 0 ? pixels[(y - 1) * stride + x] : 0;
+      const c = x >= channels && y > 0 ? pixels[(y - 1) * stride + x - channels] : 0;
+      let v = line[x];
+      if (filter === 1) v += a;
+      else if (filter === 2) v += b;
+      else if (filter === 3) v += (a + b) >> 1;
+      else if (filter === 4) {
+        const p = a + b - c;
+        const pa = Math.abs(p - a), pb = Math.abs(p - b), pc = Math.abs(p - c);
+        v += pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+      }
+      pixels[y * stride + x] = v & 255;
+    }
+  }
+  const at = (fx, fy) => {
+    const x = Math.min(width - 1, Math.max(0, Math.round(fx * (width - 1))));
+    const y = Math.min(height - 1, Math.max(0, Math.round(fy * (height - 1))));
+    const i = y * stride + x * channels;
+    return [pixels[i], pixels[i + 1], pixels[i + 2]];
+  };
+  return { width, height, at };
+}
+
+/** Mean luminance of a 5x5 pixel patch around a point given in fractions. */
+export function luminance(png, fx, fy) {
+  let sum = 0;
+  for (let dy = -2; dy <= 2; dy++) {
+    for (let dx = -2; dx <= 2; dx++) {
+      const [r, g, b] = png.at(fx + dx / png.width, fy + dy / png.height);
+      sum += 0.2126 * r + 0.7152 * g + 0.0722 * b;
+    }
+  }
+  return sum / 25;
+}

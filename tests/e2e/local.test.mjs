@@ -1,0 +1,115 @@
+// The local game in a real browser: WebGPU, driving with the keyboard, the HUD, and what
+// the picture shows (sky at the top, the car's shadow on the road).
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { startServer, launch, decodePng, luminance } from './harness.mjs';
+
+let server, browser, page;
+const timings = {};
+
+before(async () => {
+  server = await startServer();
+  browser = await launch();
+  page = await browser.newPage({ viewport: { width: 800, height: 450 } });
+  page.on('pageerror', (e) => console.log('page error:', e.message));
+  page.on('console', (m) => { if (m.type() === 'error' && !m.text().includes('favicon')) console.log('console:', m.text()); });
+  const t0 = Date.now();
+  await page.goto(`${server.url}/?play=local&track=ring&car=p917&ai=3&laps=2`);
+  const ready = await page.evaluate(() => window.hempster.ready);
+  timings.firstFrameMs = Date.now() - t0;
+  timings.ready = ready;
+});
+
+after(async () => {
+  console.log(`timings: ${JSON.stringify(timings)}`);
+  await browser?.close();
+  server?.stop();
+});
+
+const state = () => page.evaluate(() => window.hempster.state());
+const waitFor = async (what, check, ms = 20000) => {
+  const until = Date.now() + ms;
+  for (;;) {
+    const s = await state();
+    if (check(s)) return s;
+    if (Date.now() > until) throw new Error(`${what}: not within ${ms} ms; last state ${JSON.stringify(s).slice(0, 600)}`);
+    await page.waitForTimeout(100);
+  }
+};
+
+test('the page loads and draws with WebGPU', async () => {
+  assert.equal(timings.ready.backend, 'webgpu');
+  assert.ok(await page.evaluate(() => !!navigator.gpu));
+  const s = await state();
+  assert.equal(s.mode, 'local');
+  assert.equal(s.cars.length, 4);
+  assert.equal(s.cars[s.player].name, 'You');
+});
+
+test('a screenshot has sky at the top and the car\'s shadow darker than the lit road beside it', async () => {
+  // On the grid after the start, the autopilots gone: the car stands on the road.
+  await waitFor('the start', (s) => s.phase === 'racing');
+  await page.waitForTimeout(2500);
+  // The sun ahead and to the left of the car, 45 degrees up: its shadow falls behind and to
+  // the right, towards the chase camera.
+  await page.evaluate(() => {
+    const s = window.hempster.state();
+    const h = s.cars[s.player].heading;
+    const fwd = [-Math.sin(h), Math.cos(h)];
+    const left = [-fwd[1], fwd[0]];
+    const e = Math.PI / 4, a = Math.PI / 6;
+    window.hempster.sun(
+      Math.cos(e) * (fwd[0] * Math.cos(a) + left[0] * Math.sin(a)),
+      Math.cos(e) * (fwd[1] * Math.cos(a) + left[1] * Math.sin(a)),
+      Math.sin(e));
+    window.hempster.pause(true);
+  });
+  await page.waitForTimeout(1000);
+  const probe = await page.evaluate(() => window.hempster.probe());
+  const png = await page.screenshot();
+  if (process.env.E2E_SHOTS) (await import('node:fs')).writeFileSync(`${process.env.E2E_SHOTS}/shadow.png`, png);
+  const shot = decodePng(png);
+  // Sky: blue above the horizon, brighter in blue than red.
+  for (const x of [0.2, 0.5, 0.8]) {
+    const [r, g, b] = shot.at(x, 0.04);
+    assert.ok(b > r + 20 && b > 80, `sky at ${x}: ${[r, g, b]}`);
+  }
+  const shadow = luminance(shot, ...probe.shadow);
+  const lit = luminance(shot, ...probe.lit);
+  // The same frame without shadows: that pixel is lit road.
+  await page.evaluate(() => window.hempster.shadows(false));
+  await page.waitForTimeout(1000);
+  const bare = decodePng(await page.screenshot());
+  const unshadowed = luminance(bare, ...probe.shadow);
+  await page.evaluate(() => { window.hempster.shadows(true); window.hempster.pause(false); });
+  timings.luminance = { shadow, lit, unshadowed, probe };
+  assert.ok(shadow < 0.8 * unshadowed, `shadow ${shadow.toFixed(1)} vs the same spot unshadowed ${unshadowed.toFixed(1)}`);
+  assert.ok(shadow < 0.8 * lit, `shadow ${shadow.toFixed(1)} vs the lit road beside ${lit.toFixed(1)}`);
+});
+
+test('the car accelerates under ArrowUp and turns under ArrowLeft, and the HUD shows the speed', async () => {
+  await waitFor('the start', (s) => s.phase === 'racing');
+  const me = (s) => s.cars[s.player];
+  const start = me(await state());
+  assert.ok(start.speed_kmh < 2, `standing at the start: ${start.speed_kmh}`);
+  await page.keyboard.down('ArrowUp');
+  const going = await waitFor('40 km/h', (s) => me(s).speed_kmh > 40, 15000);
+  assert.ok(me(going).gear >= 1 && me(going).rpm > 1000, JSON.stringify(me(going)));
+  // The HUD says the same speed the state does (within what a frame changes).
+  const shown = Number(await page.textContent('#speed'));
+  const now = me(await state()).speed_kmh;
+  assert.ok(Math.abs(shown - now) < 8, `HUD ${shown} vs state ${now}`);
+  // Straight on, then a second of ArrowLeft: the direction of travel turns left.
+  const p0 = me(await state()).position;
+  await page.waitForTimeout(500);
+  const p1 = me(await state()).position;
+  await page.keyboard.down('ArrowLeft');
+  await page.waitForTimeout(2000);
+  await page.keyboard.up('ArrowLeft');
+  const p2 = me(await state()).position;
+  await page.keyboard.up('ArrowUp');
+  const a = [p1[0] - p0[0], p1[1] - p0[1]];
+  const b = [p2[0] - p1[0], p2[1] - p1[1]];
+  const turn = Math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1]) * 180 / Math.PI;
+  assert.ok(turn > 8, `turned ${turn.toFixed(1)} degrees left`);
+});

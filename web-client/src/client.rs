@@ -1,0 +1,288 @@
+//! The page's handle on the game (`new Client(...)` in `app.js`): a local race simulated
+//! here at 120 Hz on the page's clock, drawn by the [`Renderer`] every animation frame, and
+//! its state as JSON for the HUD and `window.hempster`.
+
+use crate::camera::{Camera, CameraMode};
+use crate::game::LocalGame;
+use crate::mesh::{car_model, track_meshes};
+use crate::render::{CarPose, Renderer};
+use sim_core::input::DriverInput;
+use sim_core::tick::TICK_HZ;
+use wasm_bindgen::prelude::*;
+
+/// Longest stretch of simulation one frame may catch up, s: a tab in the background does
+/// not come back to a minute of ticks at once.
+const MAX_CATCH_UP: f64 = 0.25;
+
+#[wasm_bindgen]
+pub struct Client {
+    game: LocalGame,
+    renderer: Renderer,
+    camera: Camera,
+    /// Per car: its model index in the renderer and each wheel's spin angle.
+    models: Vec<usize>,
+    spins: Vec<Vec<f32>>,
+    input: DriverInput,
+    /// Page time of the last frame, ms, and simulation time owed, s.
+    last_ms: Option<f64>,
+    owed: f64,
+    frames: u32,
+    fps: f64,
+    fps_since: f64,
+    /// The simulation holds still (automation: the same picture frame after frame).
+    paused: bool,
+    /// The player's body box (centre, half extents) and the ground's height, body frame.
+    footprint: (glam::Vec3, glam::Vec3, f32),
+}
+
+#[wasm_bindgen]
+impl Client {
+    /// A local race on the track in `track_glb` (named `track`): the player in `car` behind
+    /// `ai` autopilots, `laps` laps, drawn on `canvas`.
+    pub async fn local(
+        canvas: web_sys::HtmlCanvasElement,
+        track: String,
+        track_glb: Vec<u8>,
+        car: String,
+        ai: u32,
+        laps: u32,
+    ) -> Result<Client, JsError> {
+        let (track, _) =
+            sim_core::track::glb::read(&track, &track_glb).map_err(|e| JsError::new(&e))?;
+        let game = LocalGame::new(&track, &car, ai, laps).map_err(|e| JsError::new(&e))?;
+        let mut renderer = Renderer::new(canvas).await.map_err(|e| JsError::new(&e))?;
+        renderer.set_track(&track_meshes(&track));
+        let world = game.race().world();
+        let mut models = Vec::new();
+        let mut spins = Vec::new();
+        let mut footprint = (glam::Vec3::ZERO, glam::Vec3::ONE, 0.0);
+        for (k, (id, _)) in game.race().entrants().iter().enumerate() {
+            let vehicle = world.vehicle(*id).expect("spawned");
+            let paint = if k == game.player() {
+                [0.8, 0.08, 0.05]
+            } else if k % 2 == 0 {
+                [0.9, 0.9, 0.92]
+            } else {
+                [0.1, 0.25, 0.7]
+            };
+            let model = car_model(vehicle, paint);
+            if k == game.player() {
+                let (mut lo, mut hi) = (glam::Vec3::splat(f32::MAX), glam::Vec3::splat(f32::MIN));
+                for v in &model.body {
+                    lo = lo.min(glam::Vec3::from_array(v.position));
+                    hi = hi.max(glam::Vec3::from_array(v.position));
+                }
+                let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);
+                let ground = model.hubs.iter().map(|h| h.z).fold(f32::MAX, f32::min) - radius;
+                footprint = ((lo + hi) / 2.0, (hi - lo) / 2.0, ground);
+            }
+            models.push(renderer.add_car(&model));
+            spins.push(vec![0.0; vehicle.wheels.len()]);
+        }
+        let mut client = Client {
+            game,
+            renderer,
+            camera: Camera::new(),
+            models,
+            spins,
+            input: DriverInput::default(),
+            last_ms: None,
+            owed: 0.0,
+            frames: 0,
+            fps: 0.0,
+            fps_since: 0.0,
+            paused: false,
+            footprint,
+        };
+        client.follow(1.0);
+        Ok(client)
+    }
+
+    /// The controls from now on (steering -1..1, positive left; pedals 0..1; `shift` -1, 0
+    /// or +1 applies once).
+    pub fn set_input(
+        &mut self,
+        steering: f32,
+        throttle: f32,
+        brake: f32,
+        handbrake: f32,
+        shift: i8,
+    ) {
+        let keep = if self.input.shift != 0 {
+            self.input.shift
+        } else {
+            shift
+        };
+        self.input = DriverInput {
+            steering,
+            throttle,
+            brake,
+            handbrake,
+            shift: keep,
+        }
+        .sanitized();
+    }
+
+    /// The next camera (chase, cockpit, free); its name.
+    pub fn cycle_camera(&mut self) -> String {
+        self.camera.mode = self.camera.mode.next();
+        if self.camera.mode == CameraMode::Free {
+            self.camera.yaw = libm::atan2f(-self.camera.forward.x, self.camera.forward.y);
+        }
+        self.camera.mode.name().to_string()
+    }
+
+    /// Moves the free camera (m) and turns it (rad).
+    pub fn fly(&mut self, ahead: f64, right: f64, up: f64, yaw: f32, pitch: f32) {
+        self.camera.fly(ahead, right, up, yaw, pitch);
+    }
+
+    pub fn resize(&mut self, width: u32, height: u32) {
+        self.renderer.resize(width, height);
+    }
+
+    /// One animation frame at page time `now_ms`: the ticks owed, then a picture.
+    pub fn frame(&mut self, now_ms: f64) -> Result<(), JsError> {
+        let dt = self
+            .last_ms
+            .map_or(0.0, |t| ((now_ms - t) / 1000.0).clamp(0.0, MAX_CATCH_UP));
+        self.last_ms = Some(now_ms);
+        self.owed += dt;
+        let tick = 1.0 / f64::from(TICK_HZ);
+        if self.paused {
+            self.owed = 0.0;
+        }
+        while self.owed >= tick {
+            self.game.step(self.input);
+            self.input.shift = 0;
+            self.owed -= tick;
+        }
+        self.frames += 1;
+        self.fps_since += dt;
+        if self.fps_since >= 0.5 {
+            self.fps = f64::from(self.frames) / self.fps_since;
+            self.frames = 0;
+            self.fps_since = 0.0;
+        }
+        self.follow(dt);
+        let poses = self.poses(dt);
+        self.renderer
+            .render(&self.camera, &poses)
+            .map_err(|e| JsError::new(&e))
+    }
+
+    /// Holds the simulation still (or lets it go on); the picture keeps being drawn.
+    pub fn pause(&mut self, paused: bool) {
+        self.paused = paused;
+    }
+
+    /// Puts the sun in direction (`x`, `y`, `z`) (towards it, world axes, z up).
+    pub fn set_sun(&mut self, x: f32, y: f32, z: f32) {
+        let sun = glam::Vec3::new(x, y, z);
+        if sun.z > 0.0 {
+            self.renderer.sun = sun.normalize();
+        }
+    }
+
+    /// Sun shadows on or off (for tests that compare the two pictures).
+    pub fn set_shadows(&mut self, on: bool) {
+        self.renderer.shadows = on;
+    }
+
+    /// Where on the canvas (fractions of its width and height from the top left) three
+    /// points of the player's surroundings are: `shadow`, on the ground just beyond the
+    /// car's footprint away from the sun (inside its shadow), `lit`, on the ground 1.5 m
+    /// beside the car on the sun's side, and `car`, the body's centre. JSON.
+    pub fn probe(&self) -> String {
+        let (id, _) = self.game.race().entrants()[self.game.player()];
+        let world = self.game.race().world();
+        let (Some(position), Some(frame)) = (world.world_position(id), world.body_frame(id)) else {
+            return "{}".into();
+        };
+        let (centre, half, ground) = self.footprint;
+        let rot = frame.rotation;
+        let sun = self.renderer.sun;
+        let away = (-glam::Vec3::new(sun.x, sun.y, 0.0)).normalize_or(glam::Vec3::X);
+        let d = rot.inverse() * away;
+        let extent = d.x.abs() * half.x + d.y.abs() * half.y;
+        let shadow = glam::Vec3::new(
+            centre.x + d.x * (extent + 0.3),
+            centre.y + d.y * (extent + 0.3),
+            ground,
+        );
+        let side = if (rot * glam::Vec3::X).dot(sun) > 0.0 {
+            1.0
+        } else {
+            -1.0
+        };
+        let lit = glam::Vec3::new(centre.x + side * (half.x + 1.5), centre.y, ground);
+        let aspect = self.renderer.aspect();
+        let view_proj = self.camera.view_proj(aspect);
+        let screen = |p: glam::Vec3| {
+            let world_p = position + (rot * p).as_dvec3();
+            let q = view_proj.project_point3(self.camera.relative(world_p));
+            [f64::from(q.x + 1.0) / 2.0, f64::from(1.0 - q.y) / 2.0]
+        };
+        serde_json::json!({
+            "shadow": screen(shadow),
+            "lit": screen(lit),
+            "car": screen(centre),
+        })
+        .to_string()
+    }
+
+    /// The game as JSON: `{mode, tick, phase, countdown_s, laps, player, lap_time_s,
+    /// best_lap_s, cars: [{id, name, speed_kmh, rpm, gear, lap, rank, position}], fps,
+    /// camera}`.
+    pub fn state(&self) -> String {
+        let mut v = serde_json::to_value(self.game.state()).expect("plain data");
+        v["fps"] = serde_json::json!((self.fps * 10.0).round() / 10.0);
+        v["camera"] = serde_json::json!(self.camera.mode.name());
+        v["input"] = serde_json::json!({
+            "steering": self.input.steering, "throttle": self.input.throttle,
+            "brake": self.input.brake, "handbrake": self.input.handbrake,
+        });
+        v.to_string()
+    }
+}
+
+impl Client {
+    fn follow(&mut self, dt: f64) {
+        let (id, _) = self.game.race().entrants()[self.game.player()];
+        let world = self.game.race().world();
+        if let (Some(p), Some(f)) = (world.world_position(id), world.body_frame(id)) {
+            self.camera.follow(p, f.rotation, dt);
+        }
+    }
+
+    fn poses(&mut self, dt: f64) -> Vec<CarPose> {
+        let world = self.game.race().world();
+        self.game
+            .race()
+            .entrants()
+            .iter()
+            .zip(&self.models)
+            .zip(&mut self.spins)
+            .filter_map(|((&(id, _), &model), spins)| {
+                let frame = world.body_frame(id)?;
+                let vehicle = world.vehicle(id)?;
+                let wheels = vehicle
+                    .state
+                    .wheels
+                    .iter()
+                    .zip(spins.iter_mut())
+                    .map(|(w, spin)| {
+                        *spin = (*spin + w.omega * dt as f32).rem_euclid(std::f32::consts::TAU);
+                        (w.steer, *spin)
+                    })
+                    .collect();
+                Some(CarPose {
+                    model,
+                    position: world.world_position(id)?,
+                    rotation: frame.rotation,
+                    wheels,
+                })
+            })
+            .collect()
+    }
+}

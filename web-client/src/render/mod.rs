@@ -1,0 +1,411 @@
+//! The WebGPU renderer (wgpu): a shadow pass per cascade, the sky, the opaque forward pass
+//! and the transparent one, each in its own file with its WGSL beside it in `shaders/`.
+//! Every origin is made relative to the camera in `f64` before it becomes a `f32` matrix.
+
+pub mod forward;
+pub mod shadow;
+pub mod sky;
+
+use crate::camera::{Camera, cascade};
+use crate::mesh::{CarModel, Mesh, Vertex};
+use glam::{DVec3, Mat4, Quat, Vec3};
+use wgpu::util::DeviceExt;
+
+/// Reversed depth: 1 near, 0 at infinity.
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// Where cascade 1 takes over from cascade 0, m from the camera, and their radii.
+pub const CASCADE_SPLIT: f32 = 40.0;
+pub const CASCADE_RADII: [f32; 2] = [45.0, 320.0];
+/// Most draws a frame (track chunks, five parts a car, glass).
+pub const MAX_DRAWS: usize = 1024;
+/// Dynamic uniform stride: WebGPU's minimum alignment.
+pub const DRAW_STRIDE: u64 = 256;
+
+/// The per-frame uniforms (`Frame` in common.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy)]
+pub struct FrameUniforms {
+    pub view_proj: [[f32; 4]; 4],
+    pub inv_view_proj: [[f32; 4]; 4],
+    pub light_view_proj: [[[f32; 4]; 4]; 2],
+    pub sun: [f32; 4],
+    pub params: [f32; 4],
+}
+
+/// One draw's uniforms (`Model` in the shaders).
+#[repr(C)]
+#[derive(Clone, Copy)]
+pub struct DrawUniforms {
+    pub model: [[f32; 4]; 4],
+    pub tint: [f32; 4],
+}
+
+fn bytes_of<T: Copy>(v: &T) -> &[u8] {
+    // Plain `repr(C)` data of f32s.
+    unsafe { std::slice::from_raw_parts((v as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
+}
+
+fn slice_bytes<T: Copy>(v: &[T]) -> &[u8] {
+    unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<u8>(), std::mem::size_of_val(v)) }
+}
+
+/// A vertex buffer and what it holds.
+pub struct GpuMesh {
+    pub origin: DVec3,
+    pub buffer: wgpu::Buffer,
+    pub count: u32,
+}
+
+pub fn upload(device: &wgpu::Device, label: &str, origin: DVec3, vertices: &[Vertex]) -> GpuMesh {
+    GpuMesh {
+        origin,
+        buffer: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: slice_bytes(vertices),
+            usage: wgpu::BufferUsages::VERTEX,
+        }),
+        count: vertices.len() as u32,
+    }
+}
+
+pub const VERTEX_LAYOUT: wgpu::VertexBufferLayout<'static> = wgpu::VertexBufferLayout {
+    array_stride: std::mem::size_of::<Vertex>() as u64,
+    step_mode: wgpu::VertexStepMode::Vertex,
+    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4],
+};
+
+/// A car's GPU meshes.
+pub struct GpuCar {
+    pub body: GpuMesh,
+    pub glass: GpuMesh,
+    pub wheel: GpuMesh,
+    pub hubs: Vec<Vec3>,
+}
+
+/// What one frame shows: each car's pose and its wheels' steer and spin.
+pub struct CarPose {
+    pub model: usize,
+    pub position: DVec3,
+    pub rotation: Quat,
+    /// Per wheel: (steer angle, spin angle), rad.
+    pub wheels: Vec<(f32, f32)>,
+}
+
+/// One draw in the list: which mesh, its camera-relative matrix, tint.
+#[derive(Clone, Copy)]
+pub enum MeshRef {
+    Track(usize),
+    Body(usize),
+    Glass(usize),
+    Wheel(usize),
+}
+
+pub struct Renderer {
+    /// Kept: the browser invalidates a surface whose instance was collected.
+    _instance: wgpu::Instance,
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    surface: wgpu::Surface<'static>,
+    config: wgpu::SurfaceConfiguration,
+    depth: wgpu::TextureView,
+    frame_buffer: wgpu::Buffer,
+    draw_buffer: wgpu::Buffer,
+    pub draw_layout: wgpu::BindGroupLayout,
+    draw_group: wgpu::BindGroup,
+    shadow: shadow::ShadowPass,
+    sky: sky::SkyPass,
+    forward: forward::ForwardPass,
+    track: Vec<GpuMesh>,
+    cars: Vec<GpuCar>,
+    /// The sun, unit vector towards it.
+    pub sun: Vec3,
+    /// Draw the sun's shadows (off: the maps stay cleared, everything is lit).
+    pub shadows: bool,
+}
+
+impl Renderer {
+    /// WebGPU on `canvas`; an error says why there is none.
+    pub async fn new(canvas: web_sys::HtmlCanvasElement) -> Result<Renderer, String> {
+        let (width, height) = (canvas.width().max(1), canvas.height().max(1));
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+            backends: wgpu::Backends::BROWSER_WEBGPU,
+            ..wgpu::InstanceDescriptor::new_without_display_handle()
+        });
+        let surface = instance
+            .create_surface(wgpu::SurfaceTarget::Canvas(canvas))
+            .map_err(|e| format!("no WebGPU canvas: {e}"))?;
+        let adapter = instance
+            .request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                compatible_surface: Some(&surface),
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| format!("no WebGPU adapter: {e}"))?;
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("hempster"),
+                required_limits: wgpu::Limits::downlevel_defaults()
+                    .using_resolution(adapter.limits()),
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| format!("no WebGPU device: {e}"))?;
+        // Validation errors would otherwise vanish: a broken pipeline just draws nothing.
+        device.on_uncaptured_error(std::sync::Arc::new(|e| {
+            web_sys::console::error_1(&format!("WebGPU: {e}").into());
+        }));
+        let mut config = surface
+            .get_default_config(&adapter, width, height)
+            .ok_or("the canvas cannot show this adapter's output")?;
+        config.present_mode = wgpu::PresentMode::Fifo;
+        surface.configure(&device, &config);
+        let depth = depth_view(&device, width, height);
+        let frame_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("frame uniforms"),
+            size: std::mem::size_of::<FrameUniforms>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let draw_buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("draw uniforms"),
+            size: DRAW_STRIDE * MAX_DRAWS as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let draw_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("draw layout"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: true,
+                    min_binding_size: wgpu::BufferSize::new(
+                        std::mem::size_of::<DrawUniforms>() as u64
+                    ),
+                },
+                count: None,
+            }],
+        });
+        let draw_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("draw group"),
+            layout: &draw_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::Buffer(wgpu::BufferBinding {
+                    buffer: &draw_buffer,
+                    offset: 0,
+                    size: wgpu::BufferSize::new(std::mem::size_of::<DrawUniforms>() as u64),
+                }),
+            }],
+        });
+        let shadow = shadow::ShadowPass::new(&device, &draw_layout);
+        let sky = sky::SkyPass::new(&device, config.format, &frame_buffer);
+        let forward =
+            forward::ForwardPass::new(&device, config.format, &frame_buffer, &shadow, &draw_layout);
+        Ok(Renderer {
+            _instance: instance,
+            device,
+            queue,
+            surface,
+            config,
+            depth,
+            frame_buffer,
+            draw_buffer,
+            draw_layout,
+            draw_group,
+            shadow,
+            sky,
+            forward,
+            track: Vec::new(),
+            cars: Vec::new(),
+            sun: Vec3::new(0.45, -0.55, 0.7).normalize(),
+            shadows: true,
+        })
+    }
+
+    pub fn set_track(&mut self, meshes: &[Mesh]) {
+        self.track = meshes
+            .iter()
+            .map(|m| upload(&self.device, "track chunk", m.origin, &m.vertices))
+            .collect();
+    }
+
+    /// Adds a car model; returns its index for [`CarPose::model`].
+    pub fn add_car(&mut self, model: &CarModel) -> usize {
+        self.cars.push(GpuCar {
+            body: upload(&self.device, "car body", DVec3::ZERO, &model.body),
+            glass: upload(&self.device, "car glass", DVec3::ZERO, &model.glass),
+            wheel: upload(&self.device, "wheel", DVec3::ZERO, &model.wheel),
+            hubs: model.hubs.clone(),
+        });
+        self.cars.len() - 1
+    }
+
+    /// Width over height of the picture.
+    pub fn aspect(&self) -> f32 {
+        self.config.width as f32 / self.config.height.max(1) as f32
+    }
+
+    pub fn resize(&mut self, width: u32, height: u32) {
+        if width == 0 || height == 0 || (width == self.config.width && height == self.config.height)
+        {
+            return;
+        }
+        self.config.width = width;
+        self.config.height = height;
+        self.surface.configure(&self.device, &self.config);
+        self.depth = depth_view(&self.device, width, height);
+    }
+
+    /// Draws one frame from `camera`; the cars at `poses`.
+    pub fn render(&mut self, camera: &Camera, poses: &[CarPose]) -> Result<(), String> {
+        let frame = match self.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(f)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
+            wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => {
+                return Ok(());
+            }
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                self.surface.configure(&self.device, &self.config);
+                return Ok(());
+            }
+            other => return Err(format!("no frame: {other:?}")),
+        };
+        let aspect = self.config.width as f32 / self.config.height as f32;
+        let view_proj = camera.view_proj(aspect);
+        let forward_flat = Vec3::new(camera.forward.x, camera.forward.y, 0.0).normalize_or(Vec3::Y);
+        let cascades = [0, 1].map(|k| {
+            let radius = CASCADE_RADII[k];
+            // Centred ahead of the camera, where most of what it sees is.
+            let centre = forward_flat * (radius * 0.6);
+            cascade(self.sun, centre, radius, 600.0, shadow::SIZE)
+        });
+        let uniforms = FrameUniforms {
+            view_proj: view_proj.to_cols_array_2d(),
+            inv_view_proj: view_proj.inverse().to_cols_array_2d(),
+            light_view_proj: cascades.map(|m| m.to_cols_array_2d()),
+            sun: [self.sun.x, self.sun.y, self.sun.z, 20.0],
+            params: [
+                camera.eye.z.max(0.0) as f32,
+                CASCADE_SPLIT,
+                if self.config.format.is_srgb() {
+                    0.0
+                } else {
+                    1.0
+                },
+                0.9,
+            ],
+        };
+        self.queue
+            .write_buffer(&self.frame_buffer, 0, bytes_of(&uniforms));
+
+        // The draw list: every track chunk, then each car's body, wheels and glass.
+        let mut draws: Vec<(MeshRef, Mat4, [f32; 4])> = Vec::new();
+        for (k, m) in self.track.iter().enumerate() {
+            draws.push((
+                MeshRef::Track(k),
+                Mat4::from_translation(camera.relative(m.origin)),
+                [1.0; 4],
+            ));
+        }
+        for pose in poses {
+            let Some(car) = self.cars.get(pose.model) else {
+                continue;
+            };
+            let body =
+                Mat4::from_rotation_translation(pose.rotation, camera.relative(pose.position));
+            draws.push((MeshRef::Body(pose.model), body, [1.0; 4]));
+            for (hub, &(steer, spin)) in car.hubs.iter().zip(&pose.wheels) {
+                let m = body
+                    * Mat4::from_translation(*hub)
+                    * Mat4::from_rotation_z(steer)
+                    * Mat4::from_rotation_x(-spin);
+                draws.push((MeshRef::Wheel(pose.model), m, [1.0; 4]));
+            }
+        }
+        let opaque = draws.len();
+        for pose in poses {
+            let body =
+                Mat4::from_rotation_translation(pose.rotation, camera.relative(pose.position));
+            draws.push((MeshRef::Glass(pose.model), body, [1.0, 1.0, 1.0, 0.45]));
+        }
+        draws.truncate(MAX_DRAWS);
+        let mut staging = vec![0u8; draws.len() * DRAW_STRIDE as usize];
+        for (k, (_, m, tint)) in draws.iter().enumerate() {
+            let u = DrawUniforms {
+                model: m.to_cols_array_2d(),
+                tint: *tint,
+            };
+            let at = k * DRAW_STRIDE as usize;
+            staging[at..at + std::mem::size_of::<DrawUniforms>()].copy_from_slice(bytes_of(&u));
+        }
+        self.queue.write_buffer(&self.draw_buffer, 0, &staging);
+        let meshes = |r: MeshRef| -> Option<&GpuMesh> {
+            match r {
+                MeshRef::Track(k) => self.track.get(k),
+                MeshRef::Body(k) => self.cars.get(k).map(|c| &c.body),
+                MeshRef::Glass(k) => self.cars.get(k).map(|c| &c.glass),
+                MeshRef::Wheel(k) => self.cars.get(k).map(|c| &c.wheel),
+            }
+        };
+        let list: Vec<(&GpuMesh, u32)> = draws
+            .iter()
+            .enumerate()
+            .filter_map(|(k, (r, _, _))| meshes(*r).map(|m| (m, k as u32 * DRAW_STRIDE as u32)))
+            .collect();
+        let split = list.len().min(opaque);
+
+        let view = frame
+            .texture
+            .create_view(&wgpu::TextureViewDescriptor::default());
+        let mut encoder = self
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("frame"),
+            });
+        let casters = if self.shadows { &list[..split] } else { &[] };
+        for (k, m) in cascades.iter().enumerate() {
+            self.shadow
+                .draw(&self.queue, &mut encoder, k, *m, &self.draw_group, casters);
+        }
+        self.sky.update(&mut encoder, uniforms.sun);
+        self.sky.draw(&mut encoder, &view);
+        self.forward.draw(
+            &mut encoder,
+            &view,
+            &self.depth,
+            &self.draw_group,
+            &list[..split],
+            &list[split..],
+        );
+        self.queue.submit([encoder.finish()]);
+        self.queue.present(frame);
+        Ok(())
+    }
+}
+
+fn depth_view(device: &wgpu::Device, width: u32, height: u32) -> wgpu::TextureView {
+    device
+        .create_texture(&wgpu::TextureDescriptor {
+            label: Some("depth"),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: DEPTH_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        })
+        .create_view(&wgpu::TextureViewDescriptor::default())
+}
+
+/// WGSL of a pass with the shared header in front.
+pub fn with_common(pass: &str) -> String {
+    format!("{}\n{}", include_str!("../../../shaders/common.wgsl"), pass)
+}

@@ -1,0 +1,202 @@
+// The page: menus, HUD, keyboard and gamepad input, and the loop that drives the WASM
+// client (`Client` in web-client/src/client.rs). `window.hempster` is the automation API:
+// `ready` (a Promise, resolved on the first frame drawn), `state()`, and `input` (what the
+// client is sending).
+import init, { Client } from './pkg/web_client.js';
+
+const $ = (id) => document.getElementById(id);
+const params = new URLSearchParams(location.search);
+let client = null;
+let resolveReady, rejectReady;
+const ready = new Promise((ok, fail) => { resolveReady = ok; rejectReady = fail; });
+ready.catch(() => {});
+
+const input = { steering: 0, throttle: 0, brake: 0, handbrake: 0, shift: 0 };
+window.hempster = {
+  ready,
+  input,
+  state() {
+    if (!client) return { mode: 'menu', tick: 0, room: null, cars: [], fps: 0 };
+    const s = JSON.parse(client.state());
+    s.room = null;
+    return s;
+  },
+  // For tests: hold the simulation, switch shadows, and where things are on the canvas.
+  pause: (on) => client && client.pause(on),
+  shadows: (on) => client && client.set_shadows(on),
+  sun: (x, y, z) => client && client.set_sun(x, y, z),
+  probe: () => (client ? JSON.parse(client.probe()) : null),
+};
+
+function show(id) {
+  for (const p of ['menu', 'loading', 'error']) $(p).hidden = p !== id;
+}
+
+function fail(message) {
+  $('error-text').textContent = message;
+  show('error');
+  $('hud').hidden = true;
+  rejectReady(new Error(message));
+}
+
+// Keys, remappable later in settings: action -> key codes.
+const keys = {
+  throttle: ['ArrowUp', 'KeyW'], brake: ['ArrowDown', 'KeyS'],
+  left: ['ArrowLeft', 'KeyA'], right: ['ArrowRight', 'KeyD'],
+  handbrake: ['Space'], down: ['KeyQ'], up: ['KeyE'], camera: ['KeyC'], menu: ['Escape'],
+};
+const held = new Set();
+addEventListener('keydown', (e) => {
+  if (!client) return;
+  held.add(e.code);
+  if (keys.up.includes(e.code) && !e.repeat) input.shift = 1;
+  if (keys.down.includes(e.code) && !e.repeat) input.shift = -1;
+  if (keys.camera.includes(e.code) && !e.repeat) client.cycle_camera();
+  if (keys.menu.includes(e.code)) location.search = '';
+  if (Object.values(keys).flat().includes(e.code)) e.preventDefault();
+});
+addEventListener('keyup', (e) => held.delete(e.code));
+const pressed = (action) => keys[action].some((k) => held.has(k));
+
+// Keyboard steering moves towards full lock at 2.5/s and back faster, like a hand on a
+// wheel; a gamepad's axis is taken as it is.
+function readInput(dt) {
+  const want = (pressed('left') ? 1 : 0) - (pressed('right') ? 1 : 0);
+  const rate = want === 0 ? 5 : 2.5;
+  input.steering += Math.max(-rate * dt, Math.min(rate * dt, want - input.steering));
+  input.throttle = pressed('throttle') ? 1 : 0;
+  input.brake = pressed('brake') ? 1 : 0;
+  input.handbrake = pressed('handbrake') ? 1 : 0;
+  for (const pad of navigator.getGamepads ? navigator.getGamepads() : []) {
+    if (!pad || !pad.connected) continue;
+    const axis = pad.axes[0] ?? 0;
+    if (Math.abs(axis) > 0.08) input.steering = -axis;
+    const trigger = (k) => (pad.buttons[k] ? pad.buttons[k].value : 0);
+    input.throttle = Math.max(input.throttle, trigger(7));
+    input.brake = Math.max(input.brake, trigger(6));
+    if (pad.buttons[0]?.pressed) input.handbrake = 1;
+  }
+}
+
+const clock = (s) => {
+  if (s == null) return '-';
+  const m = Math.floor(s / 60);
+  return `${m}:${(s - m * 60).toFixed(3).padStart(6, '0')}`;
+};
+
+function hud(s) {
+  const me = s.cars[s.player];
+  $('speed').textContent = Math.round(me.speed_kmh);
+  $('rpm').textContent = Math.round(me.rpm / 10) * 10;
+  $('gear').textContent = me.gear === 0 ? 'N' : me.gear < 0 ? 'R' : me.gear;
+  $('lap').textContent = `${Math.min(me.lap + 1, s.laps)}/${s.laps}`;
+  $('position').textContent = `${me.rank}/${s.cars.length}`;
+  $('time').textContent = clock(s.phase === 'countdown' ? 0 : s.lap_time_s);
+  $('best').textContent = clock(s.best_lap_s);
+  $('countdown').textContent = s.phase === 'countdown' ? Math.ceil(s.countdown_s) : '';
+}
+
+async function fetchWithProgress(url, label) {
+  const response = await fetch(url);
+  if (!response.ok) throw new Error(`${url}: ${response.status} ${response.statusText}`);
+  const total = Number(response.headers.get('content-length')) || 0;
+  const reader = response.body.getReader();
+  const parts = [];
+  let got = 0;
+  for (;;) {
+    const { done, value } = await reader.read();
+    if (done) break;
+    parts.push(value);
+    got += value.length;
+    $('loading-text').textContent = `${label}: ${(got / 1e6).toFixed(1)} MB`;
+    if (total) $('loading-bar').value = got / total;
+  }
+  const bytes = new Uint8Array(got);
+  let at = 0;
+  for (const p of parts) { bytes.set(p, at); at += p.length; }
+  return bytes;
+}
+
+function sizeCanvas(canvas) {
+  const scale = Math.min(devicePixelRatio || 1, 2);
+  canvas.width = Math.max(1, Math.floor(canvas.clientWidth * scale));
+  canvas.height = Math.max(1, Math.floor(canvas.clientHeight * scale));
+}
+
+async function startLocal({ track, car, ai, laps }) {
+  show('loading');
+  if (!navigator.gpu) throw new Error('This browser has no WebGPU (navigator.gpu is missing).');
+  $('loading-text').textContent = 'Loading the simulation…';
+  await init({ module_or_path: new URL('./pkg/web_client_bg.wasm', import.meta.url) });
+  const glb = await fetchWithProgress(`/tracks/${encodeURIComponent(track)}.glb`, `Track ${track}`);
+  $('loading-text').textContent = 'Starting the GPU…';
+  const canvas = $('view');
+  sizeCanvas(canvas);
+  client = await Client.local(canvas, track, glb, car, ai, laps);
+  show(null);
+  $('hud').hidden = false;
+  let last = performance.now();
+  let first = true;
+  const frame = (now) => {
+    try {
+      const dt = Math.min((now - last) / 1000, 0.25);
+      last = now;
+      readInput(dt);
+      client.set_input(input.steering, input.throttle, input.brake, input.handbrake, input.shift);
+      input.shift = 0;
+      const w = Math.floor(canvas.clientWidth * Math.min(devicePixelRatio || 1, 2));
+      const h = Math.floor(canvas.clientHeight * Math.min(devicePixelRatio || 1, 2));
+      if (w !== canvas.width || h !== canvas.height) { canvas.width = w; canvas.height = h; client.resize(w, h); }
+      client.frame(now);
+      hud(JSON.parse(client.state()));
+      if (first) { first = false; resolveReady({ backend: 'webgpu', firstFrameMs: now }); }
+    } catch (e) {
+      fail(String(e.message || e));
+      return;
+    }
+    requestAnimationFrame(frame);
+  };
+  requestAnimationFrame(frame);
+}
+
+async function menu() {
+  show('menu');
+  try {
+    const [tracks, cars, rooms] = await Promise.all(
+      ['/api/tracks', '/api/cars', '/api/rooms'].map((u) => fetch(u).then((r) => r.json())));
+    for (const t of tracks) $('track').append(new Option(`${t.name} (${(t.length_m / 1000).toFixed(1)} km)`, t.name));
+    for (const c of cars) $('car').append(new Option(c.name, c.name));
+    for (const r of rooms) {
+      const li = document.createElement('li');
+      // Names and codes are text, never markup.
+      li.textContent = `${r.code}: ${r.track}, ${r.players}/${r.max_players} players${r.racing ? ', racing' : ''}`;
+      $('rooms').append(li);
+    }
+    if (!rooms.length) $('rooms').append(Object.assign(document.createElement('li'), { textContent: 'none' }));
+  } catch (e) {
+    fail(`The server did not answer: ${e.message || e}`);
+  }
+}
+
+$('start-local').addEventListener('click', () => {
+  const q = new URLSearchParams({ play: 'local', track: $('track').value, car: $('car').value,
+    ai: $('ai').value, laps: $('laps').value });
+  location.search = q.toString();
+});
+$('back').addEventListener('click', () => { location.search = ''; });
+
+if (params.get('play') === 'local') {
+  // Every parameter left out takes a default: `/?play=local` alone starts a race.
+  const number = (name, fallback, lo, hi) => {
+    const v = Number.parseInt(params.get(name) ?? '', 10);
+    return Number.isFinite(v) ? Math.max(lo, Math.min(hi, v)) : fallback;
+  };
+  startLocal({
+    track: params.get('track') || 'ring',
+    car: params.get('car') || 'p917',
+    ai: number('ai', 5, 0, 15),
+    laps: number('laps', 3, 1, 50),
+  }).catch((e) => fail(String(e.message || e)));
+} else {
+  menu();
+}
