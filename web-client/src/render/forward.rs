@@ -1,7 +1,7 @@
 //! The forward pass (`shaders/forward.wgsl`): opaque draws with depth, then the
 //! transparent ones (glass) blended over them without writing depth.
 
-use super::{DEPTH_FORMAT, GpuMesh, VERTEX_LAYOUT, shadow::ShadowPass, with_common};
+use super::{DEPTH_FORMAT, GpuMesh, VERTEX_LAYOUT, shadow::ShadowPass, uniform_entry, with_common};
 
 pub struct ForwardPass {
     opaque: wgpu::RenderPipeline,
@@ -20,16 +20,7 @@ impl ForwardPass {
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("forward layout"),
             entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
+                uniform_entry(0, wgpu::ShaderStages::VERTEX_FRAGMENT),
                 wgpu::BindGroupLayoutEntry {
                     binding: 1,
                     visibility: wgpu::ShaderStages::FRAGMENT,

@@ -1,7 +1,7 @@
 //! The shadow pass: the sun's depth of every opaque draw, into one layer of a depth array
 //! per cascade (`shaders/shadow.wgsl`), sampled by the forward pass with a 3x3 filter.
 
-use super::{DEPTH_FORMAT, GpuMesh, VERTEX_LAYOUT, bytes_of};
+use super::{DEPTH_FORMAT, GpuMesh, VERTEX_LAYOUT, bytes_of, uniform_entry};
 use glam::Mat4;
 
 /// Shadow map edge, texels: 4.4 cm a texel in the near cascade, 31 cm in the far one.
@@ -55,16 +55,7 @@ impl ShadowPass {
         });
         let cascade_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("cascade layout"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
+            entries: &[uniform_entry(0, wgpu::ShaderStages::VERTEX)],
         });
         let cascade_buffers = [0, 1].map(|_| {
             device.create_buffer(&wgpu::BufferDescriptor {

@@ -3,7 +3,7 @@
 //! scene from the table every frame. Marching every pixel every frame cost SwiftShader a
 //! quarter of a second a frame at 960 x 540.
 
-use super::with_common;
+use super::{fullscreen, uniform_entry, with_common};
 
 /// The table's size, texels (azimuth, elevation).
 pub const TABLE: (u32, u32) = (256, 128);
@@ -50,16 +50,7 @@ impl SkyPass {
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
-        let uniform = wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
+        let uniform = uniform_entry(0, wgpu::ShaderStages::VERTEX_FRAGMENT);
         let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("sky table layout"),
             entries: &[uniform],
@@ -166,54 +157,16 @@ impl SkyPass {
             return;
         }
         self.made_for = Some(sun);
-        encoder.push_debug_group("sky table");
-        {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("sky table pass"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &self.table,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: None,
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_pipeline(&self.lut);
-            pass.set_bind_group(0, &self.frame_group, &[]);
-            pass.draw(0..3, 0..1);
-        }
-        encoder.pop_debug_group();
+        fullscreen(
+            encoder,
+            "sky table",
+            &self.table,
+            &self.lut,
+            &self.frame_group,
+        );
     }
 
     pub fn draw(&self, encoder: &mut wgpu::CommandEncoder, target: &wgpu::TextureView) {
-        encoder.push_debug_group("sky");
-        {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("sky pass"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: target,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: None,
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_pipeline(&self.draw);
-            pass.set_bind_group(0, &self.draw_group, &[]);
-            pass.draw(0..3, 0..1);
-        }
-        encoder.pop_debug_group();
+        fullscreen(encoder, "sky", target, &self.draw, &self.draw_group);
     }
 }
