@@ -87,7 +87,7 @@ test('a screenshot has sky at the top and the car\'s shadow darker than the lit 
   assert.ok(shadow < 0.8 * lit, `shadow ${shadow.toFixed(1)} vs the lit road beside ${lit.toFixed(1)}`);
 });
 
-test('the car accelerates under ArrowUp and turns under ArrowLeft, and the HUD shows the speed', async () => {
+test('the car accelerates under ArrowUp and turns under ArrowLeft, the HUD shows the speed, the engine and tyres are heard', async () => {
   await waitFor('the start', (s) => s.phase === 'racing');
   const me = (s) => s.cars[s.player];
   const start = me(await state());
@@ -107,7 +107,22 @@ test('the car accelerates under ArrowUp and turns under ArrowLeft, and the HUD s
   await page.waitForTimeout(2000);
   await page.keyboard.up('ArrowLeft');
   const p2 = me(await state()).position;
+  // The engine sound follows the rpm: the firing frequency of a six at this speed.
+  const heard = await page.evaluate(() => ({ audio: window.hempster.audio(), s: window.hempster.state() }));
+  const rpm = heard.s.cars[heard.s.player].rpm;
+  assert.ok(heard.audio.running, JSON.stringify(heard.audio));
+  assert.ok(Math.abs(heard.audio.engine_hz - rpm / 60 * 3) < 0.15 * rpm / 60 * 3 + 5, `${heard.audio.engine_hz} Hz at ${rpm} rpm`);
+  // The handbrake at speed locks the rear tyres: they squeal.
+  await page.keyboard.down('Space');
+  let squealed;
+  for (let k = 0; k < 30; k++) {
+    squealed = await page.evaluate(() => window.hempster.audio());
+    if (squealed.squeal_gain > 0.05) break;
+    await page.waitForTimeout(100);
+  }
+  await page.keyboard.up('Space');
   await page.keyboard.up('ArrowUp');
+  assert.ok(squealed.squeal_gain > 0.05, JSON.stringify(squealed));
   const a = [p1[0] - p0[0], p1[1] - p0[1]];
   const b = [p2[0] - p1[0], p2[1] - p1[1]];
   const turn = Math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1]) * 180 / Math.PI;

@@ -31,6 +31,12 @@ pub struct CarState {
     pub position: [f64; 3],
     /// Where the car points, rad anticlockwise from +y (north), seen from above.
     pub heading: f32,
+    /// How hard the tyres slide, 0 (gripping) to 1 (a slip ratio or angle of 0.3 or more on
+    /// some wheel on the ground): what the tyre squeal follows.
+    pub slip: f32,
+    /// The latest knock, m/s of velocity change in a tick beyond what the tyres and gravity
+    /// give, fading over a few ticks: what the impact sound follows.
+    pub impact: f32,
 }
 
 /// The whole game as `window.hempster.state()` returns it (plus `fps`, which the page adds).
@@ -57,7 +63,14 @@ pub struct LocalGame {
     names: Vec<String>,
     player: usize,
     go: Tick,
+    /// Per car: its velocity a tick ago, and its impact (fading).
+    last_velocity: Vec<glam::Vec3>,
+    impacts: Vec<f32>,
 }
+
+/// A change of velocity in one tick above this, m/s, is a knock: braking at 1.5 g changes
+/// it by 0.12 m/s a tick.
+pub const IMPACT_THRESHOLD: f32 = 0.5;
 
 /// The built-in car called `name` (`p917`, `hatch`).
 pub fn builtin_car(name: &str) -> Result<Assembly, String> {
@@ -100,7 +113,7 @@ impl LocalGame {
         let mut race = HeadlessRace::new(&cars, track, &config)?;
         let player = ai as usize;
         race.drive(player, Some(DriverInput::default()));
-        let names = (0..=ai)
+        let names: Vec<String> = (0..=ai)
             .map(|k| {
                 if k == ai {
                     "You".to_string()
@@ -113,11 +126,14 @@ impl LocalGame {
             Phase::Countdown { go } => go,
             _ => 0,
         };
+        let n = names.len();
         Ok(LocalGame {
             race,
             names,
             player,
             go,
+            last_velocity: vec![glam::Vec3::ZERO; n],
+            impacts: vec![0.0; n],
         })
     }
 
@@ -125,6 +141,14 @@ impl LocalGame {
     pub fn step(&mut self, input: DriverInput) {
         self.race.drive(self.player, Some(input.sanitized()));
         self.race.step();
+        let world = self.race.world();
+        for (k, (id, _)) in self.race.entrants().iter().enumerate() {
+            let v = world.body_frame(*id).map_or(glam::Vec3::ZERO, |f| f.linvel);
+            let dv = (v - self.last_velocity[k]).length();
+            self.last_velocity[k] = v;
+            let knock = if dv > IMPACT_THRESHOLD { dv } else { 0.0 };
+            self.impacts[k] = (self.impacts[k] * 0.9).max(knock);
+        }
     }
 
     pub fn race(&self) -> &HeadlessRace {
@@ -146,7 +170,8 @@ impl LocalGame {
             .entrants()
             .iter()
             .zip(&self.names)
-            .map(|(&(id, _), name)| {
+            .zip(&self.impacts)
+            .map(|((&(id, _), name), &impact)| {
                 let frame = world.body_frame(id).expect("spawned");
                 let vehicle = world.vehicle(id).expect("spawned");
                 let standing = standings.iter().find(|s| s.car == id);
@@ -163,6 +188,15 @@ impl LocalGame {
                         let f = frame.rotation * glam::Vec3::Y;
                         libm::atan2f(-f.x, f.y)
                     },
+                    slip: vehicle
+                        .state
+                        .wheels
+                        .iter()
+                        .filter(|w| w.contact)
+                        .map(|w| w.tyre.slip_ratio.abs().max(w.tyre.slip_angle.abs()) / 0.3)
+                        .fold(0.0f32, f32::max)
+                        .min(1.0),
+                    impact,
                 }
             })
             .collect();
@@ -235,6 +269,22 @@ mod tests {
         );
         // The lap clock runs from Go: 7 s.
         assert!((s.lap_time_s - 7.0).abs() < 0.02, "{}", s.lap_time_s);
+        // Full throttle in first the 917's rear tyres spin (no traction control for a
+        // person): the squeal is full. Rolling on a little throttle they grip, and nothing
+        // has knocked.
+        assert_eq!(s.cars[3].slip, 1.0, "{:?}", s.cars[3]);
+        for _ in 0..TICK_HZ {
+            game.step(DriverInput {
+                throttle: 0.1,
+                ..Default::default()
+            });
+        }
+        let rolling = game.state();
+        assert!(
+            rolling.cars[3].slip < 0.5 && rolling.cars[3].impact == 0.0,
+            "{:?}",
+            rolling.cars[3]
+        );
         // Ranks are a permutation of 1..=4.
         let mut ranks: Vec<u32> = s.cars.iter().map(|c| c.rank).collect();
         ranks.sort();

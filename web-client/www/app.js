@@ -3,6 +3,7 @@
 // `ready` (a Promise, resolved on the first frame drawn), `state()`, and `input` (what the
 // client is sending).
 import init, { Client } from './pkg/web_client.js';
+import { Sound } from './audio.js';
 
 const $ = (id) => document.getElementById(id);
 const params = new URLSearchParams(location.search);
@@ -12,6 +13,9 @@ const ready = new Promise((ok, fail) => { resolveReady = ok; rejectReady = fail;
 ready.catch(() => {});
 
 const input = { steering: 0, throttle: 0, brake: 0, handbrake: 0, shift: 0 };
+const sound = new Sound();
+addEventListener('keydown', () => sound.start());
+addEventListener('pointerdown', () => sound.start());
 window.hempster = {
   ready,
   input,
@@ -26,6 +30,7 @@ window.hempster = {
   shadows: (on) => client && client.set_shadows(on),
   sun: (x, y, z) => client && client.set_sun(x, y, z),
   probe: () => (client ? JSON.parse(client.probe()) : null),
+  audio: () => sound.state(),
 };
 
 function show(id) {
@@ -148,7 +153,10 @@ async function startLocal({ track, car, ai, laps }) {
       const h = Math.floor(canvas.clientHeight * Math.min(devicePixelRatio || 1, 2));
       if (w !== canvas.width || h !== canvas.height) { canvas.width = w; canvas.height = h; client.resize(w, h); }
       client.frame(now);
-      hud(JSON.parse(client.state()));
+      const s = JSON.parse(client.state());
+      hud(s);
+      const me = s.cars[s.player];
+      sound.update(me.rpm, input.throttle, me.slip, me.impact);
       if (first) { first = false; resolveReady({ backend: 'webgpu', firstFrameMs: now }); }
     } catch (e) {
       fail(String(e.message || e));
