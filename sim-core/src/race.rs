@@ -129,6 +129,19 @@ pub struct CarObservation {
     pub trying: bool,
 }
 
+/// [`Race::gate`] for a race whose Go is at tick `go`: what a predicting client applies too.
+pub fn gate(go: Tick, tick: Tick, input: DriverInput) -> DriverInput {
+    if tick < go {
+        DriverInput {
+            brake: 1.0,
+            handbrake: 1.0,
+            ..input
+        }
+    } else {
+        input
+    }
+}
+
 /// Where the race stands.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Phase {
@@ -294,15 +307,7 @@ impl Race {
     /// and handbrake with the rest as asked, so players can rev but not roll; from Go on,
     /// as asked, finished cars included (they drive their cool-down lap).
     pub fn gate(&self, tick: Tick, input: DriverInput) -> DriverInput {
-        if tick < self.go {
-            DriverInput {
-                brake: 1.0,
-                handbrake: 1.0,
-                ..input
-            }
-        } else {
-            input
-        }
+        gate(self.go, tick, input)
     }
 
     /// Feeds the cars' state after stepping to `tick`; call once per tick. Cars missing from

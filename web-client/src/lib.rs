@@ -12,6 +12,7 @@ pub mod camera;
 pub mod client;
 pub mod game;
 pub mod mesh;
+pub mod online;
 #[cfg(target_arch = "wasm32")]
 pub mod render;
 
