@@ -14,6 +14,8 @@ pub mod game;
 pub mod mesh;
 pub mod online;
 #[cfg(target_arch = "wasm32")]
+pub mod online_client;
+#[cfg(target_arch = "wasm32")]
 pub mod render;
 
 use sim_core::bench::Fleet;

@@ -32,8 +32,10 @@ pub const INTERPOLATION_DELAY: f64 = 6.0;
 /// snapshots show them arriving late the lead grows, to [`MAX_LEAD`].
 pub const START_LEAD: Tick = 6;
 pub const MAX_LEAD: Tick = 40;
-/// Most ticks predicted in one call (a tab coming back does not step a minute at once).
-pub const MAX_STEPS: u32 = 12;
+/// Most ticks predicted in one call, a second's worth: a page drawing at 3 frames a second
+/// (three SwiftShader browsers on two cores) still keeps up; a tab coming back from the
+/// background does not step a minute at once (it re-syncs from the next snapshot).
+pub const MAX_STEPS: u32 = 120;
 
 /// What the player asked for.
 #[derive(Clone, Debug, PartialEq)]
@@ -79,6 +81,8 @@ pub struct OnlineState {
     /// Snapshots that corrected the prediction, and the largest move, m.
     pub corrections: u32,
     pub worst_correction_m: f64,
+    /// Times the prediction fell behind the server and started again from its car.
+    pub resyncs: u32,
     pub results: Vec<ResultEntry>,
 }
 
@@ -111,6 +115,7 @@ pub struct Online {
     lead: Tick,
     corrections: u32,
     worst: f64,
+    resyncs: u32,
     results: Vec<ResultEntry>,
 }
 
@@ -144,6 +149,7 @@ impl Online {
             lead: START_LEAD,
             corrections: 0,
             worst: 0.0,
+            resyncs: 0,
             results: Vec::new(),
         };
         let hello = ClientMessage::Hello {
@@ -315,13 +321,25 @@ impl Online {
                         .iter()
                         .find(|(id, _)| *id == mine)
                         .map(|(_, c)| *c)
-                    && world.tick() > tick
-                    && let Correction::Moved(d) = self
-                        .prediction
-                        .reconcile_snapshot(world, me, reference, tick, &car)
                 {
-                    self.corrections += 1;
-                    self.worst = self.worst.max(d);
+                    if world.tick() > tick {
+                        if let Correction::Moved(d) = self
+                            .prediction
+                            .reconcile_snapshot(world, me, reference, tick, &car)
+                        {
+                            self.corrections += 1;
+                            self.worst = self.worst.max(d);
+                        }
+                    } else if let Some(mut state) = world.car_state(me) {
+                        // The prediction fell behind the server (a stalled page): take the
+                        // server's car and go on from its tick.
+                        car.apply_to(&mut state);
+                        world.set_car_state(me, &state);
+                        world.set_tick(tick);
+                        self.prediction = Prediction::default();
+                        self.unacked.clear();
+                        self.resyncs += 1;
+                    }
                 }
             }
             ServerMessage::Lap { id, lap, .. } => {
@@ -468,6 +486,7 @@ impl Online {
             message: self.message.clone(),
             corrections: self.corrections,
             worst_correction_m: self.worst,
+            resyncs: self.resyncs,
             results: self.results.clone(),
         }
     }

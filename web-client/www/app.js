@@ -2,12 +2,13 @@
 // client (`Client` in web-client/src/client.rs). `window.hempster` is the automation API:
 // `ready` (a Promise, resolved on the first frame drawn), `state()`, and `input` (what the
 // client is sending).
-import init, { Client } from './pkg/web_client.js';
+import init, { Client, OnlineClient } from './pkg/web_client.js';
 import { Sound } from './audio.js';
 
 const $ = (id) => document.getElementById(id);
 const params = new URLSearchParams(location.search);
 let client = null;
+let online = false;
 let resolveReady, rejectReady;
 const ready = new Promise((ok, fail) => { resolveReady = ok; rejectReady = fail; });
 ready.catch(() => {});
@@ -21,6 +22,7 @@ window.hempster = {
   input,
   state() {
     if (!client) return { mode: 'menu', tick: 0, room: null, cars: [], fps: 0 };
+    if (online) return JSON.parse(client.state(performance.now()));
     const s = JSON.parse(client.state());
     s.room = null;
     return s;
@@ -34,7 +36,7 @@ window.hempster = {
 };
 
 function show(id) {
-  for (const p of ['menu', 'loading', 'error']) $(p).hidden = p !== id;
+  for (const p of ['menu', 'loading', 'error', 'lobby', 'results']) $(p).hidden = p !== id;
 }
 
 function fail(message) {
@@ -167,6 +169,102 @@ async function startLocal({ track, car, ai, laps }) {
   requestAnimationFrame(frame);
 }
 
+// An online game: the socket's frames go to the WASM client and its frames back.
+async function startOnline({ name, car, kind, arg, laps }) {
+  show('loading');
+  if (!navigator.gpu) throw new Error('This browser has no WebGPU (navigator.gpu is missing).');
+  $('loading-text').textContent = 'Loading the simulation…';
+  await init({ module_or_path: new URL('./pkg/web_client_bg.wasm', import.meta.url) });
+  $('loading-text').textContent = 'Starting the GPU…';
+  const canvas = $('view');
+  sizeCanvas(canvas);
+  client = await OnlineClient.connect(canvas, name, car, kind, arg, laps);
+  online = true;
+  const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`);
+  ws.binaryType = 'arraybuffer';
+  const flush = () => {
+    if (ws.readyState !== WebSocket.OPEN) return;
+    for (const frame of client.take_outgoing()) ws.send(frame);
+  };
+  let gone = false;
+  ws.onopen = flush;
+  ws.onmessage = (e) => { client.receive(new Uint8Array(e.data), performance.now()); flush(); };
+  ws.onclose = (e) => {
+    if (gone) return;
+    gone = true;
+    client.closed(e.reason || '');
+    fail(e.reason ? `The server closed the connection: ${e.reason}` : 'The server went away.');
+  };
+  $('lobby-start').onclick = () => { client.start(); flush(); };
+  let loadingTrack = false;
+  let last = performance.now();
+  let first = true;
+  let shownPhase = '';
+  const frame = async (now) => {
+    if (gone) return;
+    try {
+      const dt = Math.min((now - last) / 1000, 0.25);
+      last = now;
+      const want = client.wanted_track();
+      if (want && !loadingTrack) {
+        loadingTrack = true;
+        const glb = await fetchWithProgress(`/tracks/${encodeURIComponent(want)}.glb`, `Track ${want}`);
+        client.set_track(want, glb);
+      }
+      readInput(dt);
+      client.set_input(input.steering, input.throttle, input.brake, input.handbrake, input.shift);
+      input.shift = 0;
+      client.frame(now);
+      flush();
+      const s = JSON.parse(client.state(now));
+      onlineUi(s, shownPhase);
+      shownPhase = s.phase;
+      if (first && s.phase !== 'connecting') { first = false; resolveReady({ backend: 'webgpu', firstFrameMs: now }); }
+      if (s.phase === 'refused') { gone = true; fail(s.message || 'Refused.'); ws.close(); return; }
+    } catch (e) {
+      fail(String(e.message || e));
+      return;
+    }
+    requestAnimationFrame(frame);
+  };
+  requestAnimationFrame(frame);
+}
+
+function onlineUi(s, before) {
+  if (s.phase === 'lobby') {
+    show('lobby');
+    $('hud').hidden = true;
+    $('lobby-code').textContent = s.room || '';
+    $('lobby-track').textContent = `Track ${s.track || ''}`;
+    const list = $('lobby-players');
+    const items = s.players.map((p) => `${p.name}${p.host ? ' (host)' : ''}${p.bot ? ' (autopilot)' : ''} — ${p.car}${p.ready || p.host ? ', ready' : ''}`);
+    if (list.dataset.items !== JSON.stringify(items)) {
+      list.dataset.items = JSON.stringify(items);
+      list.replaceChildren(...items.map((t) => Object.assign(document.createElement('li'), { textContent: t })));
+    }
+    $('lobby-start').hidden = !s.host;
+    $('lobby-message').textContent = s.message || (s.host ? 'Start when everyone is ready.' : 'Waiting for the host to start.');
+  } else if (s.phase === 'countdown' || s.phase === 'racing') {
+    show(null);
+    $('hud').hidden = false;
+    const me = s.cars.find((c) => c.id === s.you) || s.cars[0];
+    if (me) {
+      $('speed').textContent = Math.round(me.speed_kmh);
+      $('rpm').textContent = Math.round(me.rpm / 10) * 10;
+      $('gear').textContent = me.gear === 0 ? 'N' : me.gear < 0 ? 'R' : me.gear;
+      $('lap').textContent = `${me.lap + 1}`;
+    }
+    $('position').textContent = s.you == null ? 'watching' : '-';
+    $('countdown').textContent = s.phase === 'countdown' ? 'Ready' : '';
+  } else if (s.phase === 'results' && before !== 'results') {
+    show('results');
+    $('hud').hidden = true;
+    const names = Object.fromEntries(s.players.map((p) => [p.id, p.name]));
+    $('results-list').replaceChildren(...s.results.map((r) => Object.assign(document.createElement('li'),
+      { textContent: `${names[r.id] ?? `Car ${r.id}`}: ${r.finished ? clock(r.total / 120) : `${r.laps} laps, not finished`}` })));
+  }
+}
+
 async function menu() {
   show('menu');
   try {
@@ -192,6 +290,13 @@ $('start-local').addEventListener('click', () => {
   location.search = q.toString();
 });
 $('back').addEventListener('click', () => { location.search = ''; });
+const go = (extra) => {
+  const q = new URLSearchParams({ name: $('name').value || 'Driver', car: $('car').value || 'p917', ...extra });
+  location.search = q.toString();
+};
+$('host').addEventListener('click', () => go({ room: 'new', track: $('track').value, laps: $('laps').value }));
+$('join').addEventListener('click', () => go({ room: $('code').value.trim().toUpperCase() }));
+$('spectate').addEventListener('click', () => go({ room: $('code').value.trim().toUpperCase(), spectate: '1' }));
 
 if (params.get('play') === 'local') {
   // Every parameter left out takes a default: `/?play=local` alone starts a race.
@@ -204,6 +309,18 @@ if (params.get('play') === 'local') {
     car: params.get('car') || 'p917',
     ai: number('ai', 5, 0, 15),
     laps: number('laps', 3, 1, 50),
+  }).catch((e) => fail(String(e.message || e)));
+} else if (params.get('room')) {
+  // `?room=CODE&name=NAME&car=CAR` joins, `?room=new&track=T&laps=L` hosts, and
+  // `?room=CODE&spectate=1` watches.
+  const room = params.get('room');
+  const kind = room === 'new' ? 'create' : params.get('spectate') ? 'spectate' : 'join';
+  startOnline({
+    name: (params.get('name') || 'Driver').slice(0, 24),
+    car: params.get('car') || 'p917',
+    kind,
+    arg: kind === 'create' ? (params.get('track') || 'ring') : room,
+    laps: Math.max(1, Math.min(50, Number.parseInt(params.get('laps') || '3', 10) || 3)),
   }).catch((e) => fail(String(e.message || e)));
 } else {
   menu();

@@ -1,0 +1,83 @@
+// Online play in real browsers: two pages race in one room while a third watches; names
+// stay text; an unknown room and a server that goes away get clear messages.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { startServer, launch } from './harness.mjs';
+
+
+let server;
+const pages = {};
+const browsers = [];
+
+before(async () => {
+  server = await startServer();
+});
+
+after(async () => {
+  for (const b of browsers) await b.close();
+  server?.stop();
+});
+
+// Each page in a browser of its own, as each player has: SwiftShader's WebGPU in one
+// browser did not give a third page an adapter while two others drew.
+async function open(name, query) {
+  const browser = await launch();
+  browsers.push(browser);
+  const page = await browser.newPage({ viewport: { width: 480, height: 270 } });
+  page.on('pageerror', (e) => console.log(`${name} page error:`, e.message));
+  await page.goto(`${server.url}/?${query}`);
+  pages[name] = page;
+  return page;
+}
+
+const state = (page) => page.evaluate(() => window.hempster.state());
+async function waitFor(page, what, check, ms = 30000) {
+  const until = Date.now() + ms;
+  for (;;) {
+    const s = await state(page);
+    if (check(s)) return s;
+    if (Date.now() > until) throw new Error(`${what}: not within ${ms} ms; last ${JSON.stringify(s).slice(0, 500)}`);
+    await page.waitForTimeout(150);
+  }
+}
+
+test('two pages race in one room and a third watches both cars move', async () => {
+  const ada = await open('ada', 'room=new&track=ring&laps=1&name=Ada&car=p917');
+  const hosted = await waitFor(ada, 'a room', (s) => s.phase === 'lobby' && s.room);
+  const code = hosted.room;
+  assert.match(code, /^[A-Z0-9]{5}$/);
+  const bob = await open('bob', `room=${code}&name=${encodeURIComponent('<b>Bob</b>')}&car=hatch`);
+  await waitFor(ada, 'Bob in the lobby, ready', (s) => s.players.some((p) => p.name === '<b>Bob</b>' && p.ready));
+  const cy = await open('cy', `room=${code}&spectate=1&name=Cy`);
+  await waitFor(cy, 'the spectator in the room', (s) => s.phase === 'lobby' && s.you === null);
+  // A name with markup shows as text: no <b> element in the lobby list.
+  assert.ok((await ada.textContent('#lobby-players')).includes('<b>Bob</b>'));
+  assert.equal(await ada.evaluate(() => document.querySelectorAll('#lobby-players b').length), 0);
+  // Only the host has the start button.
+  assert.equal(await bob.isVisible('#lobby-start'), false);
+  await ada.click('#lobby-start');
+  for (const p of [ada, bob, cy]) await waitFor(p, 'the countdown', (s) => s.phase === 'countdown' || s.phase === 'racing');
+  const starts = Object.fromEntries((await state(cy)).cars.map((c) => [c.id, c.position]));
+  await ada.keyboard.down('ArrowUp');
+  await bob.keyboard.down('ArrowUp');
+  const dist = (a, b) => Math.hypot(a[0] - b[0], a[1] - b[1]);
+  const moved = (s) => s.cars.length === 2 && s.cars.every((c) => dist(c.position, starts[c.id]) > 10);
+  for (const [name, p] of Object.entries({ ada, bob, cy })) {
+    const s = await waitFor(p, `${name} sees both cars 10 m down the road`, (s) => s.phase === 'racing' && moved(s), 40000);
+    if (name !== 'cy') assert.ok(s.predicted_tick > s.tick, `${name} predicts ahead of the server`);
+  }
+});
+
+test('an unknown room code is a clear message', async () => {
+  const dee = await open('dee', 'room=ZZZZZ&name=Dee');
+  await dee.waitForSelector('#error:not([hidden])', { timeout: 20000 });
+  assert.match(await dee.textContent('#error-text'), /no room with that code/i);
+});
+
+test('the server going away mid-race says so and offers the menu', async () => {
+  const ada = pages.ada;
+  server.stop();
+  await ada.waitForSelector('#error:not([hidden])', { timeout: 20000 });
+  assert.match(await ada.textContent('#error-text'), /server went away|closed the connection/i);
+  assert.ok(await ada.isVisible('#back'));
+});

@@ -1,0 +1,227 @@
+//! The page's handle on an online game (`OnlineClient` in `app.js`): the [`Online`] state
+//! machine, which the page feeds the socket's frames and drains of the frames to send, and
+//! the [`Renderer`] drawing its cars: the player's own predicted, the others interpolated.
+
+use crate::camera::{Camera, CameraMode};
+use crate::game::builtin_car;
+use crate::mesh::{car_model, track_meshes};
+use crate::online::{Online, Want};
+use crate::render::{CarPose, Renderer};
+use sim_core::input::DriverInput;
+use sim_core::world::{Spawn, World};
+use sim_core::world_space::WorldPosition;
+use std::collections::BTreeMap;
+use wasm_bindgen::prelude::*;
+
+#[wasm_bindgen]
+pub struct OnlineClient {
+    online: Online,
+    renderer: Renderer,
+    camera: Camera,
+    input: DriverInput,
+    /// Renderer model per blueprint, and the grid the models were made for.
+    models: BTreeMap<String, (usize, f32)>,
+    track_loaded: bool,
+    spins: BTreeMap<u32, f32>,
+    last_ms: Option<f64>,
+}
+
+#[wasm_bindgen]
+impl OnlineClient {
+    /// `kind` is `create` (then `arg` is the track and `laps` its laps), `join` or
+    /// `spectate` (then `arg` is the room code).
+    pub async fn connect(
+        canvas: web_sys::HtmlCanvasElement,
+        name: String,
+        car: String,
+        kind: String,
+        arg: String,
+        laps: u8,
+    ) -> Result<OnlineClient, JsError> {
+        let want = match kind.as_str() {
+            "create" => Want::Create {
+                track: arg,
+                laps,
+                max_players: 16,
+            },
+            "join" => Want::Join(arg.to_uppercase()),
+            "spectate" => Want::Spectate(arg.to_uppercase()),
+            other => {
+                return Err(JsError::new(&format!(
+                    "no such way to play online: {other}"
+                )));
+            }
+        };
+        let renderer = Renderer::new(canvas).await.map_err(|e| JsError::new(&e))?;
+        let mut camera = Camera::new();
+        if matches!(want, Want::Spectate(_)) {
+            camera.mode = CameraMode::Chase;
+        }
+        Ok(OnlineClient {
+            online: Online::new(&name, &car, want),
+            renderer,
+            camera,
+            input: DriverInput::default(),
+            models: BTreeMap::new(),
+            track_loaded: false,
+            spins: BTreeMap::new(),
+            last_ms: None,
+        })
+    }
+
+    /// A frame from the server.
+    pub fn receive(&mut self, bytes: &[u8], now_ms: f64) -> Result<(), JsError> {
+        self.online
+            .receive(bytes, now_ms)
+            .map_err(|e| JsError::new(&e))
+    }
+
+    /// The frames to send now, oldest first.
+    pub fn take_outgoing(&mut self) -> Vec<js_sys::Uint8Array> {
+        self.online
+            .take_outgoing()
+            .iter()
+            .map(|f| js_sys::Uint8Array::from(f.as_slice()))
+            .collect()
+    }
+
+    /// The track the lobby names, once; the page then calls [`OnlineClient::set_track`].
+    pub fn wanted_track(&self) -> Option<String> {
+        (!self.track_loaded)
+            .then(|| self.online.track_name().map(str::to_string))
+            .flatten()
+    }
+
+    pub fn set_track(&mut self, name: String, glb: Vec<u8>) -> Result<(), JsError> {
+        let (track, _) = sim_core::track::glb::read(&name, &glb).map_err(|e| JsError::new(&e))?;
+        self.renderer.set_track(&track_meshes(&track));
+        self.online.set_track(track);
+        self.track_loaded = true;
+        Ok(())
+    }
+
+    pub fn start(&mut self) {
+        self.online.start();
+    }
+
+    pub fn closed(&mut self, reason: String) {
+        self.online.closed(&reason);
+    }
+
+    pub fn set_input(
+        &mut self,
+        steering: f32,
+        throttle: f32,
+        brake: f32,
+        handbrake: f32,
+        shift: i8,
+    ) {
+        self.input = DriverInput {
+            steering,
+            throttle,
+            brake,
+            handbrake,
+            shift,
+        }
+        .sanitized();
+    }
+
+    pub fn cycle_camera(&mut self) -> String {
+        self.camera.mode = self.camera.mode.next();
+        self.camera.mode.name().to_string()
+    }
+
+    pub fn resize(&mut self, width: u32, height: u32) {
+        self.renderer.resize(width, height);
+    }
+
+    /// One animation frame: predict, then draw.
+    pub fn frame(&mut self, now_ms: f64) -> Result<(), JsError> {
+        let dt = self
+            .last_ms
+            .map_or(0.0, |t| ((now_ms - t) / 1000.0).clamp(0.0, 0.25));
+        self.last_ms = Some(now_ms);
+        self.online.step(now_ms, self.input);
+        self.input.shift = 0;
+        let poses = self.online.poses(now_ms);
+        let grid = self.online.grid();
+        let mut draw = Vec::with_capacity(poses.len());
+        let state = self.online.state(now_ms);
+        let you = state.you;
+        let speed = |id: u32| {
+            state
+                .cars
+                .iter()
+                .find(|c| c.id == id)
+                .map_or(0.0, |c| c.speed_kmh / 3.6)
+        };
+        let followed = you.or_else(|| grid.first().map(|(id, _)| *id));
+        for (id, pose) in &poses {
+            let blueprint = grid
+                .iter()
+                .find(|(c, _)| c == id)
+                .map_or("p917", |(_, b)| b.as_str());
+            let paint = if Some(*id) == you {
+                [0.8, 0.08, 0.05]
+            } else {
+                [0.1, 0.25, 0.7]
+            };
+            let (model, radius) = self.model(blueprint, paint)?;
+            let spin = self.spins.entry(*id).or_insert(0.0);
+            // Rolling: the wheels turn with the car's speed.
+            *spin = (*spin + speed(*id) / radius * dt as f32).rem_euclid(std::f32::consts::TAU);
+            let position = pose.position.to_world();
+            if Some(*id) == followed {
+                self.camera.follow(position, pose.rotation, dt);
+            }
+            draw.push(CarPose {
+                model,
+                position,
+                rotation: pose.rotation,
+                wheels: vec![(0.0, *spin); 4],
+            });
+        }
+        if self.track_loaded {
+            self.renderer
+                .render(&self.camera, &draw)
+                .map_err(|e| JsError::new(&e))?;
+        }
+        Ok(())
+    }
+
+    /// The game as JSON: `{mode: "online", phase, room, track, players, you, host, tick,
+    /// predicted_tick, cars: [{id, name, speed_kmh, rpm, gear, lap, position}], message,
+    /// corrections, worst_correction_m, results, camera}`.
+    pub fn state(&self, now_ms: f64) -> String {
+        let mut v = serde_json::to_value(self.online.state(now_ms)).expect("plain data");
+        v["camera"] = serde_json::json!(self.camera.mode.name());
+        v.to_string()
+    }
+}
+
+impl OnlineClient {
+    /// The renderer's model of `blueprint` (made once, from a car spawned in a scratch
+    /// world), and its wheel radius.
+    fn model(&mut self, blueprint: &str, paint: [f32; 3]) -> Result<(usize, f32), JsError> {
+        let key = format!("{blueprint}/{paint:?}");
+        if let Some(m) = self.models.get(&key) {
+            return Ok(*m);
+        }
+        let assembly = builtin_car(blueprint).map_err(|e| JsError::new(&e))?;
+        let origin = WorldPosition::from_world(glam::DVec3::ZERO);
+        let mut world = World::flat(origin);
+        let id = world.spawn(
+            &assembly,
+            Spawn {
+                position: origin,
+                heading: 0.0,
+                speed: 0.0,
+            },
+        );
+        let vehicle = world.vehicle(id).expect("spawned");
+        let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);
+        let model = (self.renderer.add_car(&car_model(vehicle, paint)), radius);
+        self.models.insert(key, model);
+        Ok(model)
+    }
+}
