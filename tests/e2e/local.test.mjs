@@ -128,3 +128,36 @@ test('the car accelerates under ArrowUp and turns under ArrowLeft, the HUD shows
   const turn = Math.atan2(a[0] * b[1] - a[1] * b[0], a[0] * b[0] + a[1] * b[1]) * 180 / Math.PI;
   assert.ok(turn > 8, `turned ${turn.toFixed(1)} degrees left`);
 });
+
+test('a lost GPU device is made again and the race goes on', async () => {
+  const before = await state();
+  await page.evaluate(() => window.hempster.loseDevice());
+  const after = await waitFor('a new renderer', (s) => s.gpu_recoveries === 1, 20000);
+  assert.ok(after.tick > before.tick, 'the race went on');
+  assert.equal(after.cars.length, before.cars.length);
+  await page.waitForTimeout(500);
+  const [r, g, b] = decodePng(await page.screenshot()).at(0.5, 0.04);
+  assert.ok(b > r + 20, `the sky again: ${[r, g, b]}`);
+});
+
+test('a key remapped in the settings drives the car', async () => {
+  const menu = await browser.newPage({ viewport: { width: 800, height: 450 } });
+  await menu.goto(server.url);
+  await menu.click('#bind-throttle');
+  await menu.keyboard.press('KeyT');
+  assert.match(await menu.textContent('#bind-throttle'), /Throttle: KeyT/);
+  // The same browser remembers it: a race started now answers to T.
+  await menu.goto(`${server.url}/?play=local&ai=0&laps=1`);
+  await menu.evaluate(() => window.hempster.ready);
+  const s0 = await menu.evaluate(() => new Promise((ok) => {
+    const poll = () => { const s = window.hempster.state(); if (s.phase === 'racing') ok(s); else setTimeout(poll, 100); };
+    poll();
+  }));
+  await menu.keyboard.down('KeyT');
+  await menu.waitForTimeout(3000);
+  await menu.keyboard.up('KeyT');
+  const s1 = await menu.evaluate(() => window.hempster.state());
+  assert.ok(s1.cars[s1.player].speed_kmh > 20, `${s1.cars[s1.player].speed_kmh} km/h after 3 s of T`);
+  assert.ok(s0.tick < s1.tick);
+  await menu.close();
+});

@@ -14,10 +14,21 @@ use wasm_bindgen::prelude::*;
 /// not come back to a minute of ticks at once.
 const MAX_CATCH_UP: f64 = 0.25;
 
+/// A renderer being made (after the device was lost), for the next frame to take.
+type PendingRenderer = std::rc::Rc<std::cell::RefCell<Option<Result<Renderer, String>>>>;
+
 #[wasm_bindgen]
 pub struct Client {
     game: LocalGame,
     renderer: Renderer,
+    /// What a new renderer needs: the canvas, the track's meshes and the cars' models.
+    canvas: web_sys::HtmlCanvasElement,
+    track_meshes: Vec<crate::mesh::Mesh>,
+    car_models: Vec<crate::mesh::CarModel>,
+    pending: PendingRenderer,
+    /// Renderers made again after a lost device, and whether one is being made.
+    recoveries: u32,
+    making: bool,
     camera: Camera,
     /// Per car: its model index in the renderer and each wheel's spin angle.
     models: Vec<usize>,
@@ -50,8 +61,12 @@ impl Client {
         let (track, _) =
             sim_core::track::glb::read(&track, &track_glb).map_err(|e| JsError::new(&e))?;
         let game = LocalGame::new(&track, &car, ai, laps).map_err(|e| JsError::new(&e))?;
-        let mut renderer = Renderer::new(canvas).await.map_err(|e| JsError::new(&e))?;
-        renderer.set_track(&track_meshes(&track));
+        let mut renderer = Renderer::new(canvas.clone())
+            .await
+            .map_err(|e| JsError::new(&e))?;
+        let meshes = track_meshes(&track);
+        renderer.set_track(&meshes);
+        let mut car_models = Vec::new();
         let world = game.race().world();
         let mut models = Vec::new();
         let mut spins = Vec::new();
@@ -77,11 +92,18 @@ impl Client {
                 footprint = ((lo + hi) / 2.0, (hi - lo) / 2.0, ground);
             }
             models.push(renderer.add_car(&model));
+            car_models.push(model);
             spins.push(vec![0.0; vehicle.wheels.len()]);
         }
         let mut client = Client {
             game,
             renderer,
+            canvas,
+            track_meshes: meshes,
+            car_models,
+            pending: Default::default(),
+            recoveries: 0,
+            making: false,
             camera: Camera::new(),
             models,
             spins,
@@ -166,9 +188,42 @@ impl Client {
         }
         self.follow(dt);
         let poses = self.poses(dt);
+        // A lost device: make a new renderer (the race goes on meanwhile), and take it
+        // when it is ready.
+        let made = self.pending.borrow_mut().take();
+        if let Some(made) = made {
+            let mut renderer =
+                made.map_err(|e| JsError::new(&format!("the GPU did not come back: {e}")))?;
+            renderer.set_track(&self.track_meshes);
+            for model in &self.car_models {
+                renderer.add_car(model);
+            }
+            renderer.sun = self.renderer.sun;
+            renderer.shadows = self.renderer.shadows;
+            self.renderer = renderer;
+            self.recoveries += 1;
+            self.making = false;
+        }
+        if self.renderer.is_lost() {
+            if !self.making {
+                self.making = true;
+                let canvas = self.canvas.clone();
+                let pending = self.pending.clone();
+                wasm_bindgen_futures::spawn_local(async move {
+                    let made = Renderer::new(canvas).await;
+                    *pending.borrow_mut() = Some(made);
+                });
+            }
+            return Ok(());
+        }
         self.renderer
             .render(&self.camera, &poses)
             .map_err(|e| JsError::new(&e))
+    }
+
+    /// Takes the GPU device away, as a driver reset would (for tests of the recovery).
+    pub fn lose_device(&mut self) {
+        self.renderer.device.destroy();
     }
 
     /// Holds the simulation still (or lets it go on); the picture keeps being drawn.
@@ -238,6 +293,7 @@ impl Client {
         let mut v = serde_json::to_value(self.game.state()).expect("plain data");
         v["fps"] = serde_json::json!((self.fps * 10.0).round() / 10.0);
         v["camera"] = serde_json::json!(self.camera.mode.name());
+        v["gpu_recoveries"] = serde_json::json!(self.recoveries);
         v["input"] = serde_json::json!({
             "steering": self.input.steering, "throttle": self.input.throttle,
             "brake": self.input.brake, "handbrake": self.input.handbrake,

@@ -24,7 +24,14 @@ pub struct OnlineClient {
     track_loaded: bool,
     spins: BTreeMap<u32, f32>,
     last_ms: Option<f64>,
+    /// What a correction moved the player's car by, still to be eased out of the picture, m.
+    smoothing: glam::DVec3,
 }
+
+/// Corrections up to this far are eased out of the picture, m; farther ones snap.
+pub const SMOOTH_LIMIT: f64 = 2.0;
+/// How fast an eased correction fades, 1/s (raising it shows more of the jump).
+pub const SMOOTH_RATE: f64 = 10.0;
 
 #[wasm_bindgen]
 impl OnlineClient {
@@ -66,14 +73,27 @@ impl OnlineClient {
             track_loaded: false,
             spins: BTreeMap::new(),
             last_ms: None,
+            smoothing: glam::DVec3::ZERO,
         })
     }
 
     /// A frame from the server.
     pub fn receive(&mut self, bytes: &[u8], now_ms: f64) -> Result<(), JsError> {
+        let before = self.own_position(now_ms);
         self.online
             .receive(bytes, now_ms)
-            .map_err(|e| JsError::new(&e))
+            .map_err(|e| JsError::new(&e))?;
+        // A reconciliation moved the car: draw it where it was and ease it over, unless the
+        // jump is too large to hide.
+        if let (Some(a), Some(b)) = (before, self.own_position(now_ms)) {
+            let jump = a - b + self.smoothing;
+            self.smoothing = if jump.length() <= SMOOTH_LIMIT {
+                jump
+            } else {
+                glam::DVec3::ZERO
+            };
+        }
+        Ok(())
     }
 
     /// The frames to send now, oldest first.
@@ -128,7 +148,15 @@ impl OnlineClient {
 
     pub fn cycle_camera(&mut self) -> String {
         self.camera.mode = self.camera.mode.next();
+        if self.camera.mode == CameraMode::Free {
+            self.camera.yaw = libm::atan2f(-self.camera.forward.x, self.camera.forward.y);
+        }
         self.camera.mode.name().to_string()
+    }
+
+    /// Moves the free camera (m) and turns it (rad).
+    pub fn fly(&mut self, ahead: f64, right: f64, up: f64, yaw: f32, pitch: f32) {
+        self.camera.fly(ahead, right, up, yaw, pitch);
     }
 
     pub fn resize(&mut self, width: u32, height: u32) {
@@ -170,7 +198,10 @@ impl OnlineClient {
             let spin = self.spins.entry(*id).or_insert(0.0);
             // Rolling: the wheels turn with the car's speed.
             *spin = (*spin + speed(*id) / radius * dt as f32).rem_euclid(std::f32::consts::TAU);
-            let position = pose.position.to_world();
+            let mut position = pose.position.to_world();
+            if Some(*id) == you {
+                position += self.smoothing;
+            }
             if Some(*id) == followed {
                 self.camera.follow(position, pose.rotation, dt);
             }
@@ -200,6 +231,15 @@ impl OnlineClient {
 }
 
 impl OnlineClient {
+    fn own_position(&self, now_ms: f64) -> Option<glam::DVec3> {
+        let you = self.online.state(now_ms).you?;
+        self.online
+            .poses(now_ms)
+            .into_iter()
+            .find(|(id, _)| *id == you)
+            .map(|(_, p)| p.position.to_world())
+    }
+
     /// The renderer's model of `blueprint` (made once, from a car spawned in a scratch
     /// world), and its wheel radius.
     fn model(&mut self, blueprint: &str, paint: [f32; 3]) -> Result<(usize, f32), JsError> {

@@ -33,6 +33,7 @@ window.hempster = {
   sun: (x, y, z) => client && client.set_sun(x, y, z),
   probe: () => (client ? JSON.parse(client.probe()) : null),
   audio: () => sound.state(),
+  loseDevice: () => client && client.lose_device && client.lose_device(),
 };
 
 function show(id) {
@@ -46,12 +47,49 @@ function fail(message) {
   rejectReady(new Error(message));
 }
 
-// Keys, remappable later in settings: action -> key codes.
-const keys = {
+// Keys: action -> key codes; the settings remap them (kept in localStorage).
+const DEFAULT_KEYS = {
   throttle: ['ArrowUp', 'KeyW'], brake: ['ArrowDown', 'KeyS'],
   left: ['ArrowLeft', 'KeyA'], right: ['ArrowRight', 'KeyD'],
   handbrake: ['Space'], down: ['KeyQ'], up: ['KeyE'], camera: ['KeyC'], menu: ['Escape'],
+  // The free camera: I / K ahead and back, J / L turn, U / O down and up.
+  flyAhead: ['KeyI'], flyBack: ['KeyK'], flyLeft: ['KeyJ'], flyRight: ['KeyL'], flyUp: ['KeyO'], flyDown: ['KeyU'],
 };
+const keys = structuredClone(DEFAULT_KEYS);
+try {
+  const saved = JSON.parse(localStorage.getItem('hempster.keys') || '{}');
+  for (const [action, codes] of Object.entries(saved)) {
+    if (action in keys && Array.isArray(codes) && codes.every((c) => typeof c === 'string')) keys[action] = codes;
+  }
+} catch { /* unreadable settings: the defaults */ }
+
+const LABELS = {
+  throttle: 'Throttle', brake: 'Brake', left: 'Steer left', right: 'Steer right', handbrake: 'Handbrake',
+  down: 'Gear down', up: 'Gear up', camera: 'Camera', flyAhead: 'Free camera ahead', flyBack: 'Free camera back',
+  flyLeft: 'Free camera left', flyRight: 'Free camera right', flyUp: 'Free camera up', flyDown: 'Free camera down',
+};
+let remapping = null;
+function showBindings() {
+  const rows = Object.entries(LABELS).map(([action, label]) => {
+    const b = document.createElement('button');
+    b.id = `bind-${action}`;
+    b.textContent = remapping === action ? `${label}: press a key…` : `${label}: ${keys[action].join(', ')}`;
+    b.onclick = () => { remapping = action; showBindings(); };
+    return b;
+  });
+  $('bindings').replaceChildren(...rows);
+}
+addEventListener('keydown', (e) => {
+  if (!remapping) return;
+  e.preventDefault();
+  e.stopImmediatePropagation();
+  if (e.code !== 'Escape') {
+    keys[remapping] = [e.code];
+    localStorage.setItem('hempster.keys', JSON.stringify(keys));
+  }
+  remapping = null;
+  showBindings();
+}, true);
 const held = new Set();
 addEventListener('keydown', (e) => {
   if (!client) return;
@@ -67,7 +105,16 @@ const pressed = (action) => keys[action].some((k) => held.has(k));
 
 // Keyboard steering moves towards full lock at 2.5/s and back faster, like a hand on a
 // wheel; a gamepad's axis is taken as it is.
+function flyCamera(dt) {
+  const speed = 20 * dt;
+  const ahead = (pressed('flyAhead') ? speed : 0) - (pressed('flyBack') ? speed : 0);
+  const up = (pressed('flyUp') ? speed : 0) - (pressed('flyDown') ? speed : 0);
+  const yaw = ((pressed('flyLeft') ? 1 : 0) - (pressed('flyRight') ? 1 : 0)) * 1.2 * dt;
+  if (ahead || up || yaw) client.fly(ahead, 0, up, yaw, 0);
+}
+
 function readInput(dt) {
+  flyCamera(dt);
   const want = (pressed('left') ? 1 : 0) - (pressed('right') ? 1 : 0);
   const rate = want === 0 ? 5 : 2.5;
   input.steering += Math.max(-rate * dt, Math.min(rate * dt, want - input.steering));
@@ -267,6 +314,12 @@ function onlineUi(s, before) {
 
 async function menu() {
   show('menu');
+  showBindings();
+  $('keys-reset').onclick = () => {
+    Object.assign(keys, structuredClone(DEFAULT_KEYS));
+    localStorage.removeItem('hempster.keys');
+    showBindings();
+  };
   try {
     const [tracks, cars, rooms] = await Promise.all(
       ['/api/tracks', '/api/cars', '/api/rooms'].map((u) => fetch(u).then((r) => r.json())));

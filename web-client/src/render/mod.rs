@@ -121,6 +121,9 @@ pub struct Renderer {
     pub sun: Vec3,
     /// Draw the sun's shadows (off: the maps stay cleared, everything is lit).
     pub shadows: bool,
+    /// Set when the browser takes the device away (a driver reset, `destroy`): the
+    /// renderer is then useless and a new one must be made.
+    pub lost: std::sync::Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl Renderer {
@@ -155,6 +158,12 @@ impl Renderer {
         device.on_uncaptured_error(std::sync::Arc::new(|e| {
             web_sys::console::error_1(&format!("WebGPU: {e}").into());
         }));
+        let lost = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = lost.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            web_sys::console::warn_1(&format!("WebGPU device lost ({reason:?}): {message}").into());
+            flag.store(true, std::sync::atomic::Ordering::SeqCst);
+        });
         let mut config = surface
             .get_default_config(&adapter, width, height)
             .ok_or("the canvas cannot show this adapter's output")?;
@@ -222,6 +231,7 @@ impl Renderer {
             cars: Vec::new(),
             sun: Vec3::new(0.45, -0.55, 0.7).normalize(),
             shadows: true,
+            lost,
         })
     }
 
@@ -241,6 +251,10 @@ impl Renderer {
             hubs: model.hubs.clone(),
         });
         self.cars.len() - 1
+    }
+
+    pub fn is_lost(&self) -> bool {
+        self.lost.load(std::sync::atomic::Ordering::SeqCst)
     }
 
     /// Width over height of the picture.
