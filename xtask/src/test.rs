@@ -96,7 +96,12 @@ fn browser_tests(ws: &Workspace) -> Result<()> {
     })
     .and_then(|()| ensure_chromium(ws))?;
     let web = wasm::build_web(ws)?;
-    cargo_step(ws, &["build", "-p", "hempster"])?;
+    // `cargo test --workspace` built the server binary for its own tests; a separate
+    // `cargo build -p hempster` would unify features differently and rebuild for minutes.
+    let bin = ws.target_dir.join("debug/hempster");
+    if !bin.exists() {
+        cargo_step(ws, &["build", "-p", "hempster"])?;
+    }
     step("browser tests", || {
         let tests: Vec<_> = std::fs::read_dir(ws.root.join("tests/e2e"))?
             .flatten()
@@ -106,7 +111,7 @@ fn browser_tests(ws: &Workspace) -> Result<()> {
         exec(
             ws.command("node", ["--test", "--test-concurrency=1"])
                 .args(&tests)
-                .env("HEMPSTER_BIN", ws.target_dir.join("debug/hempster"))
+                .env("HEMPSTER_BIN", &bin)
                 .env("HEMPSTER_WEB", &web)
                 .env("CHROMIUM", &chromium),
         )
