@@ -63,8 +63,10 @@ test('two pages race in one room and a third watches both cars move', async () =
   const dist = (a, b) => Math.hypot(a[0] - b[0], a[1] - b[1]);
   const moved = (s) => s.cars.length === 2 && s.cars.every((c) => dist(c.position, starts[c.id]) > 10);
   for (const [name, p] of Object.entries({ ada, bob, cy })) {
-    const s = await waitFor(p, `${name} sees both cars 10 m down the road`, (s) => s.phase === 'racing' && moved(s), 40000);
-    if (name !== 'cy') assert.ok(s.predicted_tick > s.tick, `${name} predicts ahead of the server`);
+    await waitFor(p, `${name} sees both cars 10 m down the road`, (s) => s.phase === 'racing' && moved(s), 40000);
+    // A player's own car is predicted ahead of the server's clock (sampled between frames
+    // of a page drawing a few frames a second, so look a few times).
+    if (name !== 'cy') await waitFor(p, `${name} predicting ahead of the server`, (s) => s.predicted_tick > s.tick, 10000);
   }
 });
 

@@ -39,6 +39,17 @@ pub struct CarState {
     pub impact: f32,
 }
 
+/// One line of the classification.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ResultLine {
+    pub place: u32,
+    pub name: String,
+    pub finished: bool,
+    pub laps: u32,
+    pub total_s: Option<f64>,
+    pub best_lap_s: Option<f64>,
+}
+
 /// The whole game as `window.hempster.state()` returns it (plus `fps`, which the page adds).
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct GameState {
@@ -55,6 +66,8 @@ pub struct GameState {
     pub lap_time_s: f64,
     pub best_lap_s: Option<f64>,
     pub cars: Vec<CarState>,
+    /// The classification so far (final once `phase` is `over`).
+    pub results: Vec<ResultLine>,
 }
 
 /// The player's car and `ai` autopilots on `track`.
@@ -208,6 +221,21 @@ impl LocalGame {
             Phase::Racing => ("racing", 0.0),
             Phase::Over => ("over", 0.0),
         };
+        let entrants = self.race.entrants();
+        let results = results
+            .iter()
+            .map(|r| ResultLine {
+                place: r.place,
+                name: entrants
+                    .iter()
+                    .position(|(id, _)| *id == r.car)
+                    .map_or_else(String::new, |k| self.names[k].clone()),
+                finished: r.finished,
+                laps: r.laps,
+                total_s: r.total.map(seconds),
+                best_lap_s: r.best.map(seconds),
+            })
+            .collect();
         GameState {
             mode: "local",
             tick,
@@ -218,6 +246,7 @@ impl LocalGame {
             lap_time_s: seconds(tick.saturating_sub(self.go + done)),
             best_lap_s: mine.and_then(|r| r.best).map(seconds),
             cars,
+            results,
         }
     }
 }
@@ -289,6 +318,35 @@ mod tests {
         let mut ranks: Vec<u32> = s.cars.iter().map(|c| c.rank).collect();
         ranks.sort();
         assert_eq!(ranks, [1, 2, 3, 4]);
+    }
+
+    #[test]
+    fn a_local_race_ends_with_every_car_classified() {
+        // One lap of the ring: the autopilot finishes; the player who never drives
+        // (standing on its grid slot, off the line) is classified behind it when the finish
+        // timeout runs out.
+        let mut game = LocalGame::new(&ring(), "hatch", 1, 1).unwrap();
+        let mut ticks = 0;
+        while game.state().phase != "over" {
+            game.step(DriverInput::default());
+            ticks += 1;
+            assert!(
+                ticks < 400 * TICK_HZ,
+                "not over in 400 s: {:?}",
+                game.state()
+            );
+        }
+        let s = game.state();
+        assert_eq!(s.results.len(), 2);
+        assert_eq!(
+            (s.results[0].name.as_str(), s.results[0].finished),
+            ("Autopilot 1", true)
+        );
+        assert_eq!(s.results[0].total_s, s.results[0].best_lap_s);
+        assert_eq!(
+            (s.results[1].name.as_str(), s.results[1].finished),
+            ("You", false)
+        );
     }
 
     #[test]

@@ -1,8 +1,10 @@
-//! The Hempster browser client: sim-core in WASM (a local race, and later the online
-//! client's prediction), a wgpu renderer on WebGPU (shadow, sky, forward and transparent
-//! passes), and the page's handle on both ([`client::Client`]); the menus, HUD, input and
-//! audio are HTML, CSS and a thin script in `www/`. The game logic, meshes and cameras are
-//! plain Rust and tested natively; the renderer and the page glue exist only in wasm32.
+//! The Hempster browser client: sim-core in WASM (a local race, and online the prediction
+//! of the player's own car), a wgpu renderer on WebGPU (shadow, sky, forward and transparent
+//! passes), and the page's handles on them (`client::Client` local, `online_client::
+//! OnlineClient` online); the menus, HUD, input and audio are HTML, CSS and a thin script in
+//! `www/`. The game logic, the online state machine, meshes and cameras are plain Rust and
+//! tested natively (the online one against a real server); the renderer and the page glue
+//! exist only in wasm32.
 //!
 //! It also exposes sim-core to JavaScript for the WASM determinism test (`run_scenario`)
 //! and the native-vs-WASM benchmark (`BenchFleet`).

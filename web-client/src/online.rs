@@ -75,6 +75,8 @@ pub struct OnlineState {
     /// The server's tick as estimated now, and the tick the prediction has reached.
     pub tick: Tick,
     pub predicted_tick: Tick,
+    /// Seconds to Go while counting down (0 after).
+    pub countdown_s: f64,
     pub cars: Vec<OnlineCar>,
     /// The latest refusal or problem, for the page to show.
     pub message: Option<String>,
@@ -482,6 +484,11 @@ impl Online {
             host: self.is_host(),
             tick: self.server_tick(now_ms) as Tick,
             predicted_tick: self.world.as_ref().map_or(0, World::tick),
+            countdown_s: if self.phase == "countdown" {
+                ((self.go as f64 - self.server_tick(now_ms)) / f64::from(TICK_HZ)).max(0.0)
+            } else {
+                0.0
+            },
             cars,
             message: self.message.clone(),
             corrections: self.corrections,

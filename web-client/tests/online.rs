@@ -108,6 +108,8 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
         pump(&mut ws_a, &mut host, t0, Duration::from_millis(4)).await;
         pump(&mut ws_b, &mut bob, t0, Duration::from_millis(4)).await;
         let (a, b) = (host.state(now), bob.state(now));
+        // The countdown counts down from 3 s.
+        assert!((0.0..=3.05).contains(&a.countdown_s), "{}", a.countdown_s);
         if start_positions.is_none() && a.cars.len() == 2 && b.cars.len() == 2 {
             start_positions = Some((a.cars[1].position, b.cars[0].position));
         }

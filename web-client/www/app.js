@@ -204,6 +204,12 @@ async function startLocal({ track, car, ai, laps }) {
       client.frame(now);
       const s = JSON.parse(client.state());
       hud(s);
+      if (s.phase === 'over' && $('results').hidden) {
+        show('results');
+        $('results-note').textContent = 'Esc for the menu.';
+        $('results-list').replaceChildren(...s.results.map((r) => Object.assign(document.createElement('li'),
+          { textContent: `${r.name}: ${r.finished ? clock(r.total_s) : `${r.laps} laps, not finished`}${r.best_lap_s ? `, best ${clock(r.best_lap_s)}` : ''}` })));
+      }
       const me = s.cars[s.player];
       sound.update(me.rpm, input.throttle, me.slip, me.impact);
       if (first) { first = false; resolveReady({ backend: 'webgpu', firstFrameMs: now }); }
@@ -277,7 +283,23 @@ async function startOnline({ name, car, kind, arg, laps }) {
   requestAnimationFrame(frame);
 }
 
+// Results stay up (the room is already back in its lobby) until dismissed.
+let resultsDismissed = false;
 function onlineUi(s, before) {
+  if (s.phase === 'countdown') resultsDismissed = false;
+  if (s.results.length && !resultsDismissed && (s.phase === 'lobby' || s.phase === 'results')) {
+    if ($('results').hidden) {
+      show('results');
+      $('hud').hidden = true;
+      $('results-note').textContent = 'The room is back in its lobby for the next race.';
+      $('results-back').hidden = false;
+      $('results-back').onclick = () => { resultsDismissed = true; };
+      const names = Object.fromEntries(s.players.map((p) => [p.id, p.name]));
+      $('results-list').replaceChildren(...s.results.map((r) => Object.assign(document.createElement('li'),
+        { textContent: `${names[r.id] ?? `Car ${r.id}`}: ${r.finished ? clock(r.total / 120) : `${r.laps} laps, not finished`}` })));
+    }
+    return;
+  }
   if (s.phase === 'lobby') {
     show('lobby');
     $('hud').hidden = true;
@@ -302,13 +324,7 @@ function onlineUi(s, before) {
       $('lap').textContent = `${me.lap + 1}`;
     }
     $('position').textContent = s.you == null ? 'watching' : '-';
-    $('countdown').textContent = s.phase === 'countdown' ? 'Ready' : '';
-  } else if (s.phase === 'results' && before !== 'results') {
-    show('results');
-    $('hud').hidden = true;
-    const names = Object.fromEntries(s.players.map((p) => [p.id, p.name]));
-    $('results-list').replaceChildren(...s.results.map((r) => Object.assign(document.createElement('li'),
-      { textContent: `${names[r.id] ?? `Car ${r.id}`}: ${r.finished ? clock(r.total / 120) : `${r.laps} laps, not finished`}` })));
+    $('countdown').textContent = s.phase === 'countdown' ? Math.ceil(s.countdown_s) || 'Go' : '';
   }
 }
 
