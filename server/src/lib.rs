@@ -65,8 +65,9 @@ pub struct AppState {
     pub started: Instant,
     /// LAN discovery, when it runs (`hempster serve` starts it unless `--no-mdns`).
     pub discovery: Option<Arc<discovery::Discovery>>,
-    /// The web client's files (`/pkg/`).
+    /// The web client's files, and their gzipped copies.
     pub web: web::WebFiles,
+    pub gzip: web::GzipCache,
 }
 
 impl AppState {
@@ -81,6 +82,7 @@ impl AppState {
             started: Instant::now(),
             discovery: None,
             web: web::WebFiles::new(None),
+            gzip: web::GzipCache::default(),
         }
     }
 
@@ -111,29 +113,37 @@ pub fn app(state: AppState) -> Router {
 async fn track_file(
     State(state): State<AppState>,
     axum::extract::Path(file): axum::extract::Path<String>,
+    headers: axum::http::HeaderMap,
 ) -> axum::response::Response {
     let bytes = file
         .strip_suffix(".glb")
         .and_then(|name| state.catalog.track_files.get(name));
     match bytes {
-        Some(b) => (
-            [(header::CONTENT_TYPE, "model/gltf-binary")],
-            b.as_ref().clone(),
-        )
-            .into_response(),
+        Some(b) => web::file_response(
+            &state.gzip,
+            &headers,
+            &format!("tracks/{file}"),
+            "model/gltf-binary",
+            b,
+        ),
         None => (axum::http::StatusCode::NOT_FOUND, "no such track").into_response(),
     }
 }
 
 /// `/`: the web client's page, or, where this server has none (a build without it), a plain
 /// page listing the open rooms.
-async fn root(State(state): State<AppState>) -> axum::response::Response {
+async fn root(
+    State(state): State<AppState>,
+    headers: axum::http::HeaderMap,
+) -> axum::response::Response {
     match state.web.get("index.html") {
-        Some(page) => (
-            [(header::CONTENT_TYPE, "text/html; charset=utf-8")],
-            page.into_owned(),
-        )
-            .into_response(),
+        Some(page) => web::file_response(
+            &state.gzip,
+            &headers,
+            "index.html",
+            "text/html; charset=utf-8",
+            &page,
+        ),
         None => index(State(state)).await.into_response(),
     }
 }

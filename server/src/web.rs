@@ -3,7 +3,7 @@
 //! `cargo xtask dist`), else from a folder on disk (`hempster serve --web DIR`).
 
 use axum::extract::State;
-use axum::http::{StatusCode, Uri, header};
+use axum::http::{HeaderMap, StatusCode, Uri, header};
 use axum::response::{IntoResponse, Response};
 use std::path::PathBuf;
 
@@ -82,15 +82,74 @@ pub fn content_type(path: &str) -> &'static str {
     }
 }
 
+/// Gzipped copies of files, made on the first request for each and kept.
+#[derive(Clone, Debug, Default)]
+pub struct GzipCache(
+    std::sync::Arc<std::sync::Mutex<std::collections::HashMap<String, std::sync::Arc<Vec<u8>>>>>,
+);
+
+impl GzipCache {
+    /// `bytes` gzipped, from the cache under `key` when already made.
+    pub fn get(&self, key: &str, bytes: &[u8]) -> std::sync::Arc<Vec<u8>> {
+        if let Some(z) = self.0.lock().expect("the gzip cache").get(key) {
+            return z.clone();
+        }
+        let mut encoder = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+        let z = std::io::Write::write_all(&mut encoder, bytes)
+            .and_then(|()| encoder.finish())
+            .map(std::sync::Arc::new)
+            .unwrap_or_else(|_| std::sync::Arc::new(Vec::new()));
+        self.0
+            .lock()
+            .expect("the gzip cache")
+            .insert(key.to_string(), z.clone());
+        z
+    }
+}
+
+/// A file's response: gzipped when the client takes gzip and the type compresses well
+/// (not for images), else as it is.
+pub fn file_response(
+    cache: &GzipCache,
+    headers: &HeaderMap,
+    key: &str,
+    content_type: &'static str,
+    bytes: &[u8],
+) -> Response {
+    let takes_gzip = headers
+        .get(header::ACCEPT_ENCODING)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.split(',').any(|e| e.trim().starts_with("gzip")));
+    let compresses = !content_type.starts_with("image/") && bytes.len() > 512;
+    if takes_gzip && compresses {
+        let z = cache.get(key, bytes);
+        if !z.is_empty() {
+            return (
+                [
+                    (header::CONTENT_TYPE, content_type),
+                    (header::CONTENT_ENCODING, "gzip"),
+                    (header::VARY, "accept-encoding"),
+                ],
+                z.as_ref().clone(),
+            )
+                .into_response();
+        }
+    }
+    (
+        [
+            (header::CONTENT_TYPE, content_type),
+            (header::VARY, "accept-encoding"),
+        ],
+        bytes.to_vec(),
+    )
+        .into_response()
+}
+
 /// Any path no route took: a web client file, or 404.
-pub async fn serve(State(state): State<crate::AppState>, uri: Uri) -> Response {
+pub async fn serve(State(state): State<crate::AppState>, uri: Uri, headers: HeaderMap) -> Response {
     let path = uri.path().trim_start_matches('/');
     match state.web.get(path) {
-        Some(bytes) => (
-            [(header::CONTENT_TYPE, content_type(path))],
-            bytes.into_owned(),
-        )
-            .into_response(),
+        Some(bytes) => file_response(&state.gzip, &headers, path, content_type(path), &bytes),
         None => (StatusCode::NOT_FOUND, "no such file").into_response(),
     }
 }
@@ -126,6 +185,16 @@ mod tests {
         }
         assert_eq!(content_type("x/web_client_bg.wasm"), "application/wasm");
         assert!(web.describe().starts_with("web client embedded (2 files"));
+        // Gzip round trip, made once.
+        let cache = GzipCache::default();
+        let text = "hempster ".repeat(200);
+        let z = cache.get("t", text.as_bytes());
+        assert!(z.len() < text.len() / 10);
+        let mut back = String::new();
+        std::io::Read::read_to_string(&mut flate2::read::GzDecoder::new(&z[..]), &mut back)
+            .unwrap();
+        assert_eq!(back, text);
+        assert!(std::sync::Arc::ptr_eq(&z, &cache.get("t", b"ignored")));
         std::fs::remove_dir_all(dir).unwrap();
     }
 }

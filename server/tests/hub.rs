@@ -758,3 +758,43 @@ async fn snapshots_go_out_sixty_times_a_second_not_forty() {
         "{snapshots} snapshots in 2 s"
     );
 }
+
+#[tokio::test]
+async fn track_files_go_out_gzipped_to_clients_that_take_gzip() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let addr = start(Limits::default()).await;
+    let get = |gzip: bool| async move {
+        let mut stream = tokio::net::TcpStream::connect(addr).await.unwrap();
+        let accept = if gzip {
+            "Accept-Encoding: gzip, br\r\n"
+        } else {
+            ""
+        };
+        let request = format!(
+            "GET /tracks/ring.glb HTTP/1.1\r\nHost: x\r\n{accept}Connection: close\r\n\r\n"
+        );
+        stream.write_all(request.as_bytes()).await.unwrap();
+        let mut answer = Vec::new();
+        stream.read_to_end(&mut answer).await.unwrap();
+        let split = answer.windows(4).position(|w| w == b"\r\n\r\n").unwrap();
+        let head = String::from_utf8_lossy(&answer[..split]).to_lowercase();
+        (head, answer[split + 4..].to_vec())
+    };
+    let file = std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../assets/tracks/ring.glb"
+    ))
+    .unwrap();
+    let (head, body) = get(false).await;
+    assert!(
+        head.starts_with("http/1.1 200") && !head.contains("content-encoding"),
+        "{head}"
+    );
+    assert_eq!(body, file);
+    let (head, body) = get(true).await;
+    assert!(head.contains("content-encoding: gzip"), "{head}");
+    let mut back = Vec::new();
+    std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(&body[..]), &mut back).unwrap();
+    assert_eq!(back, file);
+    println!("ring.glb: {} bytes, {} gzipped", file.len(), body.len());
+}

@@ -23,6 +23,9 @@ pub fn catalog() -> Catalog {
     let (ring, _) = sim_core::track::glb::read("ring", &bytes).unwrap();
     let mut catalog = Catalog::default();
     catalog.add_track("ring".into(), ring);
+    catalog
+        .track_files
+        .insert("ring".into(), std::sync::Arc::new(bytes));
     catalog.add_builtin_cars();
     catalog
 }
