@@ -99,6 +99,15 @@ impl Camera {
         }
     }
 
+    /// Switches to the next camera; the free one starts looking where the last one did.
+    pub fn cycle(&mut self) -> CameraMode {
+        self.mode = self.mode.next();
+        if self.mode == CameraMode::Free {
+            self.yaw = libm::atan2f(-self.forward.x, self.forward.y);
+        }
+        self.mode
+    }
+
     /// Moves the free camera `ahead`, `right`, `up` metres and turns it.
     pub fn fly(&mut self, ahead: f64, right: f64, up: f64, yaw: f32, pitch: f32) {
         self.yaw += yaw;

@@ -2,7 +2,7 @@
 //! here at 120 Hz on the page's clock, drawn by the [`Renderer`] every animation frame, and
 //! its state as JSON for the HUD and `window.hempster`.
 
-use crate::camera::{Camera, CameraMode};
+use crate::camera::Camera;
 use crate::game::LocalGame;
 use crate::mesh::{car_model, track_meshes};
 use crate::render::{CarPose, Renderer};
@@ -147,11 +147,7 @@ impl Client {
 
     /// The next camera (chase, cockpit, free); its name.
     pub fn cycle_camera(&mut self) -> String {
-        self.camera.mode = self.camera.mode.next();
-        if self.camera.mode == CameraMode::Free {
-            self.camera.yaw = libm::atan2f(-self.camera.forward.x, self.camera.forward.y);
-        }
-        self.camera.mode.name().to_string()
+        self.camera.cycle().name().to_string()
     }
 
     /// Moves the free camera (m) and turns it (rad).

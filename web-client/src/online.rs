@@ -187,6 +187,11 @@ impl Online {
         self.send(&ClientMessage::Start);
     }
 
+    /// This player's car id (`None` watching or before the lobby).
+    pub fn you(&self) -> Option<u32> {
+        self.you
+    }
+
     pub fn lead(&self) -> Tick {
         self.lead
     }

@@ -2,7 +2,7 @@
 //! machine, which the page feeds the socket's frames and drains of the frames to send, and
 //! the [`Renderer`] drawing its cars: the player's own predicted, the others interpolated.
 
-use crate::camera::{Camera, CameraMode};
+use crate::camera::Camera;
 use crate::game::builtin_car;
 use crate::mesh::{car_model, track_meshes};
 use crate::online::{Online, Want};
@@ -60,14 +60,10 @@ impl OnlineClient {
             }
         };
         let renderer = Renderer::new(canvas).await.map_err(|e| JsError::new(&e))?;
-        let mut camera = Camera::new();
-        if matches!(want, Want::Spectate(_)) {
-            camera.mode = CameraMode::Chase;
-        }
         Ok(OnlineClient {
             online: Online::new(&name, &car, want),
             renderer,
-            camera,
+            camera: Camera::new(),
             input: DriverInput::default(),
             models: BTreeMap::new(),
             track_loaded: false,
@@ -147,11 +143,7 @@ impl OnlineClient {
     }
 
     pub fn cycle_camera(&mut self) -> String {
-        self.camera.mode = self.camera.mode.next();
-        if self.camera.mode == CameraMode::Free {
-            self.camera.yaw = libm::atan2f(-self.camera.forward.x, self.camera.forward.y);
-        }
-        self.camera.mode.name().to_string()
+        self.camera.cycle().name().to_string()
     }
 
     /// Moves the free camera (m) and turns it (rad).
@@ -232,7 +224,7 @@ impl OnlineClient {
 
 impl OnlineClient {
     fn own_position(&self, now_ms: f64) -> Option<glam::DVec3> {
-        let you = self.online.state(now_ms).you?;
+        let you = self.online.you()?;
         self.online
             .poses(now_ms)
             .into_iter()
