@@ -6,7 +6,7 @@
 //! snapshot, so they wait in the server's jitter buffer rather than arrive late.
 
 use futures_util::{SinkExt, StreamExt};
-use glam::{DVec3, IVec3, Vec3};
+use glam::{IVec3, Vec3};
 use sim_core::autopilot::{Autopilot, AutopilotTuning, CarLimits, CarView, Traffic, place_on};
 use sim_core::blueprint::{BUILTIN_CARS, builtin_source, load_assembly};
 use sim_core::progress::DriveLine;
@@ -16,8 +16,7 @@ use sim_core::protocol::{
 };
 use sim_core::snapshot::{CLIENT_HISTORY, CarSnapshot, SnapshotHistory};
 use sim_core::tick::Tick;
-use sim_core::world::{Spawn, World};
-use sim_core::world_space::WorldPosition;
+use sim_core::vehicle::Vehicle;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
@@ -241,16 +240,7 @@ fn car_limits(car: &str) -> Result<CarLimits, String> {
     let assembly = load_assembly(&builtin_source(), path)
         .map_err(|e| format!("{car}: {} errors", e.len()))?
         .assembly;
-    let mut world = World::flat(WorldPosition::from_world(DVec3::ZERO));
-    let id = world.spawn(
-        &assembly,
-        Spawn {
-            position: WorldPosition::from_world(DVec3::ZERO),
-            heading: 0.0,
-            speed: 0.0,
-        },
-    );
-    Ok(CarLimits::of(world.vehicle(id).expect("spawned")))
+    Ok(CarLimits::of(&Vehicle::of_assembly(&assembly)))
 }
 
 fn load_line(dir: &std::path::Path, track: &str) -> Result<DriveLine, String> {

@@ -147,6 +147,13 @@ impl BodyImpulse {
 }
 
 impl Vehicle {
+    /// The vehicle of `assembly` outside any world, at rest (ids 0, 1, ...; default tyre
+    /// tuning): for what only needs its constants (drawing it, reading its limits).
+    pub fn of_assembly(assembly: &Assembly) -> Self {
+        let ids: Vec<EntityId> = (0..=assembly.wheels.len() as u32).map(EntityId).collect();
+        Vehicle::new(assembly, &ids, TyreTuning::default())
+    }
+
     /// Builds the vehicle's constants; `ids` are the body's then each wheel's, in order.
     pub fn new(assembly: &Assembly, ids: &[EntityId], tuning: TyreTuning) -> Self {
         let car = &assembly.car;

@@ -39,8 +39,48 @@ export function startServer() {
   });
 }
 
-export async function launch() {
-  return chromium.launch({ executablePath: process.env.CHROMIUM || '/usr/bin/chromium', args: CHROMIUM_ARGS });
+/** Chromium with WebGPU, or (`{ webgpu: false }`) as a browser without it: then the page
+ * falls back to WebGL2 (ANGLE on SwiftShader). */
+export async function launch({ webgpu = true } = {}) {
+  const args = webgpu
+    ? CHROMIUM_ARGS
+    : [...CHROMIUM_ARGS.filter((a) => a !== '--enable-unsafe-webgpu'), '--disable-features=WebGPU'];
+  return chromium.launch({ executablePath: process.env.CHROMIUM || '/usr/bin/chromium', args });
+}
+
+/** With a local race `page` on the grid: puts the sun ahead and to the left of the
+ * player's car, 45 degrees up (its shadow falls behind and to the right, towards the chase
+ * camera), holds the simulation, and measures a screenshot: the sky's colour at the top
+ * (`sky`, three [r, g, b]), the luminance of the ground in the car's shadow (`shadow`), of
+ * the lit road beside it (`lit`), and of the shadow's spot with shadows off
+ * (`unshadowed`). Lets the race go on again. `shot` names a file for E2E_SHOTS. */
+export async function measureShadow(page, shot = 'shadow') {
+  await page.evaluate(() => {
+    const s = window.hempster.state();
+    const h = s.cars[s.player].heading;
+    const fwd = [-Math.sin(h), Math.cos(h)];
+    const left = [-fwd[1], fwd[0]];
+    const e = Math.PI / 4, a = Math.PI / 6;
+    window.hempster.sun(
+      Math.cos(e) * (fwd[0] * Math.cos(a) + left[0] * Math.sin(a)),
+      Math.cos(e) * (fwd[1] * Math.cos(a) + left[1] * Math.sin(a)),
+      Math.sin(e));
+    window.hempster.pause(true);
+  });
+  await page.waitForTimeout(1000);
+  const probe = await page.evaluate(() => window.hempster.probe());
+  const png = await page.screenshot();
+  if (process.env.E2E_SHOTS) (await import('node:fs')).writeFileSync(`${process.env.E2E_SHOTS}/${shot}.png`, png);
+  const picture = decodePng(png);
+  const sky = [0.2, 0.5, 0.8].map((x) => picture.at(x, 0.04));
+  const shadow = luminance(picture, ...probe.shadow);
+  const lit = luminance(picture, ...probe.lit);
+  // The same frame without shadows: that pixel is lit road.
+  await page.evaluate(() => window.hempster.shadows(false));
+  await page.waitForTimeout(1000);
+  const unshadowed = luminance(decodePng(await page.screenshot()), ...probe.shadow);
+  await page.evaluate(() => { window.hempster.shadows(true); window.hempster.pause(false); });
+  return { sky, shadow, lit, unshadowed, probe };
 }
 
 /** A PNG (8-bit RGB or RGBA, as Chromium writes them) as `{ width, height, at(x, y) }`,

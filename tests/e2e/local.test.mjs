@@ -2,7 +2,7 @@
 // the picture shows (sky at the top, the car's shadow on the road).
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, decodePng, luminance } from './harness.mjs';
+import { startServer, launch, decodePng, measureShadow } from './harness.mjs';
 
 let server, browser, page;
 const timings = {};
@@ -50,39 +50,11 @@ test('a screenshot has sky at the top and the car\'s shadow darker than the lit 
   // On the grid after the start, the autopilots gone: the car stands on the road.
   await waitFor('the start', (s) => s.phase === 'racing');
   await page.waitForTimeout(2500);
-  // The sun ahead and to the left of the car, 45 degrees up: its shadow falls behind and to
-  // the right, towards the chase camera.
-  await page.evaluate(() => {
-    const s = window.hempster.state();
-    const h = s.cars[s.player].heading;
-    const fwd = [-Math.sin(h), Math.cos(h)];
-    const left = [-fwd[1], fwd[0]];
-    const e = Math.PI / 4, a = Math.PI / 6;
-    window.hempster.sun(
-      Math.cos(e) * (fwd[0] * Math.cos(a) + left[0] * Math.sin(a)),
-      Math.cos(e) * (fwd[1] * Math.cos(a) + left[1] * Math.sin(a)),
-      Math.sin(e));
-    window.hempster.pause(true);
-  });
-  await page.waitForTimeout(1000);
-  const probe = await page.evaluate(() => window.hempster.probe());
-  const png = await page.screenshot();
-  if (process.env.E2E_SHOTS) (await import('node:fs')).writeFileSync(`${process.env.E2E_SHOTS}/shadow.png`, png);
-  const shot = decodePng(png);
+  const m = await measureShadow(page);
+  timings.luminance = m;
   // Sky: blue above the horizon, brighter in blue than red.
-  for (const x of [0.2, 0.5, 0.8]) {
-    const [r, g, b] = shot.at(x, 0.04);
-    assert.ok(b > r + 20 && b > 80, `sky at ${x}: ${[r, g, b]}`);
-  }
-  const shadow = luminance(shot, ...probe.shadow);
-  const lit = luminance(shot, ...probe.lit);
-  // The same frame without shadows: that pixel is lit road.
-  await page.evaluate(() => window.hempster.shadows(false));
-  await page.waitForTimeout(1000);
-  const bare = decodePng(await page.screenshot());
-  const unshadowed = luminance(bare, ...probe.shadow);
-  await page.evaluate(() => { window.hempster.shadows(true); window.hempster.pause(false); });
-  timings.luminance = { shadow, lit, unshadowed, probe };
+  for (const [r, g, b] of m.sky) assert.ok(b > r + 20 && b > 80, `sky: ${[r, g, b]}`);
+  const { shadow, lit, unshadowed } = m;
   assert.ok(shadow < 0.8 * unshadowed, `shadow ${shadow.toFixed(1)} vs the same spot unshadowed ${unshadowed.toFixed(1)}`);
   assert.ok(shadow < 0.8 * lit, `shadow ${shadow.toFixed(1)} vs the lit road beside ${lit.toFixed(1)}`);
 });

@@ -68,6 +68,28 @@ test('two pages race in one room and a third watches both cars move', async () =
     // of a page drawing a few frames a second, so look a few times).
     if (name !== 'cy') await waitFor(p, `${name} predicting ahead of the server`, (s) => s.predicted_tick > s.tick, 10000);
   }
+  // Everyone ranks the two cars alike, and each player's HUD shows its place and lap clock.
+  const ranks = async (p) => Object.fromEntries((await state(p)).cars.map((c) => [c.id, c.rank]));
+  const watched = await ranks(cy);
+  assert.deepEqual(Object.values(watched).sort(), [1, 2]);
+  for (const [name, p] of Object.entries({ ada, bob })) {
+    assert.deepEqual(await ranks(p), watched, name);
+    const s = await state(p);
+    assert.equal(await p.textContent('#position'), `${s.cars[s.player].rank}/2`, name);
+    assert.ok(s.lap_time_s > 1, `${name}: lap clock ${s.lap_time_s}`);
+    assert.match(await p.textContent('#time'), /^\d+:\d\d\.\d{3}$/, name);
+  }
+  assert.match(await cy.textContent('#position'), /^[12]\/2 \(watching\)$/);
+});
+
+test('an online page whose GPU device is lost draws again and keeps racing', async () => {
+  const bob = pages.bob;
+  const before = await state(bob);
+  await bob.evaluate(() => window.hempster.loseDevice());
+  const after = await waitFor(bob, 'a new renderer', (s) => s.gpu_recoveries === 1, 20000);
+  assert.equal(after.phase, 'racing');
+  assert.ok(after.tick > before.tick, 'the race went on');
+  await waitFor(bob, 'predicting again', (s) => s.predicted_tick > s.tick, 10000);
 });
 
 test('an unknown room code is a clear message', async () => {

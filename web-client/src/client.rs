@@ -3,9 +3,10 @@
 //! its state as JSON for the HUD and `window.hempster`.
 
 use crate::camera::Camera;
+use crate::display::Display;
 use crate::game::LocalGame;
 use crate::mesh::{car_model, track_meshes};
-use crate::render::{CarPose, Renderer};
+use crate::render::CarPose;
 use sim_core::input::DriverInput;
 use sim_core::tick::TICK_HZ;
 use wasm_bindgen::prelude::*;
@@ -14,21 +15,10 @@ use wasm_bindgen::prelude::*;
 /// not come back to a minute of ticks at once.
 const MAX_CATCH_UP: f64 = 0.25;
 
-/// A renderer being made (after the device was lost), for the next frame to take.
-type PendingRenderer = std::rc::Rc<std::cell::RefCell<Option<Result<Renderer, String>>>>;
-
 #[wasm_bindgen]
 pub struct Client {
     game: LocalGame,
-    renderer: Renderer,
-    /// What a new renderer needs: the canvas, the track's meshes and the cars' models.
-    canvas: web_sys::HtmlCanvasElement,
-    track_meshes: Vec<crate::mesh::Mesh>,
-    car_models: Vec<crate::mesh::CarModel>,
-    pending: PendingRenderer,
-    /// Renderers made again after a lost device, and whether one is being made.
-    recoveries: u32,
-    making: bool,
+    display: Display,
     camera: Camera,
     /// Per car: its model index in the renderer and each wheel's spin angle.
     models: Vec<usize>,
@@ -37,9 +27,6 @@ pub struct Client {
     /// Page time of the last frame, ms, and simulation time owed, s.
     last_ms: Option<f64>,
     owed: f64,
-    frames: u32,
-    fps: f64,
-    fps_since: f64,
     /// The simulation holds still (automation: the same picture frame after frame).
     paused: bool,
     /// The player's body box (centre, half extents) and the ground's height, body frame.
@@ -49,9 +36,11 @@ pub struct Client {
 #[wasm_bindgen]
 impl Client {
     /// A local race on the track in `track_glb` (named `track`): the player in `car` behind
-    /// `ai` autopilots, `laps` laps, drawn on `canvas`.
+    /// `ai` autopilots, `laps` laps, drawn on `canvas` through `gpu` (`auto`, `webgpu` or
+    /// `webgl2`).
     pub async fn local(
         canvas: web_sys::HtmlCanvasElement,
+        gpu: String,
         track: String,
         track_glb: Vec<u8>,
         car: String,
@@ -61,12 +50,10 @@ impl Client {
         let (track, _) =
             sim_core::track::glb::read(&track, &track_glb).map_err(|e| JsError::new(&e))?;
         let game = LocalGame::new(&track, &car, ai, laps).map_err(|e| JsError::new(&e))?;
-        let mut renderer = Renderer::new(canvas.clone())
+        let mut display = Display::new(canvas, &gpu)
             .await
             .map_err(|e| JsError::new(&e))?;
-        let meshes = track_meshes(&track);
-        renderer.set_track(&meshes);
-        let mut car_models = Vec::new();
+        display.set_track(track_meshes(&track));
         let world = game.race().world();
         let mut models = Vec::new();
         let mut spins = Vec::new();
@@ -91,28 +78,18 @@ impl Client {
                 let ground = model.hubs.iter().map(|h| h.z).fold(f32::MAX, f32::min) - radius;
                 footprint = ((lo + hi) / 2.0, (hi - lo) / 2.0, ground);
             }
-            models.push(renderer.add_car(&model));
-            car_models.push(model);
+            models.push(display.add_car(model));
             spins.push(vec![0.0; vehicle.wheels.len()]);
         }
         let mut client = Client {
             game,
-            renderer,
-            canvas,
-            track_meshes: meshes,
-            car_models,
-            pending: Default::default(),
-            recoveries: 0,
-            making: false,
+            display,
             camera: Camera::new(),
             models,
             spins,
             input: DriverInput::default(),
             last_ms: None,
             owed: 0.0,
-            frames: 0,
-            fps: 0.0,
-            fps_since: 0.0,
             paused: false,
             footprint,
         };
@@ -156,7 +133,7 @@ impl Client {
     }
 
     pub fn resize(&mut self, width: u32, height: u32) {
-        self.renderer.resize(width, height);
+        self.display.resize(width, height);
     }
 
     /// One animation frame at page time `now_ms`: the ticks owed, then a picture.
@@ -175,51 +152,16 @@ impl Client {
             self.input.shift = 0;
             self.owed -= tick;
         }
-        self.frames += 1;
-        self.fps_since += dt;
-        if self.fps_since >= 0.5 {
-            self.fps = f64::from(self.frames) / self.fps_since;
-            self.frames = 0;
-            self.fps_since = 0.0;
-        }
         self.follow(dt);
         let poses = self.poses(dt);
-        // A lost device: make a new renderer (the race goes on meanwhile), and take it
-        // when it is ready.
-        let made = self.pending.borrow_mut().take();
-        if let Some(made) = made {
-            let mut renderer =
-                made.map_err(|e| JsError::new(&format!("the GPU did not come back: {e}")))?;
-            renderer.set_track(&self.track_meshes);
-            for model in &self.car_models {
-                renderer.add_car(model);
-            }
-            renderer.sun = self.renderer.sun;
-            renderer.shadows = self.renderer.shadows;
-            self.renderer = renderer;
-            self.recoveries += 1;
-            self.making = false;
-        }
-        if self.renderer.is_lost() {
-            if !self.making {
-                self.making = true;
-                let canvas = self.canvas.clone();
-                let pending = self.pending.clone();
-                wasm_bindgen_futures::spawn_local(async move {
-                    let made = Renderer::new(canvas).await;
-                    *pending.borrow_mut() = Some(made);
-                });
-            }
-            return Ok(());
-        }
-        self.renderer
-            .render(&self.camera, &poses)
+        self.display
+            .draw(&self.camera, &poses, dt)
             .map_err(|e| JsError::new(&e))
     }
 
     /// Takes the GPU device away, as a driver reset would (for tests of the recovery).
     pub fn lose_device(&mut self) {
-        self.renderer.device.destroy();
+        self.display.lose_device();
     }
 
     /// Holds the simulation still (or lets it go on); the picture keeps being drawn.
@@ -229,15 +171,12 @@ impl Client {
 
     /// Puts the sun in direction (`x`, `y`, `z`) (towards it, world axes, z up).
     pub fn set_sun(&mut self, x: f32, y: f32, z: f32) {
-        let sun = glam::Vec3::new(x, y, z);
-        if sun.z > 0.0 {
-            self.renderer.sun = sun.normalize();
-        }
+        self.display.set_sun(x, y, z);
     }
 
     /// Sun shadows on or off (for tests that compare the two pictures).
     pub fn set_shadows(&mut self, on: bool) {
-        self.renderer.shadows = on;
+        self.display.set_shadows(on);
     }
 
     /// Where on the canvas (fractions of its width and height from the top left) three
@@ -252,7 +191,7 @@ impl Client {
         };
         let (centre, half, ground) = self.footprint;
         let rot = frame.rotation;
-        let sun = self.renderer.sun;
+        let sun = self.display.sun();
         let away = (-glam::Vec3::new(sun.x, sun.y, 0.0)).normalize_or(glam::Vec3::X);
         let d = rot.inverse() * away;
         let extent = d.x.abs() * half.x + d.y.abs() * half.y;
@@ -267,7 +206,7 @@ impl Client {
             -1.0
         };
         let lit = glam::Vec3::new(centre.x + side * (half.x + 1.5), centre.y, ground);
-        let aspect = self.renderer.aspect();
+        let aspect = self.display.aspect();
         let view_proj = self.camera.view_proj(aspect);
         let screen = |p: glam::Vec3| {
             let world_p = position + (rot * p).as_dvec3();
@@ -284,12 +223,11 @@ impl Client {
 
     /// The game as JSON: `{mode, tick, phase, countdown_s, laps, player, lap_time_s,
     /// best_lap_s, cars: [{id, name, speed_kmh, rpm, gear, lap, rank, position}], fps,
-    /// camera}`.
+    /// gpu, gpu_recoveries, camera, input}`.
     pub fn state(&self) -> String {
         let mut v = serde_json::to_value(self.game.state()).expect("plain data");
-        v["fps"] = serde_json::json!((self.fps * 10.0).round() / 10.0);
+        self.display.describe(&mut v);
         v["camera"] = serde_json::json!(self.camera.mode.name());
-        v["gpu_recoveries"] = serde_json::json!(self.recoveries);
         v["input"] = serde_json::json!({
             "steering": self.input.steering, "throttle": self.input.throttle,
             "brake": self.input.brake, "handbrake": self.input.handbrake,

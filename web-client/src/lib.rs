@@ -1,5 +1,5 @@
 //! The Hempster browser client: sim-core in WASM (a local race, and online the prediction
-//! of the player's own car), a wgpu renderer on WebGPU (shadow, sky, forward and transparent
+//! of the player's own car), a wgpu renderer on WebGPU or WebGL2 (shadow, sky, forward and transparent
 //! passes), and the page's handles on them (`client::Client` local, `online_client::
 //! OnlineClient` online); the menus, HUD, input and audio are HTML, CSS and a thin script in
 //! `www/`. The game logic, the online state machine, meshes and cameras are plain Rust and
@@ -12,6 +12,8 @@
 pub mod camera;
 #[cfg(target_arch = "wasm32")]
 pub mod client;
+#[cfg(target_arch = "wasm32")]
+pub mod display;
 pub mod game;
 pub mod mesh;
 pub mod online;

@@ -250,18 +250,7 @@ mod tests {
     #[test]
     fn a_car_model_sits_on_its_wheels() {
         let assembly = crate::game::builtin_car("p917").unwrap();
-        let mut world = sim_core::world::World::flat(
-            sim_core::world_space::WorldPosition::from_world(DVec3::ZERO),
-        );
-        let id = world.spawn(
-            &assembly,
-            sim_core::world::Spawn {
-                position: sim_core::world_space::WorldPosition::from_world(DVec3::ZERO),
-                heading: 0.0,
-                speed: 0.0,
-            },
-        );
-        let model = car_model(world.vehicle(id).unwrap(), [0.8, 0.1, 0.1]);
+        let model = car_model(&Vehicle::of_assembly(&assembly), [0.8, 0.1, 0.1]);
         assert_eq!(model.hubs.len(), 4);
         assert_eq!(model.body.len(), 36);
         // Front wheels ahead of the rear ones (+y forward), left and right apart.

@@ -15,6 +15,7 @@ use sim_core::ids::EntityId;
 use sim_core::input::DriverInput;
 use sim_core::interpolation::InterpolationBuffer;
 use sim_core::prediction::{Correction, Prediction};
+use sim_core::progress::{DriveLine, LapCounter};
 use sim_core::protocol::{
     ClientMessage, InputFrame, LobbyPlayer, MAX_INPUTS_PER_MESSAGE, PROTOCOL_VERSION, Refusal,
     ResultEntry, ServerMessage, decode_server, encode_client,
@@ -58,7 +59,21 @@ pub struct OnlineCar {
     pub rpm: f32,
     pub gear: i32,
     pub lap: u32,
+    /// Place in the race now (1: leading): finishers by their place, then by distance
+    /// covered along the drive line.
+    pub rank: u32,
     pub position: [f64; 3],
+}
+
+/// A car's race so far, as this client follows it: its distance along the drive line from
+/// the snapshots (for the ranks), and its laps and place from the server's messages.
+#[derive(Clone, Debug)]
+struct Progress {
+    counter: LapCounter,
+    /// Tick its lap in progress started, and its best lap, ticks.
+    lap_started: Tick,
+    best: Option<Tick>,
+    finished: Option<u32>,
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -77,6 +92,12 @@ pub struct OnlineState {
     pub predicted_tick: Tick,
     /// Seconds to Go while counting down (0 after).
     pub countdown_s: f64,
+    /// The race's laps, and the followed car's (this player's, or a spectator's first
+    /// car's) index in `cars`, its lap in progress and its best lap, s.
+    pub laps: u32,
+    pub player: Option<usize>,
+    pub lap_time_s: f64,
+    pub best_lap_s: Option<f64>,
     pub cars: Vec<OnlineCar>,
     /// The latest refusal or problem, for the page to show.
     pub message: Option<String>,
@@ -106,6 +127,9 @@ pub struct Online {
     buffers: BTreeMap<u32, InterpolationBuffer>,
     latest: BTreeMap<u32, CarSnapshot>,
     laps: BTreeMap<u32, u32>,
+    race_laps: u32,
+    line: Option<DriveLine>,
+    progress: BTreeMap<u32, Progress>,
     /// The newest snapshot's tick and the page time it arrived, ms.
     clock: Option<(Tick, f64)>,
     track: Option<Track>,
@@ -142,6 +166,9 @@ impl Online {
             buffers: BTreeMap::new(),
             latest: BTreeMap::new(),
             laps: BTreeMap::new(),
+            race_laps: 0,
+            line: None,
+            progress: BTreeMap::new(),
             clock: None,
             track: None,
             world: None,
@@ -175,6 +202,7 @@ impl Online {
     /// The track the room races on (the page fetches `/tracks/NAME.glb` once the lobby
     /// names it); the prediction needs it from the countdown on.
     pub fn set_track(&mut self, track: Track) {
+        self.line = Some(DriveLine::new(track.drive_line.clone()));
         self.track = Some(track);
     }
 
@@ -244,8 +272,9 @@ impl Online {
                 track,
                 players,
                 you,
-                ..
+                laps,
             } => {
+                self.race_laps = u32::from(laps);
                 self.room = Some(code);
                 self.track_name = Some(track);
                 self.players = players;
@@ -267,6 +296,7 @@ impl Online {
                 self.buffers.clear();
                 self.latest.clear();
                 self.laps.clear();
+                self.progress.clear();
                 self.results.clear();
                 self.unacked.clear();
                 self.prediction = Prediction::default();
@@ -313,6 +343,20 @@ impl Online {
                 for (id, car) in &decoded.cars {
                     self.buffers.entry(*id).or_default().push(tick, car.pose());
                     self.latest.insert(*id, *car);
+                    if let Some(line) = &self.line {
+                        let at = car.position().to_world();
+                        let go = self.go;
+                        self.progress
+                            .entry(*id)
+                            .or_insert_with(|| Progress {
+                                counter: LapCounter::new(line, at),
+                                lap_started: go,
+                                best: None,
+                                finished: None,
+                            })
+                            .counter
+                            .update(line, at);
+                    }
                 }
                 // Inputs the server has applied need no resending; a late one means more lead.
                 if let Some(applied) = last_input {
@@ -349,10 +393,18 @@ impl Online {
                     }
                 }
             }
-            ServerMessage::Lap { id, lap, .. } => {
+            ServerMessage::Lap { id, lap, time, .. } => {
                 self.laps.insert(id, lap);
+                if let Some(p) = self.progress.get_mut(&id) {
+                    p.lap_started += time;
+                    p.best = Some(p.best.map_or(time, |b| b.min(time)));
+                }
             }
-            ServerMessage::Finished { .. } => {}
+            ServerMessage::Finished { id, place, .. } => {
+                if let Some(p) = self.progress.get_mut(&id) {
+                    p.finished = Some(place);
+                }
+            }
             ServerMessage::CarRemoved { id } => {
                 self.grid.retain(|&c| c != id);
                 self.buffers.remove(&id);
@@ -458,7 +510,7 @@ impl Online {
 
     pub fn state(&self, now_ms: f64) -> OnlineState {
         let poses: BTreeMap<u32, Pose> = self.poses(now_ms).into_iter().collect();
-        let cars = self
+        let mut cars: Vec<OnlineCar> = self
             .grid
             .iter()
             .filter_map(|&id| {
@@ -475,10 +527,47 @@ impl Online {
                     rpm: snap.rpm(),
                     gear: snap.gear,
                     lap: self.laps.get(&id).copied().unwrap_or(0),
+                    rank: 0,
                     position: position.to_world().to_array(),
                 })
             })
             .collect();
+        // Finishers by place, then the rest by distance covered (a car not yet seen last).
+        let key = |id: u32| match self.progress.get(&id) {
+            Some(Progress {
+                finished: Some(place),
+                ..
+            }) => (0, f64::from(*place)),
+            Some(p) => (1, -p.counter.distance()),
+            None => (2, 0.0),
+        };
+        let mut order: Vec<u32> = cars.iter().map(|c| c.id).collect();
+        order.sort_by(|a, b| {
+            key(*a)
+                .partial_cmp(&key(*b))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        for car in &mut cars {
+            car.rank = order
+                .iter()
+                .position(|&id| id == car.id)
+                .map_or(0, |k| k as u32 + 1);
+        }
+        let server_tick = self.server_tick(now_ms);
+        let player = self
+            .you
+            .and_then(|me| cars.iter().position(|c| c.id == me))
+            .or((!cars.is_empty() && self.you.is_none()).then_some(0));
+        let followed = player.and_then(|k| self.progress.get(&cars[k].id));
+        let lap_time_s = match (self.phase, followed) {
+            ("racing", Some(p)) if p.finished.is_none() => {
+                ((server_tick - p.lap_started as f64) / f64::from(TICK_HZ)).max(0.0)
+            }
+            _ => 0.0,
+        };
+        let best_lap_s = followed
+            .and_then(|p| p.best)
+            .map(|b| b as f64 / f64::from(TICK_HZ));
         OnlineState {
             mode: "online",
             phase: self.phase,
@@ -494,6 +583,10 @@ impl Online {
             } else {
                 0.0
             },
+            laps: self.race_laps,
+            player,
+            lap_time_s,
+            best_lap_s,
             cars,
             message: self.message.clone(),
             corrections: self.corrections,
@@ -518,5 +611,112 @@ pub fn refusal_text(r: &Refusal) -> String {
         Refusal::NotHost => "Only the host can do that.".into(),
         Refusal::RaceRunning => "A race is running: watch it, or join the next one.".into(),
         Refusal::Protocol(why) => format!("The server refused a message: {why}"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sim_core::protocol::encode_server;
+    use sim_core::snapshot::SnapshotCars;
+
+    fn ring() -> Track {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
+        sim_core::track::glb::read("ring", &std::fs::read(path).unwrap())
+            .unwrap()
+            .0
+    }
+
+    fn give(o: &mut Online, m: ServerMessage, now_ms: f64) {
+        o.receive(&encode_server(&m).unwrap(), now_ms).unwrap();
+    }
+
+    /// The cars `grid` standing on their start slots, as the snapshot after `tick`.
+    fn standing(track: &Track, grid: &[u32], seq: u32, tick: Tick) -> ServerMessage {
+        let assembly = crate::game::builtin_car("p917").unwrap();
+        let mut world = World::on_track(track).unwrap();
+        let cars = grid
+            .iter()
+            .enumerate()
+            .map(|(k, &id)| {
+                let e = world.spawn(&assembly, Spawn::on_slot(&track.start_slots[k], 0.0));
+                (
+                    id,
+                    CarSnapshot::of(IVec3::ZERO, &world.car_state(e).unwrap()),
+                )
+            })
+            .collect();
+        let cars = SnapshotCars { tick, cars };
+        ServerMessage::Snapshot {
+            seq,
+            tick,
+            baseline: None,
+            reference: [0; 3],
+            last_input: None,
+            cars: cars.encode(IVec3::ZERO, None),
+        }
+    }
+
+    #[test]
+    fn the_servers_laps_and_places_give_the_hud_its_lap_times_and_ranks() {
+        let track = ring();
+        let mut o = Online::new("Ada", "p917", Want::Join("ABCD".into()));
+        o.set_track(track.clone());
+        give(
+            &mut o,
+            ServerMessage::Lobby {
+                code: "ABCD".into(),
+                track: "ring".into(),
+                laps: 2,
+                players: Vec::new(),
+                you: Some(1),
+            },
+            0.0,
+        );
+        give(
+            &mut o,
+            ServerMessage::Countdown {
+                now: 0,
+                go: 360,
+                grid: vec![1, 2],
+            },
+            0.0,
+        );
+        give(&mut o, standing(&track, &[1, 2], 1, 100), 0.0);
+        // On the grid: the pole sitter (Ada, slot 0) leads; no lap time before Go.
+        let s = o.state(0.0);
+        assert_eq!((s.laps, s.player), (2, Some(0)));
+        assert_eq!(s.cars.iter().map(|c| c.rank).collect::<Vec<_>>(), [1, 2]);
+        assert_eq!((s.lap_time_s, s.best_lap_s), (0.0, None));
+        // Ada's first lap took 6000 ticks (50 s): her next started at 6360; at 7560 it
+        // has run 10 s.
+        give(
+            &mut o,
+            ServerMessage::Lap {
+                id: 1,
+                lap: 1,
+                time: 6000,
+                best: true,
+            },
+            0.0,
+        );
+        give(&mut o, standing(&track, &[1, 2], 2, 7560), 1000.0);
+        let s = o.state(1000.0);
+        assert_eq!(s.phase, "racing");
+        assert_eq!(s.best_lap_s, Some(50.0));
+        assert!((s.lap_time_s - 10.0).abs() < 1e-9, "{}", s.lap_time_s);
+        assert_eq!(s.cars[0].lap, 1);
+        // Bob takes the flag first: he ranks first whatever the distances say.
+        give(
+            &mut o,
+            ServerMessage::Finished {
+                id: 2,
+                place: 1,
+                total: 12000,
+            },
+            1000.0,
+        );
+        let s = o.state(1000.0);
+        assert_eq!(s.cars.iter().map(|c| c.rank).collect::<Vec<_>>(), [2, 1]);
     }
 }

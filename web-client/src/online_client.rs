@@ -1,27 +1,26 @@
 //! The page's handle on an online game (`OnlineClient` in `app.js`): the [`Online`] state
 //! machine, which the page feeds the socket's frames and drains of the frames to send, and
-//! the [`Renderer`] drawing its cars: the player's own predicted, the others interpolated.
+//! the [`Display`] drawing its cars: the player's own predicted, the others interpolated.
 
 use crate::camera::Camera;
+use crate::display::Display;
 use crate::game::builtin_car;
 use crate::mesh::{car_model, track_meshes};
 use crate::online::{Online, Want};
-use crate::render::{CarPose, Renderer};
+use crate::render::CarPose;
 use sim_core::input::DriverInput;
-use sim_core::world::{Spawn, World};
-use sim_core::world_space::WorldPosition;
+use sim_core::vehicle::Vehicle;
 use std::collections::BTreeMap;
 use wasm_bindgen::prelude::*;
 
 #[wasm_bindgen]
 pub struct OnlineClient {
     online: Online,
-    renderer: Renderer,
+    display: Display,
     camera: Camera,
     input: DriverInput,
     /// Renderer model per blueprint, and the grid the models were made for.
     models: BTreeMap<String, (usize, f32)>,
-    track_loaded: bool,
     spins: BTreeMap<u32, f32>,
     last_ms: Option<f64>,
     /// What a correction moved the player's car by, still to be eased out of the picture, m.
@@ -36,9 +35,11 @@ pub const SMOOTH_RATE: f64 = 10.0;
 #[wasm_bindgen]
 impl OnlineClient {
     /// `kind` is `create` (then `arg` is the track and `laps` its laps), `join` or
-    /// `spectate` (then `arg` is the room code).
+    /// `spectate` (then `arg` is the room code). It draws on `canvas` through `gpu`
+    /// (`auto`, `webgpu` or `webgl2`).
     pub async fn connect(
         canvas: web_sys::HtmlCanvasElement,
+        gpu: String,
         name: String,
         car: String,
         kind: String,
@@ -59,14 +60,15 @@ impl OnlineClient {
                 )));
             }
         };
-        let renderer = Renderer::new(canvas).await.map_err(|e| JsError::new(&e))?;
+        let display = Display::new(canvas, &gpu)
+            .await
+            .map_err(|e| JsError::new(&e))?;
         Ok(OnlineClient {
             online: Online::new(&name, &car, want),
-            renderer,
+            display,
             camera: Camera::new(),
             input: DriverInput::default(),
             models: BTreeMap::new(),
-            track_loaded: false,
             spins: BTreeMap::new(),
             last_ms: None,
             smoothing: glam::DVec3::ZERO,
@@ -103,16 +105,15 @@ impl OnlineClient {
 
     /// The track the lobby names, once; the page then calls [`OnlineClient::set_track`].
     pub fn wanted_track(&self) -> Option<String> {
-        (!self.track_loaded)
+        (!self.display.has_track())
             .then(|| self.online.track_name().map(str::to_string))
             .flatten()
     }
 
     pub fn set_track(&mut self, name: String, glb: Vec<u8>) -> Result<(), JsError> {
         let (track, _) = sim_core::track::glb::read(&name, &glb).map_err(|e| JsError::new(&e))?;
-        self.renderer.set_track(&track_meshes(&track));
+        self.display.set_track(track_meshes(&track));
         self.online.set_track(track);
-        self.track_loaded = true;
         Ok(())
     }
 
@@ -152,7 +153,21 @@ impl OnlineClient {
     }
 
     pub fn resize(&mut self, width: u32, height: u32) {
-        self.renderer.resize(width, height);
+        self.display.resize(width, height);
+    }
+
+    /// Takes the GPU device away, as a driver reset would (for tests of the recovery).
+    pub fn lose_device(&mut self) {
+        self.display.lose_device();
+    }
+
+    /// Puts the sun in direction (`x`, `y`, `z`) (towards it, world axes, z up).
+    pub fn set_sun(&mut self, x: f32, y: f32, z: f32) {
+        self.display.set_sun(x, y, z);
+    }
+
+    pub fn set_shadows(&mut self, on: bool) {
+        self.display.set_shadows(on);
     }
 
     /// One animation frame: predict, then draw.
@@ -204,9 +219,9 @@ impl OnlineClient {
                 wheels: vec![(0.0, *spin); 4],
             });
         }
-        if self.track_loaded {
-            self.renderer
-                .render(&self.camera, &draw)
+        if self.display.has_track() {
+            self.display
+                .draw(&self.camera, &draw, dt)
                 .map_err(|e| JsError::new(&e))?;
         }
         Ok(())
@@ -214,9 +229,10 @@ impl OnlineClient {
 
     /// The game as JSON: `{mode: "online", phase, room, track, players, you, host, tick,
     /// predicted_tick, cars: [{id, name, speed_kmh, rpm, gear, lap, position}], message,
-    /// corrections, worst_correction_m, results, camera}`.
+    /// corrections, worst_correction_m, results, fps, gpu, gpu_recoveries, camera}`.
     pub fn state(&self, now_ms: f64) -> String {
         let mut v = serde_json::to_value(self.online.state(now_ms)).expect("plain data");
+        self.display.describe(&mut v);
         v["camera"] = serde_json::json!(self.camera.mode.name());
         v.to_string()
     }
@@ -233,26 +249,16 @@ impl OnlineClient {
     }
 
     /// The renderer's model of `blueprint` (made once, from a car spawned in a scratch
-    /// world), and its wheel radius.
+    /// vehicle), and its wheel radius.
     fn model(&mut self, blueprint: &str, paint: [f32; 3]) -> Result<(usize, f32), JsError> {
         let key = format!("{blueprint}/{paint:?}");
         if let Some(m) = self.models.get(&key) {
             return Ok(*m);
         }
         let assembly = builtin_car(blueprint).map_err(|e| JsError::new(&e))?;
-        let origin = WorldPosition::from_world(glam::DVec3::ZERO);
-        let mut world = World::flat(origin);
-        let id = world.spawn(
-            &assembly,
-            Spawn {
-                position: origin,
-                heading: 0.0,
-                speed: 0.0,
-            },
-        );
-        let vehicle = world.vehicle(id).expect("spawned");
+        let vehicle = Vehicle::of_assembly(&assembly);
         let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);
-        let model = (self.renderer.add_car(&car_model(vehicle, paint)), radius);
+        let model = (self.display.add_car(car_model(&vehicle, paint)), radius);
         self.models.insert(key, model);
         Ok(model)
     }

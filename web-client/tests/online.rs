@@ -148,6 +148,21 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
         host.lead(),
         bob.lead()
     );
+    // Both rank the cars alike, the pole sitter (same car, same throttle) still ahead; the
+    // lap clock runs from Go on the server's clock.
+    for s in [&a, &b] {
+        let ranks: Vec<u32> = s.cars.iter().map(|c| c.rank).collect();
+        assert_eq!(ranks, [1, 2], "{:?}", s.cars);
+        assert_eq!(s.laps, 1);
+        assert_eq!(s.best_lap_s, None);
+        let since_go = (s.tick as f64 - 360.0) / 120.0;
+        assert!(
+            (s.lap_time_s - since_go).abs() < 0.1,
+            "{} s vs {since_go} s",
+            s.lap_time_s
+        );
+    }
+    assert_eq!((a.player, b.player), (Some(0), Some(1)));
     // Names are data: Bob's markup arrives as he typed it, for the page to show as text.
     assert!(a.cars.iter().any(|c| c.name == "<b>Bob</b>"));
 }

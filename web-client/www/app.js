@@ -7,6 +7,8 @@ import { Sound } from './audio.js';
 
 const $ = (id) => document.getElementById(id);
 const params = new URLSearchParams(location.search);
+// `gpu=webgl2` draws with WebGL2 even where WebGPU is there (`auto`: WebGPU if it gives an adapter).
+const gpu = params.get('gpu') || 'auto';
 let client = null;
 let online = false;
 let resolveReady, rejectReady;
@@ -28,12 +30,13 @@ window.hempster = {
     return s;
   },
   // For tests: hold the simulation, switch shadows, and where things are on the canvas.
-  pause: (on) => client && client.pause(on),
-  shadows: (on) => client && client.set_shadows(on),
-  sun: (x, y, z) => client && client.set_sun(x, y, z),
-  probe: () => (client ? JSON.parse(client.probe()) : null),
+  // (pause and probe: the local game only.)
+  pause: (on) => client?.pause?.(on),
+  shadows: (on) => client?.set_shadows(on),
+  sun: (x, y, z) => client?.set_sun(x, y, z),
+  probe: () => (client?.probe ? JSON.parse(client.probe()) : null),
   audio: () => sound.state(),
-  loseDevice: () => client && client.lose_device && client.lose_device(),
+  loseDevice: () => client?.lose_device(),
 };
 
 function show(id) {
@@ -179,14 +182,13 @@ function sizeCanvas(canvas) {
 
 async function startLocal({ track, car, ai, laps }) {
   show('loading');
-  if (!navigator.gpu) throw new Error('This browser has no WebGPU (navigator.gpu is missing).');
   $('loading-text').textContent = 'Loading the simulation…';
   await init({ module_or_path: new URL('./pkg/web_client_bg.wasm', import.meta.url) });
   const glb = await fetchWithProgress(`/tracks/${encodeURIComponent(track)}.glb`, `Track ${track}`);
   $('loading-text').textContent = 'Starting the GPU…';
   const canvas = $('view');
   sizeCanvas(canvas);
-  client = await Client.local(canvas, track, glb, car, ai, laps);
+  client = await Client.local(canvas, gpu, track, glb, car, ai, laps);
   show(null);
   $('hud').hidden = false;
   let last = performance.now();
@@ -212,7 +214,7 @@ async function startLocal({ track, car, ai, laps }) {
       }
       const me = s.cars[s.player];
       sound.update(me.rpm, input.throttle, me.slip, me.impact);
-      if (first) { first = false; resolveReady({ backend: 'webgpu', firstFrameMs: now }); }
+      if (first) { first = false; resolveReady({ backend: s.gpu, firstFrameMs: now }); }
     } catch (e) {
       fail(String(e.message || e));
       return;
@@ -225,13 +227,12 @@ async function startLocal({ track, car, ai, laps }) {
 // An online game: the socket's frames go to the WASM client and its frames back.
 async function startOnline({ name, car, kind, arg, laps }) {
   show('loading');
-  if (!navigator.gpu) throw new Error('This browser has no WebGPU (navigator.gpu is missing).');
   $('loading-text').textContent = 'Loading the simulation…';
   await init({ module_or_path: new URL('./pkg/web_client_bg.wasm', import.meta.url) });
   $('loading-text').textContent = 'Starting the GPU…';
   const canvas = $('view');
   sizeCanvas(canvas);
-  client = await OnlineClient.connect(canvas, name, car, kind, arg, laps);
+  client = await OnlineClient.connect(canvas, gpu, name, car, kind, arg, laps);
   online = true;
   const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`);
   ws.binaryType = 'arraybuffer';
@@ -272,7 +273,7 @@ async function startOnline({ name, car, kind, arg, laps }) {
       const s = JSON.parse(client.state(now));
       onlineUi(s, shownPhase);
       shownPhase = s.phase;
-      if (first && s.phase !== 'connecting') { first = false; resolveReady({ backend: 'webgpu', firstFrameMs: now }); }
+      if (first && s.phase !== 'connecting') { first = false; resolveReady({ backend: s.gpu, firstFrameMs: now }); }
       if (s.phase === 'refused') { gone = true; fail(s.message || 'Refused.'); ws.close(); return; }
     } catch (e) {
       fail(String(e.message || e));
@@ -316,15 +317,9 @@ function onlineUi(s, before) {
   } else if (s.phase === 'countdown' || s.phase === 'racing') {
     show(null);
     $('hud').hidden = false;
-    const me = s.cars.find((c) => c.id === s.you) || s.cars[0];
-    if (me) {
-      $('speed').textContent = Math.round(me.speed_kmh);
-      $('rpm').textContent = Math.round(me.rpm / 10) * 10;
-      $('gear').textContent = me.gear === 0 ? 'N' : me.gear < 0 ? 'R' : me.gear;
-      $('lap').textContent = `${me.lap + 1}`;
-    }
-    $('position').textContent = s.you == null ? 'watching' : '-';
-    $('countdown').textContent = s.phase === 'countdown' ? Math.ceil(s.countdown_s) || 'Go' : '';
+    // The followed car: this player's, or a spectator's first.
+    if (s.player != null) hud(s);
+    if (s.you == null) $('position').textContent = `${$('position').textContent} (watching)`;
   }
 }
 

@@ -6,6 +6,7 @@
 //! - `cargo xtask tracks`: regenerates the shipped tracks from their source files.
 //! - `cargo xtask run [-- ARGS]`: builds the web client and the server, runs `hempster serve`.
 //! - `cargo xtask dist`: the release binary with the web client embedded, checked.
+//! - `cargo xtask web`: only the web client, into `target/web`, for `hempster serve --web`.
 //!
 //! Every step runs in the workspace root and fails fast with a non-zero exit.
 
@@ -28,6 +29,7 @@ const USAGE: &str = "usage: cargo xtask <command>
 commands:
   run     build the web client and the server, then `hempster serve [-- ARGS]`
   dist    the release binary with the web client embedded (target/release/hempster)
+  web     only the web client, into target/web (what `hempster serve --web` serves)
   test    formatting, clippy (host and wasm32), cargo test, WASM determinism
   bench   criterion tick benchmark, then native vs WASM cost per tick
   tracks  regenerate assets/tracks/*.glb from assets/tracks/src/*.json";
@@ -51,6 +53,10 @@ fn run_command(command: Option<&str>) -> Result<ExitCode> {
         Some("bench") => bench::run(&ws)?,
         Some("tracks") => tracks::run(&ws)?,
         Some("dist") => dist::run(&ws)?,
+        Some("web") => {
+            wasm::ensure_target(&ws)?;
+            wasm::build_web(&ws)?;
+        }
         Some("run") => {
             // `cargo xtask run -- --port 9000`: everything after `run` (and a `--`) is for serve.
             let args: Vec<String> = std::env::args().skip(2).skip_while(|a| a == "--").collect();

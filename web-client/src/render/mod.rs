@@ -1,4 +1,4 @@
-//! The WebGPU renderer (wgpu): a shadow pass per cascade, the sky, the opaque forward pass
+//! The renderer (wgpu on WebGPU, or WebGL2 where the browser has no WebGPU): a shadow pass per cascade, the sky, the opaque forward pass
 //! and the transparent one, each in its own file with its WGSL beside it in `shaders/`.
 //! Every origin is made relative to the camera in `f64` before it becomes a `f32` matrix.
 
@@ -124,19 +124,58 @@ pub struct Renderer {
     /// Set when the browser takes the device away (a driver reset, `destroy`): the
     /// renderer is then useless and a new one must be made.
     pub lost: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    /// `webgpu` or `webgl2`: what it draws with.
+    pub api: &'static str,
+}
+
+/// Which browser graphics API to draw with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Api {
+    /// WebGPU where the browser gives an adapter, else WebGL2.
+    Auto,
+    WebGpu,
+    WebGl2,
+}
+
+impl Api {
+    /// `auto`, `webgpu` or `webgl2` (the page's `gpu=` parameter).
+    pub fn parse(name: &str) -> Result<Api, String> {
+        match name {
+            "" | "auto" => Ok(Api::Auto),
+            "webgpu" => Ok(Api::WebGpu),
+            "webgl2" | "webgl" => Ok(Api::WebGl2),
+            other => Err(format!(
+                "no graphics API `{other}`: use auto, webgpu or webgl2"
+            )),
+        }
+    }
 }
 
 impl Renderer {
-    /// WebGPU on `canvas`; an error says why there is none.
-    pub async fn new(canvas: web_sys::HtmlCanvasElement) -> Result<Renderer, String> {
+    /// A renderer on `canvas` through `api`; an error says why there is none. A canvas
+    /// keeps the first kind of context it gives out, so WebGPU is asked for an adapter
+    /// before the canvas is touched, and WebGL2 is only tried without one.
+    pub async fn new(canvas: web_sys::HtmlCanvasElement, api: Api) -> Result<Renderer, String> {
         let (width, height) = (canvas.width().max(1), canvas.height().max(1));
+        let webgpu = match api {
+            Api::WebGl2 => false,
+            Api::WebGpu | Api::Auto => wgpu::util::is_browser_webgpu_supported().await,
+        };
+        if api == Api::WebGpu && !webgpu {
+            return Err("this browser gives no WebGPU adapter".into());
+        }
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
-            backends: wgpu::Backends::BROWSER_WEBGPU,
+            backends: if webgpu {
+                wgpu::Backends::BROWSER_WEBGPU
+            } else {
+                wgpu::Backends::GL
+            },
             ..wgpu::InstanceDescriptor::new_without_display_handle()
         });
+        let name = if webgpu { "WebGPU" } else { "WebGL2" };
         let surface = instance
             .create_surface(wgpu::SurfaceTarget::Canvas(canvas))
-            .map_err(|e| format!("no WebGPU canvas: {e}"))?;
+            .map_err(|e| format!("no {name} canvas: {e}"))?;
         let adapter = instance
             .request_adapter(&wgpu::RequestAdapterOptions {
                 power_preference: wgpu::PowerPreference::HighPerformance,
@@ -144,24 +183,25 @@ impl Renderer {
                 ..Default::default()
             })
             .await
-            .map_err(|e| format!("no WebGPU adapter: {e}"))?;
+            .map_err(|e| format!("no {name} adapter: {e}"))?;
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("hempster"),
-                required_limits: wgpu::Limits::downlevel_defaults()
+                // WebGL2's limits on WebGPU too, so that both draw the same way.
+                required_limits: wgpu::Limits::downlevel_webgl2_defaults()
                     .using_resolution(adapter.limits()),
                 ..Default::default()
             })
             .await
-            .map_err(|e| format!("no WebGPU device: {e}"))?;
+            .map_err(|e| format!("no {name} device: {e}"))?;
         // Validation errors would otherwise vanish: a broken pipeline just draws nothing.
         device.on_uncaptured_error(std::sync::Arc::new(|e| {
-            web_sys::console::error_1(&format!("WebGPU: {e}").into());
+            web_sys::console::error_1(&format!("GPU: {e}").into());
         }));
         let lost = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         let flag = lost.clone();
         device.set_device_lost_callback(move |reason, message| {
-            web_sys::console::warn_1(&format!("WebGPU device lost ({reason:?}): {message}").into());
+            web_sys::console::warn_1(&format!("GPU device lost ({reason:?}): {message}").into());
             flag.store(true, std::sync::atomic::Ordering::SeqCst);
         });
         let mut config = surface
@@ -232,6 +272,7 @@ impl Renderer {
             sun: Vec3::new(0.45, -0.55, 0.7).normalize(),
             shadows: true,
             lost,
+            api: if webgpu { "webgpu" } else { "webgl2" },
         })
     }
 
