@@ -66,6 +66,13 @@ fn aerial(color: vec3<f32>, dist: f32, dir: vec3<f32>) -> vec3<f32> {
     return color * extinction + inscatter;
 }
 
+// Elevation to the table's v: the square root spends half the rows within 14 degrees of
+// the horizon, where the colour changes fastest.
+fn elevation_to_v(e: f32) -> f32 {
+    let x = clamp(e / (0.5 * PI), -1.0, 1.0);
+    return 0.5 - 0.5 * sign(x) * sqrt(abs(x));
+}
+
 // Exposure and a filmic curve, then sRGB when the surface does not encode it.
 fn finish(hdr: vec3<f32>) -> vec4<f32> {
     var c = vec3<f32>(1.0) - exp(-hdr * frame.params.w);

@@ -1,5 +1,7 @@
-// The forward pass: the track and the cars, lit by the sun (with the cascaded shadow map,
-// 3x3 filtered) and the sky, seen through the atmosphere. The same entry points draw the
+// The forward pass: the track and the cars in their glTF metallic-roughness materials
+// (base colour, metallic-roughness and normal textures), lit by the sun (GGX specular and
+// Lambert diffuse, with the cascaded shadow map, 3x3 filtered) and by the sky (its table,
+// also for reflections), seen through the atmosphere. The same entry points draw the
 // transparent pass (glass) with blending on.
 
 struct Model {
@@ -8,16 +10,31 @@ struct Model {
     tint: vec4<f32>,
 };
 
+struct MaterialUniforms {
+    base_color: vec4<f32>,
+    // x: metallic, y: roughness, z: normal scale.
+    params: vec4<f32>,
+};
+
 @group(0) @binding(1) var shadow_map: texture_depth_2d_array;
 @group(0) @binding(2) var shadow_sampler: sampler_comparison;
+@group(0) @binding(3) var sky_table: texture_2d<f32>;
+@group(0) @binding(4) var sky_sampler: sampler;
 @group(1) @binding(0) var<uniform> model: Model;
+@group(2) @binding(0) var<uniform> material: MaterialUniforms;
+@group(2) @binding(1) var base_color_map: texture_2d<f32>;
+@group(2) @binding(2) var metallic_roughness_map: texture_2d<f32>;
+@group(2) @binding(3) var normal_map: texture_2d<f32>;
+@group(2) @binding(4) var material_sampler: sampler;
 
 struct VOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) rel: vec3<f32>,
     @location(1) normal: vec3<f32>,
-    // rgb: base colour; a: roughness.
+    // rgb: multiplies the base colour; a: the roughness.
     @location(2) color: vec4<f32>,
+    @location(3) uv: vec2<f32>,
+    @location(4) tangent: vec4<f32>,
 };
 
 @vertex
@@ -25,6 +42,8 @@ fn vs(
     @location(0) pos: vec3<f32>,
     @location(1) normal: vec3<f32>,
     @location(2) color: vec4<f32>,
+    @location(3) uv: vec2<f32>,
+    @location(4) tangent: vec4<f32>,
 ) -> VOut {
     let world = model.model * vec4<f32>(pos, 1.0);
     var out: VOut;
@@ -32,6 +51,8 @@ fn vs(
     out.rel = world.xyz;
     out.normal = normalize((model.model * vec4<f32>(normal, 0.0)).xyz);
     out.color = vec4<f32>(color.rgb * model.tint.rgb, color.a);
+    out.uv = uv;
+    out.tangent = vec4<f32>(normalize((model.model * vec4<f32>(tangent.xyz, 0.0)).xyz), tangent.w);
     return out;
 }
 
@@ -63,22 +84,69 @@ fn lit_fraction(rel: vec3<f32>, n: vec3<f32>) -> f32 {
     return sum / 9.0;
 }
 
+// GGX (Trowbridge-Reitz) distribution, with alpha = roughness squared.
+fn ggx(ndh: f32, alpha: f32) -> f32 {
+    let a2 = alpha * alpha;
+    let d = ndh * ndh * (a2 - 1.0) + 1.0;
+    return a2 / (PI * d * d);
+}
+
+// Smith's height-correlated visibility (the geometry term over 4 n.l n.v).
+fn visibility(ndl: f32, ndv: f32, alpha: f32) -> f32 {
+    let a2 = alpha * alpha;
+    let gv = ndl * sqrt(ndv * ndv * (1.0 - a2) + a2);
+    let gl = ndv * sqrt(ndl * ndl * (1.0 - a2) + a2);
+    return 0.5 / max(gv + gl, 1e-5);
+}
+
+fn fresnel(f0: vec3<f32>, vdh: f32) -> vec3<f32> {
+    return f0 + (vec3<f32>(1.0) - f0) * pow(1.0 - vdh, 5.0);
+}
+
+// The sky's radiance towards unit `dir` from the table (the horizon's row below it: the
+// table holds the ground seen through the air there).
+fn sky_radiance(dir: vec3<f32>) -> vec3<f32> {
+    let azimuth = atan2(dir.x, dir.y);
+    let elevation = asin(clamp(dir.z, -1.0, 1.0));
+    let uv = vec2<f32>(azimuth / (2.0 * PI) + 0.5, elevation_to_v(elevation));
+    return textureSampleLevel(sky_table, sky_sampler, uv, 0.0).rgb;
+}
+
 @fragment
 fn fs(in: VOut) -> @location(0) vec4<f32> {
-    let n = normalize(in.normal);
+    let base_tex = textureSample(base_color_map, material_sampler, in.uv);
+    let mr_tex = textureSample(metallic_roughness_map, material_sampler, in.uv);
+    let normal_tex = textureSample(normal_map, material_sampler, in.uv).xyz * 2.0 - vec3<f32>(1.0);
+    let base = material.base_color.rgb * base_tex.rgb * in.color.rgb;
+    let metallic = clamp(material.params.x * mr_tex.b, 0.0, 1.0);
+    let rough = clamp(material.params.y * mr_tex.g * in.color.a, 0.05, 1.0);
+    // The normal map in the surface's frame (tangent, bitangent, normal).
+    let geometric = normalize(in.normal);
+    let t = normalize(in.tangent.xyz - geometric * dot(geometric, in.tangent.xyz));
+    let b = cross(geometric, t) * in.tangent.w;
+    let tilt = normal_tex.xy * material.params.z;
+    let n = normalize(t * tilt.x + b * tilt.y + geometric * max(normal_tex.z, 1e-3));
+
     let l = frame.sun.xyz;
     let v = normalize(-in.rel);
-    let lit = lit_fraction(in.rel, n);
-    let rough = clamp(in.color.a, 0.05, 1.0);
+    let lit = lit_fraction(in.rel, geometric);
     let ndl = max(dot(n, l), 0.0);
+    let ndv = max(dot(n, v), 1e-3);
     let h = normalize(l + v);
-    let shine = (1.0 - rough) * pow(max(dot(n, h), 0.0), mix(128.0, 8.0, rough));
-    // Sunlight through the air above (a little warmer when the sun is low), and the sky's
-    // light from above, the ground's from below.
+    let alpha = rough * rough;
+    let f0 = mix(vec3<f32>(0.04), base, metallic);
+    let f = fresnel(f0, max(dot(v, h), 0.0));
+    let specular = f * ggx(max(dot(n, h), 0.0), alpha) * visibility(ndl, ndv, alpha);
+    let diffuse = (vec3<f32>(1.0) - f) * (1.0 - metallic) * base;
+    // Sunlight through the air above (a little warmer when the sun is low), scaled so that
+    // a white diffuse surface facing it returns `sun`; the sky's light from above, the
+    // ground's from below, and the sky mirrored in smooth surfaces.
     let sun = vec3<f32>(1.0, 0.95, 0.88) * frame.sun.w * 0.12;
-    let sky = mix(vec3<f32>(0.12, 0.11, 0.09), vec3<f32>(0.35, 0.45, 0.65), n.z * 0.5 + 0.5) * frame.sun.w * 0.03;
-    let base = in.color.rgb;
-    var c = base * (sky + sun * ndl * lit) + sun * shine * lit * 0.5;
+    let ambient = mix(vec3<f32>(0.12, 0.11, 0.09), vec3<f32>(0.35, 0.45, 0.65), n.z * 0.5 + 0.5) * frame.sun.w * 0.03;
+    let r = reflect(-v, n);
+    let env_f = f0 + (max(vec3<f32>(1.0 - rough), f0) - f0) * pow(1.0 - ndv, 5.0);
+    let env = sky_radiance(r) * env_f * (1.0 - rough) * (1.0 - rough);
+    var c = sun * ndl * lit * (diffuse + PI * specular) + ambient * base * (1.0 - metallic) + env;
     c = aerial(c, length(in.rel), -v);
     var out = finish(c);
     out.a = model.tint.a;

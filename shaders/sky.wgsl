@@ -71,13 +71,6 @@ fn sky(dir: vec3<f32>) -> vec3<f32> {
 @group(0) @binding(1) var sky_table: texture_2d<f32>;
 @group(0) @binding(2) var sky_sampler: sampler;
 
-// Elevation to the table's v: the square root spends half the rows within 14 degrees of
-// the horizon, where the colour changes fastest.
-fn elevation_to_v(e: f32) -> f32 {
-    let x = clamp(e / (0.5 * PI), -1.0, 1.0);
-    return 0.5 - 0.5 * sign(x) * sqrt(abs(x));
-}
-
 fn v_to_elevation(v: f32) -> f32 {
     let y = (0.5 - v) * 2.0;
     return sign(y) * y * y * 0.5 * PI;

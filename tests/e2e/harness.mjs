@@ -75,12 +75,13 @@ export async function measureShadow(page, shot = 'shadow') {
   const sky = [0.2, 0.5, 0.8].map((x) => picture.at(x, 0.04));
   const shadow = luminance(picture, ...probe.shadow);
   const lit = luminance(picture, ...probe.lit);
+  const grain = spread(picture, ...probe.lit);
   // The same frame without shadows: that pixel is lit road.
   await page.evaluate(() => window.hempster.shadows(false));
   await page.waitForTimeout(1000);
   const unshadowed = luminance(decodePng(await page.screenshot()), ...probe.shadow);
   await page.evaluate(() => { window.hempster.shadows(true); window.hempster.pause(false); });
-  return { sky, shadow, lit, unshadowed, probe };
+  return { sky, shadow, lit, grain, unshadowed, probe };
 }
 
 /** A PNG (8-bit RGB or RGBA, as Chromium writes them) as `{ width, height, at(x, y) }`,
@@ -145,4 +146,18 @@ export function luminance(png, fx, fy) {
     }
   }
   return sum / 25;
+}
+
+/** Standard deviation of the luminance over a 9x9 pixel patch around a point given in
+ * fractions: how much texture a lit, flat patch shows. */
+export function spread(png, fx, fy) {
+  const values = [];
+  for (let dy = -4; dy <= 4; dy++) {
+    for (let dx = -4; dx <= 4; dx++) {
+      const [r, g, b] = png.at(fx + dx / png.width, fy + dy / png.height);
+      values.push(0.2126 * r + 0.7152 * g + 0.0722 * b);
+    }
+  }
+  const mean = values.reduce((a, b) => a + b, 0) / values.length;
+  return Math.sqrt(values.reduce((a, v) => a + (v - mean) ** 2, 0) / values.length);
 }

@@ -55,6 +55,11 @@ test('a screenshot has sky at the top and the car\'s shadow darker than the lit 
   // Sky: blue above the horizon, brighter in blue than red.
   for (const [r, g, b] of m.sky) assert.ok(b > r + 20 && b > 80, `sky: ${[r, g, b]}`);
   const { shadow, lit, unshadowed } = m;
+  // The ring's six images (asphalt colour, roughness and normals, kerb, grass colour and
+  // normals) are on the GPU, and the lit road shows its grain: a plain colour there
+  // varies by well under a level over 9x9 pixels.
+  assert.equal((await state()).textures, 6);
+  assert.ok(m.grain > 1.5, `road grain ${m.grain.toFixed(2)}`);
   assert.ok(shadow < 0.8 * unshadowed, `shadow ${shadow.toFixed(1)} vs the same spot unshadowed ${unshadowed.toFixed(1)}`);
   assert.ok(shadow < 0.8 * lit, `shadow ${shadow.toFixed(1)} vs the lit road beside ${lit.toFixed(1)}`);
 });

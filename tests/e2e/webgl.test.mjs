@@ -30,7 +30,7 @@ test('without WebGPU the page draws with WebGL2', async () => {
   assert.equal(s.cars.length, 2);
 });
 
-test('with WebGL2 the sky is at the top and the car\'s shadow is darker than the lit road', async () => {
+test('with WebGL2 the sky is at the top, the road shows its texture and the car\'s shadow is darker than the lit road', async () => {
   for (;;) {
     const s = await page.evaluate(() => window.hempster.state());
     if (s.phase === 'racing') break;
@@ -40,6 +40,8 @@ test('with WebGL2 the sky is at the top and the car\'s shadow is darker than the
   const m = await measureShadow(page, 'webgl-shadow');
   console.log(`webgl2 luminance: ${JSON.stringify(m)}`);
   for (const [r, g, b] of m.sky) assert.ok(b > r + 20 && b > 80, `sky: ${[r, g, b]}`);
+  assert.equal((await page.evaluate(() => window.hempster.state())).textures, 6);
+  assert.ok(m.grain > 1.5, `road grain ${m.grain.toFixed(2)}`);
   assert.ok(m.shadow < 0.8 * m.unshadowed, `shadow ${m.shadow.toFixed(1)} vs unshadowed ${m.unshadowed.toFixed(1)}`);
   assert.ok(m.shadow < 0.8 * m.lit, `shadow ${m.shadow.toFixed(1)} vs lit ${m.lit.toFixed(1)}`);
 });

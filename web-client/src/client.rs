@@ -5,7 +5,8 @@
 use crate::camera::Camera;
 use crate::display::Display;
 use crate::game::LocalGame;
-use crate::mesh::{car_model, track_meshes};
+use crate::loading::LoadedTrack;
+use crate::mesh::car_model;
 use crate::render::CarPose;
 use sim_core::input::DriverInput;
 use sim_core::tick::TICK_HZ;
@@ -35,25 +36,28 @@ pub struct Client {
 
 #[wasm_bindgen]
 impl Client {
-    /// A local race on the track in `track_glb` (named `track`): the player in `car` behind
+    /// A local race on `track` (from [`crate::loading::load_track`]): the player in `car` behind
     /// `ai` autopilots, `laps` laps, drawn on `canvas` through `gpu` (`auto`, `webgpu` or
     /// `webgl2`).
     pub async fn local(
         canvas: web_sys::HtmlCanvasElement,
         gpu: String,
-        track: String,
-        track_glb: Vec<u8>,
+        track: LoadedTrack,
         car: String,
         ai: u32,
         laps: u32,
     ) -> Result<Client, JsError> {
-        let (track, _) =
-            sim_core::track::glb::read(&track, &track_glb).map_err(|e| JsError::new(&e))?;
+        let LoadedTrack {
+            track,
+            scenery,
+            pictures,
+            ..
+        } = track;
         let game = LocalGame::new(&track, &car, ai, laps).map_err(|e| JsError::new(&e))?;
         let mut display = Display::new(canvas, &gpu)
             .await
             .map_err(|e| JsError::new(&e))?;
-        display.set_track(track_meshes(&track));
+        display.set_track(scenery, pictures);
         let world = game.race().world();
         let mut models = Vec::new();
         let mut spins = Vec::new();

@@ -3,8 +3,10 @@
 //! the cars' models), and the frame rate. A lost device is replaced while the race goes on.
 
 use crate::camera::Camera;
-use crate::mesh::{CarModel, Mesh};
-use crate::render::{Api, CarPose, Renderer};
+use crate::loading::Picture;
+use crate::mesh::CarModel;
+use crate::render::{Api, CarPose, Renderer, material};
+use crate::scenery::Scenery;
 use std::cell::RefCell;
 use std::rc::Rc;
 
@@ -15,7 +17,7 @@ pub struct Display {
     renderer: Renderer,
     canvas: web_sys::HtmlCanvasElement,
     api: Api,
-    track: Vec<Mesh>,
+    scenery: Option<(Scenery, Vec<Option<Picture>>)>,
     cars: Vec<CarModel>,
     pending: Pending,
     making: bool,
@@ -35,7 +37,7 @@ impl Display {
             renderer,
             canvas,
             api,
-            track: Vec::new(),
+            scenery: None,
             cars: Vec::new(),
             pending: Default::default(),
             making: false,
@@ -46,13 +48,14 @@ impl Display {
         })
     }
 
-    pub fn set_track(&mut self, meshes: Vec<Mesh>) {
-        self.renderer.set_track(&meshes);
-        self.track = meshes;
+    /// The track's meshes and materials, with its images decoded.
+    pub fn set_track(&mut self, scenery: Scenery, pictures: Vec<Option<Picture>>) {
+        show_track(&mut self.renderer, &scenery, &pictures);
+        self.scenery = Some((scenery, pictures));
     }
 
     pub fn has_track(&self) -> bool {
-        !self.track.is_empty()
+        self.scenery.is_some()
     }
 
     /// Adds a car model; its index for [`CarPose::model`].
@@ -75,7 +78,9 @@ impl Display {
         let made = self.pending.borrow_mut().take();
         if let Some(made) = made {
             let mut renderer = made.map_err(|e| format!("the GPU did not come back: {e}"))?;
-            renderer.set_track(&self.track);
+            if let Some((scenery, pictures)) = &self.scenery {
+                show_track(&mut renderer, scenery, pictures);
+            }
             for model in &self.cars {
                 renderer.add_car(model);
             }
@@ -132,10 +137,28 @@ impl Display {
     }
 
     /// What `window.hempster.state()` adds for the picture: `fps`, `gpu` (`webgpu` or
-    /// `webgl2`) and `gpu_recoveries`.
+    /// `webgl2`), `gpu_recoveries`, and `textures` (the track's images on the GPU).
     pub fn describe(&self, v: &mut serde_json::Value) {
+        let textures = self
+            .scenery
+            .as_ref()
+            .map_or(0, |(_, p)| p.iter().flatten().count());
+        v["textures"] = serde_json::json!(textures);
         v["fps"] = serde_json::json!((self.fps * 10.0).round() / 10.0);
         v["gpu"] = serde_json::json!(self.renderer.api);
         v["gpu_recoveries"] = serde_json::json!(self.recoveries);
     }
+}
+
+fn show_track(renderer: &mut Renderer, scenery: &Scenery, pictures: &[Option<Picture>]) {
+    let pictures: Vec<Option<material::Picture>> = pictures
+        .iter()
+        .map(|p| {
+            p.as_ref().map(|(bitmap, srgb)| material::Picture {
+                bitmap,
+                srgb: *srgb,
+            })
+        })
+        .collect();
+    renderer.set_track(&scenery.meshes, &scenery.materials, &pictures);
 }

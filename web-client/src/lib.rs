@@ -15,12 +15,15 @@ pub mod client;
 #[cfg(target_arch = "wasm32")]
 pub mod display;
 pub mod game;
+#[cfg(target_arch = "wasm32")]
+pub mod loading;
 pub mod mesh;
 pub mod online;
 #[cfg(target_arch = "wasm32")]
 pub mod online_client;
 #[cfg(target_arch = "wasm32")]
 pub mod render;
+pub mod scenery;
 
 use sim_core::bench::Fleet;
 use wasm_bindgen::prelude::*;

@@ -1,79 +1,47 @@
-//! What the renderer draws, as plain vertex data: the track's surfaces cut into chunks, each
-//! with an `f64` origin in the world and `f32` vertices relative to it (the GPU gets the
-//! origin minus the camera, so the picture is as steady 20 km out as at the origin), and the
-//! cars as a body, a glass house and a wheel, sized from the vehicle.
+//! What the renderer draws, as plain vertex data: meshes with an `f64` origin in the world
+//! and `f32` vertices relative to it (the GPU gets the origin minus the camera, so the
+//! picture is as steady 20 km out as at the origin; the track's come from
+//! [`crate::scenery`]), and the cars as a body, a glass house and a wheel, sized from the
+//! vehicle.
 
 use glam::{DVec3, Vec3};
-use sim_core::track::{SurfaceKind, Track};
 use sim_core::vehicle::Vehicle;
 
-/// Edge of a track chunk, m.
-pub const CHUNK: f64 = 256.0;
-
-/// One vertex: position, normal, and base colour with roughness in alpha.
+/// One vertex: position, normal, colour (rgb multiplies the material's base colour; a, its
+/// roughness), texture coordinates and tangent (xyz, and w the bitangent's sign).
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Vertex {
     pub position: [f32; 3],
     pub normal: [f32; 3],
     pub color: [f32; 4],
+    pub uv: [f32; 2],
+    pub tangent: [f32; 4],
 }
 
-/// Triangles around `origin` (world m); vertices are relative to it.
+impl Vertex {
+    /// An untextured vertex in `color` (the built-in models: their material is the
+    /// vertex colour alone).
+    pub fn plain(position: Vec3, normal: Vec3, color: [f32; 4]) -> Vertex {
+        // Any tangent across the normal: no normal map reads it.
+        let tangent = normal.any_orthonormal_vector();
+        Vertex {
+            position: position.to_array(),
+            normal: normal.to_array(),
+            color,
+            uv: [0.0; 2],
+            tangent: [tangent.x, tangent.y, tangent.z, 1.0],
+        }
+    }
+}
+
+/// Triangles around `origin` (world m) in one material; vertices are relative to it.
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
     pub origin: DVec3,
+    /// Index into the scenery's materials.
+    pub material: usize,
     pub vertices: Vec<Vertex>,
-}
-
-/// Base colour and roughness of a track surface.
-pub fn surface_color(kind: SurfaceKind, at: DVec3) -> [f32; 4] {
-    match kind {
-        SurfaceKind::Asphalt => [0.16, 0.16, 0.17, 0.85],
-        // Red and white in 2 m stripes.
-        SurfaceKind::Kerb => {
-            if ((at.x + at.y) / 2.0).floor().rem_euclid(2.0) < 1.0 {
-                [0.75, 0.08, 0.06, 0.6]
-            } else {
-                [0.85, 0.85, 0.82, 0.6]
-            }
-        }
-        SurfaceKind::Grass => [0.16, 0.34, 0.09, 0.95],
-        SurfaceKind::Gravel => [0.52, 0.46, 0.36, 1.0],
-        SurfaceKind::Wall => [0.58, 0.58, 0.6, 0.7],
-    }
-}
-
-/// The track's surfaces as flat-shaded triangles in [`CHUNK`]-sized chunks (a triangle
-/// goes to the chunk of its first vertex).
-pub fn track_meshes(track: &Track) -> Vec<Mesh> {
-    let mut chunks: std::collections::BTreeMap<(i64, i64), Mesh> = Default::default();
-    for surface in &track.meshes {
-        for tri in &surface.triangles {
-            let p = tri.map(|i| surface.vertices[i as usize]);
-            let key = (
-                (p[0].x / CHUNK).floor() as i64,
-                (p[0].y / CHUNK).floor() as i64,
-            );
-            let mesh = chunks.entry(key).or_insert_with(|| Mesh {
-                origin: DVec3::new(key.0 as f64 * CHUNK, key.1 as f64 * CHUNK, 0.0),
-                vertices: Vec::new(),
-            });
-            let normal = (p[1] - p[0])
-                .cross(p[2] - p[0])
-                .normalize_or_zero()
-                .as_vec3();
-            let color = surface_color(surface.surface, (p[0] + p[1] + p[2]) / 3.0);
-            for q in p {
-                mesh.vertices.push(Vertex {
-                    position: (q - mesh.origin).as_vec3().to_array(),
-                    normal: normal.to_array(),
-                    color,
-                });
-            }
-        }
-    }
-    chunks.into_values().collect()
 }
 
 /// A box of half extents `half` around `centre`, in `color`.
@@ -98,11 +66,7 @@ pub fn cuboid(centre: Vec3, half: Vec3, color: [f32; 4]) -> Vec<Vertex> {
                 corner(-1.0, 1.0),
             ];
             for k in [0, 1, 2, 0, 2, 3] {
-                out.push(Vertex {
-                    position: quad[k].to_array(),
-                    normal: n.to_array(),
-                    color,
-                });
+                out.push(Vertex::plain(quad[k], n, color));
             }
         }
     }
@@ -134,11 +98,7 @@ pub fn wheel(radius: f32, width: f32) -> Vec<Vertex> {
             p(h, c1, s1),
             p(-h, c1, s1),
         ] {
-            out.push(Vertex {
-                position: q.to_array(),
-                normal: n.to_array(),
-                color,
-            });
+            out.push(Vertex::plain(q, n, color));
         }
         // The two faces.
         for (x, nx) in [(-h, -1.0f32), (h, 1.0)] {
@@ -149,11 +109,7 @@ pub fn wheel(radius: f32, width: f32) -> Vec<Vertex> {
                 [tri[0], tri[2], tri[1]]
             };
             for q in tri {
-                out.push(Vertex {
-                    position: q.to_array(),
-                    normal: [nx, 0.0, 0.0],
-                    color: rim,
-                });
+                out.push(Vertex::plain(q, Vec3::new(nx, 0.0, 0.0), rim));
             }
         }
     }
@@ -219,31 +175,6 @@ mod tests {
             let centre = Vec3::new(1.0, 2.0, 3.0);
             let d = (p[0] - centre).dot(n);
             assert!((d - (Vec3::new(1.0, 2.0, 0.5) * n.abs()).length()).abs() < 1e-5);
-        }
-    }
-
-    #[test]
-    fn the_ring_cuts_into_chunks_whose_vertices_stay_near_their_origin() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
-        let (ring, _) = sim_core::track::glb::read("ring", &std::fs::read(path).unwrap()).unwrap();
-        let chunks = track_meshes(&ring);
-        let triangles: usize = ring.meshes.iter().map(|m| m.triangles.len()).sum();
-        assert_eq!(
-            chunks.iter().map(|c| c.vertices.len()).sum::<usize>(),
-            3 * triangles
-        );
-        assert!(chunks.len() > 4, "{}", chunks.len());
-        for c in &chunks {
-            for v in &c.vertices {
-                // A triangle may reach past its chunk, never far (the longest edge).
-                assert!(
-                    Vec3::from_array(v.position).truncate().max_element() < (CHUNK + 200.0) as f32
-                );
-                assert!(
-                    (Vec3::from_array(v.normal).length() - 1.0).abs() < 1e-3
-                        || v.normal == [0.0; 3]
-                );
-            }
         }
     }
 

@@ -5,7 +5,8 @@
 use crate::camera::Camera;
 use crate::display::Display;
 use crate::game::builtin_car;
-use crate::mesh::{car_model, track_meshes};
+use crate::loading::LoadedTrack;
+use crate::mesh::car_model;
 use crate::online::{Online, Want};
 use crate::render::CarPose;
 use sim_core::input::DriverInput;
@@ -110,10 +111,17 @@ impl OnlineClient {
             .flatten()
     }
 
-    pub fn set_track(&mut self, name: String, glb: Vec<u8>) -> Result<(), JsError> {
-        let (track, _) = sim_core::track::glb::read(&name, &glb).map_err(|e| JsError::new(&e))?;
-        self.display.set_track(track_meshes(&track));
-        self.online.set_track(track);
+    /// The lobby's track, from [`crate::loading::load_track`].
+    pub fn set_track(&mut self, track: LoadedTrack) -> Result<(), JsError> {
+        if Some(track.name.as_str()) != self.online.track_name() {
+            return Err(JsError::new(&format!(
+                "the room races on {:?}, not {}",
+                self.online.track_name(),
+                track.name
+            )));
+        }
+        self.display.set_track(track.scenery, track.pictures);
+        self.online.set_track(track.track);
         Ok(())
     }
 

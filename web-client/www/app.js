@@ -2,7 +2,7 @@
 // client (`Client` in web-client/src/client.rs). `window.hempster` is the automation API:
 // `ready` (a Promise, resolved on the first frame drawn), `state()`, and `input` (what the
 // client is sending).
-import init, { Client, OnlineClient } from './pkg/web_client.js';
+import init, { Client, OnlineClient, load_track } from './pkg/web_client.js';
 import { Sound } from './audio.js';
 
 const $ = (id) => document.getElementById(id);
@@ -188,7 +188,7 @@ async function startLocal({ track, car, ai, laps }) {
   $('loading-text').textContent = 'Starting the GPU…';
   const canvas = $('view');
   sizeCanvas(canvas);
-  client = await Client.local(canvas, gpu, track, glb, car, ai, laps);
+  client = await Client.local(canvas, gpu, await load_track(track, glb), car, ai, laps);
   show(null);
   $('hud').hidden = false;
   let last = performance.now();
@@ -263,7 +263,7 @@ async function startOnline({ name, car, kind, arg, laps }) {
       if (want && !loadingTrack) {
         loadingTrack = true;
         const glb = await fetchWithProgress(`/tracks/${encodeURIComponent(want)}.glb`, `Track ${want}`);
-        client.set_track(want, glb);
+        client.set_track(await load_track(want, glb));
       }
       readInput(dt);
       client.set_input(input.steering, input.throttle, input.brake, input.handbrake, input.shift);

@@ -1,6 +1,7 @@
 //! Reading a track from a binary glTF (`.glb`) and writing one (for the track generator and
 //! for tests). Reading works from bytes, so the browser can use it unchanged.
 
+use super::look::Texture;
 use super::{StartSlot, SurfaceKind, Track, from_gltf, to_gltf};
 use glam::{DMat4, DVec3};
 use gltf::mesh::Mode;
@@ -179,12 +180,55 @@ pub fn write(track: &Track) -> Vec<u8> {
     let line = b.positions(&track.drive_line);
     meshes.push(json!({ "name": "DriveLine", "primitives": [{ "attributes": { "POSITION": line }, "mode": 2 }] }));
     nodes.push(json!({ "name": "DriveLine", "mesh": 0 }));
+    let mut images: Vec<Texture> = Vec::new();
+    let mut texture = |b: &mut Buffers, t: Option<Texture>, extra: Value| -> Option<Value> {
+        let t = t?;
+        let index = images.iter().position(|&i| i == t).unwrap_or_else(|| {
+            let view = b.view(&t.png());
+            b.images
+                .push(json!({ "name": t.name(), "bufferView": view, "mimeType": "image/png" }));
+            images.push(t);
+            images.len() - 1
+        });
+        let mut info = json!({ "index": index });
+        if let (Value::Object(info), Value::Object(extra)) = (&mut info, extra) {
+            info.extend(extra);
+        }
+        Some(info)
+    };
     for m in &track.meshes {
+        let look = m.surface.look();
         let position = b.positions(&m.vertices);
         let indices = b.indices(&m.triangles);
-        materials.push(json!({ "name": m.surface.name() }));
+        let mut pbr = json!({
+            "baseColorFactor": look.base_color,
+            "metallicFactor": look.metallic,
+            "roughnessFactor": look.roughness,
+        });
+        if let Some(t) = texture(&mut b, look.base_color_texture, json!({})) {
+            pbr["baseColorTexture"] = t;
+        }
+        if let Some(t) = texture(&mut b, look.metallic_roughness_texture, json!({})) {
+            pbr["metallicRoughnessTexture"] = t;
+        }
+        let mut material = json!({ "name": m.surface.name(), "pbrMetallicRoughness": pbr });
+        if let Some(t) = texture(
+            &mut b,
+            look.normal_texture,
+            json!({ "scale": look.normal_scale }),
+        ) {
+            material["normalTexture"] = t;
+        }
+        materials.push(material);
+        let mut attributes = json!({ "POSITION": position });
+        let textured = look.base_color_texture.is_some()
+            || look.metallic_roughness_texture.is_some()
+            || look.normal_texture.is_some();
+        if textured {
+            attributes["TEXCOORD_0"] = json!(b.uvs(&planar_uvs(m, look.tile)));
+        }
         meshes.push(json!({ "name": m.surface.name(), "primitives": [{
-            "attributes": { "POSITION": position }, "indices": indices, "material": materials.len() - 1, "mode": 4
+            "attributes": attributes, "indices": indices, "material": materials.len() - 1, "mode": 4
         }] }));
         nodes.push(
             json!({ "name": format!("{}_surface", m.surface.name()), "mesh": meshes.len() - 1 }),
@@ -209,6 +253,10 @@ pub fn write(track: &Track) -> Vec<u8> {
         "nodes": nodes,
         "meshes": meshes,
         "materials": materials,
+        "textures": (0..b.images.len()).map(|k| json!({ "sampler": 0, "source": k })).collect::<Vec<_>>(),
+        "images": b.images,
+        // Linear filtering with mipmaps, repeating.
+        "samplers": [{ "magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497 }],
         "accessors": b.accessors,
         "bufferViews": b.views,
         "buffers": [{ "byteLength": b.bin.len() }],
@@ -232,10 +280,45 @@ struct Buffers {
     bin: Vec<u8>,
     views: Vec<Value>,
     accessors: Vec<Value>,
+    images: Vec<Value>,
+}
+
+/// Texture coordinates for `mesh`, one repeat per `tile` m: the world's x and y on ground
+/// that faces up or down, the horizontal and z on walls (by each vertex's mean normal).
+fn planar_uvs(mesh: &super::SurfaceMesh, tile: f32) -> Vec<[f32; 2]> {
+    let mut normals = vec![DVec3::ZERO; mesh.vertices.len()];
+    for t in &mesh.triangles {
+        let p = t.map(|i| mesh.vertices[i as usize]);
+        let n = (p[1] - p[0]).cross(p[2] - p[0]);
+        for i in t {
+            normals[*i as usize] += n;
+        }
+    }
+    let tile = f64::from(tile);
+    mesh.vertices
+        .iter()
+        .zip(&normals)
+        .map(|(p, n)| {
+            let n = n.normalize_or_zero();
+            let (u, v) = if n.z.abs() >= 0.5 {
+                (p.x, p.y)
+            } else if n.x.abs() > n.y.abs() {
+                (p.y, p.z)
+            } else {
+                (p.x, p.z)
+            };
+            // 20 km out on 2 m tiles f32 still resolves 2 mm.
+            [(u / tile) as f32, (v / tile) as f32]
+        })
+        .collect()
 }
 
 impl Buffers {
     fn view(&mut self, bytes: &[u8]) -> usize {
+        // Accessors must start on a multiple of their component's size.
+        while !self.bin.len().is_multiple_of(4) {
+            self.bin.push(0);
+        }
         let offset = self.bin.len();
         self.bin.extend_from_slice(bytes);
         self.views
@@ -260,6 +343,16 @@ impl Buffers {
         }
         self.accessors.push(json!({
             "bufferView": view, "componentType": 5126, "count": pts.len(), "type": "VEC3", "min": lo, "max": hi
+        }));
+        self.accessors.len() - 1
+    }
+
+    /// A VEC2 float accessor (texture coordinates).
+    fn uvs(&mut self, uvs: &[[f32; 2]]) -> usize {
+        let bytes: Vec<u8> = uvs.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+        let view = self.view(&bytes);
+        self.accessors.push(json!({
+            "bufferView": view, "componentType": 5126, "count": uvs.len(), "type": "VEC2"
         }));
         self.accessors.len() - 1
     }

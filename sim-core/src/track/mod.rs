@@ -12,6 +12,7 @@
 pub mod check;
 pub mod generate;
 pub mod glb;
+pub mod look;
 
 use crate::world::Surface;
 use glam::DVec3;

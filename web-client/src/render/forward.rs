@@ -1,7 +1,19 @@
 //! The forward pass (`shaders/forward.wgsl`): opaque draws with depth, then the
-//! transparent ones (glass) blended over them without writing depth.
+//! transparent ones (glass) blended over them without writing depth, each in its material
+//! (metallic-roughness, lit by the sun through the shadow cascades and by the sky table).
 
+use super::material::Materials;
+use super::sky::SkyPass;
 use super::{DEPTH_FORMAT, GpuMesh, VERTEX_LAYOUT, shadow::ShadowPass, uniform_entry, with_common};
+
+/// What a frame draws: the per-draw uniforms' group (each draw at its dynamic offset), the
+/// materials, and the opaque and transparent draws, each a mesh and its offset.
+pub struct DrawList<'a> {
+    pub group: &'a wgpu::BindGroup,
+    pub materials: &'a Materials,
+    pub opaque: &'a [(&'a GpuMesh, u32)],
+    pub transparent: &'a [(&'a GpuMesh, u32)],
+}
 
 pub struct ForwardPass {
     opaque: wgpu::RenderPipeline,
@@ -15,7 +27,9 @@ impl ForwardPass {
         format: wgpu::TextureFormat,
         frame: &wgpu::Buffer,
         shadow: &ShadowPass,
+        sky: &SkyPass,
         draw_layout: &wgpu::BindGroupLayout,
+        materials: &Materials,
     ) -> ForwardPass {
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("forward layout"),
@@ -37,6 +51,22 @@ impl ForwardPass {
                     ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
                     count: None,
                 },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 3,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 4,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
             ],
         });
         let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -55,6 +85,14 @@ impl ForwardPass {
                     binding: 2,
                     resource: wgpu::BindingResource::Sampler(&shadow.sampler),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&sky.table),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::Sampler(&sky.sampler),
+                },
             ],
         });
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -65,7 +103,7 @@ impl ForwardPass {
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("forward pipeline layout"),
-            bind_group_layouts: &[Some(&layout), Some(draw_layout)],
+            bind_group_layouts: &[Some(&layout), Some(draw_layout), Some(&materials.layout)],
             immediate_size: 0,
         });
         let pipeline = |label: &str, blend: Option<wgpu::BlendState>, write: bool| {
@@ -120,10 +158,14 @@ impl ForwardPass {
         encoder: &mut wgpu::CommandEncoder,
         target: &wgpu::TextureView,
         depth: &wgpu::TextureView,
-        draw_group: &wgpu::BindGroup,
-        opaque: &[(&GpuMesh, u32)],
-        transparent: &[(&GpuMesh, u32)],
+        list: &DrawList,
     ) {
+        let DrawList {
+            group: draw_group,
+            materials,
+            opaque,
+            transparent,
+        } = list;
         encoder.push_debug_group("forward");
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -150,10 +192,14 @@ impl ForwardPass {
                 multiview_mask: None,
             });
             pass.set_bind_group(0, &self.group, &[]);
-            for (pipeline, list) in [(&self.opaque, opaque), (&self.transparent, transparent)] {
+            for (pipeline, list) in [(&self.opaque, *opaque), (&self.transparent, *transparent)] {
                 pass.set_pipeline(pipeline);
                 for (mesh, offset) in list {
-                    pass.set_bind_group(1, draw_group, &[*offset]);
+                    let Some(material) = materials.groups.get(mesh.material) else {
+                        continue;
+                    };
+                    pass.set_bind_group(1, *draw_group, &[*offset]);
+                    pass.set_bind_group(2, material, &[]);
                     pass.set_vertex_buffer(0, mesh.buffer.slice(..));
                     pass.draw(0..mesh.count, 0..1);
                 }

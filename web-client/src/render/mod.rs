@@ -3,6 +3,8 @@
 //! Every origin is made relative to the camera in `f64` before it becomes a `f32` matrix.
 
 pub mod forward;
+pub mod material;
+pub mod mipmap;
 pub mod shadow;
 pub mod sky;
 
@@ -49,16 +51,24 @@ fn slice_bytes<T: Copy>(v: &[T]) -> &[u8] {
     unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<u8>(), std::mem::size_of_val(v)) }
 }
 
-/// A vertex buffer and what it holds.
+/// A vertex buffer, what it holds, and its material's bind group in [`material::Materials`].
 pub struct GpuMesh {
     pub origin: DVec3,
+    pub material: usize,
     pub buffer: wgpu::Buffer,
     pub count: u32,
 }
 
-pub fn upload(device: &wgpu::Device, label: &str, origin: DVec3, vertices: &[Vertex]) -> GpuMesh {
+pub fn upload(
+    device: &wgpu::Device,
+    label: &str,
+    origin: DVec3,
+    material: usize,
+    vertices: &[Vertex],
+) -> GpuMesh {
     GpuMesh {
         origin,
+        material,
         buffer: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some(label),
             contents: slice_bytes(vertices),
@@ -71,7 +81,9 @@ pub fn upload(device: &wgpu::Device, label: &str, origin: DVec3, vertices: &[Ver
 pub const VERTEX_LAYOUT: wgpu::VertexBufferLayout<'static> = wgpu::VertexBufferLayout {
     array_stride: std::mem::size_of::<Vertex>() as u64,
     step_mode: wgpu::VertexStepMode::Vertex,
-    attributes: &wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4],
+    attributes: &wgpu::vertex_attr_array![
+        0 => Float32x3, 1 => Float32x3, 2 => Float32x4, 3 => Float32x2, 4 => Float32x4
+    ],
 };
 
 /// A car's GPU meshes.
@@ -115,6 +127,8 @@ pub struct Renderer {
     shadow: shadow::ShadowPass,
     sky: sky::SkyPass,
     forward: forward::ForwardPass,
+    materials: material::Materials,
+    mipmaps: mipmap::MipmapPass,
     track: Vec<GpuMesh>,
     cars: Vec<GpuCar>,
     /// The sun, unit vector towards it.
@@ -251,8 +265,17 @@ impl Renderer {
         });
         let shadow = shadow::ShadowPass::new(&device, &draw_layout);
         let sky = sky::SkyPass::new(&device, config.format, &frame_buffer);
-        let forward =
-            forward::ForwardPass::new(&device, config.format, &frame_buffer, &shadow, &draw_layout);
+        let materials = material::Materials::new(&device, &queue);
+        let mipmaps = mipmap::MipmapPass::new(&device);
+        let forward = forward::ForwardPass::new(
+            &device,
+            config.format,
+            &frame_buffer,
+            &shadow,
+            &sky,
+            &draw_layout,
+            &materials,
+        );
         Ok(Renderer {
             _instance: instance,
             device,
@@ -267,6 +290,8 @@ impl Renderer {
             shadow,
             sky,
             forward,
+            materials,
+            mipmaps,
             track: Vec::new(),
             cars: Vec::new(),
             sun: Vec3::new(0.45, -0.55, 0.7).normalize(),
@@ -276,19 +301,42 @@ impl Renderer {
         })
     }
 
-    pub fn set_track(&mut self, meshes: &[Mesh]) {
+    /// The scenery: its meshes, its materials and their images as the browser decoded
+    /// them (in the scenery's order).
+    pub fn set_track(
+        &mut self,
+        meshes: &[Mesh],
+        materials: &[crate::scenery::Material],
+        pictures: &[Option<material::Picture>],
+    ) {
+        self.materials.set(
+            &self.device,
+            &self.queue,
+            &mut self.mipmaps,
+            materials,
+            pictures,
+        );
+        // Scenery material k is bind group k + 1 (0 is the cars' vertex colours).
         self.track = meshes
             .iter()
-            .map(|m| upload(&self.device, "track chunk", m.origin, &m.vertices))
+            .map(|m| {
+                upload(
+                    &self.device,
+                    "track chunk",
+                    m.origin,
+                    m.material + 1,
+                    &m.vertices,
+                )
+            })
             .collect();
     }
 
     /// Adds a car model; returns its index for [`CarPose::model`].
     pub fn add_car(&mut self, model: &CarModel) -> usize {
         self.cars.push(GpuCar {
-            body: upload(&self.device, "car body", DVec3::ZERO, &model.body),
-            glass: upload(&self.device, "car glass", DVec3::ZERO, &model.glass),
-            wheel: upload(&self.device, "wheel", DVec3::ZERO, &model.wheel),
+            body: upload(&self.device, "car body", DVec3::ZERO, 0, &model.body),
+            glass: upload(&self.device, "car glass", DVec3::ZERO, 0, &model.glass),
+            wheel: upload(&self.device, "wheel", DVec3::ZERO, 0, &model.wheel),
             hubs: model.hubs.clone(),
         });
         self.cars.len() - 1
@@ -431,9 +479,12 @@ impl Renderer {
             &mut encoder,
             &view,
             &self.depth,
-            &self.draw_group,
-            &list[..split],
-            &list[split..],
+            &forward::DrawList {
+                group: &self.draw_group,
+                materials: &self.materials,
+                opaque: &list[..split],
+                transparent: &list[split..],
+            },
         );
         self.queue.submit([encoder.finish()]);
         self.queue.present(frame);
@@ -505,6 +556,44 @@ pub fn fullscreen(
         pass.draw(0..3, 0..1);
     }
     encoder.pop_debug_group();
+}
+
+/// A pipeline drawing one full-screen triangle (`vs` of `module`, no vertex buffers, no
+/// depth) with fragment entry `entry` into `target`, bind group 0 laid out as `layout`.
+pub fn fullscreen_pipeline(
+    device: &wgpu::Device,
+    label: &str,
+    layout: &wgpu::BindGroupLayout,
+    module: &wgpu::ShaderModule,
+    entry: &str,
+    target: wgpu::TextureFormat,
+) -> wgpu::RenderPipeline {
+    let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some(label),
+        bind_group_layouts: &[Some(layout)],
+        immediate_size: 0,
+    });
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(label),
+        layout: Some(&pipeline_layout),
+        vertex: wgpu::VertexState {
+            module,
+            entry_point: Some("vs"),
+            compilation_options: Default::default(),
+            buffers: &[],
+        },
+        primitive: Default::default(),
+        depth_stencil: None,
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module,
+            entry_point: Some(entry),
+            compilation_options: Default::default(),
+            targets: &[Some(target.into())],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
 }
 
 /// WGSL of a pass with the shared header in front.

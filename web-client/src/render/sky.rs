@@ -3,13 +3,15 @@
 //! scene from the table every frame. Marching every pixel every frame cost SwiftShader a
 //! quarter of a second a frame at 960 x 540.
 
-use super::{fullscreen, uniform_entry, with_common};
+use super::{fullscreen, fullscreen_pipeline, uniform_entry, with_common};
 
 /// The table's size, texels (azimuth, elevation).
 pub const TABLE: (u32, u32) = (256, 128);
 
 pub struct SkyPass {
-    table: wgpu::TextureView,
+    /// The table, and its sampler: the forward pass reads it for reflections.
+    pub table: wgpu::TextureView,
+    pub sampler: wgpu::Sampler,
     lut: wgpu::RenderPipeline,
     draw: wgpu::RenderPipeline,
     frame_group: wgpu::BindGroup,
@@ -113,37 +115,13 @@ impl SkyPass {
                         layout: &wgpu::BindGroupLayout,
                         entry: &str,
                         target: wgpu::TextureFormat| {
-            let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: Some(label),
-                bind_group_layouts: &[Some(layout)],
-                immediate_size: 0,
-            });
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(label),
-                layout: Some(&pipeline_layout),
-                vertex: wgpu::VertexState {
-                    module: &module,
-                    entry_point: Some("vs"),
-                    compilation_options: Default::default(),
-                    buffers: &[],
-                },
-                primitive: Default::default(),
-                depth_stencil: None,
-                multisample: Default::default(),
-                fragment: Some(wgpu::FragmentState {
-                    module: &module,
-                    entry_point: Some(entry),
-                    compilation_options: Default::default(),
-                    targets: &[Some(target.into())],
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
+            fullscreen_pipeline(device, label, layout, &module, entry, target)
         };
         SkyPass {
             lut: pipeline("sky table pipeline", &frame_layout, "lut", table_format),
             draw: pipeline("sky pipeline", &draw_layout, "fs", format),
             table,
+            sampler,
             frame_group,
             draw_group,
             made_for: None,
