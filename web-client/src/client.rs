@@ -168,6 +168,11 @@ impl Client {
         self.display.lose_device();
     }
 
+    /// Hands the player's car to an autopilot (`on`) or back.
+    pub fn set_autopilot(&mut self, on: bool) {
+        self.game.set_autopilot(on);
+    }
+
     /// Holds the simulation still (or lets it go on); the picture keeps being drawn.
     pub fn pause(&mut self, paused: bool) {
         self.paused = paused;
@@ -179,6 +184,11 @@ impl Client {
     }
 
     /// Sun shadows on or off (for tests that compare the two pictures).
+    /// Puts the sun where it stands at `hours` (local solar time, 12 is noon).
+    pub fn set_time_of_day(&mut self, hours: f64) {
+        self.display.set_time_of_day(hours);
+    }
+
     pub fn set_shadows(&mut self, on: bool) {
         self.display.set_shadows(on);
     }

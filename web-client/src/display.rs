@@ -132,6 +132,12 @@ impl Display {
         }
     }
 
+    /// The sun of `hours` local solar time (on [`crate::sun::DAY`] at
+    /// [`crate::sun::LATITUDE`]).
+    pub fn set_time_of_day(&mut self, hours: f64) {
+        self.renderer.sun = crate::sun::direction(hours, crate::sun::LATITUDE, crate::sun::DAY);
+    }
+
     pub fn set_shadows(&mut self, on: bool) {
         self.renderer.shadows = on;
     }

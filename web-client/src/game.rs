@@ -68,6 +68,8 @@ pub struct GameState {
     pub cars: Vec<CarState>,
     /// The classification so far (final once `phase` is `over`).
     pub results: Vec<ResultLine>,
+    /// The player's car is driving itself.
+    pub autopilot: bool,
 }
 
 /// The player's car and `ai` autopilots on `track`.
@@ -79,6 +81,8 @@ pub struct LocalGame {
     /// Per car: its velocity a tick ago, and its impact (fading).
     last_velocity: Vec<glam::Vec3>,
     impacts: Vec<f32>,
+    /// The player's car drives itself (the autopilots' driver takes it over).
+    autopilot: bool,
 }
 
 /// A change of velocity in one tick above this, m/s, is a knock: braking at 1.5 g changes
@@ -147,12 +151,27 @@ impl LocalGame {
             go,
             last_velocity: vec![glam::Vec3::ZERO; n],
             impacts: vec![0.0; n],
+            autopilot: false,
         })
     }
 
-    /// One 120 Hz tick with the player's controls.
+    /// Hands the player's car to an autopilot (`on`), or back to the player.
+    pub fn set_autopilot(&mut self, on: bool) {
+        self.autopilot = on;
+        if on {
+            self.race.drive(self.player, None);
+        }
+    }
+
+    pub fn autopilot(&self) -> bool {
+        self.autopilot
+    }
+
+    /// One 120 Hz tick with the player's controls (ignored while the autopilot drives).
     pub fn step(&mut self, input: DriverInput) {
-        self.race.drive(self.player, Some(input.sanitized()));
+        if !self.autopilot {
+            self.race.drive(self.player, Some(input.sanitized()));
+        }
         self.race.step();
         let world = self.race.world();
         for (k, (id, _)) in self.race.entrants().iter().enumerate() {
@@ -247,6 +266,7 @@ impl LocalGame {
             best_lap_s: mine.and_then(|r| r.best).map(seconds),
             cars,
             results,
+            autopilot: self.autopilot,
         }
     }
 }
@@ -347,6 +367,79 @@ mod tests {
             (s.results[1].name.as_str(), s.results[1].finished),
             ("You", false)
         );
+    }
+
+    #[test]
+    fn a_car_steered_into_the_wall_knocks() {
+        // The ring's grid is a few metres from its wall: a second flat out, then a little
+        // left, and the 917 meets it within 5 s of Go, at 20 km/h or so.
+        let mut game = LocalGame::new(&ring(), "p917", 0, 1).unwrap();
+        for _ in 0..3 * TICK_HZ {
+            game.step(DriverInput::default());
+        }
+        let mut knock = None;
+        let mut speed_before = 0.0;
+        for t in 0..5 * TICK_HZ {
+            let steering = if t < TICK_HZ { 0.0 } else { 0.15 };
+            game.step(DriverInput {
+                throttle: 1.0,
+                steering,
+                ..Default::default()
+            });
+            let me = &game.state().cars[0];
+            if t < TICK_HZ {
+                // Accelerating hard is no knock (a few m/s a second, not per tick).
+                assert_eq!(me.impact, 0.0, "{me:?}");
+            }
+            if me.impact > 1.0 {
+                knock = Some(me.impact);
+                break;
+            }
+            speed_before = me.speed_kmh / 3.6;
+        }
+        let knock = knock.expect("the wall was met");
+        // At most a full bounce: the velocity it came in with, reversed.
+        assert!(
+            knock <= 2.0 * speed_before + 0.5,
+            "{knock} m/s at {speed_before} m/s"
+        );
+    }
+
+    #[test]
+    fn the_autopilot_drives_the_players_car_round_the_proving_ground() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../assets/tracks/proving_ground.glb"
+        );
+        let pad = glb::read("proving_ground", &std::fs::read(path).unwrap())
+            .unwrap()
+            .0;
+        let mut game = LocalGame::new(&pad, "p917", 1, 1).unwrap();
+        game.set_autopilot(true);
+        let mut ticks = 0;
+        while game.state().phase != "over" {
+            // What a person would give is ignored.
+            game.step(DriverInput {
+                brake: 1.0,
+                ..Default::default()
+            });
+            ticks += 1;
+            assert!(
+                ticks < 120 * TICK_HZ,
+                "not over in 120 s: {:?}",
+                game.state()
+            );
+        }
+        let s = game.state();
+        println!(
+            "proving ground, 1 lap: over after {:.1} s",
+            ticks as f64 / 120.0
+        );
+        assert!(s.results.iter().all(|r| r.finished), "{:?}", s.results);
+        assert!(s.results.iter().any(|r| r.name == "You"));
+        // Take it back: the inputs count again.
+        game.set_autopilot(false);
+        assert!(!game.autopilot());
     }
 
     #[test]

@@ -24,6 +24,7 @@ pub mod online_client;
 #[cfg(target_arch = "wasm32")]
 pub mod render;
 pub mod scenery;
+pub mod sun;
 
 use sim_core::bench::Fleet;
 use wasm_bindgen::prelude::*;

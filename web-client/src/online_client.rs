@@ -174,6 +174,11 @@ impl OnlineClient {
         self.display.set_sun(x, y, z);
     }
 
+    /// Puts the sun where it stands at `hours` (local solar time, 12 is noon).
+    pub fn set_time_of_day(&mut self, hours: f64) {
+        self.display.set_time_of_day(hours);
+    }
+
     pub fn set_shadows(&mut self, on: bool) {
         self.display.set_shadows(on);
     }

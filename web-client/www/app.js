@@ -9,6 +9,11 @@ const $ = (id) => document.getElementById(id);
 const params = new URLSearchParams(location.search);
 // `gpu=webgl2` draws with WebGL2 even where WebGPU is there (`auto`: WebGPU if it gives an adapter).
 const gpu = params.get('gpu') || 'auto';
+// `time=HH:MM`, local solar time: where the sun stands (16:00 when left out).
+const timeOfDay = (() => {
+  const m = /^(\d{1,2}):(\d{2})$/.exec(params.get('time') || '');
+  return m ? Math.min(24, Number(m[1]) + Number(m[2]) / 60) : 16;
+})();
 let client = null;
 let online = false;
 let resolveReady, rejectReady;
@@ -55,6 +60,7 @@ const DEFAULT_KEYS = {
   throttle: ['ArrowUp', 'KeyW'], brake: ['ArrowDown', 'KeyS'],
   left: ['ArrowLeft', 'KeyA'], right: ['ArrowRight', 'KeyD'],
   handbrake: ['Space'], down: ['KeyQ'], up: ['KeyE'], camera: ['KeyC'], menu: ['Escape'],
+  autopilot: ['KeyP'],
   // The free camera: I / K ahead and back, J / L turn, U / O down and up.
   flyAhead: ['KeyI'], flyBack: ['KeyK'], flyLeft: ['KeyJ'], flyRight: ['KeyL'], flyUp: ['KeyO'], flyDown: ['KeyU'],
 };
@@ -68,7 +74,7 @@ try {
 
 const LABELS = {
   throttle: 'Throttle', brake: 'Brake', left: 'Steer left', right: 'Steer right', handbrake: 'Handbrake',
-  down: 'Gear down', up: 'Gear up', camera: 'Camera', flyAhead: 'Free camera ahead', flyBack: 'Free camera back',
+  down: 'Gear down', up: 'Gear up', camera: 'Camera', autopilot: 'Autopilot drives (local game)', flyAhead: 'Free camera ahead', flyBack: 'Free camera back',
   flyLeft: 'Free camera left', flyRight: 'Free camera right', flyUp: 'Free camera up', flyDown: 'Free camera down',
 };
 let remapping = null;
@@ -100,6 +106,9 @@ addEventListener('keydown', (e) => {
   if (keys.up.includes(e.code) && !e.repeat) input.shift = 1;
   if (keys.down.includes(e.code) && !e.repeat) input.shift = -1;
   if (keys.camera.includes(e.code) && !e.repeat) client.cycle_camera();
+  if (keys.autopilot.includes(e.code) && !e.repeat && client.set_autopilot) {
+    client.set_autopilot(!JSON.parse(client.state()).autopilot);
+  }
   if (keys.menu.includes(e.code)) location.search = '';
   if (Object.values(keys).flat().includes(e.code)) e.preventDefault();
 });
@@ -147,7 +156,7 @@ function hud(s) {
   $('rpm').textContent = Math.round(me.rpm / 10) * 10;
   $('gear').textContent = me.gear === 0 ? 'N' : me.gear < 0 ? 'R' : me.gear;
   $('lap').textContent = `${Math.min(me.lap + 1, s.laps)}/${s.laps}`;
-  $('position').textContent = `${me.rank}/${s.cars.length}`;
+  $('position').textContent = `${me.rank}/${s.cars.length}${s.autopilot ? ' · autopilot' : ''}`;
   $('time').textContent = clock(s.phase === 'countdown' ? 0 : s.lap_time_s);
   $('best').textContent = clock(s.best_lap_s);
   $('countdown').textContent = s.phase === 'countdown' ? Math.ceil(s.countdown_s) : '';
@@ -180,7 +189,7 @@ function sizeCanvas(canvas) {
   canvas.height = Math.max(1, Math.floor(canvas.clientHeight * scale));
 }
 
-async function startLocal({ track, car, ai, laps }) {
+async function startLocal({ track, car, ai, laps, autopilot }) {
   show('loading');
   $('loading-text').textContent = 'Loading the simulation…';
   await init({ module_or_path: new URL('./pkg/web_client_bg.wasm', import.meta.url) });
@@ -189,6 +198,8 @@ async function startLocal({ track, car, ai, laps }) {
   const canvas = $('view');
   sizeCanvas(canvas);
   client = await Client.local(canvas, gpu, await load_track(track, glb), car, ai, laps);
+  client.set_time_of_day(timeOfDay);
+  if (autopilot) client.set_autopilot(true);
   show(null);
   $('hud').hidden = false;
   let last = performance.now();
@@ -233,6 +244,7 @@ async function startOnline({ name, car, kind, arg, laps }) {
   const canvas = $('view');
   sizeCanvas(canvas);
   client = await OnlineClient.connect(canvas, gpu, name, car, kind, arg, laps);
+  client.set_time_of_day(timeOfDay);
   online = true;
   const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`);
   ws.binaryType = 'arraybuffer';
@@ -350,12 +362,13 @@ async function menu() {
 
 $('start-local').addEventListener('click', () => {
   const q = new URLSearchParams({ play: 'local', track: $('track').value, car: $('car').value,
-    ai: $('ai').value, laps: $('laps').value });
+    ai: $('ai').value, laps: $('laps').value, time: $('time').value });
   location.search = q.toString();
 });
 $('back').addEventListener('click', () => { location.search = ''; });
 const go = (extra) => {
-  const q = new URLSearchParams({ name: $('name').value || 'Driver', car: $('car').value || 'p917', ...extra });
+  const q = new URLSearchParams({ name: $('name').value || 'Driver', car: $('car').value || 'p917',
+    time: $('time').value, ...extra });
   location.search = q.toString();
 };
 $('host').addEventListener('click', () => go({ room: 'new', track: $('track').value, laps: $('laps').value }));
@@ -373,6 +386,7 @@ if (params.get('play') === 'local') {
     car: params.get('car') || 'p917',
     ai: number('ai', 5, 0, 15),
     laps: number('laps', 3, 1, 50),
+    autopilot: params.get('autopilot') === '1',
   }).catch((e) => fail(String(e.message || e)));
 } else if (params.get('room')) {
   // `?room=CODE&name=NAME&car=CAR` joins, `?room=new&track=T&laps=L` hosts, and

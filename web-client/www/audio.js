@@ -8,7 +8,7 @@ const CYLINDERS = 6;
 export class Sound {
   constructor() {
     this.ctx = null;
-    this.level = { engine_hz: 0, engine_gain: 0, squeal_gain: 0, impacts: 0 };
+    this.level = { engine_hz: 0, engine_gain: 0, squeal_gain: 0, impacts: 0, last_knock: 0 };
     this.lastImpact = 0;
   }
 
@@ -81,6 +81,7 @@ export class Sound {
 
   knock(strength) {
     this.level.impacts += 1;
+    this.level.last_knock = strength;
     const ctx = this.ctx;
     const src = ctx.createBufferSource();
     src.buffer = this.noise;

@@ -1,0 +1,100 @@
+// The other ways to drive and what they answer with: a gamepad's analog stick and
+// triggers, the knock of a car meeting the wall, and a local race run to its results
+// screen with the autopilot driving the player's car.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { startServer, launch } from './harness.mjs';
+
+let server, browser;
+
+before(async () => {
+  server = await startServer();
+  browser = await launch();
+});
+
+after(async () => {
+  await browser?.close();
+  server?.stop();
+});
+
+async function open(query, init) {
+  const page = await browser.newPage({ viewport: { width: 480, height: 270 } });
+  page.on('pageerror', (e) => console.log('page error:', e.message));
+  if (init) await page.addInitScript(init);
+  await page.goto(`${server.url}/?${query}`);
+  await page.evaluate(() => window.hempster.ready);
+  return page;
+}
+
+const state = (page) => page.evaluate(() => window.hempster.state());
+async function waitFor(page, what, check, ms = 30000) {
+  const until = Date.now() + ms;
+  for (;;) {
+    const s = await state(page);
+    if (check(s)) return s;
+    if (Date.now() > until) throw new Error(`${what}: not within ${ms} ms; last ${JSON.stringify(s).slice(0, 500)}`);
+    await page.waitForTimeout(150);
+  }
+}
+
+test('a gamepad steers and drives with its stick and triggers, in proportion', async () => {
+  // A standard-mapping pad: the left stick half left, the right trigger at 0.8, the left
+  // one a touch (inside nothing: brake 0.1).
+  const page = await open('play=local&ai=0&laps=1', () => {
+    const pad = {
+      id: 'test pad', index: 0, connected: true, mapping: 'standard', timestamp: 0,
+      axes: [-0.5, 0, 0, 0],
+      buttons: Array.from({ length: 17 }, (_, k) => ({ pressed: false, touched: false, value: 0 })),
+    };
+    pad.buttons[7] = { pressed: true, touched: true, value: 0.8 };
+    pad.buttons[6] = { pressed: false, touched: true, value: 0.1 };
+    navigator.getGamepads = () => [pad];
+  });
+  await waitFor(page, 'the start', (s) => s.phase === 'racing');
+  const s0 = await state(page);
+  assert.ok(Math.abs(s0.input.steering - 0.5) < 1e-6, `steering ${s0.input.steering}`);
+  assert.ok(Math.abs(s0.input.throttle - 0.8) < 1e-6, `throttle ${s0.input.throttle}`);
+  assert.ok(Math.abs(s0.input.brake - 0.1) < 1e-6, `brake ${s0.input.brake}`);
+  // It goes, and turns left (heading grows: positive is anticlockwise).
+  const s1 = await waitFor(page, '15 km/h', (s) => s.cars[s.player].speed_kmh > 15, 20000);
+  const turned = s1.cars[s1.player].heading - s0.cars[s0.player].heading;
+  assert.ok(Math.sin(turned) > 0.05, `turned ${turned} rad`);
+  await page.close();
+});
+
+test('a car driven into the wall knocks, and the knock is heard', async () => {
+  // The ring's wall is a few metres right of the grid: flat out, then steer right.
+  const page = await open('play=local&ai=0&laps=1');
+  await waitFor(page, 'the start', (s) => s.phase === 'racing');
+  await page.keyboard.down('ArrowUp');
+  await page.waitForTimeout(1000);
+  await page.keyboard.down('ArrowRight');
+  let heard;
+  for (let k = 0; k < 150; k++) {
+    heard = await page.evaluate(() => window.hempster.audio());
+    if (heard.impacts > 0) break;
+    await page.waitForTimeout(100);
+  }
+  await page.keyboard.up('ArrowRight');
+  await page.keyboard.up('ArrowUp');
+  assert.ok(heard.running, JSON.stringify(heard));
+  assert.ok(heard.impacts >= 1, `no knock heard: ${JSON.stringify(heard)}`);
+  assert.ok(heard.last_knock > 0.1 && heard.last_knock <= 1, JSON.stringify(heard));
+  await page.close();
+});
+
+test('a local race with the autopilot driving ends on the results screen', async () => {
+  const page = await open('play=local&track=proving_ground&ai=1&laps=1&autopilot=1');
+  assert.equal((await state(page)).autopilot, true);
+  assert.match(await page.textContent('#position'), /autopilot/);
+  await page.waitForSelector('#results:not([hidden])', { timeout: 120000 });
+  const rows = await page.$$eval('#results-list li', (li) => li.map((l) => l.textContent));
+  assert.equal(rows.length, 2, rows.join(' | '));
+  // Both finished, each with its time: "Name: m:ss.mmm, best m:ss.mmm".
+  for (const row of rows) assert.match(row, /^(You|Autopilot 1): \d+:\d\d\.\d{3}, best \d+:\d\d\.\d{3}$/, row);
+  assert.ok(rows.some((r) => r.startsWith('You: ')));
+  const s = await state(page);
+  assert.equal(s.phase, 'over');
+  assert.deepEqual(s.results.map((r) => r.place).sort(), [1, 2]);
+  await page.close();
+});
