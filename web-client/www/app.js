@@ -17,6 +17,9 @@ const timeOfDay = (() => {
 let client = null;
 let online = false;
 let resolveReady, rejectReady;
+// When each stage of loading finished, ms since the page started (`ready` gives them).
+const phases = {};
+const mark = (name) => { phases[name] = Math.round(performance.now()); };
 const ready = new Promise((ok, fail) => { resolveReady = ok; rejectReady = fail; });
 ready.catch(() => {});
 
@@ -192,12 +195,18 @@ function sizeCanvas(canvas) {
 async function startLocal({ track, car, ai, laps, autopilot }) {
   show('loading');
   $('loading-text').textContent = 'Loading the simulation…';
-  await init({ module_or_path: new URL('./pkg/web_client_bg.wasm', import.meta.url) });
-  const glb = await fetchWithProgress(`/tracks/${encodeURIComponent(track)}.glb`, `Track ${track}`);
+  // The module and the track download at once.
+  const [, glb] = await Promise.all([
+    init({ module_or_path: new URL('./pkg/web_client_bg.wasm', import.meta.url) }).then(() => mark('module')),
+    fetchWithProgress(`/tracks/${encodeURIComponent(track)}.glb`, `Track ${track}`).then((b) => { mark('track_fetched'); return b; }),
+  ]);
+  const loaded = await load_track(track, glb);
+  mark('track_read');
   $('loading-text').textContent = 'Starting the GPU…';
   const canvas = $('view');
   sizeCanvas(canvas);
-  client = await Client.local(canvas, gpu, await load_track(track, glb), car, ai, laps);
+  client = await Client.local(canvas, gpu, loaded, car, ai, laps);
+  mark('client');
   client.set_time_of_day(timeOfDay);
   if (autopilot) client.set_autopilot(true);
   show(null);
@@ -225,7 +234,7 @@ async function startLocal({ track, car, ai, laps, autopilot }) {
       }
       const me = s.cars[s.player];
       sound.update(me.rpm, input.throttle, me.slip, me.impact);
-      if (first) { first = false; resolveReady({ backend: s.gpu, firstFrameMs: now }); }
+      if (first) { first = false; mark('first_frame'); resolveReady({ backend: s.gpu, firstFrameMs: phases.first_frame, phases }); }
     } catch (e) {
       fail(String(e.message || e));
       return;
@@ -285,7 +294,7 @@ async function startOnline({ name, car, kind, arg, laps }) {
       const s = JSON.parse(client.state(now));
       onlineUi(s, shownPhase);
       shownPhase = s.phase;
-      if (first && s.phase !== 'connecting') { first = false; resolveReady({ backend: s.gpu, firstFrameMs: now }); }
+      if (first && s.phase !== 'connecting') { first = false; mark('first_frame'); resolveReady({ backend: s.gpu, firstFrameMs: phases.first_frame, phases }); }
       if (s.phase === 'refused') { gone = true; fail(s.message || 'Refused.'); ws.close(); return; }
     } catch (e) {
       fail(String(e.message || e));

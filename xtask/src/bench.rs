@@ -2,7 +2,8 @@
 //! WASM side by side (the design's target: WASM within 2x native, with the same digest), and
 //! the cost of a race tick on the ring (autopilots, race rules and collisions included), and
 //! the server's room tick with its snapshots, and the server under load through real
-//! sockets (one room of 16 clients, many rooms at once).
+//! sockets (one room of 16 clients, many rooms at once), and the browser client's frame
+//! times in Chromium on SwiftShader (WebGPU and WebGL2, shadows on and off).
 
 use crate::{Workspace, capture, cargo_step, step, wasm};
 use anyhow::{Context, Result, bail};
@@ -237,6 +238,7 @@ pub fn run(ws: &Workspace) -> Result<()> {
             t.kbit_per_s_down_per_client
         );
     }
+    frames(ws)?;
     Ok(())
 }
 
@@ -250,4 +252,56 @@ fn timings(program: &str, printed: &str) -> Result<BTreeMap<u32, Timing>> {
             Ok((timing.cars, timing))
         })
         .collect()
+}
+
+/// What `tests/e2e/frames.mjs` prints per case.
+#[derive(Deserialize)]
+struct Frames {
+    gpu: String,
+    width: u32,
+    height: u32,
+    shadows: bool,
+    median_ms: f64,
+    p90_ms: f64,
+    first_frame_ms: f64,
+}
+
+/// Frame times of the local game in Chromium on SwiftShader (relative figures only).
+fn frames(ws: &Workspace) -> Result<()> {
+    let chromium = crate::test::browser_tools(ws)?;
+    let web = wasm::build_web(ws)?;
+    cargo_step(ws, &["build", "-p", "hempster"])?;
+    let mut printed = String::new();
+    step("node tests/e2e/frames.mjs", || {
+        let script = ws.root.join("tests/e2e/frames.mjs");
+        printed = capture(
+            ws.command("node", [script.as_os_str()])
+                .env("HEMPSTER_BIN", ws.target_dir.join("debug/hempster"))
+                .env("HEMPSTER_WEB", &web)
+                .env("CHROMIUM", &chromium),
+        )?;
+        Ok(())
+    })?;
+    println!(
+        "\nlocal game frames in Chromium on SwiftShader (the CPU as the GPU: ratios only; \
+         frame gaps are whole vsyncs of 16.7 ms; ring, 6 cars, standing)"
+    );
+    println!(
+        "{:>7} {:>9} {:>8} {:>10} {:>8} {:>15}",
+        "gpu", "size", "shadows", "median ms", "p90 ms", "first frame ms"
+    );
+    for line in printed.lines().filter(|l| l.starts_with('{')) {
+        let f: Frames =
+            serde_json::from_str(line).with_context(|| format!("frames.mjs printed {line:?}"))?;
+        println!(
+            "{:>7} {:>9} {:>8} {:>10.1} {:>8.1} {:>15.0}",
+            f.gpu,
+            format!("{}x{}", f.width, f.height),
+            if f.shadows { "on" } else { "off" },
+            f.median_ms,
+            f.p90_ms,
+            f.first_frame_ms
+        );
+    }
+    Ok(())
 }

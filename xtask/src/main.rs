@@ -2,7 +2,8 @@
 //!
 //! - `cargo xtask test`: the one test command (CI runs it through `.ci/run`): formatting,
 //!   clippy for the host and for wasm32, the workspace tests, and the WASM determinism test.
-//! - `cargo xtask bench`: the criterion tick benchmark, then native vs WASM tick cost.
+//! - `cargo xtask bench`: the criterion tick benchmark, native vs WASM tick cost, the
+//!   server under load and the browser's frame times.
 //! - `cargo xtask tracks`: regenerates the shipped tracks from their source files.
 //! - `cargo xtask run [-- ARGS]`: builds the web client and the server, runs `hempster serve`.
 //! - `cargo xtask dist`: the release binary with the web client embedded, checked.

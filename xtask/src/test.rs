@@ -56,6 +56,22 @@ pub fn run(ws: &Workspace) -> Result<()> {
     Ok(())
 }
 
+/// What driving a browser needs: playwright-core (`npm ci` in `tests/e2e`) and Chromium;
+/// the browser's path.
+pub fn browser_tools(ws: &Workspace) -> Result<String> {
+    step("browser test tools", || {
+        let e2e = ws.root.join("tests/e2e");
+        if !e2e.join("node_modules/playwright-core").exists() {
+            exec(
+                ws.command("npm", ["ci", "--no-audit", "--no-fund"])
+                    .current_dir(&e2e),
+            )?;
+        }
+        Ok(())
+    })
+    .and_then(|()| ensure_chromium(ws))
+}
+
 /// The browser's path: Debian's Chromium (installed by apt when missing; `CHROMIUM` names
 /// another).
 fn ensure_chromium(ws: &Workspace) -> Result<String> {
@@ -84,17 +100,7 @@ fn ensure_chromium(ws: &Workspace) -> Result<String> {
 /// The web client in Chromium (WebGPU on SwiftShader) against a real `hempster serve`:
 /// `tests/e2e/*.test.mjs` with Node's test runner and playwright-core from npm.
 fn browser_tests(ws: &Workspace) -> Result<()> {
-    let chromium = step("browser test tools", || {
-        let e2e = ws.root.join("tests/e2e");
-        if !e2e.join("node_modules/playwright-core").exists() {
-            exec(
-                ws.command("npm", ["ci", "--no-audit", "--no-fund"])
-                    .current_dir(&e2e),
-            )?;
-        }
-        Ok(())
-    })
-    .and_then(|()| ensure_chromium(ws))?;
+    let chromium = browser_tools(ws)?;
     let web = wasm::build_web(ws)?;
     // `cargo test --workspace` built the server binary for its own tests; a separate
     // `cargo build -p hempster` would unify features differently and rebuild for minutes.
