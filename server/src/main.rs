@@ -210,6 +210,13 @@ fn serve(args: ServeArgs) -> Result<()> {
     })?;
     let mut state = hempster::AppState::new(catalog, limits, store);
     state.web = hempster::web::WebFiles::new(Some(args.web.clone()));
+    let tracks = state
+        .catalog
+        .track_files
+        .iter()
+        .map(|(name, bytes)| (format!("tracks/{name}.glb"), bytes.clone()))
+        .collect();
+    state.gzip.warm(&state.web, tracks);
     let runtime = tokio::runtime::Runtime::new().context("starting the runtime")?;
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::bind((args.bind, args.port))

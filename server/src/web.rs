@@ -48,6 +48,31 @@ impl WebFiles {
         }
     }
 
+    /// Every file's path: the embedded ones, else the folder's (two levels: `pkg/`).
+    pub fn paths(&self) -> Vec<String> {
+        if !self.embedded.is_empty() {
+            return self.embedded.iter().map(|(p, _)| p.to_string()).collect();
+        }
+        let Some(dir) = &self.dir else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        let mut folders = vec![(dir.clone(), String::new(), 0)];
+        while let Some((folder, prefix, depth)) = folders.pop() {
+            for entry in std::fs::read_dir(&folder).into_iter().flatten().flatten() {
+                let name = entry.file_name().to_string_lossy().to_string();
+                let path = entry.path();
+                if path.is_dir() && depth < 1 {
+                    folders.push((path, format!("{prefix}{name}/"), depth + 1));
+                } else if path.is_file() {
+                    out.push(format!("{prefix}{name}"));
+                }
+            }
+        }
+        out.sort();
+        out
+    }
+
     /// The file at `path` (relative, `/`-separated), if there is one. Paths that climb out
     /// of the folder (`..`, absolute, backslashes) are never read.
     pub fn get(&self, path: &str) -> Option<std::borrow::Cow<'static, [u8]>> {
@@ -82,16 +107,23 @@ pub fn content_type(path: &str) -> &'static str {
     }
 }
 
-/// Gzipped copies of files, made on the first request for each and kept.
+/// A cached file's gzipped copy, and a digest of the bytes it was made from.
+type Gzipped = (u64, std::sync::Arc<Vec<u8>>);
+
+/// Gzipped copies of files, made once for each content and kept: [`GzipCache::warm`] makes
+/// them all when the server starts (the 6.6 MB WASM module takes most of a second at the
+/// best compression), a file first asked for or changed on disk (`cargo xtask web` while
+/// serving) is compressed on that request.
 #[derive(Clone, Debug, Default)]
-pub struct GzipCache(
-    std::sync::Arc<std::sync::Mutex<std::collections::HashMap<String, std::sync::Arc<Vec<u8>>>>>,
-);
+pub struct GzipCache(std::sync::Arc<std::sync::Mutex<std::collections::HashMap<String, Gzipped>>>);
 
 impl GzipCache {
-    /// `bytes` gzipped, from the cache under `key` when already made.
+    /// `bytes` gzipped, from the cache under `key` when made from the same bytes.
     pub fn get(&self, key: &str, bytes: &[u8]) -> std::sync::Arc<Vec<u8>> {
-        if let Some(z) = self.0.lock().expect("the gzip cache").get(key) {
+        let digest = digest(bytes);
+        if let Some((d, z)) = self.0.lock().expect("the gzip cache").get(key)
+            && *d == digest
+        {
             return z.clone();
         }
         let mut encoder = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
@@ -102,9 +134,33 @@ impl GzipCache {
         self.0
             .lock()
             .expect("the gzip cache")
-            .insert(key.to_string(), z.clone());
+            .insert(key.to_string(), (digest, z.clone()));
         z
     }
+
+    /// Compresses every web file and track ahead of the first request, on a thread of its
+    /// own (a request meanwhile compresses what it needs itself).
+    pub fn warm(&self, web: &WebFiles, tracks: Vec<(String, std::sync::Arc<Vec<u8>>)>) {
+        let cache = self.clone();
+        let web = web.clone();
+        std::thread::spawn(move || {
+            for path in web.paths() {
+                if let Some(bytes) = web.get(&path) {
+                    cache.get(&path, &bytes);
+                }
+            }
+            for (key, bytes) in tracks {
+                cache.get(&key, &bytes);
+            }
+        });
+    }
+}
+
+/// FNV-1a over the bytes, 64 bits: tells a changed file from the one compressed.
+fn digest(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 /// A file's response: gzipped when the client takes gzip and the type compresses well
@@ -194,7 +250,39 @@ mod tests {
         std::io::Read::read_to_string(&mut flate2::read::GzDecoder::new(&z[..]), &mut back)
             .unwrap();
         assert_eq!(back, text);
-        assert!(std::sync::Arc::ptr_eq(&z, &cache.get("t", b"ignored")));
+        assert!(std::sync::Arc::ptr_eq(&z, &cache.get("t", text.as_bytes())));
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_file_changed_on_disk_is_not_served_from_a_stale_gzip() {
+        let cache = GzipCache::default();
+        let old = "old build ".repeat(100);
+        let new = "new build ".repeat(100);
+        cache.get("pkg/web_client.js", old.as_bytes());
+        let z = cache.get("pkg/web_client.js", new.as_bytes());
+        let mut back = String::new();
+        std::io::Read::read_to_string(&mut flate2::read::GzDecoder::new(&z[..]), &mut back)
+            .unwrap();
+        assert_eq!(back, new);
+    }
+
+    #[test]
+    fn a_web_folder_lists_its_files_and_its_packages() {
+        let dir = std::env::temp_dir().join(format!("hempster-paths-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("pkg")).unwrap();
+        std::fs::write(dir.join("index.html"), "<!doctype html>").unwrap();
+        std::fs::write(dir.join("pkg/web_client.js"), "export {}").unwrap();
+        let web = WebFiles {
+            embedded: &[],
+            dir: Some(dir.clone()),
+        };
+        assert_eq!(web.paths(), ["index.html", "pkg/web_client.js"]);
+        let embedded = WebFiles {
+            embedded: TABLE,
+            dir: Some(dir.clone()),
+        };
+        assert_eq!(embedded.paths(), ["web_client.js", "a/b.wasm"]);
         std::fs::remove_dir_all(dir).unwrap();
     }
 }
