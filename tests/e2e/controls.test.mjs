@@ -62,6 +62,47 @@ test('a gamepad steers and drives with its stick and triggers, in proportion', a
   await page.close();
 });
 
+test('a wheel whose pedals are axes is learnt in the settings and then drives', async () => {
+  // A wheel: axis 0 steers, the throttle pedal is axis 1 and the brake axis 2, both
+  // resting at +1 and pressed towards -1; no buttons pressed.
+  const wheel = () => {
+    window.testPad = {
+      id: 'test wheel', index: 0, connected: true, mapping: '', timestamp: 0,
+      axes: [0, 1, 1, 0],
+      buttons: Array.from({ length: 12 }, () => ({ pressed: false, touched: false, value: 0 })),
+    };
+    navigator.getGamepads = () => [window.testPad];
+  };
+  const context = await browser.newContext({ viewport: { width: 480, height: 270 } });
+  const menu = await context.newPage();
+  await menu.addInitScript(wheel);
+  await menu.goto(server.url);
+  const learnt = async (action, move, text) => {
+    await menu.click(`#pad-${action}`);
+    assert.match(await menu.textContent(`#pad-${action}`), /move it now/);
+    await menu.evaluate(move);
+    await menu.waitForFunction(([a, t]) => document.querySelector(`#pad-${a}`).textContent.includes(t), [action, text]);
+    await menu.evaluate(() => { window.testPad.axes = [0, 1, 1, 0]; });
+  };
+  await learnt('throttle', () => { window.testPad.axes[1] = -1; }, 'axis 1 (1 to -1)');
+  await learnt('brake', () => { window.testPad.axes[2] = -0.8; }, 'axis 2 (1 to -1)');
+  await learnt('steer', () => { window.testPad.axes[0] = -0.9; }, 'axis 0 (left negative)');
+  // The same browser remembers it: half throttle on the pedal, the wheel a quarter left.
+  await menu.goto(`${server.url}/?play=local&ai=0&laps=1`);
+  await menu.evaluate(() => window.hempster.ready);
+  await waitFor(menu, 'the start', (s) => s.phase === 'racing');
+  await menu.evaluate(() => { window.testPad.axes = [-0.25, 0, 1, 0]; });
+  const s = await waitFor(menu, '10 km/h', (x) => x.cars[x.player].speed_kmh > 10, 20000);
+  assert.ok(Math.abs(s.input.throttle - 0.5) < 1e-6, `throttle ${s.input.throttle}`);
+  assert.ok(Math.abs(s.input.steering - 0.25) < 1e-6, `steering ${s.input.steering}`);
+  assert.equal(s.input.brake, 0);
+  // The brake pedal pressed all the way.
+  await menu.evaluate(() => { window.testPad.axes = [0, 1, -1, 0]; });
+  const braking = await waitFor(menu, 'braking', (x) => x.input.brake === 1, 5000);
+  assert.equal(braking.input.throttle, 0);
+  await context.close();
+});
+
 test('a car driven into the wall knocks, and the knock is heard', async () => {
   // The ring's wall is a few metres right of the grid: flat out, then steer right.
   const page = await open('play=local&ai=0&laps=1');

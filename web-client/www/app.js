@@ -4,6 +4,7 @@
 // client is sending).
 import init, { Client, OnlineClient, load_track } from './pkg/web_client.js';
 import { Sound } from './audio.js';
+import { DEFAULT_PAD, PAD_LABELS, describe, learn, loadPad, savePad, snapshot, value } from './pad.js';
 
 const $ = (id) => document.getElementById(id);
 const params = new URLSearchParams(location.search);
@@ -80,6 +81,43 @@ const LABELS = {
   down: 'Gear down', up: 'Gear up', camera: 'Camera', autopilot: 'Autopilot drives (local game)', flyAhead: 'Free camera ahead', flyBack: 'Free camera back',
   flyLeft: 'Free camera left', flyRight: 'Free camera right', flyUp: 'Free camera up', flyDown: 'Free camera down',
 };
+// The pads' mapping (kept in localStorage), each pad's gear buttons as last seen, and the
+// action being learnt (with every control's reading when it started).
+const padMap = loadPad();
+const padGears = new Map();
+let learning = null;
+const gamepads = () => [...(navigator.getGamepads ? navigator.getGamepads() : [])].filter((p) => p && p.connected);
+function showPad() {
+  const rows = Object.entries(PAD_LABELS).map(([action, label]) => {
+    const b = document.createElement('button');
+    b.id = `pad-${action}`;
+    b.textContent = learning?.action === action ? `${label}: move it now…` : `${label}: ${describe(padMap[action])}`;
+    b.onclick = () => {
+      learning = { action, rest: snapshot(gamepads()) };
+      showPad();
+      const watch = () => {
+        if (!learning || learning.action !== action) return;
+        const found = learn(action, learning.rest, gamepads());
+        if (found) {
+          padMap[action] = found;
+          savePad(padMap);
+          learning = null;
+          showPad();
+        } else {
+          requestAnimationFrame(watch);
+        }
+      };
+      requestAnimationFrame(watch);
+    };
+    return b;
+  });
+  $('pad-bindings').replaceChildren(...rows);
+}
+
+addEventListener('keydown', (e) => {
+  if (learning && e.code === 'Escape') { learning = null; showPad(); }
+});
+
 let remapping = null;
 function showBindings() {
   const rows = Object.entries(LABELS).map(([action, label]) => {
@@ -136,14 +174,18 @@ function readInput(dt) {
   input.throttle = pressed('throttle') ? 1 : 0;
   input.brake = pressed('brake') ? 1 : 0;
   input.handbrake = pressed('handbrake') ? 1 : 0;
-  for (const pad of navigator.getGamepads ? navigator.getGamepads() : []) {
-    if (!pad || !pad.connected) continue;
-    const axis = pad.axes[0] ?? 0;
-    if (Math.abs(axis) > 0.08) input.steering = -axis;
-    const trigger = (k) => (pad.buttons[k] ? pad.buttons[k].value : 0);
-    input.throttle = Math.max(input.throttle, trigger(7));
-    input.brake = Math.max(input.brake, trigger(6));
-    if (pad.buttons[0]?.pressed) input.handbrake = 1;
+  for (const pad of gamepads()) {
+    const steer = value(pad, padMap.steer);
+    if (steer !== 0) input.steering = steer;
+    input.throttle = Math.max(input.throttle, value(pad, padMap.throttle));
+    input.brake = Math.max(input.brake, value(pad, padMap.brake));
+    if (value(pad, padMap.handbrake) > 0.5) input.handbrake = 1;
+    // Gears on the press, not while held.
+    const was = padGears.get(pad.index) || {};
+    const now = { up: value(pad, padMap.up) > 0.5, down: value(pad, padMap.down) > 0.5 };
+    if (now.up && !was.up) input.shift = 1;
+    if (now.down && !was.down) input.shift = -1;
+    padGears.set(pad.index, now);
   }
 }
 
@@ -347,6 +389,13 @@ function onlineUi(s, before) {
 async function menu() {
   show('menu');
   showBindings();
+  showPad();
+  $('pad-reset').onclick = () => {
+    Object.assign(padMap, structuredClone(DEFAULT_PAD));
+    localStorage.removeItem('hempster.pad');
+    learning = null;
+    showPad();
+  };
   $('keys-reset').onclick = () => {
     Object.assign(keys, structuredClone(DEFAULT_KEYS));
     localStorage.removeItem('hempster.keys');
