@@ -67,9 +67,14 @@ pub struct AutopilotTuning {
     /// abruptly (and unsettles the car more in a corner).
     pub lane_speed: f32,
     /// A pass starts only where the line runs straighter than this radius, m, for
-    /// `pass_room` metres ahead: changing lanes in a corner at the limit spins the car.
+    /// `pass_room` metres ahead: changing lanes in a corner at the limit spins the car. A
+    /// standing car is passed anywhere, once the driver has slowed to `crawl_speed`.
     pub pass_radius: f32,
     pub pass_room: f32,
+    /// Below this speed a driver held up by a standing car pulls out round it even in a
+    /// corner, m/s (without it, a car stopped on the line in a bend held everyone behind it
+    /// until the stuck reset). Raising it swerves at higher speed.
+    pub crawl_speed: f32,
     /// Farthest a lane may lie from the line, m: the road's half width less a car's half
     /// width and a margin (the ring is 12 to 14 m wide).
     pub max_lane: f32,
@@ -97,6 +102,7 @@ impl Default for AutopilotTuning {
             lane_speed: 1.0,
             max_lane: 4.0,
             pass_radius: 500.0,
+            crawl_speed: 8.0,
             pass_room: 150.0,
         }
     }
@@ -372,7 +378,9 @@ impl Autopilot {
             .any(|o| along(o).abs() < 10.0 && (lo..hi).contains(&o.lateral));
         if self.stopping {
             self.lane_target = t.max_lane;
-        } else if let Some(slow) = held_up.filter(|_| self.straight_ahead(s, t.pass_room)) {
+        } else if let Some(slow) = held_up
+            .filter(|o| (o.speed < 1.0 && v < t.crawl_speed) || self.straight_ahead(s, t.pass_room))
+        {
             // Pull out beside it, on the nearer side that is clear from 10 m behind to 40 m
             // ahead and on the road.
             let mut sides = [slow.lateral + t.lane_change, slow.lateral - t.lane_change];
@@ -692,6 +700,46 @@ mod tests {
         assert!((lane.abs() - 1.0).abs() < 0.02, "{lane}");
         // 100 m before the hairpin there is no room to pass: it stays behind, on the line.
         assert_eq!(pass(1900.0), 0.0);
+    }
+
+    #[test]
+    fn a_driver_held_up_by_a_car_standing_in_a_corner_pulls_out_round_it() {
+        // Regression: on a 50 m circle (a corner all the way) a car standing on the line
+        // held the autopilot behind it for good: passes waited for a straight.
+        let standing = Traffic {
+            s: 130.0,
+            lateral: 0.0,
+            speed: 0.0,
+        };
+        let mut pilot = Autopilot::new(circle(50.0, 200), limits(), AutopilotTuning::default());
+        let (p, dir) = pilot.line.point_at(100.0);
+        let at = |v: f32| CarView {
+            position: p,
+            forward: dir.as_vec3(),
+            velocity: dir.as_vec3() * v,
+            yaw_rate: v / 50.0,
+            drive_slip: None,
+            brake_slip: None,
+        };
+        // At corner speed it only brakes: no lane change at the limit.
+        let fast = pilot.drive_in_traffic(&at(17.0), &[standing]);
+        assert!(fast.brake > 0.0, "{fast:?}");
+        assert_eq!(pilot.lane_target, 0.0);
+        // Slowed to a crawl, it picks a side a lane change away.
+        pilot.drive_in_traffic(&at(6.0), &[standing]);
+        assert!(
+            (pilot.lane_target.abs() - AutopilotTuning::default().lane_change).abs() < 1e-6,
+            "{}",
+            pilot.lane_target
+        );
+        // A slow car (not standing) in the corner is still followed, not passed.
+        let mut follower = Autopilot::new(circle(50.0, 200), limits(), AutopilotTuning::default());
+        let slow = Traffic {
+            speed: 4.0,
+            ..standing
+        };
+        follower.drive_in_traffic(&at(6.0), &[slow]);
+        assert_eq!(follower.lane_target, 0.0);
     }
 
     #[test]

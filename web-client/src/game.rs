@@ -443,6 +443,28 @@ mod tests {
     }
 
     #[test]
+    fn an_autopilot_gets_round_a_player_standing_on_the_skidpad_circle() {
+        // The proving ground's line is a circle: the grid stands in a corner. The player
+        // stays put on it; the autopilot must still finish its lap.
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/proving_ground.glb");
+        let pad = glb::read("proving_ground", &std::fs::read(path).unwrap())
+            .unwrap()
+            .0;
+        let mut game = LocalGame::new(&pad, "p917", 1, 1).unwrap();
+        for t in 0..90 * TICK_HZ {
+            game.step(DriverInput::default());
+            let s = game.state();
+            if let Some(r) = s.results.iter().find(|r| r.name == "Autopilot 1")
+                && r.finished
+            {
+                println!("the autopilot finished after {:.1} s", t as f64 / 120.0);
+                return;
+            }
+        }
+        panic!("the autopilot did not finish: {:?}", game.state().results);
+    }
+
+    #[test]
     fn an_unknown_car_is_a_clear_error() {
         let err = LocalGame::new(&ring(), "tractor", 1, 1).err().unwrap();
         assert!(err.contains("tractor") && err.contains("p917"), "{err}");
