@@ -446,7 +446,10 @@ mod tests {
     fn an_autopilot_gets_round_a_player_standing_on_the_skidpad_circle() {
         // The proving ground's line is a circle: the grid stands in a corner. The player
         // stays put on it; the autopilot must still finish its lap.
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/proving_ground.glb");
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../assets/tracks/proving_ground.glb"
+        );
         let pad = glb::read("proving_ground", &std::fs::read(path).unwrap())
             .unwrap()
             .0;

@@ -198,6 +198,17 @@ impl Renderer {
             })
             .await
             .map_err(|e| format!("no {name} adapter: {e}"))?;
+        // The sky's table is half-float; WebGL2 renders into it only with
+        // EXT_color_buffer_float (nearly everywhere): say so rather than draw nothing.
+        let hdr = adapter.get_texture_format_features(wgpu::TextureFormat::Rgba16Float);
+        if !hdr
+            .allowed_usages
+            .contains(wgpu::TextureUsages::RENDER_ATTACHMENT)
+        {
+            return Err(format!(
+                "this {name} adapter cannot draw into half-float textures (the sky needs them)"
+            ));
+        }
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("hempster"),
