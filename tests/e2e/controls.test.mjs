@@ -3,7 +3,7 @@
 // screen with the autopilot driving the player's car.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch } from './harness.mjs';
+import { startServer, launch, state, waitFor } from './harness.mjs';
 
 let server, browser;
 
@@ -26,16 +26,6 @@ async function open(query, init) {
   return page;
 }
 
-const state = (page) => page.evaluate(() => window.hempster.state());
-async function waitFor(page, what, check, ms = 30000) {
-  const until = Date.now() + ms;
-  for (;;) {
-    const s = await state(page);
-    if (check(s)) return s;
-    if (Date.now() > until) throw new Error(`${what}: not within ${ms} ms; last ${JSON.stringify(s).slice(0, 500)}`);
-    await page.waitForTimeout(150);
-  }
-}
 
 test('a gamepad steers and drives with its stick and triggers, in proportion', async () => {
   // A standard-mapping pad: the left stick half left, the right trigger at 0.8, the left

@@ -161,3 +161,17 @@ export function spread(png, fx, fy) {
   const mean = values.reduce((a, b) => a + b, 0) / values.length;
   return Math.sqrt(values.reduce((a, v) => a + (v - mean) ** 2, 0) / values.length);
 }
+
+/** `window.hempster.state()` of `page`. */
+export const state = (page) => page.evaluate(() => window.hempster.state());
+
+/** Polls `page`'s state until `check` holds; fails saying `what` after `ms`. */
+export async function waitFor(page, what, check, ms = 30000) {
+  const until = Date.now() + ms;
+  for (;;) {
+    const s = await state(page);
+    if (check(s)) return s;
+    if (Date.now() > until) throw new Error(`${what}: not within ${ms} ms; last ${JSON.stringify(s).slice(0, 600)}`);
+    await page.waitForTimeout(150);
+  }
+}

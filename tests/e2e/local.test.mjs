@@ -2,7 +2,7 @@
 // the picture shows (sky at the top, the car's shadow on the road).
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, decodePng, measureShadow } from './harness.mjs';
+import { startServer, launch, decodePng, measureShadow, state as pageState, waitFor as waitForPage } from './harness.mjs';
 
 let server, browser, page;
 const timings = {};
@@ -26,16 +26,8 @@ after(async () => {
   server?.stop();
 });
 
-const state = () => page.evaluate(() => window.hempster.state());
-const waitFor = async (what, check, ms = 20000) => {
-  const until = Date.now() + ms;
-  for (;;) {
-    const s = await state();
-    if (check(s)) return s;
-    if (Date.now() > until) throw new Error(`${what}: not within ${ms} ms; last state ${JSON.stringify(s).slice(0, 600)}`);
-    await page.waitForTimeout(100);
-  }
-};
+const state = () => pageState(page);
+const waitFor = (what, check, ms = 20000) => waitForPage(page, what, check, ms);
 
 test('the page loads and draws with WebGPU', async () => {
   assert.equal(timings.ready.backend, 'webgpu');

@@ -2,7 +2,7 @@
 // stay text; an unknown room and a server that goes away get clear messages.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch } from './harness.mjs';
+import { startServer, launch, state, waitFor } from './harness.mjs';
 
 
 let server;
@@ -30,16 +30,6 @@ async function open(name, query) {
   return page;
 }
 
-const state = (page) => page.evaluate(() => window.hempster.state());
-async function waitFor(page, what, check, ms = 30000) {
-  const until = Date.now() + ms;
-  for (;;) {
-    const s = await state(page);
-    if (check(s)) return s;
-    if (Date.now() > until) throw new Error(`${what}: not within ${ms} ms; last ${JSON.stringify(s).slice(0, 500)}`);
-    await page.waitForTimeout(150);
-  }
-}
 
 test('two pages race in one room and a third watches both cars move', async () => {
   const ada = await open('ada', 'room=new&track=ring&laps=1&name=Ada&car=p917');

@@ -276,9 +276,14 @@ mod tests {
     use super::*;
     use sim_core::track::glb;
 
+    /// A shipped track.
+    fn track(name: &str) -> Track {
+        let path = format!("{}/../assets/tracks/{name}.glb", env!("CARGO_MANIFEST_DIR"));
+        glb::read(name, &std::fs::read(path).unwrap()).unwrap().0
+    }
+
     fn ring() -> Track {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
-        glb::read("ring", &std::fs::read(path).unwrap()).unwrap().0
+        track("ring")
     }
 
     #[test]
@@ -407,13 +412,7 @@ mod tests {
 
     #[test]
     fn the_autopilot_drives_the_players_car_round_the_proving_ground() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../assets/tracks/proving_ground.glb"
-        );
-        let pad = glb::read("proving_ground", &std::fs::read(path).unwrap())
-            .unwrap()
-            .0;
+        let pad = track("proving_ground");
         let mut game = LocalGame::new(&pad, "p917", 1, 1).unwrap();
         game.set_autopilot(true);
         let mut ticks = 0;
@@ -446,13 +445,7 @@ mod tests {
     fn an_autopilot_gets_round_a_player_standing_on_the_skidpad_circle() {
         // The proving ground's line is a circle: the grid stands in a corner. The player
         // stays put on it; the autopilot must still finish its lap.
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../assets/tracks/proving_ground.glb"
-        );
-        let pad = glb::read("proving_ground", &std::fs::read(path).unwrap())
-            .unwrap()
-            .0;
+        let pad = track("proving_ground");
         let mut game = LocalGame::new(&pad, "p917", 1, 1).unwrap();
         for t in 0..90 * TICK_HZ {
             game.step(DriverInput::default());

@@ -7,7 +7,7 @@
 
 use crate::mesh::{Mesh, Vertex};
 use glam::{DMat4, DVec3, Vec2, Vec3};
-use sim_core::track::from_gltf;
+use sim_core::track::{from_gltf, glb};
 use std::collections::BTreeMap;
 
 /// Edge of a chunk, m.
@@ -135,28 +135,14 @@ pub fn read(file: &str, bytes: &[u8]) -> Result<Scenery, String> {
     let default_material = scenery.materials.len();
     let mut uses_default = false;
 
-    let scene = doc
-        .default_scene()
-        .or_else(|| doc.scenes().next())
-        .ok_or_else(|| format!("{file}: the file has no scene"))?;
+    let nodes = glb::scene_nodes(doc).ok_or_else(|| format!("{file}: the file has no scene"))?;
     let mut chunks: BTreeMap<(i64, i64, usize), Mesh> = BTreeMap::new();
-    let mut stack: Vec<(gltf::Node, DMat4)> = scene.nodes().map(|n| (n, DMat4::IDENTITY)).collect();
-    while let Some((node, parent)) = stack.pop() {
-        let local = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
-        let global = parent * local;
-        stack.extend(node.children().map(|c| (c, global)));
+    for (node, global) in nodes {
         let Some(mesh) = node.mesh() else { continue };
         // Normals go through the inverse transpose; a mirroring transform flips windings.
         let normal_matrix = global.inverse().transpose();
         let mirrored = global.determinant() < 0.0;
-        let point = |p: [f32; 3]| {
-            from_gltf(
-                global
-                    .transform_point3(DVec3::from(p.map(f64::from)))
-                    .as_vec3()
-                    .to_array(),
-            )
-        };
+        let point = |p: [f32; 3]| glb::world_point(&global, p);
         let direction = |m: &DMat4, d: [f32; 3]| {
             from_gltf(
                 m.transform_vector3(DVec3::from(d.map(f64::from)))
@@ -189,17 +175,14 @@ pub fn read(file: &str, bytes: &[u8]) -> Result<Scenery, String> {
             });
             let colors: Option<Vec<[f32; 4]>> =
                 reader.read_colors(0).map(|c| c.into_rgba_f32().collect());
-            let indices: Vec<u32> = match reader.read_indices() {
-                Some(i) => i.into_u32().collect(),
-                None => (0..positions.len() as u32).collect(),
-            };
-            if let Some(bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
-                return Err(format!(
-                    "{file}: mesh `{}`: index {bad} past its {} vertices",
-                    mesh.name().unwrap_or(""),
-                    positions.len()
-                ));
-            }
+            let indices =
+                glb::triangle_indices(reader.read_indices(), positions.len()).map_err(|bad| {
+                    format!(
+                        "{file}: mesh `{}`: index {bad} past its {} vertices",
+                        mesh.name().unwrap_or(""),
+                        positions.len()
+                    )
+                })?;
             let material = prim.material().index().unwrap_or_else(|| {
                 uses_default = true;
                 default_material

@@ -33,25 +33,11 @@ pub fn read(file: &str, bytes: &[u8]) -> Result<(Track, Warnings), String> {
     let mut track = Track::default();
     let mut warnings = Vec::new();
     let mut slots = Vec::new();
-    let scene = gltf
-        .document
-        .default_scene()
-        .or_else(|| gltf.document.scenes().next())
-        .ok_or_else(|| format!("{file}: the file has no scene"))?;
-    let mut stack: Vec<(gltf::Node, DMat4)> = scene.nodes().map(|n| (n, DMat4::IDENTITY)).collect();
-    while let Some((node, parent)) = stack.pop() {
-        let local = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
-        let global = parent * local;
-        stack.extend(node.children().map(|c| (c, global)));
+    let nodes =
+        scene_nodes(&gltf.document).ok_or_else(|| format!("{file}: the file has no scene"))?;
+    for (node, global) in nodes {
         let name = node.name().unwrap_or("");
-        let point = |p: [f32; 3]| {
-            from_gltf(
-                global
-                    .transform_point3(DVec3::from(p.map(f64::from)))
-                    .as_vec3()
-                    .to_array(),
-            )
-        };
+        let point = |p: [f32; 3]| world_point(&global, p);
         if name == "DriveLine" {
             let mesh = node
                 .mesh()
@@ -134,16 +120,13 @@ pub fn read(file: &str, bytes: &[u8]) -> Result<(Track, Warnings), String> {
                 continue;
             };
             let positions: Vec<DVec3> = positions.map(point).collect();
-            let indices: Vec<u32> = match reader.read_indices() {
-                Some(i) => i.into_u32().collect(),
-                None => (0..positions.len() as u32).collect(),
-            };
-            if let Some(bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
-                return Err(format!(
-                    "{file}: node `{name}`: index {bad} past its {} vertices",
-                    positions.len()
-                ));
-            }
+            let indices =
+                triangle_indices(reader.read_indices(), positions.len()).map_err(|bad| {
+                    format!(
+                        "{file}: node `{name}`: index {bad} past its {} vertices",
+                        positions.len()
+                    )
+                })?;
             let target = super::surface_mesh(&mut track.meshes, surface);
             let base = target.vertices.len() as u32;
             target.vertices.extend(positions);
@@ -167,6 +150,48 @@ pub fn read(file: &str, bytes: &[u8]) -> Result<(Track, Warnings), String> {
     track.start_slots = slots.into_iter().map(|(_, s)| s).collect();
     track.meshes.sort_by_key(|m| m.surface);
     Ok((track, warnings))
+}
+
+/// Every node of the file's scene (its default one, else its first) with its transform to
+/// the scene's root, depth first from the last root node (the order tracks are read in).
+pub fn scene_nodes(doc: &gltf::Document) -> Option<Vec<(gltf::Node<'_>, DMat4)>> {
+    let scene = doc.default_scene().or_else(|| doc.scenes().next())?;
+    let mut out = Vec::new();
+    let mut stack: Vec<(gltf::Node, DMat4)> = scene.nodes().map(|n| (n, DMat4::IDENTITY)).collect();
+    while let Some((node, parent)) = stack.pop() {
+        let local = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
+        let global = parent * local;
+        stack.extend(node.children().map(|c| (c, global)));
+        out.push((node, global));
+    }
+    Some(out)
+}
+
+/// A point of a node (glTF axes, the node's frame) in the world: through the node's
+/// transform `global`, rounded to `f32` as the file holds it, then to the world's axes.
+pub fn world_point(global: &DMat4, p: [f32; 3]) -> DVec3 {
+    from_gltf(
+        global
+            .transform_point3(DVec3::from(p.map(f64::from)))
+            .as_vec3()
+            .to_array(),
+    )
+}
+
+/// A triangle primitive's indices (its vertices in order when it has none); `Err` holds
+/// the first index past its `count` vertices.
+pub fn triangle_indices(
+    read: Option<gltf::mesh::util::ReadIndices>,
+    count: usize,
+) -> Result<Vec<u32>, u32> {
+    let indices: Vec<u32> = match read {
+        Some(i) => i.into_u32().collect(),
+        None => (0..count as u32).collect(),
+    };
+    match indices.iter().find(|&&i| i as usize >= count) {
+        Some(&bad) => Err(bad),
+        None => Ok(indices),
+    }
 }
 
 /// Writes `track` as a `.glb`: one node per surface mesh (material named after the

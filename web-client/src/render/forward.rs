@@ -4,7 +4,10 @@
 
 use super::material::Materials;
 use super::sky::SkyPass;
-use super::{DEPTH_FORMAT, GpuMesh, VERTEX_LAYOUT, shadow::ShadowPass, uniform_entry, with_common};
+use super::{
+    DEPTH_FORMAT, GpuMesh, VERTEX_LAYOUT, sampler_entry, shadow::ShadowPass, texture_entry,
+    uniform_entry, with_common,
+};
 
 /// What a frame draws: the per-draw uniforms' group (each draw at its dynamic offset), the
 /// materials, and the opaque and transparent draws, each a mesh and its offset.
@@ -45,28 +48,9 @@ impl ForwardPass {
                     },
                     count: None,
                 },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 3,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 4,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
+                sampler_entry(2, wgpu::SamplerBindingType::Comparison),
+                texture_entry(3),
+                sampler_entry(4, wgpu::SamplerBindingType::Filtering),
             ],
         });
         let group = device.create_bind_group(&wgpu::BindGroupDescriptor {

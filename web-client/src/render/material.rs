@@ -5,7 +5,7 @@
 //! decoded, with their mipmaps made on the GPU.
 
 use super::mipmap::{MipmapPass, levels};
-use super::{bytes_of, uniform_entry};
+use super::{bytes_of, sampler_entry, texture_entry, uniform_entry};
 use crate::scenery::Material;
 use wgpu::util::DeviceExt;
 
@@ -36,16 +36,6 @@ pub struct Materials {
 
 impl Materials {
     pub fn new(device: &wgpu::Device, queue: &wgpu::Queue) -> Materials {
-        let texture_entry = |binding: u32| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::FRAGMENT,
-            ty: wgpu::BindingType::Texture {
-                sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                view_dimension: wgpu::TextureViewDimension::D2,
-                multisampled: false,
-            },
-            count: None,
-        };
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("material layout"),
             entries: &[
@@ -53,12 +43,7 @@ impl Materials {
                 texture_entry(1),
                 texture_entry(2),
                 texture_entry(3),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 4,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
+                sampler_entry(4, wgpu::SamplerBindingType::Filtering),
             ],
         });
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {

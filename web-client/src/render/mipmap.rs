@@ -1,7 +1,7 @@
 //! The mipmap pass (`shaders/mipmap.wgsl`): fills a texture's smaller levels from its
 //! first, each from the one above, so that tiled ground textures stay calm far off.
 
-use super::fullscreen_pipeline;
+use super::{fullscreen_pipeline, sampler_entry, texture_entry};
 
 /// Levels a full chain of a `width` x `height` texture has.
 pub fn levels(width: u32, height: u32) -> u32 {
@@ -21,22 +21,8 @@ impl MipmapPass {
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("mipmap layout"),
             entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
+                texture_entry(0),
+                sampler_entry(1, wgpu::SamplerBindingType::Filtering),
             ],
         });
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {

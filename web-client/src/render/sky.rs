@@ -3,7 +3,9 @@
 //! scene from the table every frame. Marching every pixel every frame cost SwiftShader a
 //! quarter of a second a frame at 960 x 540.
 
-use super::{fullscreen, fullscreen_pipeline, uniform_entry, with_common};
+use super::{
+    fullscreen, fullscreen_pipeline, sampler_entry, texture_entry, uniform_entry, with_common,
+};
 
 /// The table's size, texels (azimuth, elevation).
 pub const TABLE: (u32, u32) = (256, 128);
@@ -61,22 +63,8 @@ impl SkyPass {
             label: Some("sky layout"),
             entries: &[
                 uniform,
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
+                texture_entry(1),
+                sampler_entry(2, wgpu::SamplerBindingType::Filtering),
             ],
         });
         let frame_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
