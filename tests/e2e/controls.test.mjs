@@ -93,6 +93,28 @@ test('a wheel whose pedals are axes is learnt in the settings and then drives', 
   await context.close();
 });
 
+test('the display settings choose the graphics API, shadows and resolution for the next race', async () => {
+  const context = await browser.newContext({ viewport: { width: 480, height: 270 } });
+  const menu = await context.newPage();
+  await menu.goto(server.url);
+  // This server does not announce itself (--no-mdns) and hears nobody.
+  await menu.waitForFunction(() => document.querySelector('#servers').textContent === 'none found');
+  await menu.selectOption('#display-gpu', 'webgl2');
+  await menu.uncheck('#display-shadows');
+  await menu.selectOption('#display-scale', '0.5');
+  await menu.goto(`${server.url}/?play=local&ai=0&laps=1`);
+  const ready = await menu.evaluate(() => window.hempster.ready);
+  assert.equal(ready.backend, 'webgl2');
+  const s = await state(menu);
+  assert.equal(s.shadows, false);
+  const size = await menu.evaluate(() => { const c = document.querySelector('#view'); return [c.width, c.clientWidth, c.height, c.clientHeight]; });
+  assert.deepEqual([size[0], size[2]], [Math.floor(size[1] / 2), Math.floor(size[3] / 2)], `canvas ${size}`);
+  // A deep link's gpu= still wins over the setting.
+  await menu.goto(`${server.url}/?play=local&ai=0&laps=1&gpu=webgpu`);
+  assert.equal((await menu.evaluate(() => window.hempster.ready)).backend, 'webgpu');
+  await context.close();
+});
+
 test('a car driven into the wall knocks, and the knock is heard', async () => {
   // The ring's wall is a few metres right of the grid: flat out, then steer right.
   const page = await open('play=local&ai=0&laps=1');

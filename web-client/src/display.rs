@@ -143,13 +143,14 @@ impl Display {
     }
 
     /// What `window.hempster.state()` adds for the picture: `fps`, `gpu` (`webgpu` or
-    /// `webgl2`), `gpu_recoveries`, and `textures` (the track's images on the GPU).
+    /// `webgl2`), `gpu_recoveries`, `textures` (the track's images on the GPU) and `shadows`.
     pub fn describe(&self, v: &mut serde_json::Value) {
         let textures = self
             .scenery
             .as_ref()
             .map_or(0, |(_, p)| p.iter().flatten().count());
         v["textures"] = serde_json::json!(textures);
+        v["shadows"] = serde_json::json!(self.renderer.shadows);
         v["fps"] = serde_json::json!((self.fps * 10.0).round() / 10.0);
         v["gpu"] = serde_json::json!(self.renderer.api);
         v["gpu_recoveries"] = serde_json::json!(self.recoveries);

@@ -8,8 +8,21 @@ import { DEFAULT_PAD, PAD_LABELS, describe, learn, loadPad, savePad, snapshot, v
 
 const $ = (id) => document.getElementById(id);
 const params = new URLSearchParams(location.search);
+// Display settings (the menu's, kept in localStorage): the graphics API, shadows, and the
+// resolution as a fraction of the window's pixels.
+const DEFAULT_DISPLAY = { gpu: 'auto', shadows: true, scale: 1 };
+const display = (() => {
+  try {
+    const d = { ...DEFAULT_DISPLAY, ...JSON.parse(localStorage.getItem('hempster.display') || '{}') };
+    return {
+      gpu: ['auto', 'webgpu', 'webgl2'].includes(d.gpu) ? d.gpu : 'auto',
+      shadows: d.shadows !== false,
+      scale: [1, 0.75, 0.5].includes(d.scale) ? d.scale : 1,
+    };
+  } catch { return { ...DEFAULT_DISPLAY }; }
+})();
 // `gpu=webgl2` draws with WebGL2 even where WebGPU is there (`auto`: WebGPU if it gives an adapter).
-const gpu = params.get('gpu') || 'auto';
+const gpu = params.get('gpu') || display.gpu;
 // `time=HH:MM`, local solar time: where the sun stands (16:00 when left out).
 const timeOfDay = (() => {
   const m = /^(\d{1,2}):(\d{2})$/.exec(params.get('time') || '');
@@ -228,10 +241,16 @@ async function fetchWithProgress(url, label) {
   return bytes;
 }
 
+// The canvas's pixels: the window's (up to twice its CSS size on dense screens) times the
+// resolution setting. True when they changed.
 function sizeCanvas(canvas) {
-  const scale = Math.min(devicePixelRatio || 1, 2);
-  canvas.width = Math.max(1, Math.floor(canvas.clientWidth * scale));
-  canvas.height = Math.max(1, Math.floor(canvas.clientHeight * scale));
+  const scale = Math.min(devicePixelRatio || 1, 2) * display.scale;
+  const w = Math.max(1, Math.floor(canvas.clientWidth * scale));
+  const h = Math.max(1, Math.floor(canvas.clientHeight * scale));
+  if (w === canvas.width && h === canvas.height) return false;
+  canvas.width = w;
+  canvas.height = h;
+  return true;
 }
 
 async function startLocal({ track, car, ai, laps, autopilot }) {
@@ -250,6 +269,7 @@ async function startLocal({ track, car, ai, laps, autopilot }) {
   client = await Client.local(canvas, gpu, loaded, car, ai, laps);
   mark('client');
   client.set_time_of_day(timeOfDay);
+  client.set_shadows(display.shadows);
   if (autopilot) client.set_autopilot(true);
   show(null);
   $('hud').hidden = false;
@@ -262,9 +282,7 @@ async function startLocal({ track, car, ai, laps, autopilot }) {
       readInput(dt);
       client.set_input(input.steering, input.throttle, input.brake, input.handbrake, input.shift);
       input.shift = 0;
-      const w = Math.floor(canvas.clientWidth * Math.min(devicePixelRatio || 1, 2));
-      const h = Math.floor(canvas.clientHeight * Math.min(devicePixelRatio || 1, 2));
-      if (w !== canvas.width || h !== canvas.height) { canvas.width = w; canvas.height = h; client.resize(w, h); }
+      if (sizeCanvas(canvas)) client.resize(canvas.width, canvas.height);
       client.frame(now);
       const s = JSON.parse(client.state());
       hud(s);
@@ -296,6 +314,7 @@ async function startOnline({ name, car, kind, arg, laps }) {
   sizeCanvas(canvas);
   client = await OnlineClient.connect(canvas, gpu, name, car, kind, arg, laps);
   client.set_time_of_day(timeOfDay);
+  client.set_shadows(display.shadows);
   online = true;
   const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`);
   ws.binaryType = 'arraybuffer';
@@ -331,6 +350,7 @@ async function startOnline({ name, car, kind, arg, laps }) {
       readInput(dt);
       client.set_input(input.steering, input.throttle, input.brake, input.handbrake, input.shift);
       input.shift = 0;
+      if (sizeCanvas(canvas)) client.resize(canvas.width, canvas.height);
       client.frame(now);
       flush();
       const s = JSON.parse(client.state(now));
@@ -401,6 +421,29 @@ async function menu() {
     localStorage.removeItem('hempster.keys');
     showBindings();
   };
+  $('display-gpu').value = display.gpu;
+  $('display-shadows').checked = display.shadows;
+  $('display-scale').value = String(display.scale);
+  const saveDisplay = () => {
+    display.gpu = $('display-gpu').value;
+    display.shadows = $('display-shadows').checked;
+    display.scale = Number($('display-scale').value);
+    localStorage.setItem('hempster.display', JSON.stringify(display));
+  };
+  for (const id of ['display-gpu', 'display-shadows', 'display-scale']) $(id).onchange = saveDisplay;
+  // Other Hempster servers on this network (mDNS), each a link to its own page.
+  fetch('/api/servers').then((r) => r.json()).then((servers) => {
+    const items = servers.flatMap((srv) => {
+      const url = (srv.urls || []).find((u) => /^https?:\/\//.test(u));
+      if (!url) return [];
+      const a = Object.assign(document.createElement('a'), { href: url, textContent: srv.name });
+      const li = document.createElement('li');
+      li.append(a, ` (${url})`);
+      return [li];
+    });
+    $('servers').replaceChildren(...(items.length ? items
+      : [Object.assign(document.createElement('li'), { textContent: 'none found' })]));
+  }).catch(() => {});
   try {
     const [tracks, cars, rooms] = await Promise.all(
       ['/api/tracks', '/api/cars', '/api/rooms'].map((u) => fetch(u).then((r) => r.json())));
