@@ -1,8 +1,10 @@
 //! The Hempster browser client: sim-core in WASM (a local race, and online the prediction
-//! of the player's own car), a wgpu renderer on WebGPU or WebGL2 (shadow, sky, forward and transparent
-//! passes), and the page's handles on them (`client::Client` local, `online_client::
-//! OnlineClient` online); the menus, HUD, input and audio are HTML, CSS and a thin script in
-//! `www/`. The game logic, the online state machine, meshes and cameras are plain Rust and
+//! of the player's own car), a wgpu renderer on WebGPU or WebGL2 (shadow, sky, forward,
+//! transparent and mipmap passes, glTF materials) behind a display that remakes it when the
+//! device is lost, and the page's handles on them (`client::Client` local,
+//! `online_client::OnlineClient` online, `loading::load_track`); the menus, HUD, input and
+//! audio are HTML, CSS and a thin script in `www/`. The game logic, the online state
+//! machine, the scenery read from glTF, meshes, cameras and the sun are plain Rust and
 //! tested natively (the online one against a real server); the renderer and the page glue
 //! exist only in wasm32.
 //!
