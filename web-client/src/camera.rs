@@ -162,10 +162,51 @@ pub fn cascade(sun: Vec3, centre: Vec3, radius: f32, depth: f32, texels: u32) ->
     proj * view
 }
 
+/// Whether a sphere (centre in the space `clip` maps from, radius, m) can show through
+/// `clip`, a projection to clip space with depth 0..w (perspective or orthographic): false
+/// when it lies wholly outside one of the six planes. A plane at infinity (the reversed,
+/// infinite perspective's far one) never culls.
+pub fn sphere_visible(clip: &Mat4, centre: Vec3, radius: f32) -> bool {
+    let rows = clip.transpose();
+    let (x, y, z, w) = (rows.x_axis, rows.y_axis, rows.z_axis, rows.w_axis);
+    [w + x, w - x, w + y, w - y, z, w - z].iter().all(|p| {
+        let n = p.truncate();
+        n.dot(centre) + p.w >= -radius * n.length()
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use glam::{Quat, Vec4Swizzles};
+
+    #[test]
+    fn a_sphere_is_culled_only_when_wholly_outside_the_view() {
+        let mut cam = Camera::new();
+        cam.follow(DVec3::new(5_000.0, 0.0, 0.0), Quat::IDENTITY, 1.0);
+        for _ in 0..600 {
+            cam.follow(DVec3::new(5_000.0, 0.0, 0.0), Quat::IDENTITY, 1.0 / 60.0);
+        }
+        let vp = cam.view_proj(16.0 / 9.0);
+        let ahead = cam.forward;
+        let right = ahead.cross(Vec3::Z).normalize();
+        // Ahead, near or 5 km off: seen.
+        assert!(sphere_visible(&vp, ahead * 20.0, 1.0));
+        assert!(sphere_visible(&vp, ahead * 5_000.0, 10.0));
+        // Behind the camera, or far out to the side: not.
+        assert!(!sphere_visible(&vp, -ahead * 20.0, 1.0));
+        assert!(!sphere_visible(&vp, ahead * 20.0 + right * 200.0, 5.0));
+        // Behind, but big enough to reach round the camera: seen.
+        assert!(sphere_visible(&vp, -ahead * 20.0, 30.0));
+        // Half out of the side: seen.
+        let edge = ahead * 20.0 + right * 20.0 * (cam.fov_y / 2.0).tan() * 16.0 / 9.0;
+        assert!(sphere_visible(&vp, edge + right * 1.0, 2.0));
+        // A cascade: inside its square and depth range, or not.
+        let sun = Vec3::new(0.3, -0.4, 0.8).normalize();
+        let m = cascade(sun, Vec3::ZERO, 50.0, 500.0, 2048);
+        assert!(sphere_visible(&m, Vec3::new(40.0, 0.0, 0.0), 1.0));
+        assert!(!sphere_visible(&m, Vec3::new(400.0, 0.0, 0.0), 10.0));
+    }
 
     #[test]
     fn the_chase_camera_settles_behind_and_above_and_looks_at_the_car() {

@@ -143,7 +143,8 @@ impl Display {
     }
 
     /// What `window.hempster.state()` adds for the picture: `fps`, `gpu` (`webgpu` or
-    /// `webgl2`), `gpu_recoveries`, `textures` (the track's images on the GPU) and `shadows`.
+    /// `webgl2`), `gpu_recoveries`, `textures` (the track's images on the GPU), `shadows` and `draws` (what
+    /// the last frame drew after culling).
     pub fn describe(&self, v: &mut serde_json::Value) {
         let textures = self
             .scenery
@@ -151,6 +152,7 @@ impl Display {
             .map_or(0, |(_, p)| p.iter().flatten().count());
         v["textures"] = serde_json::json!(textures);
         v["shadows"] = serde_json::json!(self.renderer.shadows);
+        v["draws"] = serde_json::json!(self.renderer.drawn);
         v["fps"] = serde_json::json!((self.fps * 10.0).round() / 10.0);
         v["gpu"] = serde_json::json!(self.renderer.api);
         v["gpu_recoveries"] = serde_json::json!(self.recoveries);

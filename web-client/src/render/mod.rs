@@ -8,7 +8,7 @@ pub mod mipmap;
 pub mod shadow;
 pub mod sky;
 
-use crate::camera::{Camera, cascade};
+use crate::camera::{Camera, cascade, sphere_visible};
 use crate::mesh::{CarModel, Mesh, Vertex};
 use glam::{DVec3, Mat4, Quat, Vec3};
 use wgpu::util::DeviceExt;
@@ -51,12 +51,15 @@ fn slice_bytes<T: Copy>(v: &[T]) -> &[u8] {
     unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<u8>(), std::mem::size_of_val(v)) }
 }
 
-/// A vertex buffer, what it holds, and its material's bind group in [`material::Materials`].
+/// A vertex buffer, what it holds, its material's bind group in [`material::Materials`],
+/// and a sphere round its vertices (centre relative to `origin`, m) for culling.
 pub struct GpuMesh {
     pub origin: DVec3,
     pub material: usize,
     pub buffer: wgpu::Buffer,
     pub count: u32,
+    pub centre: Vec3,
+    pub radius: f32,
 }
 
 pub fn upload(
@@ -66,9 +69,21 @@ pub fn upload(
     material: usize,
     vertices: &[Vertex],
 ) -> GpuMesh {
+    let (mut lo, mut hi) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+    for v in vertices {
+        lo = lo.min(Vec3::from_array(v.position));
+        hi = hi.max(Vec3::from_array(v.position));
+    }
+    let (centre, radius) = if vertices.is_empty() {
+        (Vec3::ZERO, 0.0)
+    } else {
+        ((lo + hi) / 2.0, (hi - lo).length() / 2.0)
+    };
     GpuMesh {
         origin,
         material,
+        centre,
+        radius,
         buffer: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some(label),
             contents: slice_bytes(vertices),
@@ -140,6 +155,8 @@ pub struct Renderer {
     pub lost: std::sync::Arc<std::sync::atomic::AtomicBool>,
     /// `webgpu` or `webgl2`: what it draws with.
     pub api: &'static str,
+    /// Draws the last frame's camera view took (after culling).
+    pub drawn: usize,
 }
 
 /// Which browser graphics API to draw with.
@@ -309,6 +326,7 @@ impl Renderer {
             shadows: true,
             lost,
             api: if webgpu { "webgpu" } else { "webgl2" },
+            drawn: 0,
         })
     }
 
@@ -464,12 +482,31 @@ impl Renderer {
                 MeshRef::Wheel(k) => self.cars.get(k).map(|c| &c.wheel),
             }
         };
-        let list: Vec<(&GpuMesh, u32)> = draws
+        // Each draw with its bounding sphere, camera-relative; the camera's view and each
+        // cascade draw only those that reach into them.
+        let all: Vec<(&GpuMesh, u32, Vec3, bool)> = draws
             .iter()
             .enumerate()
-            .filter_map(|(k, (r, _, _))| meshes(*r).map(|m| (m, k as u32 * DRAW_STRIDE as u32)))
+            .filter_map(|(k, (r, m, _))| {
+                let mesh = meshes(*r)?;
+                Some((
+                    mesh,
+                    k as u32 * DRAW_STRIDE as u32,
+                    m.transform_point3(mesh.centre),
+                    k < opaque,
+                ))
+            })
             .collect();
-        let split = list.len().min(opaque);
+        let seen = |clip: &Mat4, opaque: bool| -> Vec<(&GpuMesh, u32)> {
+            all.iter()
+                .filter(|(mesh, _, centre, o)| {
+                    *o == opaque && sphere_visible(clip, *centre, mesh.radius)
+                })
+                .map(|(mesh, offset, _, _)| (*mesh, *offset))
+                .collect()
+        };
+        let (solid, glass) = (seen(&view_proj, true), seen(&view_proj, false));
+        self.drawn = solid.len() + glass.len();
 
         let view = frame
             .texture
@@ -479,10 +516,14 @@ impl Renderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("frame"),
             });
-        let casters = if self.shadows { &list[..split] } else { &[] };
         for (k, m) in cascades.iter().enumerate() {
+            let casters = if self.shadows {
+                seen(m, true)
+            } else {
+                Vec::new()
+            };
             self.shadow
-                .draw(&self.queue, &mut encoder, k, *m, &self.draw_group, casters);
+                .draw(&self.queue, &mut encoder, k, *m, &self.draw_group, &casters);
         }
         self.sky.update(&mut encoder, uniforms.sun);
         self.sky.draw(&mut encoder, &view);
@@ -493,8 +534,8 @@ impl Renderer {
             &forward::DrawList {
                 group: &self.draw_group,
                 materials: &self.materials,
-                opaque: &list[..split],
-                transparent: &list[split..],
+                opaque: &solid,
+                transparent: &glass,
             },
         );
         self.queue.submit([encoder.finish()]);
