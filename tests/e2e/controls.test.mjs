@@ -116,20 +116,29 @@ test('the display settings choose the graphics API, shadows and resolution for t
 });
 
 test('a car driven into the wall knocks, and the knock is heard', async () => {
-  // The ring's wall is a few metres right of the grid: flat out, then steer right.
-  const page = await open('play=local&ai=0&laps=1');
+  // The ring's wall is a few metres left of the grid: a second flat out, then a little
+  // left (a pad, for steering that does not depend on the frame rate as the keyboard's
+  // easing does); the native test `a_car_steered_into_the_wall_knocks` meets it in 3.5 s.
+  const page = await open('play=local&ai=0&laps=1', () => {
+    window.testPad = {
+      id: 'test pad', index: 0, connected: true, mapping: 'standard', timestamp: 0,
+      axes: [0, 0, 0, 0],
+      buttons: Array.from({ length: 17 }, () => ({ pressed: false, touched: false, value: 0 })),
+    };
+    window.testPad.buttons[7] = { pressed: true, touched: true, value: 1 };
+    navigator.getGamepads = () => [window.testPad];
+  });
+  // A click starts the page's sound, as a person's first key or click does.
+  await page.mouse.click(10, 10);
   await waitFor(page, 'the start', (s) => s.phase === 'racing');
-  await page.keyboard.down('ArrowUp');
   await page.waitForTimeout(1000);
-  await page.keyboard.down('ArrowRight');
+  await page.evaluate(() => { window.testPad.axes[0] = -0.15; });
   let heard;
   for (let k = 0; k < 150; k++) {
     heard = await page.evaluate(() => window.hempster.audio());
     if (heard.impacts > 0) break;
     await page.waitForTimeout(100);
   }
-  await page.keyboard.up('ArrowRight');
-  await page.keyboard.up('ArrowUp');
   assert.ok(heard.running, JSON.stringify(heard));
   assert.ok(heard.impacts >= 1, `no knock heard: ${JSON.stringify(heard)}`);
   assert.ok(heard.last_knock > 0.1 && heard.last_knock <= 1, JSON.stringify(heard));

@@ -34,6 +34,8 @@ pub struct Client {
     footprint: (glam::Vec3, glam::Vec3, f32),
 }
 
+crate::display::picture_controls!(Client);
+
 #[wasm_bindgen]
 impl Client {
     /// A local race on `track` (from [`crate::loading::load_track`]): the player in `car` behind
@@ -126,20 +128,6 @@ impl Client {
         .sanitized();
     }
 
-    /// The next camera (chase, cockpit, free); its name.
-    pub fn cycle_camera(&mut self) -> String {
-        self.camera.cycle().name().to_string()
-    }
-
-    /// Moves the free camera (m) and turns it (rad).
-    pub fn fly(&mut self, ahead: f64, right: f64, up: f64, yaw: f32, pitch: f32) {
-        self.camera.fly(ahead, right, up, yaw, pitch);
-    }
-
-    pub fn resize(&mut self, width: u32, height: u32) {
-        self.display.resize(width, height);
-    }
-
     /// One animation frame at page time `now_ms`: the ticks owed, then a picture.
     pub fn frame(&mut self, now_ms: f64) -> Result<(), JsError> {
         let dt = self
@@ -163,11 +151,6 @@ impl Client {
             .map_err(|e| JsError::new(&e))
     }
 
-    /// Takes the GPU device away, as a driver reset would (for tests of the recovery).
-    pub fn lose_device(&mut self) {
-        self.display.lose_device();
-    }
-
     /// Hands the player's car to an autopilot (`on`) or back.
     pub fn set_autopilot(&mut self, on: bool) {
         self.game.set_autopilot(on);
@@ -176,21 +159,6 @@ impl Client {
     /// Holds the simulation still (or lets it go on); the picture keeps being drawn.
     pub fn pause(&mut self, paused: bool) {
         self.paused = paused;
-    }
-
-    /// Puts the sun in direction (`x`, `y`, `z`) (towards it, world axes, z up).
-    pub fn set_sun(&mut self, x: f32, y: f32, z: f32) {
-        self.display.set_sun(x, y, z);
-    }
-
-    /// Sun shadows on or off (for tests that compare the two pictures).
-    /// Puts the sun where it stands at `hours` (local solar time, 12 is noon).
-    pub fn set_time_of_day(&mut self, hours: f64) {
-        self.display.set_time_of_day(hours);
-    }
-
-    pub fn set_shadows(&mut self, on: bool) {
-        self.display.set_shadows(on);
     }
 
     /// Where on the canvas (fractions of its width and height from the top left) three

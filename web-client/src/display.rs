@@ -171,3 +171,48 @@ fn show_track(renderer: &mut Renderer, scenery: &Scenery, pictures: &[Option<Pic
         .collect();
     renderer.set_track(&scenery.meshes, &scenery.materials, &pictures);
 }
+
+/// The page's controls of the picture that both clients have (`camera` and `display`
+/// fields): one `#[wasm_bindgen] impl` block of them for `$client`.
+macro_rules! picture_controls {
+    ($client:ident) => {
+        #[wasm_bindgen::prelude::wasm_bindgen]
+        impl $client {
+            /// The next camera (chase, cockpit, free); its name.
+            pub fn cycle_camera(&mut self) -> String {
+                self.camera.cycle().name().to_string()
+            }
+
+            /// Moves the free camera (m) and turns it (rad).
+            pub fn fly(&mut self, ahead: f64, right: f64, up: f64, yaw: f32, pitch: f32) {
+                self.camera.fly(ahead, right, up, yaw, pitch);
+            }
+
+            pub fn resize(&mut self, width: u32, height: u32) {
+                self.display.resize(width, height);
+            }
+
+            /// Takes the GPU device away, as a driver reset would (for tests of the
+            /// recovery).
+            pub fn lose_device(&mut self) {
+                self.display.lose_device();
+            }
+
+            /// Puts the sun in direction (`x`, `y`, `z`) (towards it, world axes, z up).
+            pub fn set_sun(&mut self, x: f32, y: f32, z: f32) {
+                self.display.set_sun(x, y, z);
+            }
+
+            /// Puts the sun where it stands at `hours` (local solar time, 12 is noon).
+            pub fn set_time_of_day(&mut self, hours: f64) {
+                self.display.set_time_of_day(hours);
+            }
+
+            /// Sun shadows on or off.
+            pub fn set_shadows(&mut self, on: bool) {
+                self.display.set_shadows(on);
+            }
+        }
+    };
+}
+pub(crate) use picture_controls;

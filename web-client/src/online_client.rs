@@ -33,6 +33,8 @@ pub const SMOOTH_LIMIT: f64 = 2.0;
 /// How fast an eased correction fades, 1/s (raising it shows more of the jump).
 pub const SMOOTH_RATE: f64 = 10.0;
 
+crate::display::picture_controls!(OnlineClient);
+
 #[wasm_bindgen]
 impl OnlineClient {
     /// `kind` is `create` (then `arg` is the track and `laps` its laps), `join` or
@@ -149,38 +151,6 @@ impl OnlineClient {
             shift,
         }
         .sanitized();
-    }
-
-    pub fn cycle_camera(&mut self) -> String {
-        self.camera.cycle().name().to_string()
-    }
-
-    /// Moves the free camera (m) and turns it (rad).
-    pub fn fly(&mut self, ahead: f64, right: f64, up: f64, yaw: f32, pitch: f32) {
-        self.camera.fly(ahead, right, up, yaw, pitch);
-    }
-
-    pub fn resize(&mut self, width: u32, height: u32) {
-        self.display.resize(width, height);
-    }
-
-    /// Takes the GPU device away, as a driver reset would (for tests of the recovery).
-    pub fn lose_device(&mut self) {
-        self.display.lose_device();
-    }
-
-    /// Puts the sun in direction (`x`, `y`, `z`) (towards it, world axes, z up).
-    pub fn set_sun(&mut self, x: f32, y: f32, z: f32) {
-        self.display.set_sun(x, y, z);
-    }
-
-    /// Puts the sun where it stands at `hours` (local solar time, 12 is noon).
-    pub fn set_time_of_day(&mut self, hours: f64) {
-        self.display.set_time_of_day(hours);
-    }
-
-    pub fn set_shadows(&mut self, on: bool) {
-        self.display.set_shadows(on);
     }
 
     /// One animation frame: predict, then draw.
