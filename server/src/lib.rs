@@ -123,6 +123,8 @@ async fn track_file(
             &state.gzip,
             &headers,
             &format!("tracks/{file}"),
+            // The catalog's tracks do not change while the server runs.
+            0,
             "model/gltf-binary",
             b,
         ),
@@ -141,6 +143,7 @@ async fn root(
             &state.gzip,
             &headers,
             "index.html",
+            state.web.version("index.html"),
             "text/html; charset=utf-8",
             &page,
         ),

@@ -73,6 +73,28 @@ impl WebFiles {
         out
     }
 
+    /// Which version of the file at `path` [`WebFiles::get`] gives: 0 for an embedded file
+    /// (it never changes), else its modification time and length on disk, so a rebuilt
+    /// file is told from the one before without reading it.
+    pub fn version(&self, path: &str) -> u64 {
+        if self.embedded.iter().any(|(p, _)| *p == path) {
+            return 0;
+        }
+        let Some(meta) = self
+            .dir
+            .as_ref()
+            .and_then(|d| std::fs::metadata(d.join(path)).ok())
+        else {
+            return 0;
+        };
+        let modified = meta
+            .modified()
+            .ok()
+            .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+            .map_or(0, |d| d.as_nanos() as u64);
+        modified ^ meta.len().rotate_left(40)
+    }
+
     /// The file at `path` (relative, `/`-separated), if there is one. Paths that climb out
     /// of the folder (`..`, absolute, backslashes) are never read.
     pub fn get(&self, path: &str) -> Option<std::borrow::Cow<'static, [u8]>> {
@@ -107,22 +129,22 @@ pub fn content_type(path: &str) -> &'static str {
     }
 }
 
-/// A cached file's gzipped copy, and a digest of the bytes it was made from.
+/// A cached file's gzipped copy, and the version of the file it was made from.
 type Gzipped = (u64, std::sync::Arc<Vec<u8>>);
 
-/// Gzipped copies of files, made once for each content and kept: [`GzipCache::warm`] makes
-/// them all when the server starts (the 6.6 MB WASM module takes most of a second at the
-/// best compression), a file first asked for or changed on disk (`cargo xtask web` while
-/// serving) is compressed on that request.
+/// Gzipped copies of files, made once for each version and kept: [`GzipCache::warm`]
+/// makes them all when the server starts (the 7 MB WASM module takes most of a second at
+/// the best compression), a file first asked for or changed on disk (`cargo xtask web`
+/// while serving: a new [`WebFiles::version`]) is compressed on that request.
 #[derive(Clone, Debug, Default)]
 pub struct GzipCache(std::sync::Arc<std::sync::Mutex<std::collections::HashMap<String, Gzipped>>>);
 
 impl GzipCache {
-    /// `bytes` gzipped, from the cache under `key` when made from the same bytes.
-    pub fn get(&self, key: &str, bytes: &[u8]) -> std::sync::Arc<Vec<u8>> {
-        let digest = digest(bytes);
-        if let Some((d, z)) = self.0.lock().expect("the gzip cache").get(key)
-            && *d == digest
+    /// `bytes` gzipped, from the cache under `key` when made from the same `version` of
+    /// them (0 for bytes that never change while the server runs).
+    pub fn get(&self, key: &str, version: u64, bytes: &[u8]) -> std::sync::Arc<Vec<u8>> {
+        if let Some((v, z)) = self.0.lock().expect("the gzip cache").get(key)
+            && *v == version
         {
             return z.clone();
         }
@@ -134,7 +156,7 @@ impl GzipCache {
         self.0
             .lock()
             .expect("the gzip cache")
-            .insert(key.to_string(), (digest, z.clone()));
+            .insert(key.to_string(), (version, z.clone()));
         z
     }
 
@@ -146,21 +168,14 @@ impl GzipCache {
         std::thread::spawn(move || {
             for path in web.paths() {
                 if let Some(bytes) = web.get(&path) {
-                    cache.get(&path, &bytes);
+                    cache.get(&path, web.version(&path), &bytes);
                 }
             }
             for (key, bytes) in tracks {
-                cache.get(&key, &bytes);
+                cache.get(&key, 0, &bytes);
             }
         });
     }
-}
-
-/// FNV-1a over the bytes, 64 bits: tells a changed file from the one compressed.
-fn digest(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    })
 }
 
 /// A file's response: gzipped when the client takes gzip and the type compresses well
@@ -169,6 +184,7 @@ pub fn file_response(
     cache: &GzipCache,
     headers: &HeaderMap,
     key: &str,
+    version: u64,
     content_type: &'static str,
     bytes: &[u8],
 ) -> Response {
@@ -178,7 +194,7 @@ pub fn file_response(
         .is_some_and(|v| v.split(',').any(|e| e.trim().starts_with("gzip")));
     let compresses = !content_type.starts_with("image/") && bytes.len() > 512;
     if takes_gzip && compresses {
-        let z = cache.get(key, bytes);
+        let z = cache.get(key, version, bytes);
         if !z.is_empty() {
             return (
                 [
@@ -205,7 +221,14 @@ pub fn file_response(
 pub async fn serve(State(state): State<crate::AppState>, uri: Uri, headers: HeaderMap) -> Response {
     let path = uri.path().trim_start_matches('/');
     match state.web.get(path) {
-        Some(bytes) => file_response(&state.gzip, &headers, path, content_type(path), &bytes),
+        Some(bytes) => file_response(
+            &state.gzip,
+            &headers,
+            path,
+            state.web.version(path),
+            content_type(path),
+            &bytes,
+        ),
         None => (StatusCode::NOT_FOUND, "no such file").into_response(),
     }
 }
@@ -244,27 +267,48 @@ mod tests {
         // Gzip round trip, made once.
         let cache = GzipCache::default();
         let text = "hempster ".repeat(200);
-        let z = cache.get("t", text.as_bytes());
+        let z = cache.get("t", 0, text.as_bytes());
         assert!(z.len() < text.len() / 10);
         let mut back = String::new();
         std::io::Read::read_to_string(&mut flate2::read::GzDecoder::new(&z[..]), &mut back)
             .unwrap();
         assert_eq!(back, text);
-        assert!(std::sync::Arc::ptr_eq(&z, &cache.get("t", text.as_bytes())));
+        assert!(std::sync::Arc::ptr_eq(
+            &z,
+            &cache.get("t", 0, text.as_bytes())
+        ));
         std::fs::remove_dir_all(dir).unwrap();
     }
 
     #[test]
     fn a_file_changed_on_disk_is_not_served_from_a_stale_gzip() {
+        let dir = std::env::temp_dir().join(format!("hempster-stale-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("pkg")).unwrap();
+        let web = WebFiles {
+            embedded: &[],
+            dir: Some(dir.clone()),
+        };
+        let path = "pkg/web_client.js";
         let cache = GzipCache::default();
         let old = "old build ".repeat(100);
         let new = "new build ".repeat(100);
-        cache.get("pkg/web_client.js", old.as_bytes());
-        let z = cache.get("pkg/web_client.js", new.as_bytes());
+        std::fs::write(dir.join(path), &old).unwrap();
+        cache.get(path, web.version(path), &web.get(path).unwrap());
+        // Rebuilt a second later, the same length.
+        std::fs::write(dir.join(path), &new).unwrap();
+        let later = std::time::SystemTime::now() + std::time::Duration::from_secs(1);
+        std::fs::File::options()
+            .write(true)
+            .open(dir.join(path))
+            .unwrap()
+            .set_modified(later)
+            .unwrap();
+        let z = cache.get(path, web.version(path), &web.get(path).unwrap());
         let mut back = String::new();
         std::io::Read::read_to_string(&mut flate2::read::GzDecoder::new(&z[..]), &mut back)
             .unwrap();
         assert_eq!(back, new);
+        std::fs::remove_dir_all(dir).unwrap();
     }
 
     #[test]
