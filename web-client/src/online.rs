@@ -220,6 +220,11 @@ impl Online {
         self.you
     }
 
+    /// Car `id`'s speed in the newest snapshot, m/s.
+    pub fn speed(&self, id: u32) -> Option<f32> {
+        self.latest.get(&id).map(|s| s.linvel().length())
+    }
+
     pub fn lead(&self) -> Tick {
         self.lead
     }

@@ -164,15 +164,7 @@ impl OnlineClient {
         let poses = self.online.poses(now_ms);
         let grid = self.online.grid();
         let mut draw = Vec::with_capacity(poses.len());
-        let state = self.online.state(now_ms);
-        let you = state.you;
-        let speed = |id: u32| {
-            state
-                .cars
-                .iter()
-                .find(|c| c.id == id)
-                .map_or(0.0, |c| c.speed_kmh / 3.6)
-        };
+        let you = self.online.you();
         let followed = you.or_else(|| grid.first().map(|(id, _)| *id));
         for (id, pose) in &poses {
             let blueprint = grid
@@ -187,7 +179,8 @@ impl OnlineClient {
             let (model, radius) = self.model(blueprint, paint)?;
             let spin = self.spins.entry(*id).or_insert(0.0);
             // Rolling: the wheels turn with the car's speed.
-            *spin = (*spin + speed(*id) / radius * dt as f32).rem_euclid(std::f32::consts::TAU);
+            let speed = self.online.speed(*id).unwrap_or(0.0);
+            *spin = (*spin + speed / radius * dt as f32).rem_euclid(std::f32::consts::TAU);
             let mut position = pose.position.to_world();
             if Some(*id) == you {
                 position += self.smoothing;
