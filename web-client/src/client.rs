@@ -34,7 +34,7 @@ pub struct Client {
     footprint: (glam::Vec3, glam::Vec3, f32),
 }
 
-crate::display::picture_controls!(Client);
+crate::display::page_controls!(Client);
 
 #[wasm_bindgen]
 impl Client {
@@ -101,31 +101,6 @@ impl Client {
         };
         client.follow(1.0);
         Ok(client)
-    }
-
-    /// The controls from now on (steering -1..1, positive left; pedals 0..1; `shift` -1, 0
-    /// or +1 applies once).
-    pub fn set_input(
-        &mut self,
-        steering: f32,
-        throttle: f32,
-        brake: f32,
-        handbrake: f32,
-        shift: i8,
-    ) {
-        let keep = if self.input.shift != 0 {
-            self.input.shift
-        } else {
-            shift
-        };
-        self.input = DriverInput {
-            steering,
-            throttle,
-            brake,
-            handbrake,
-            shift: keep,
-        }
-        .sanitized();
     }
 
     /// One animation frame at page time `now_ms`: the ticks owed, then a picture.

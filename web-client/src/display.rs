@@ -172,12 +172,37 @@ fn show_track(renderer: &mut Renderer, scenery: &Scenery, pictures: &[Option<Pic
     renderer.set_track(&scenery.meshes, &scenery.materials, &pictures);
 }
 
-/// The page's controls of the picture that both clients have (`camera` and `display`
+/// The page's controls that both clients have (their `input`, `camera` and `display`
 /// fields): one `#[wasm_bindgen] impl` block of them for `$client`.
-macro_rules! picture_controls {
+macro_rules! page_controls {
     ($client:ident) => {
         #[wasm_bindgen::prelude::wasm_bindgen]
         impl $client {
+            /// The controls from now on (steering -1..1, positive left; pedals 0..1;
+            /// `shift` -1, 0 or +1 applies once, kept until a tick takes it).
+            pub fn set_input(
+                &mut self,
+                steering: f32,
+                throttle: f32,
+                brake: f32,
+                handbrake: f32,
+                shift: i8,
+            ) {
+                let keep = if self.input.shift != 0 {
+                    self.input.shift
+                } else {
+                    shift
+                };
+                self.input = sim_core::input::DriverInput {
+                    steering,
+                    throttle,
+                    brake,
+                    handbrake,
+                    shift: keep,
+                }
+                .sanitized();
+            }
+
             /// The next camera (chase, cockpit, free); its name.
             pub fn cycle_camera(&mut self) -> String {
                 self.camera.cycle().name().to_string()
@@ -215,4 +240,4 @@ macro_rules! picture_controls {
         }
     };
 }
-pub(crate) use picture_controls;
+pub(crate) use page_controls;

@@ -446,10 +446,12 @@ impl Online {
 
     /// Predicts the player's car up to [`Online::lead`] ticks past the server's clock with
     /// `input`, and queues those inputs (with any the server has not applied yet).
-    pub fn step(&mut self, now_ms: f64, input: DriverInput) {
+    /// Returns whether `input` went with a tick: when none was due, its gear request is
+    /// still to send.
+    pub fn step(&mut self, now_ms: f64, input: DriverInput) -> bool {
         let target = self.server_tick(now_ms) as Tick + self.lead;
         let (Some(world), Some(me)) = (self.world.as_mut(), self.me) else {
-            return;
+            return false;
         };
         let frame = InputFrame::from_input(input);
         let mut steps = 0;
@@ -479,6 +481,7 @@ impl Online {
             let frames = batch.iter().map(|(_, f)| *f).collect();
             self.send(&ClientMessage::Inputs { first, frames });
         }
+        steps > 0
     }
 
     /// Every car's pose to draw at page time `now_ms`: the player's own predicted, the
@@ -660,6 +663,44 @@ mod tests {
             last_input: None,
             cars: cars.encode(IVec3::ZERO, None),
         }
+    }
+
+    #[test]
+    fn a_step_with_no_tick_due_says_its_input_is_still_to_send() {
+        // Regression: a frame that predicted no tick dropped its gear request (the page
+        // cleared it after every frame; at 144 Hz about one frame in six has no tick).
+        let track = ring();
+        let mut o = Online::new("Ada", "p917", Want::Join("ABCD".into()));
+        o.set_track(track.clone());
+        give(
+            &mut o,
+            ServerMessage::Lobby {
+                code: "ABCD".into(),
+                track: "ring".into(),
+                laps: 1,
+                players: Vec::new(),
+                you: Some(1),
+            },
+            0.0,
+        );
+        give(
+            &mut o,
+            ServerMessage::Countdown {
+                now: 0,
+                go: 360,
+                grid: vec![1, 2],
+            },
+            0.0,
+        );
+        let shift = DriverInput {
+            shift: 1,
+            ..Default::default()
+        };
+        // The first frame predicts up to the lead; a second at the same moment has none.
+        assert!(o.step(0.0, shift));
+        assert!(!o.step(0.0, shift));
+        // 10 ms on, a tick is due again.
+        assert!(o.step(10.0, shift));
     }
 
     #[test]

@@ -33,7 +33,7 @@ pub const SMOOTH_LIMIT: f64 = 2.0;
 /// How fast an eased correction fades, 1/s (raising it shows more of the jump).
 pub const SMOOTH_RATE: f64 = 10.0;
 
-crate::display::picture_controls!(OnlineClient);
+crate::display::page_controls!(OnlineClient);
 
 #[wasm_bindgen]
 impl OnlineClient {
@@ -135,32 +135,15 @@ impl OnlineClient {
         self.online.closed(&reason);
     }
 
-    pub fn set_input(
-        &mut self,
-        steering: f32,
-        throttle: f32,
-        brake: f32,
-        handbrake: f32,
-        shift: i8,
-    ) {
-        self.input = DriverInput {
-            steering,
-            throttle,
-            brake,
-            handbrake,
-            shift,
-        }
-        .sanitized();
-    }
-
     /// One animation frame: predict, then draw.
     pub fn frame(&mut self, now_ms: f64) -> Result<(), JsError> {
         let dt = self
             .last_ms
             .map_or(0.0, |t| ((now_ms - t) / 1000.0).clamp(0.0, 0.25));
         self.last_ms = Some(now_ms);
-        self.online.step(now_ms, self.input);
-        self.input.shift = 0;
+        if self.online.step(now_ms, self.input) {
+            self.input.shift = 0;
+        }
         let poses = self.online.poses(now_ms);
         let grid = self.online.grid();
         let mut draw = Vec::with_capacity(poses.len());
