@@ -1,7 +1,9 @@
-//! The Hempster server: an axum app that serves the HTTP API and a WebSocket hub where
-//! clients speak [`sim_core::protocol`]. One task per room owns the room (its lobby now, its
-//! world once racing lands); each socket task talks to its room through channels and never
-//! locks it.
+//! The Hempster server: an axum app that serves the web client, the HTTP API and a WebSocket
+//! hub where clients speak [`sim_core::protocol`]. One task per room owns the room: its
+//! lobby, and while it races its world ([`session::Session`]), stepped at 120 Hz with
+//! snapshots to every member at 60 Hz; each socket task talks to its room through channels
+//! and never locks it. Results go to SQLite ([`store`]); bots ([`bot`]) drive over real
+//! sockets; the server finds its LAN neighbours over mDNS ([`discovery`]).
 //!
 //! [`app`] builds the router from an [`AppState`], apart from `main`, so tests run the same
 //! server in-process on port 0.

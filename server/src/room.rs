@@ -66,6 +66,11 @@ impl Outbox {
     pub fn is_closed(&self) -> bool {
         self.tx.is_closed()
     }
+
+    /// Whether `other` is this very outbox (the same connection), not just the same client.
+    pub fn same(&self, other: &Outbox) -> bool {
+        self.tx.same_channel(&other.tx)
+    }
 }
 
 /// What a socket asks of its room.
@@ -104,8 +109,11 @@ pub enum RoomCommand {
         client: u32,
         seq: u32,
     },
+    /// The connection with `outbox` leaves (a newer connection of the same client, back
+    /// after a reload, stays).
     Leave {
         client: u32,
+        outbox: Outbox,
     },
 }
 
@@ -540,6 +548,19 @@ impl Room {
                 outbox,
                 reply,
             } => {
+                // The same client on a new connection before its old one closed (a quick
+                // reload): the new one takes over the member, car and all.
+                if let Some(m) = self.members.iter_mut().find(|m| m.client == client)
+                    && m.car.is_some() == car.is_some()
+                {
+                    m.outbox = outbox;
+                    m.name = name;
+                    m.acked = None;
+                    let id = m.car.as_ref().map(|(id, _)| *id);
+                    let _ = reply.send(Ok(id));
+                    self.catch_up(client);
+                    return true;
+                }
                 // A driver back within the grace period gets the parked car again.
                 let reclaimed = match (&car, self.race.as_mut()) {
                     (Some(_), Some(running)) => running.session.reclaim(client),
@@ -594,6 +615,9 @@ impl Room {
                 };
                 let joined = result.is_ok();
                 let _ = reply.send(result);
+                if joined {
+                    self.catch_up(client);
+                }
                 joined
             }
             RoomCommand::Ready { client, ready } => {
@@ -661,14 +685,52 @@ impl Room {
                 }
                 false
             }
-            RoomCommand::Leave { client } => {
-                if let Some(running) = self.race.as_mut() {
+            RoomCommand::Leave { client, outbox } => {
+                let before = self.members.len();
+                self.members
+                    .retain(|m| !(m.client == client && m.outbox.same(&outbox)));
+                let left = self.members.len() != before;
+                if left && let Some(running) = self.race.as_mut() {
                     running.session.park(client);
                 }
-                let before = self.members.len();
-                self.members.retain(|m| m.client != client);
-                self.members.len() != before
+                left
             }
+        }
+    }
+
+    /// A member joining a running race (a reload, a reconnection, a spectator) hears what
+    /// the others heard since the start: the countdown with the grid, every lap and every
+    /// finish so far, so its HUD and results start right.
+    fn catch_up(&mut self, client: u32) {
+        let Some(running) = self.race.as_ref() else {
+            return;
+        };
+        let mut messages = vec![ServerMessage::Countdown {
+            now: running.session.tick(),
+            go: running.session.go(),
+            grid: running.session.grid(),
+        }];
+        for (entry, laps) in running.session.lap_results() {
+            let mut best: Option<Tick> = None;
+            for (k, &time) in laps.iter().enumerate() {
+                messages.push(ServerMessage::Lap {
+                    id: entry.id,
+                    lap: k as u32 + 1,
+                    time,
+                    best: best.is_none_or(|b| time < b),
+                });
+                best = Some(best.map_or(time, |b| b.min(time)));
+            }
+            if let (true, Some(total)) = (entry.finished, entry.total) {
+                messages.push(ServerMessage::Finished {
+                    id: entry.id,
+                    place: entry.place,
+                    total,
+                });
+            }
+        }
+        for m in messages {
+            self.send_to(client, m);
         }
     }
 

@@ -116,7 +116,7 @@ impl Session {
             laps: laps.max(1),
             ..RaceRules::default()
         };
-        let race = Race::new(line.clone(), rules, world.tick(), &grid);
+        let race = Race::new(line.clone(), rules, world.tick(), &grid).within(track);
         let ids = cars.iter().map(|c| (c.id, c.car)).collect();
         Ok(Session {
             world,
@@ -132,11 +132,9 @@ impl Session {
         self.world.tick()
     }
 
+    /// The tick of the start, before and after it.
     pub fn go(&self) -> Tick {
-        match self.race.phase() {
-            Phase::Countdown { go } => go,
-            _ => 0,
-        }
+        self.race.go()
     }
 
     pub fn is_over(&self) -> bool {

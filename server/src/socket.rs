@@ -3,8 +3,10 @@
 //!
 //! Reactions to bad input, by kind: a frame that is too large, not binary, or not a message
 //! of the protocol closes the connection with the reason; a well-formed message that is out
-//! of place or out of range is answered with [`Refusal::Protocol`] and dropped; a client that
-//! does not read its messages is closed when its outbox fills. None of these reach a room.
+//! of place or out of range is answered with [`Refusal::Protocol`] and dropped (inputs and
+//! acks that crossed the end of a race on the wire are dropped without a word); a client
+//! that does not read its messages is closed when its outbox fills. None of these reach a
+//! room.
 
 use crate::AppState;
 use crate::metrics::Metrics;
@@ -128,6 +130,9 @@ pub async fn serve(socket: WebSocket, state: AppState) {
                         close_reason = Some(e.to_string());
                         break;
                     }
+                    // Inputs and acks sent as the race ended cross the results on the wire:
+                    // the client could not know, so they are dropped without a word.
+                    ProtocolError::OutOfPhase("Inputs" | "Ack", Phase::Player) => {}
                     ProtocolError::OutOfPhase(..) | ProtocolError::Invalid(..) => {
                         connection.reply(ServerMessage::Refused(Refusal::Protocol(e.to_string())));
                     }
@@ -354,6 +359,7 @@ impl Connection {
                 .commands
                 .send(RoomCommand::Leave {
                     client: self.client,
+                    outbox: self.outbox.clone(),
                 })
                 .await;
         }

@@ -798,3 +798,142 @@ async fn track_files_go_out_gzipped_to_clients_that_take_gzip() {
     assert_eq!(back, file);
     println!("ring.glb: {} bytes, {} gzipped", file.len(), body.len());
 }
+
+#[tokio::test]
+async fn inputs_and_acks_in_a_rooms_lobby_are_dropped_without_a_word() {
+    // Regression: "Ack is not allowed while Player" reached the player after a race: its
+    // last acks and inputs crossed the results on the wire, which no client can avoid.
+    let addr = start(Limits::default()).await;
+    let (mut ada, _) = welcomed(addr, "Ada").await;
+    send(&mut ada, &create("p917")).await;
+    lobby(&mut ada).await;
+    send(&mut ada, &ClientMessage::Ack { snapshot: 7 }).await;
+    send(
+        &mut ada,
+        &ClientMessage::Inputs {
+            first: 100,
+            frames: vec![InputFrame::default()],
+        },
+    )
+    .await;
+    send(&mut ada, &ClientMessage::Ping { nonce: 9 }).await;
+    // The next thing she hears is the pong: no refusal came before it.
+    assert!(matches!(
+        recv(&mut ada).await,
+        ServerMessage::Pong { nonce: 9, .. }
+    ));
+}
+
+#[tokio::test]
+async fn a_driver_back_mid_race_hears_the_grid_and_the_laps_so_far_and_keeps_the_car() {
+    // A reload is quicker than the old socket's close: the new connection takes the member
+    // over at once, and the old one going does not park the car.
+    let addr = start(Limits {
+        time_scale: 20.0,
+        ..Limits::default()
+    })
+    .await;
+    let mut ada = connect(addr).await;
+    send(&mut ada, &hello("Ada")).await;
+    let token = match recv(&mut ada).await {
+        ServerMessage::Welcome { session, .. } => session,
+        other => panic!("{other:?}"),
+    };
+    send(&mut ada, &create_laps("p917", 5)).await;
+    let (code, ..) = lobby(&mut ada).await;
+    send(&mut ada, &ClientMessage::SetBots { count: 1 }).await;
+    lobby(&mut ada).await;
+    send(&mut ada, &ClientMessage::Start).await;
+    let (go, grid) = match recv(&mut ada).await {
+        ServerMessage::Countdown { go, grid, .. } => (go, grid),
+        other => panic!("{other:?}"),
+    };
+    // The bot's first lap (the ring takes it about a minute; the room runs 20 times real
+    // time). Ada's page keeps acknowledging, as a page does.
+    let bot_lap = loop {
+        match recv(&mut ada).await {
+            ServerMessage::Lap {
+                id, lap: 1, time, ..
+            } => break (id, time),
+            ServerMessage::Snapshot { seq, .. } => {
+                send(&mut ada, &ClientMessage::Ack { snapshot: seq }).await;
+            }
+            _ => {}
+        }
+    };
+    // The reload: a new socket with the token while the old one is still open.
+    let mut again = connect(addr).await;
+    send(
+        &mut again,
+        &ClientMessage::Hello {
+            version: PROTOCOL_VERSION,
+            name: "Ada".into(),
+            session: Some(token),
+        },
+    )
+    .await;
+    assert!(matches!(
+        recv(&mut again).await,
+        ServerMessage::Welcome { .. }
+    ));
+    send(&mut again, &join(&code, "p917")).await;
+    match recv(&mut again).await {
+        ServerMessage::Countdown {
+            now,
+            go: g,
+            grid: gr,
+        } => {
+            assert_eq!((g, &gr), (go, &grid));
+            assert!(now > go + bot_lap.1, "the race is a lap in: {now}");
+        }
+        other => panic!("expected the countdown first, got {other:?}"),
+    }
+    assert_eq!(
+        recv(&mut again).await,
+        ServerMessage::Lap {
+            id: bot_lap.0,
+            lap: 1,
+            time: bot_lap.1,
+            best: true
+        }
+    );
+    // Then the lobby, with her car as before (car 0, the host's).
+    loop {
+        if let ServerMessage::Lobby { you, players, .. } = recv(&mut again).await {
+            assert_eq!(you, Some(0));
+            assert!(players.iter().any(|p| p.id == 0 && p.name == "Ada"));
+            break;
+        }
+    }
+    // The old socket goes: the car stays hers, never removed, her inputs applied.
+    drop(ada);
+    let mut applied = None;
+    for _ in 0..600 {
+        match recv(&mut again).await {
+            ServerMessage::Snapshot {
+                seq,
+                tick,
+                last_input,
+                ..
+            } => {
+                send(&mut again, &ClientMessage::Ack { snapshot: seq }).await;
+                if last_input.is_some() {
+                    applied = last_input;
+                    break;
+                }
+                send(
+                    &mut again,
+                    &ClientMessage::Inputs {
+                        first: tick + 80,
+                        frames: vec![InputFrame::default(); 8],
+                    },
+                )
+                .await;
+            }
+            ServerMessage::CarRemoved { id } => panic!("car {id} removed"),
+            ServerMessage::Lobby { you, .. } => assert_eq!(you, Some(0)),
+            _ => {}
+        }
+    }
+    assert!(applied.is_some(), "her inputs were never applied");
+}

@@ -13,6 +13,12 @@
 //! beyond, the server's pose, velocities, engine speed and gear go into the predicted state
 //! of that tick (wheel spin, suspension and tyres stay as predicted) and the inputs since are
 //! replayed.
+//!
+//! The other cars near the local one can share its world ([`Other`]): at every snapshot they
+//! are put where the server had them on its tick, and the replay drives them on with the
+//! inputs the client guesses for them (the snapshot's steering, no pedals: a car held on
+//! its course). The local car then meets them as it will on the server, so a push arrives
+//! predicted, not as a correction.
 
 use crate::ids::EntityId;
 use crate::input::DriverInput;
@@ -40,6 +46,15 @@ pub struct Prediction {
     inputs: VecDeque<(Tick, DriverInput)>,
     /// The car's state after each predicted tick (keyed by the world's tick after it).
     states: VecDeque<(Tick, CarState)>,
+}
+
+/// Another car in the local car's world: its entity there, its state on the server's tick
+/// (from the snapshot), and the input it is driven on with through the replay.
+#[derive(Clone, Debug)]
+pub struct Other {
+    pub id: EntityId,
+    pub state: CarState,
+    pub input: DriverInput,
 }
 
 /// What [`Prediction::reconcile_snapshot`] did.
@@ -94,11 +109,32 @@ impl Prediction {
         server_tick: Tick,
         snapshot: &CarSnapshot,
     ) -> Correction {
+        self.reconcile_among(world, id, reference, server_tick, snapshot, &[])
+    }
+
+    /// As [`Prediction::reconcile_snapshot`], with `others` sharing the world: they are put
+    /// in their server states of `server_tick` and the local car's ticks since are replayed
+    /// with them every time (a prediction within [`TOLERANCE`] replays from itself), so the
+    /// contacts to come are predicted from where the server has them.
+    pub fn reconcile_among(
+        &mut self,
+        world: &mut World,
+        id: EntityId,
+        reference: IVec3,
+        server_tick: Tick,
+        snapshot: &CarSnapshot,
+        others: &[Other],
+    ) -> Correction {
         while self.states.front().is_some_and(|(t, _)| *t < server_tick) {
             self.states.pop_front();
         }
         let predicted = match self.predicted(server_tick) {
             Some(p) if CarSnapshot::of(reference, p).distance(snapshot) <= TOLERANCE => {
+                if !others.is_empty() {
+                    let state = p.clone();
+                    self.replay(world, id, server_tick, &state, others);
+                    return Correction::None;
+                }
                 while self.inputs.front().is_some_and(|&(t, _)| t < server_tick) {
                     self.inputs.pop_front();
                 }
@@ -117,7 +153,7 @@ impl Prediction {
         if let Some(vehicle) = world.vehicle(id) {
             carry_wheel_spin(vehicle, &predicted, &mut state);
         }
-        Correction::Moved(self.reconcile(world, id, server_tick, &state))
+        Correction::Moved(self.replay(world, id, server_tick, &state, others))
     }
 
     /// Inputs still held for replay.
@@ -136,6 +172,19 @@ impl Prediction {
         server_tick: Tick,
         state: &CarState,
     ) -> f64 {
+        self.replay(world, id, server_tick, state, &[])
+    }
+
+    /// [`Prediction::reconcile`] with `others` put in their states and driven by their
+    /// inputs through the replay.
+    fn replay(
+        &mut self,
+        world: &mut World,
+        id: EntityId,
+        server_tick: Tick,
+        state: &CarState,
+        others: &[Other],
+    ) -> f64 {
         let now = world.tick();
         let Some(predicted) = world.world_position(id) else {
             return 0.0;
@@ -145,6 +194,10 @@ impl Prediction {
             self.inputs.pop_front();
         }
         world.set_car_state(id, state);
+        for other in others {
+            world.set_car_state(other.id, &other.state);
+            world.set_input(other.id, other.input);
+        }
         world.set_tick(server_tick);
         // The server's state and the replayed ones replace what was predicted.
         self.record_state(world, id);

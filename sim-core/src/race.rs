@@ -28,7 +28,14 @@
 //!   it is put back on the line `reset_back` behind its projection (but not behind the start
 //!   of the sector it is in, so it does not have to earn that sector again), facing along
 //!   the line. Resets only ever move a car back, so a reset cannot earn progress, let alone
-//!   a lap. Finished cars are no longer watched.
+//!   a lap.
+//! - **Off the world.** From Go on, in every phase and for every car, finished ones and
+//!   those still out once the race is over included, a car that has fallen below the line,
+//!   has been off every surface for `airborne_time` (free fall) or is `bounds_margin`
+//!   outside the track's bounding box is reset the same way: otherwise a car that left the
+//!   mesh after the flag fell for ever. A finished car's lap counter is stopped, so its
+//!   reset cannot change its results. Only these three watch finished cars: a car on its
+//!   cool-down lap may stand, lie on its roof or wander as it likes.
 
 use std::cmp::Ordering;
 
@@ -36,7 +43,7 @@ use glam::{DVec2, DVec3};
 
 use crate::ids::EntityId;
 use crate::input::DriverInput;
-use crate::progress::{DriveLine, LapCounter};
+use crate::progress::{DriveLine, LapCounter, Projection};
 use crate::tick::{TICK_HZ, Tick};
 
 /// Ticks per second, as a tick count.
@@ -77,6 +84,19 @@ pub struct RaceRules {
     pub off_line_distance: f64,
     /// Lost this long gets a car reset, ticks. Raising it gives longer to find the way back.
     pub off_line_time: Tick,
+    /// Off every surface this long gets a car reset, ticks: no wheel touching anything and
+    /// nothing solid straight below it ([`CarObservation::grounded`] false), which is a car
+    /// falling off the world. A car in the air over ground (a crest, a jump, thrown over a
+    /// wall onto the apron) is grounded and never counted. The default, 0.5 s, is a free fall
+    /// of 1.2 m and 4.9 m/s (g·t), and rides over a tick or two over a seam of the mesh.
+    /// Raising it lets a car fall longer and faster before it is put back.
+    pub airborne_time: Tick,
+    /// This far outside the track's bounding box (every mesh and the line, see
+    /// [`Race::with_bounds`]) on any axis, a car is reset at once, m. Nothing is there to
+    /// hold it up: the rule is the backstop for a car flung off too fast for free fall to
+    /// catch it first. The default, 50 m, is 0.6 s at 300 km/h. Raising it lets a car get
+    /// farther away before it is put back.
+    pub bounds_margin: f64,
     /// Moving against the line faster than this counts as going the wrong way, m/s. Raising
     /// it ignores slow reversing (out of a wall, say).
     pub wrong_way_speed: f64,
@@ -104,6 +124,8 @@ impl Default for RaceRules {
             fall_depth: 20.0,
             off_line_distance: 40.0,
             off_line_time: 3 * HZ,
+            airborne_time: HZ / 2,
+            bounds_margin: 50.0,
             wrong_way_speed: 3.0,
             wrong_way_time: 3 * HZ / 2,
             reset_back: 5.0,
@@ -127,6 +149,10 @@ pub struct CarObservation {
     /// for its absent driver is parked, and resetting it onto the racing line would put it
     /// in everyone's way.
     pub trying: bool,
+    /// Some wheel touches the ground, or the fixed world lies straight below the body
+    /// within reach ([`crate::world::World::grounded`]): false only while the car is off
+    /// every surface, falling off the world.
+    pub grounded: bool,
 }
 
 /// [`Race::gate`] for a race whose Go is at tick `go`: what a predicting client applies too.
@@ -233,7 +259,11 @@ struct Car {
     upside_down_since: Option<Tick>,
     off_line_since: Option<Tick>,
     backwards_since: Option<Tick>,
+    airborne_since: Option<Tick>,
     wrong_way: bool,
+    /// Its projection onto the line after the flag, kept here because the lap counter
+    /// stops (a finished car's laps and distance must not change).
+    after_flag: Option<Projection>,
 }
 
 impl Car {
@@ -255,6 +285,9 @@ pub struct Race {
     won_at: Option<Tick>,
     flagged: u32,
     over: bool,
+    /// The track's bounding box (min, max), world m: cars `bounds_margin` outside it are
+    /// reset. None (a race made without [`Race::with_bounds`]) skips that rule.
+    bounds: Option<(DVec3, DVec3)>,
 }
 
 impl Race {
@@ -273,7 +306,9 @@ impl Race {
                 upside_down_since: None,
                 off_line_since: None,
                 backwards_since: None,
+                airborne_since: None,
                 wrong_way: false,
+                after_flag: None,
             })
             .collect();
         Race {
@@ -286,11 +321,40 @@ impl Race {
             won_at: None,
             flagged: 0,
             over: false,
+            bounds: None,
+        }
+    }
+
+    /// The same race on a track whose surfaces span the box from `min` to `max` (world m,
+    /// as [`crate::track::Track::bounds`]): a car `bounds_margin` outside it (grown to
+    /// take in the line) is reset. Without it that rule is skipped, since the line alone
+    /// says nothing of how far its meshes reach (the proving ground's reach 300 m past its
+    /// skidpad circle).
+    pub fn with_bounds(mut self, min: DVec3, max: DVec3) -> Race {
+        let (lo, hi) = self
+            .line
+            .knots()
+            .iter()
+            .fold((min, max), |(lo, hi), &k| (lo.min(k), hi.max(k)));
+        self.bounds = Some((lo, hi));
+        self
+    }
+
+    /// The same race bounded by `track`'s surfaces ([`Race::with_bounds`]), when it has any.
+    pub fn within(self, track: &crate::track::Track) -> Race {
+        match track.bounds() {
+            Some((min, max)) => self.with_bounds(min, max),
+            None => self,
         }
     }
 
     pub fn rules(&self) -> &RaceRules {
         &self.rules
+    }
+
+    /// The tick of the start (past or to come).
+    pub fn go(&self) -> Tick {
+        self.go
     }
 
     pub fn phase(&self) -> Phase {
@@ -318,7 +382,19 @@ impl Race {
             self.announced = true;
             events.push(RaceEvent::Countdown { go: self.go });
         }
-        if self.over || tick < self.go {
+        if tick < self.go {
+            return events;
+        }
+        if self.over {
+            // Nothing is counted any more, but the cars still drive about (a server's room,
+            // a bot after the flag): keep them on the world.
+            let mut occupied: Vec<(EntityId, DVec3)> =
+                cars.iter().map(|c| (c.id, c.position)).collect();
+            for i in 0..self.cars.len() {
+                if let Some(obs) = cars.iter().find(|c| c.id == self.cars[i].id) {
+                    self.keep_on_the_world(i, tick, obs, &mut occupied, &mut events);
+                }
+            }
             return events;
         }
         if !self.started {
@@ -375,9 +451,10 @@ impl Race {
                 continue;
             };
             if self.cars[i].finish.is_some() {
-                continue;
+                self.keep_on_the_world(i, tick, obs, &mut occupied, &mut events);
+            } else {
+                self.watch(i, tick, obs, &mut occupied, &mut events);
             }
-            self.watch(i, tick, obs, &mut occupied, &mut events);
         }
 
         let everyone = self.cars.iter().all(|c| c.finish.is_some());
@@ -485,7 +562,8 @@ impl Race {
     ) {
         let rules = self.rules;
         let projection = self.cars[i].counter.projection();
-        let (on_line, direction) = self.line.point_at(projection.s);
+        let direction = self.line.point_at(projection.s).1;
+        let off_the_world = self.off_the_world(i, tick, obs, projection);
         let car = &mut self.cars[i];
 
         let stuck = held(
@@ -506,7 +584,6 @@ impl Race {
             tick,
         )
         .is_some_and(|t| t >= rules.off_line_time);
-        let fallen = obs.position.z < on_line.z - rules.fall_depth;
 
         // Speed along the line, on the ground plane (a car falling is not going backwards).
         let along = DVec2::new(direction.x, direction.y)
@@ -518,25 +595,8 @@ impl Race {
             tick,
         );
 
-        if stuck || upside_down || lost || fallen {
-            car.slow_since = None;
-            car.upside_down_since = None;
-            car.off_line_since = None;
-            car.backwards_since = None;
-            let id = car.id;
-            if car.wrong_way {
-                car.wrong_way = false;
-                events.push(RaceEvent::WrongWay { car: id, on: false });
-            }
-            let (position, heading) = self.reset_point(i, projection.s, occupied);
-            if let Some(slot) = occupied.iter_mut().find(|(other, _)| *other == id) {
-                slot.1 = position;
-            }
-            events.push(RaceEvent::Reset {
-                car: id,
-                position,
-                heading,
-            });
+        if stuck || upside_down || lost || off_the_world {
+            self.reset(i, projection.s, occupied, events);
         } else if !car.wrong_way && backwards.is_some_and(|t| t >= rules.wrong_way_time) {
             car.wrong_way = true;
             events.push(RaceEvent::WrongWay {
@@ -550,6 +610,79 @@ impl Race {
                 on: false,
             });
         }
+    }
+
+    /// The off-the-world resets for car `i` once its laps no longer count (it has taken the
+    /// flag, or the race is over): it is followed along the line from where its counter
+    /// stopped.
+    fn keep_on_the_world(
+        &mut self,
+        i: usize,
+        tick: Tick,
+        obs: &CarObservation,
+        occupied: &mut [(EntityId, DVec3)],
+        events: &mut Vec<RaceEvent>,
+    ) {
+        let car = &self.cars[i];
+        let last = car.after_flag.unwrap_or_else(|| car.counter.projection());
+        let projection = self.line.project_near(obs.position, last);
+        self.cars[i].after_flag = Some(projection);
+        if self.off_the_world(i, tick, obs, projection) {
+            self.reset(i, projection.s, occupied, events);
+        }
+    }
+
+    /// Whether car `i`, projecting onto the line at `projection`, has left the world: fallen
+    /// `fall_depth` below the line, off every surface for `airborne_time`, or
+    /// `bounds_margin` outside the track's box. Counts the airborne time.
+    fn off_the_world(
+        &mut self,
+        i: usize,
+        tick: Tick,
+        obs: &CarObservation,
+        projection: Projection,
+    ) -> bool {
+        let rules = self.rules;
+        let on_line = self.line.point_at(projection.s).0;
+        let fallen = obs.position.z < on_line.z - rules.fall_depth;
+        let airborne = held(&mut self.cars[i].airborne_since, !obs.grounded, tick)
+            .is_some_and(|t| t >= rules.airborne_time);
+        let outside = self.bounds.is_some_and(|(lo, hi)| {
+            let margin = DVec3::splat(rules.bounds_margin);
+            obs.position.cmplt(lo - margin).any() || obs.position.cmpgt(hi + margin).any()
+        });
+        fallen || airborne || outside
+    }
+
+    /// Puts car `i`, projecting at arc length `s`, back on the line: every clock restarts,
+    /// its wrong-way warning goes off, and its spot is marked taken in `occupied`.
+    fn reset(
+        &mut self,
+        i: usize,
+        s: f64,
+        occupied: &mut [(EntityId, DVec3)],
+        events: &mut Vec<RaceEvent>,
+    ) {
+        let car = &mut self.cars[i];
+        car.slow_since = None;
+        car.upside_down_since = None;
+        car.off_line_since = None;
+        car.backwards_since = None;
+        car.airborne_since = None;
+        let id = car.id;
+        if car.wrong_way {
+            car.wrong_way = false;
+            events.push(RaceEvent::WrongWay { car: id, on: false });
+        }
+        let (position, heading) = self.reset_point(i, s, occupied);
+        if let Some(slot) = occupied.iter_mut().find(|(other, _)| *other == id) {
+            slot.1 = position;
+        }
+        events.push(RaceEvent::Reset {
+            car: id,
+            position,
+            heading,
+        });
     }
 
     /// Where car `i`, projecting at arc length `s`, goes back on the line, and its heading.
@@ -617,6 +750,8 @@ mod tests {
         up: DVec3,
         /// Its driver gives throttle.
         trying: bool,
+        /// A wheel or the ground below touches something.
+        grounded: bool,
     }
 
     fn car(id: u32, s: f64, speed: f64) -> Scripted {
@@ -628,6 +763,7 @@ mod tests {
             offset: DVec3::ZERO,
             up: DVec3::Z,
             trying: true,
+            grounded: true,
         }
     }
 
@@ -640,6 +776,7 @@ mod tests {
                 velocity: d * self.speed,
                 up: self.up,
                 trying: self.trying,
+                grounded: self.grounded,
             }
         }
 
@@ -689,6 +826,7 @@ mod tests {
                         let c = self.cars.iter_mut().find(|c| c.id == car).unwrap();
                         c.s = self.line.project(position).s;
                         (c.speed, c.stop_at, c.offset, c.up) = (0.0, None, DVec3::ZERO, DVec3::Z);
+                        c.grounded = true;
                     }
                     self.events.push((self.tick, event));
                 }
@@ -1118,5 +1256,137 @@ mod tests {
                 (fell + 1 + 7296, 2, 7316, false)
             ]
         );
+    }
+
+    /// One lap: car 1 at 20 m/s finishes after ⌈7260.6⌉ ticks and wins; car 2 at 10 m/s is
+    /// still out, so the race goes on.
+    fn one_lap_won_by_car_1() -> Run {
+        let rules = RaceRules {
+            laps: 1,
+            ..RaceRules::default()
+        };
+        let mut run = Run::new(rules, vec![car(1, -10.1, 20.0), car(2, -18.1, 10.0)]);
+        run.until(GO + 7261, |_, _| {});
+        assert_eq!(run.finishes(), [(GO + 7261, EntityId(1), 1, 1, 7261)]);
+        run
+    }
+
+    #[test]
+    fn a_finished_car_off_every_surface_is_put_back_after_airborne_time_and_keeps_its_results() {
+        let mut run = one_lap_won_by_car_1();
+        let first = |run: &Run| {
+            (
+                run.race.results()[0].clone(),
+                run.race.standings()[0].clone(),
+            )
+        };
+        let before = first(&run);
+        // Off the edge of the mesh 39 ticks after the flag, still rolling along: its first
+        // tick in the air is 0, so the 60th after it (0.5 s, 4.9 m/s of free fall) resets.
+        let left = GO + 7300;
+        run.until(left + 100, |t, cars| {
+            if t == left {
+                cars[0].grounded = false;
+            }
+        });
+        let resets = run.resets();
+        assert_eq!(resets.len(), 1, "{resets:?}");
+        assert_eq!((resets[0].0, resets[0].1), (left + 60, EntityId(1)));
+        // 7360 ticks at 1/6 m is 16.57 m into lap 2: put 5 m back.
+        assert!(
+            resets[0].2.abs_diff_eq(
+                DVec3::new(-10.1 + 7360.0 / 6.0 - 1200.0 - 5.0, 0.0, 0.0),
+                1e-9
+            ),
+            "{resets:?}"
+        );
+        // Its laps, times, place and credited distance are as they were at the flag.
+        assert_eq!(first(&run), before);
+    }
+
+    #[test]
+    fn a_car_in_the_air_for_less_than_airborne_time_is_left_alone() {
+        let mut run = Run::new(RaceRules::default(), vec![car(1, -10.1, 20.0)]);
+        // 60 ticks off every surface (clocks 0 to 59) and down again: no reset. Then off for
+        // good from GO + 900: reset when the clock reaches 60.
+        run.until(GO + 1000, |t, cars| {
+            if t == GO + 640 || t == GO + 900 {
+                cars[0].grounded = false;
+            }
+            if t == GO + 700 {
+                cars[0].grounded = true;
+            }
+        });
+        let resets = run.resets();
+        assert_eq!(resets.len(), 1, "{resets:?}");
+        assert_eq!(resets[0].0, GO + 960);
+    }
+
+    #[test]
+    fn a_finished_car_that_falls_below_the_line_is_reset_at_once() {
+        let mut run = one_lap_won_by_car_1();
+        run.until(GO + 7400, |t, cars| {
+            if t == GO + 7300 {
+                cars[0].offset = DVec3::new(0.0, 0.0, -25.0);
+            }
+        });
+        let resets = run.resets();
+        assert_eq!(resets.len(), 1, "{resets:?}");
+        assert_eq!((resets[0].0, resets[0].1), (GO + 7300, EntityId(1)));
+    }
+
+    #[test]
+    fn a_finished_car_may_stand_lie_on_its_roof_or_wander_without_a_reset() {
+        // Its cool-down lap is its own: only leaving the world gets it put back.
+        let mut run = one_lap_won_by_car_1();
+        run.until(GO + 7300 + 1200, |t, cars| {
+            if t == GO + 7300 {
+                (cars[0].speed, cars[0].up) = (0.0, -DVec3::Z);
+                cars[0].offset = DVec3::new(0.0, -60.0, 0.0);
+            }
+        });
+        assert_eq!(run.resets(), []);
+    }
+
+    #[test]
+    fn once_the_race_is_over_a_car_that_falls_off_the_world_is_still_put_back() {
+        let rules = RaceRules {
+            laps: 1,
+            ..RaceRules::default()
+        };
+        let mut run = Run::new(rules, vec![car(1, -10.1, 20.0)]);
+        run.until(GO + 7300, |_, _| {});
+        assert_eq!(run.race.phase(), Phase::Over);
+        run.until(GO + 7400, |t, cars| {
+            if t == GO + 7320 {
+                cars[0].grounded = false;
+            }
+        });
+        let resets = run.resets();
+        assert_eq!(resets.len(), 1, "{resets:?}");
+        assert_eq!(resets[0].0, GO + 7320 + 60);
+        assert_eq!(run.race.results()[0].lap_times, [7261]);
+    }
+
+    #[test]
+    fn a_car_far_outside_the_tracks_bounds_is_reset_at_once() {
+        let mut run = Run::new(RaceRules::default(), vec![car(1, -10.1, 20.0)]);
+        // The meshes reach 30 m beyond the line's box on every side: a car counts as far
+        // outside from 30 + 50 m south of the first straight.
+        run.race = run.race.clone().with_bounds(
+            DVec3::new(-230.0, -30.0, -30.0),
+            DVec3::new(230.0, 230.0, 30.0),
+        );
+        run.until(GO + 700, |t, cars| {
+            if t == GO + 640 {
+                cars[0].offset = DVec3::new(0.0, -79.0, 0.0);
+            }
+            if t == GO + 650 {
+                cars[0].offset = DVec3::new(0.0, -81.0, 0.0);
+            }
+        });
+        let resets = run.resets();
+        assert_eq!(resets.len(), 1, "{resets:?}");
+        assert_eq!(resets[0].0, GO + 650);
     }
 }

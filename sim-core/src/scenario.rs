@@ -720,6 +720,8 @@ struct Entrant {
     resets: u32,
     /// A person's controls, when a person drives it rather than its autopilot.
     manual: Option<DriverInput>,
+    /// The race rules' wrong-way warning is on for it.
+    wrong_way: bool,
 }
 
 impl HeadlessRace {
@@ -749,6 +751,7 @@ impl HeadlessRace {
                 last: line.project(slot.position),
                 resets: 0,
                 manual: None,
+                wrong_way: false,
             });
         }
         let rules = RaceRules {
@@ -762,7 +765,7 @@ impl HeadlessRace {
             .iter()
             .map(|e| (e.id, world.world_position(e.id).expect("spawned")))
             .collect();
-        let race = Race::new(line.clone(), rules, world.tick(), &grid);
+        let race = Race::new(line.clone(), rules, world.tick(), &grid).within(track);
         Ok(HeadlessRace {
             world,
             line,
@@ -796,6 +799,11 @@ impl HeadlessRace {
 
     pub fn race(&self) -> &Race {
         &self.race
+    }
+
+    /// Whether car `k` (grid order) is being warned that it drives the wrong way.
+    pub fn wrong_way(&self, k: usize) -> bool {
+        self.entrants.get(k).is_some_and(|e| e.wrong_way)
     }
 
     /// True once every car is classified or the tick limit is reached.
@@ -833,18 +841,25 @@ impl HeadlessRace {
             .map(|e| observe(&self.world, e.id, e.manual.is_none()).expect("spawned"))
             .collect();
         for event in self.race.update(self.world.tick(), &observations) {
-            if let RaceEvent::Reset {
-                car,
-                position,
-                heading,
-            } = event
-            {
-                self.world
-                    .reset_car(car, Spawn::on_slot(&StartSlot { position, heading }, 0.0));
-                if let Some(e) = self.entrants.iter_mut().find(|e| e.id == car) {
-                    e.resets += 1;
-                    e.last = self.line.project(position);
+            match event {
+                RaceEvent::Reset {
+                    car,
+                    position,
+                    heading,
+                } => {
+                    self.world
+                        .reset_car(car, Spawn::on_slot(&StartSlot { position, heading }, 0.0));
+                    if let Some(e) = self.entrants.iter_mut().find(|e| e.id == car) {
+                        e.resets += 1;
+                        e.last = self.line.project(position);
+                    }
                 }
+                RaceEvent::WrongWay { car, on } => {
+                    if let Some(e) = self.entrants.iter_mut().find(|e| e.id == car) {
+                        e.wrong_way = on;
+                    }
+                }
+                _ => {}
             }
         }
     }
@@ -900,6 +915,7 @@ pub fn observe(world: &World, id: EntityId, autopilot: bool) -> Option<CarObserv
         velocity: frame.linvel.as_dvec3(),
         up: (frame.rotation * Vec3::Z).as_dvec3(),
         trying: autopilot || world.vehicle(id)?.input.throttle > 0.05,
+        grounded: world.grounded(id)?,
     })
 }
 

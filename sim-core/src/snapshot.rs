@@ -5,7 +5,8 @@
 //! velocity, the front wheels' steering angle, engine speed and gear. That is what a client
 //! needs to draw a remote car, extrapolate it and play its engine, and what the local car is
 //! reconciled with. Suspension travel and wheel spin are left out: a client derives them
-//! from its own copy of the track (a ray cast per wheel) and the car's speed.
+//! from its own copy of the track (a ray cast per wheel, [`crate::world::World::wheel_lengths_at`],
+//! as the browser's online client does) and the car's speed.
 //!
 //! The pose alone packs into 12 bytes ([`write_pose`]). A whole car goes out either
 //! absolute ([`write_car`] without a baseline) or delta-coded against the same car in a

@@ -32,6 +32,13 @@ const GROUND_HALF_SIZE: f32 = 4.0 * CELL_SIZE;
 /// How far above and below a spawn point the road is looked for, m.
 const SPAWN_PROBE: f32 = 3.0;
 
+/// How far straight below a car with no wheel on the ground the fixed world is looked for
+/// before the car counts as off every surface ([`World::grounded`]), m. Far more than any
+/// jump or crest lifts a car, so a car in the air over ground is never taken for one falling
+/// off the world; and beyond the race rules' fall depth (20 m), which resets a car that deep
+/// below the line whatever lies under it.
+const GROUND_PROBE: f32 = 50.0;
+
 /// Edge of a collision chunk of a track, m: the seed's world chunks (3.9.1). Each surface's
 /// triangles in one chunk make one rapier trimesh with its own BVH, so a wheel's ray only
 /// descends into the chunks its box overlaps.
@@ -394,6 +401,42 @@ impl World {
         }
     }
 
+    /// Each wheel's joint length, m, for `vehicle` with its body at `position` turned by
+    /// `rotation`: the ray cast along each joint axis that the physics makes, onto the fixed
+    /// world, less the tyre radius, within the travel limits (fully drooped where nothing is
+    /// under the wheel). For drawing a car known only by its pose (another client's car).
+    pub fn wheel_lengths_at(
+        &self,
+        vehicle: &Vehicle,
+        position: WorldPosition,
+        rotation: Quat,
+    ) -> Vec<f32> {
+        let body = BodyFrame {
+            translation: position.relative_to(self.origin),
+            rotation,
+            linvel: Vec3::ZERO,
+            angvel: Vec3::ZERO,
+            com: Vec3::ZERO,
+        };
+        vehicle
+            .wheel_rays(body)
+            .zip(&vehicle.wheels)
+            .map(|((origin, dir, reach), w)| {
+                let s = &w.suspension;
+                self.physics
+                    .cast_ray(
+                        &Ray::new(origin, dir),
+                        reach,
+                        true,
+                        QueryFilter::exclude_dynamic(),
+                    )
+                    .map_or(s.max_length, |(_, toi)| {
+                        (toi - w.tyre.radius).clamp(s.min_length, s.max_length)
+                    })
+            })
+            .collect()
+    }
+
     /// The vehicle model of car `id`.
     pub fn vehicle(&self, id: EntityId) -> Option<&Vehicle> {
         self.car_index(id).map(|i| &self.cars[i].vehicle)
@@ -431,6 +474,25 @@ impl World {
     /// World position of car `id` in world metres.
     pub fn world_position(&self, id: EntityId) -> Option<DVec3> {
         self.position(id).map(WorldPosition::to_world)
+    }
+
+    /// Whether car `id` is on or over something: a wheel touched the ground on the last
+    /// step, or the fixed world (never another car) lies straight below its body origin
+    /// within 50 m (deeper than any jump leaves it). False only for a car off every
+    /// surface: past the edge of the mesh, or fallen through it.
+    pub fn grounded(&self, id: EntityId) -> Option<bool> {
+        let car = &self.cars[self.car_index(id)?];
+        if car.vehicle.state.wheels.iter().any(|w| w.contact) {
+            return Some(true);
+        }
+        let origin = self.physics.bodies[car.body].translation();
+        let below = self.physics.cast_ray(
+            &Ray::new(origin, -Vec3::Z),
+            GROUND_PROBE,
+            true,
+            QueryFilter::exclude_dynamic(),
+        );
+        Some(below.is_some())
     }
 
     /// Advances the world by one tick.

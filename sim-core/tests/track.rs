@@ -463,3 +463,219 @@ fn on_the_long_road_a_car_at_the_far_end_brakes_and_corners_as_one_near_the_orig
         "{far_yaw} vs {near_yaw} rad/s"
     );
 }
+
+/// What lies under a point seen from above.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Under {
+    Nothing,
+    Ground,
+    Wall,
+}
+
+/// A track's triangles seen from above, bucketed for point queries.
+struct Footprint {
+    triangles: Vec<(bool, [DVec3; 3])>,
+    /// Indices into `triangles` per BUCKET-metre square, from `origin`.
+    buckets: Vec<Vec<u32>>,
+    origin: glam::DVec2,
+    columns: usize,
+    rows: usize,
+}
+
+const BUCKET: f64 = 4.0;
+
+impl Footprint {
+    fn of(track: &Track) -> Footprint {
+        let (lo, hi) = track.bounds().expect("a track with meshes");
+        let origin = lo.truncate() - glam::DVec2::splat(BUCKET);
+        let columns = ((hi.x - origin.x) / BUCKET) as usize + 2;
+        let rows = ((hi.y - origin.y) / BUCKET) as usize + 2;
+        let mut triangles = Vec::new();
+        for m in &track.meshes {
+            for t in &m.triangles {
+                triangles.push((
+                    m.surface == SurfaceKind::Wall,
+                    t.map(|i| m.vertices[i as usize]),
+                ));
+            }
+        }
+        let mut buckets = vec![Vec::new(); columns * rows];
+        for (n, (_, t)) in triangles.iter().enumerate() {
+            let (mut a, mut b) = (t[0].truncate(), t[0].truncate());
+            for p in t {
+                (a, b) = (a.min(p.truncate()), b.max(p.truncate()));
+            }
+            let (i0, j0) = (
+                ((a.x - origin.x) / BUCKET) as usize,
+                ((a.y - origin.y) / BUCKET) as usize,
+            );
+            let (i1, j1) = (
+                ((b.x - origin.x) / BUCKET) as usize,
+                ((b.y - origin.y) / BUCKET) as usize,
+            );
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    buckets[j * columns + i].push(n as u32);
+                }
+            }
+        }
+        Footprint {
+            triangles,
+            buckets,
+            origin,
+            columns,
+            rows,
+        }
+    }
+
+    /// A wall's top wins over the ground beside it; vertical faces have no footprint.
+    fn under(&self, p: glam::DVec2) -> Under {
+        let (i, j) = ((p - self.origin) / BUCKET).floor().as_ivec2().into();
+        if i < 0 || j < 0 || i as usize >= self.columns || j as usize >= self.rows {
+            return Under::Nothing;
+        }
+        let mut found = Under::Nothing;
+        for &n in &self.buckets[j as usize * self.columns + i as usize] {
+            let (wall, [a, b, c]) = self.triangles[n as usize];
+            let det = (b.y - c.y) * (a.x - c.x) + (c.x - b.x) * (a.y - c.y);
+            if det.abs() < 1e-9 {
+                continue;
+            }
+            let l1 = ((b.y - c.y) * (p.x - c.x) + (c.x - b.x) * (p.y - c.y)) / det;
+            let l2 = ((c.y - a.y) * (p.x - c.x) + (a.x - c.x) * (p.y - c.y)) / det;
+            if l1 >= -1e-9 && l2 >= -1e-9 && 1.0 - l1 - l2 >= -1e-9 {
+                if wall {
+                    return Under::Wall;
+                }
+                found = Under::Ground;
+            }
+        }
+        found
+    }
+}
+
+/// Sampling pitch of the enclosure test, m. Under the walls' 0.5 m thickness: a path of
+/// samples one pitch apart along x or y cannot step over a wall without landing on it.
+const PITCH: f64 = 0.4;
+/// Ground a car that gets over a wall must find beyond the wall's inner face, m: the wall
+/// is 0.5 m thick and the generator's narrowest apron 2 m.
+const BEYOND_WALL: f64 = 1.6;
+/// Every point this close to the drive line has ground under it, m: the long road's half
+/// width and run-off (4 + 6 m), the narrowest of the shipped tracks.
+const NEAR: f64 = 10.0;
+
+/// Everything a car can reach from the drive line without crossing a wall, sampled every
+/// PITCH: it must all be ground, and every wall it meets must have ground BEYOND_WALL
+/// past it. Returns the area reached, m², and the first hole found.
+fn enclosure(track: &Track) -> (f64, Option<String>) {
+    let foot = Footprint::of(track);
+    let (lo, hi) = track.bounds().unwrap();
+    let origin = lo.truncate() - glam::DVec2::splat(2.0 * PITCH);
+    let columns = ((hi.x - origin.x) / PITCH) as i64 + 4;
+    let rows = ((hi.y - origin.y) / PITCH) as i64 + 4;
+    let centre = |i: i64, j: i64| origin + glam::DVec2::new(i as f64, j as f64) * PITCH;
+    // 0: not seen; 1: reached ground; 2: a wall met; 3: ground seen from a wall.
+    let mut state = vec![0u8; (columns * rows) as usize];
+    let index = |i: i64, j: i64| (j * columns + i) as usize;
+    let mut stack: Vec<(i64, i64)> = track
+        .drive_line
+        .iter()
+        .map(|k| {
+            let c = (k.truncate() - origin) / PITCH;
+            (c.x.round() as i64, c.y.round() as i64)
+        })
+        .collect();
+    let mut walls = Vec::new();
+    let mut reached = 0usize;
+    while let Some((i, j)) = stack.pop() {
+        if i < 0 || j < 0 || i >= columns || j >= rows {
+            return (0.0, Some(format!("left the bounds at {}", centre(i, j))));
+        }
+        if state[index(i, j)] != 0 {
+            continue;
+        }
+        match foot.under(centre(i, j)) {
+            Under::Nothing => {
+                return (0.0, Some(format!("nothing under {}", centre(i, j))));
+            }
+            Under::Wall => {
+                state[index(i, j)] = 2;
+                walls.push((i, j, 0u32));
+            }
+            Under::Ground => {
+                state[index(i, j)] = 1;
+                reached += 1;
+                stack.extend([(i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)]);
+            }
+        }
+    }
+    // From every wall met, BEYOND_WALL across: ground or more wall, never nothing.
+    let depth = (BEYOND_WALL / PITCH).ceil() as u32;
+    let mut queue = std::collections::VecDeque::from(walls);
+    while let Some((i, j, d)) = queue.pop_front() {
+        if d >= depth {
+            continue;
+        }
+        for (a, b) in [(i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)] {
+            if state[index(a, b)] != 0 {
+                continue;
+            }
+            match foot.under(centre(a, b)) {
+                Under::Nothing => {
+                    return (
+                        0.0,
+                        Some(format!("nothing beyond the wall at {}", centre(a, b))),
+                    );
+                }
+                Under::Wall => state[index(a, b)] = 2,
+                Under::Ground => state[index(a, b)] = 3,
+            }
+            queue.push_back((a, b, d + 1));
+        }
+    }
+    (reached as f64 * PITCH * PITCH, None)
+}
+
+#[test]
+fn a_car_on_a_shipped_track_cannot_leave_its_ground_without_crossing_a_wall() {
+    // Cars fell off the edge of the proving ground's pad and fell for ever. From the drive
+    // line, every point a car can reach without crossing a wall has ground under it (so
+    // every point within the run-off of the line does), walls enclose it all round, and
+    // past every wall lies ground to land on.
+    for name in ["ring", "proving_ground", "long_road"] {
+        let (_, committed) = shipped(name);
+        let (track, _) = glb::read(name, &committed).unwrap();
+        // Ground under every point within NEAR of the line: across it half-way between
+        // every two knots, at 12.5 cm, 37.5 cm and on every 25 cm either side. (The knots' cross-sections
+        // and the strips' edges are seams where quads meet, T-junctions among them, which
+        // the glb's f32 vertices leave micrometres apart.)
+        let foot = Footprint::of(&track);
+        let knots = &track.drive_line;
+        for (k, &a) in knots.iter().enumerate() {
+            let b = knots[(k + 1) % knots.len()];
+            let across = (b - a).truncate().normalize().perp();
+            for n in -40..40 {
+                let p = (a + b).truncate() / 2.0 + across * ((n as f64 + 0.5) / 40.0 * NEAR);
+                assert_ne!(foot.under(p), Under::Nothing, "{name}: nothing under {p}");
+            }
+        }
+        let (area, hole) = enclosure(&track);
+        assert_eq!(hole, None, "{name}");
+        println!("{name}: {area:.0} m² inside the walls");
+        // The flood covered the road and its run-off, not some corner of them: more than
+        // 12 m of width all along the line.
+        let length: f64 = (0..knots.len())
+            .map(|i| knots[i].distance(knots[(i + 1) % knots.len()]))
+            .sum();
+        assert!(area > length * 12.0, "{name}: {area} m²");
+    }
+    // The test sees a way out: the ring without its walls has one.
+    let (mut open, _) = shipped("ring");
+    open.meshes.retain(|m| m.surface != SurfaceKind::Wall);
+    let (_, hole) = enclosure(&open);
+    assert!(
+        hole.as_ref()
+            .is_some_and(|h| h.starts_with("nothing under")),
+        "{hole:?}"
+    );
+}

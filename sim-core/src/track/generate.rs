@@ -1,7 +1,9 @@
 //! Builds tracks from small source files (`assets/tracks/src/*.json`): a closed centreline
 //! through control points, each with its width, elevation and banking, becomes an asphalt
 //! ribbon with kerbs in the corners, grass run-off and walls; or a flat proving-ground pad
-//! with painted markings. `cargo xtask tracks` writes the results to `assets/tracks/`.
+//! with painted markings, framed by the same run-off and wall. Outside every wall lies a
+//! grass apron, so a car that gets over one lands on ground. `cargo xtask tracks` writes
+//! the results to `assets/tracks/`.
 //!
 //! The output depends only on the source: the same file gives the same bytes (all
 //! transcendental functions come from `libm`, not the platform's C library).
@@ -30,19 +32,22 @@ pub struct TrackSource {
     /// Start slots (in a staggered two-wide grid behind the line).
     #[serde(default = "default_grid")]
     pub grid: u32,
-    /// Width of the grass run-off each side, m.
+    /// Width of the grass run-off each side, beyond the kerb where one is laid (round a
+    /// pad: all round it), m.
     #[serde(default = "default_runoff")]
     pub runoff: f64,
-    /// Height of the walls beyond the run-off, m (0: none).
+    /// Height of the walls beyond the run-off, m. 0 lays none: then nothing stops a car at
+    /// the apron's outer edge, and the race rules have to catch it falling off the world.
     #[serde(default = "default_wall")]
     pub wall: f64,
     /// Thickness of the walls, m: a closed prism (inner face, top, outer face), so the
     /// chassis meets a solid and not a single sheet it can slip through. Default 0.5.
     #[serde(default = "default_wall_thickness")]
     pub wall_thickness: f64,
-    /// Width of the level grass laid outside each wall, m, so that a car that does get
-    /// over lands on ground instead of falling forever. Narrowed on the inside of tight
-    /// corners so it never folds over itself. Default 30.
+    /// Width of the level grass laid outside each wall (or outside the run-off where there
+    /// is no wall), m, so that a car that does get over lands on ground instead of falling
+    /// forever. Narrowed on the inside of tight corners so it never folds over itself.
+    /// Default 30.
     #[serde(default = "default_apron")]
     pub apron: f64,
     /// Kerbs are laid where the centreline's curvature exceeds this, 1/m.
@@ -254,6 +259,20 @@ fn build_circuit(src: &TrackSource) -> Track {
             smp.centre.z - s * libm::tan(smp.bank.to_radians()) + lift,
         )
     };
+    // Kerbs on the step from sample k to the next, where the line curves hard at either end.
+    let kerbed = |k: usize| {
+        samples[k % m].curvature.abs() > src.kerb_curvature
+            || samples[(k + 1) % m].curvature.abs() > src.kerb_curvature
+    };
+    // The run-off's outer edge at sample k, whose road half-width is `w`.
+    let edge = |k: usize, w: f64| {
+        let kw = if kerbed(k + m - 1) || kerbed(k) {
+            src.kerb_width
+        } else {
+            0.0
+        };
+        w + kw + src.runoff
+    };
     let mut out = Meshes::default();
     for k in 0..m {
         let (a, b) = (k, k + 1);
@@ -267,8 +286,7 @@ fn build_circuit(src: &TrackSource) -> Track {
                 at(a, wa, 0.0),
             ],
         );
-        let kerb = samples[a].curvature.abs() > src.kerb_curvature
-            || samples[b % m].curvature.abs() > src.kerb_curvature;
+        let kerb = kerbed(k);
         let kw = if kerb { src.kerb_width } else { 0.0 };
         for side in [-1.0, 1.0] {
             // Each strip runs outward from the road edge; order the quad so it faces up.
@@ -292,20 +310,21 @@ fn build_circuit(src: &TrackSource) -> Track {
             if kerb {
                 strip(&mut out, SurfaceKind::Kerb, wa, wa + kw, wb, wb + kw);
             }
+            // The run-off's outer edge, and the wall on it, lie one kerb farther out at
+            // every sample next to a kerb: the first and last step of a kerbed stretch
+            // taper them in and out. Pushed out per step, the wall jogged where a kerb
+            // began or ended, leaving a slit between its two pieces.
             let (ga, gb) = (wa + kw, wb + kw);
-            strip(
-                &mut out,
-                SurfaceKind::Grass,
-                ga,
-                ga + src.runoff,
-                gb,
-                gb + src.runoff,
-            );
+            let (oa, ob) = (edge(a, wa), edge(b, wb));
+            strip(&mut out, SurfaceKind::Grass, ga, oa, gb, ob);
+            // The foot of the apron: the wall's outer face, or the run-off's edge.
+            let (mut fa, mut fb) = (oa, ob);
+            let (mut qa, mut qb) = (at(a, side * oa, 0.0), at(b, side * ob, 0.0));
             if src.wall > 0.0 {
-                let (oa, ob) = (ga + src.runoff, gb + src.runoff);
                 let t = src.wall_thickness;
-                let (pa, pb) = (at(a, side * oa, 0.0), at(b, side * ob, 0.0));
-                let (qa, qb) = (at(a, side * (oa + t), 0.0), at(b, side * (ob + t), 0.0));
+                let (pa, pb) = (qa, qb);
+                (qa, qb) = (at(a, side * (oa + t), 0.0), at(b, side * (ob + t), 0.0));
+                (fa, fb) = (oa + t, ob + t);
                 // The top is level across the wall, at its height above the inner foot.
                 let top = |p: DVec3, q: DVec3| DVec3::new(q.x, q.y, p.z + src.wall);
                 let (ta, tb) = (pa + DVec3::Z * src.wall, pb + DVec3::Z * src.wall);
@@ -323,38 +342,38 @@ fn build_circuit(src: &TrackSource) -> Track {
                         },
                     );
                 }
-                if src.apron > 0.0 {
-                    // Level, at the foot of the wall; on the inside of a corner no wider
-                    // than reaches 90 % of the way to its centre, so it never folds.
-                    let width = |k: usize, from: f64| {
-                        let c = samples[k % m].curvature * side;
-                        let room = if c > 0.0 {
-                            0.9 / c - from
-                        } else {
-                            f64::INFINITY
-                        };
-                        src.apron.min(room).max(MIN_APRON)
+            }
+            if src.apron > 0.0 {
+                // Level, at the foot of the wall (or the run-off's edge); on the inside of a
+                // corner no wider than reaches 90 % of the way to its centre, so it never
+                // folds.
+                let width = |k: usize, from: f64| {
+                    let c = samples[k % m].curvature * side;
+                    let room = if c > 0.0 {
+                        0.9 / c - from
+                    } else {
+                        f64::INFINITY
                     };
-                    let level = |k: usize, s: f64, z: f64| {
-                        let p = at(k, side * s, 0.0);
-                        DVec3::new(p.x, p.y, z)
-                    };
-                    let (fa, fb) = (oa + t, ob + t);
-                    let q = [
-                        qa,
-                        qb,
-                        level(b, fb + width(b, fb), qb.z),
-                        level(a, fa + width(a, fa), qa.z),
-                    ];
-                    out.quad(
-                        SurfaceKind::Grass,
-                        if side > 0.0 {
-                            q
-                        } else {
-                            [q[0], q[3], q[2], q[1]]
-                        },
-                    );
-                }
+                    src.apron.min(room).max(MIN_APRON)
+                };
+                let level = |k: usize, s: f64, z: f64| {
+                    let p = at(k, side * s, 0.0);
+                    DVec3::new(p.x, p.y, z)
+                };
+                let q = [
+                    qa,
+                    qb,
+                    level(b, fb + width(b, fb), qb.z),
+                    level(a, fa + width(a, fa), qa.z),
+                ];
+                out.quad(
+                    SurfaceKind::Grass,
+                    if side > 0.0 {
+                        q
+                    } else {
+                        [q[0], q[3], q[2], q[1]]
+                    },
+                );
             }
         }
     }
@@ -378,6 +397,62 @@ fn build_circuit(src: &TrackSource) -> Track {
         start_slots,
         has_sky: true,
         meshes: out.finish(),
+    }
+}
+
+/// Round the square pad of half-edge `half` (its edges cut into `cells`): the circuit's
+/// grass run-off, wall and apron, so a car driven off the pad meets a wall instead of the
+/// edge of the world. Each band is a square frame, mitred at the corners, cut as the pad's
+/// edge is so the run-off meets the pad's vertices.
+fn pad_frame(out: &mut Meshes, src: &TrackSource, half: f64, cells: usize) {
+    // The pad's corners walked clockwise seen from above, so the frame lies to the left of
+    // each side (the circuit's left-hand strips and wall, unflipped).
+    let corners = [
+        DVec2::new(-1.0, 1.0),
+        DVec2::new(1.0, 1.0),
+        DVec2::new(1.0, -1.0),
+        DVec2::new(-1.0, -1.0),
+    ];
+    // Point k of side `side`'s cut, `beyond` metres outside the pad's edge, `z` high.
+    let at = |side: usize, k: usize, beyond: f64, z: f64| {
+        let (a, b) = (corners[side], corners[(side + 1) % 4]);
+        let p = a.lerp(b, k as f64 / cells as f64) * (half + beyond);
+        DVec3::new(p.x, p.y, z)
+    };
+    let band = |out: &mut Meshes, surface, from: f64, to: f64| {
+        for side in 0..4 {
+            for k in 0..cells {
+                out.quad(
+                    surface,
+                    [
+                        at(side, k, from, 0.0),
+                        at(side, k + 1, from, 0.0),
+                        at(side, k + 1, to, 0.0),
+                        at(side, k, to, 0.0),
+                    ],
+                );
+            }
+        }
+    };
+    band(out, SurfaceKind::Grass, 0.0, src.runoff);
+    let mut foot = src.runoff;
+    if src.wall > 0.0 {
+        let (inner, outer, h) = (src.runoff, src.runoff + src.wall_thickness, src.wall);
+        for side in 0..4 {
+            for k in 0..cells {
+                let (pa, pb) = (at(side, k, inner, 0.0), at(side, k + 1, inner, 0.0));
+                let (ta, tb) = (at(side, k, inner, h), at(side, k + 1, inner, h));
+                let (ua, ub) = (at(side, k, outer, h), at(side, k + 1, outer, h));
+                let (qa, qb) = (at(side, k, outer, 0.0), at(side, k + 1, outer, 0.0));
+                for q in [[pa, pb, tb, ta], [ta, tb, ub, ua], [ua, ub, qb, qa]] {
+                    out.quad(SurfaceKind::Wall, q);
+                }
+            }
+        }
+        foot = outer;
+    }
+    if src.apron > 0.0 {
+        band(out, SurfaceKind::Grass, foot, foot + src.apron);
     }
 }
 
@@ -439,6 +514,7 @@ fn build_pad(src: &TrackSource, pad: Pad) -> Track {
             );
         }
     }
+    pad_frame(&mut out, src, half, cells);
     let drive_line = ring.iter().map(|v| DVec3::new(v.x, v.y, 0.0)).collect();
     let start_slots = (0..src.grid)
         .map(|n| {

@@ -136,6 +136,21 @@ pub struct Track {
     pub meshes: Vec<SurfaceMesh>,
 }
 
+impl Track {
+    /// The box (min, max) round every mesh vertex and drive-line knot, world m; None for a
+    /// track with neither. Beyond it nothing holds a car up (the race rules' bounds).
+    pub fn bounds(&self) -> Option<(DVec3, DVec3)> {
+        self.meshes
+            .iter()
+            .flat_map(|m| &m.vertices)
+            .chain(&self.drive_line)
+            .fold(None, |b, &p| match b {
+                None => Some((p, p)),
+                Some((lo, hi)) => Some((p.min(lo), p.max(hi))),
+            })
+    }
+}
+
 /// The mesh of `surface` in `meshes`, added empty if there is none yet.
 pub(crate) fn surface_mesh(
     meshes: &mut Vec<SurfaceMesh>,
