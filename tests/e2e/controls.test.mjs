@@ -3,7 +3,7 @@
 // screen with the autopilot driving the player's car.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, state, waitFor } from './harness.mjs';
+import { startServer, launch, state, waitFor, waitTicks } from './harness.mjs';
 
 let server, browser;
 
@@ -131,7 +131,7 @@ test('a car driven into the wall knocks, and the knock is heard', async () => {
   // A click starts the page's sound, as a person's first key or click does.
   await page.mouse.click(10, 10);
   await waitFor(page, 'the start', (s) => s.phase === 'racing');
-  await page.waitForTimeout(1000);
+  await waitTicks(page, 120);
   await page.evaluate(() => { window.testPad.axes[0] = -0.15; });
   let heard;
   for (let k = 0; k < 150; k++) {
@@ -145,11 +145,26 @@ test('a car driven into the wall knocks, and the knock is heard', async () => {
   await page.close();
 });
 
-test('a local race with the autopilot driving ends on the results screen', async () => {
-  const page = await open('play=local&track=proving_ground&ai=1&laps=1&autopilot=1');
+test('the HUD clock runs through a lap, the best lap shows after it, and the race stops behind its results', async () => {
+  // Regression: the HUD's clock and the menu's time-of-day select shared an id, and the
+  // clock was written into the hidden select: it never moved.
+  const page = await open('play=local&track=proving_ground&ai=1&laps=2&autopilot=1');
   assert.equal((await state(page)).autopilot, true);
   assert.match(await page.textContent('#position'), /autopilot/);
-  await page.waitForSelector('#results:not([hidden])', { timeout: 120000 });
+  await waitFor(page, 'the start', (s) => s.phase === 'racing', 60000);
+  const seconds = (text) => { const [m, s] = text.split(':'); return Number(m) * 60 + Number(s); };
+  await waitTicks(page, 120);
+  const t1 = seconds(await page.textContent('#lap-time'));
+  await waitTicks(page, 240);
+  const t2 = seconds(await page.textContent('#lap-time'));
+  // Two seconds of race time later the clock shows about two more (a frame or two apart).
+  assert.ok(t2 - t1 > 1.5 && t2 - t1 < 3, `clock ${t1} then ${t2}`);
+  assert.equal(await page.textContent('#best-lap'), '-');
+  const lapped = await waitFor(page, 'the first lap done', (s) => s.best_lap_s != null, 240000);
+  const best = await page.textContent('#best-lap');
+  assert.match(best, /^\d+:\d\d\.\d{3}$/);
+  assert.ok(Math.abs(seconds(best) - lapped.best_lap_s) < 0.002, `${best} vs ${lapped.best_lap_s}`);
+  await page.waitForSelector('#results:not([hidden])', { timeout: 240000 });
   const rows = await page.$$eval('#results-list li', (li) => li.map((l) => l.textContent));
   assert.equal(rows.length, 2, rows.join(' | '));
   // Both finished, each with its time: "Name: m:ss.mmm, best m:ss.mmm".
@@ -158,5 +173,18 @@ test('a local race with the autopilot driving ends on the results screen', async
   const s = await state(page);
   assert.equal(s.phase, 'over');
   assert.deepEqual(s.results.map((r) => r.place).sort(), [1, 2]);
+  // Behind the results the race holds still (pictures go on: the frame rate is counted).
+  await page.waitForTimeout(2000);
+  const later = await state(page);
+  assert.equal(later.tick, s.tick, 'the scene is frozen');
+  assert.deepEqual(later.cars.map((c) => c.position), s.cars.map((c) => c.position));
+  // Race again starts the same race anew; Menu is there too.
+  assert.ok(await page.isVisible('#results-menu'));
+  await page.click('#results-again');
+  await page.waitForURL(/play=local/);
+  await page.evaluate(() => window.hempster.ready);
+  const again = await state(page);
+  assert.equal(again.phase, 'countdown');
+  assert.ok(again.tick < s.tick, `${again.tick} vs ${s.tick}`);
   await page.close();
 });

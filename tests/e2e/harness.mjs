@@ -40,11 +40,14 @@ export function startServer() {
 }
 
 /** Chromium with WebGPU, or (`{ webgpu: false }`) as a browser without it: then the page
- * falls back to WebGL2 (ANGLE on SwiftShader). */
-export async function launch({ webgpu = true } = {}) {
-  const args = webgpu
+ * falls back to WebGL2 (ANGLE on SwiftShader). Each of `args` replaces the switch of the
+ * same name (`--use-angle=vulkan` for `--use-angle=swiftshader`) or is added. */
+export async function launch({ webgpu = true, args: extra = [] } = {}) {
+  const base = webgpu
     ? CHROMIUM_ARGS
     : [...CHROMIUM_ARGS.filter((a) => a !== '--enable-unsafe-webgpu'), '--disable-features=WebGPU'];
+  const name = (a) => a.split('=')[0];
+  const args = [...base.filter((a) => !extra.some((e) => name(e) === name(a))), ...extra];
   return chromium.launch({ executablePath: process.env.CHROMIUM || '/usr/bin/chromium', args });
 }
 
@@ -174,4 +177,11 @@ export async function waitFor(page, what, check, ms = 30000) {
     if (Date.now() > until) throw new Error(`${what}: not within ${ms} ms; last ${JSON.stringify(s).slice(0, 600)}`);
     await page.waitForTimeout(150);
   }
+}
+
+/** Waits until `page`'s simulation has run `ticks` more ticks (120 a second of race time),
+ * however slowly the page draws: tests wait on the game's clock, not the wall's. */
+export async function waitTicks(page, ticks, ms = 120000) {
+  const from = (await state(page)).tick;
+  return waitFor(page, `${ticks} ticks after ${from}`, (s) => s.tick >= from + ticks, ms);
 }

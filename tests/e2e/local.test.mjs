@@ -2,7 +2,7 @@
 // the picture shows (sky at the top, the car's shadow on the road).
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, decodePng, measureShadow, state as pageState, waitFor as waitForPage } from './harness.mjs';
+import { startServer, launch, decodePng, measureShadow, state as pageState, waitFor as waitForPage, waitTicks } from './harness.mjs';
 
 let server, browser, page;
 const timings = {};
@@ -45,7 +45,7 @@ test('the page loads and draws with WebGPU', async () => {
 test('a screenshot has sky at the top and the car\'s shadow darker than the lit road beside it', async () => {
   // On the grid after the start, the autopilots gone: the car stands on the road.
   await waitFor('the start', (s) => s.phase === 'racing');
-  await page.waitForTimeout(2500);
+  await waitTicks(page, 300);
   const m = await measureShadow(page);
   timings.luminance = m;
   // Sky: blue above the horizon, brighter in blue than red.
@@ -74,10 +74,9 @@ test('the car accelerates under ArrowUp and turns under ArrowLeft, the HUD shows
   assert.ok(Math.abs(shown - now) < 8, `HUD ${shown} vs state ${now}`);
   // Straight on, then a second of ArrowLeft: the direction of travel turns left.
   const p0 = me(await state()).position;
-  await page.waitForTimeout(500);
-  const p1 = me(await state()).position;
+  const p1 = me(await waitTicks(page, 60)).position;
   await page.keyboard.down('ArrowLeft');
-  await page.waitForTimeout(2000);
+  await waitTicks(page, 240);
   await page.keyboard.up('ArrowLeft');
   const p2 = me(await state()).position;
   // The engine sound follows the rpm: the firing frequency of a six at this speed.
@@ -126,11 +125,68 @@ test('a key remapped in the settings drives the car', async () => {
     const poll = () => { const s = window.hempster.state(); if (s.phase === 'racing') ok(s); else setTimeout(poll, 100); };
     poll();
   }));
+  // Regression: 3 s of wall time got 16 km/h on a page simulating at half speed; 3 s of
+  // the race's time flat out from rest is well over 20 km/h (the native game test has
+  // over 30 after 3 s).
   await menu.keyboard.down('KeyT');
-  await menu.waitForTimeout(3000);
+  const s1 = await waitTicks(menu, 3 * 120);
   await menu.keyboard.up('KeyT');
-  const s1 = await menu.evaluate(() => window.hempster.state());
   assert.ok(s1.cars[s1.player].speed_kmh > 20, `${s1.cars[s1.player].speed_kmh} km/h after 3 s of T`);
   assert.ok(s0.tick < s1.tick);
   await menu.close();
+});
+
+test('the first race from the menu with its defaults starts on the circuit', async () => {
+  // Regression: the menu's first track was the long road (4 grid slots) and 5 opponents
+  // its default: Race showed "6 cars for 4 grid slots".
+  const menu = await browser.newPage({ viewport: { width: 480, height: 270 } });
+  await menu.goto(server.url);
+  await menu.waitForFunction(() => document.querySelector('#track').options.length > 0);
+  assert.equal(await menu.inputValue('#track'), 'ring');
+  // The opponents' field takes what the chosen track's grid holds.
+  await menu.selectOption('#track', 'long_road');
+  assert.equal(await menu.inputValue('#ai'), '3');
+  assert.equal(await menu.getAttribute('#ai', 'max'), '3');
+  await menu.selectOption('#track', 'ring');
+  await menu.fill('#ai', '5');
+  await menu.click('#start-local');
+  await menu.waitForURL(/play=local/);
+  await menu.evaluate(() => window.hempster.ready);
+  const s = await menu.evaluate(() => window.hempster.state());
+  assert.equal(s.cars.length, 6);
+  assert.equal(await menu.isVisible('#error'), false);
+  // A deep link asking for more than the grid holds is cut to fit, and the page says so.
+  await menu.goto(`${server.url}/?play=local&track=long_road&ai=9&laps=1`);
+  await menu.evaluate(() => window.hempster.ready);
+  assert.equal((await menu.evaluate(() => window.hempster.state())).cars.length, 4);
+  await menu.waitForSelector('#hud-notice:not([hidden])');
+  assert.match(await menu.textContent('#hud-notice'), /room for 3 autopilot opponents: racing 3, not 9/);
+  await menu.close();
+});
+
+test('driving the wrong way shows the warning, and driving on takes it away', async () => {
+  // Regression: the race rules' wrong-way warning never reached the player.
+  const p = await browser.newPage({ viewport: { width: 480, height: 270 } });
+  await p.goto(`${server.url}/?play=local&ai=0&laps=1`);
+  await p.evaluate(() => window.hempster.ready);
+  await waitForPage(p, 'the start', (s) => s.phase === 'racing', 60000);
+  assert.equal(await p.isVisible('#wrong-way'), false);
+  // Q from neutral at rest is reverse; the throttle then backs the car along the line.
+  await p.keyboard.press('KeyQ');
+  await waitForPage(p, 'reverse', (s) => s.cars[s.player].gear === -1, 20000);
+  await p.keyboard.down('ArrowUp');
+  await waitForPage(p, 'the warning', (s) => s.wrong_way, 60000);
+  await p.keyboard.up('ArrowUp');
+  await p.waitForSelector('#wrong-way', { state: 'visible' });
+  assert.equal(await p.textContent('#wrong-way'), 'Wrong way');
+  // Stopped, back into first, forwards: the warning goes.
+  await p.keyboard.down('ArrowDown');
+  await waitForPage(p, 'stopped', (s) => s.cars[s.player].speed_kmh < 1, 60000);
+  await p.keyboard.up('ArrowDown');
+  await p.keyboard.press('KeyE');
+  await p.keyboard.down('ArrowUp');
+  await waitForPage(p, 'the warning gone', (s) => !s.wrong_way, 60000);
+  await p.keyboard.up('ArrowUp');
+  await p.waitForSelector('#wrong-way', { state: 'hidden' });
+  await p.close();
 });

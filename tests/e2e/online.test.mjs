@@ -1,8 +1,9 @@
 // Online play in real browsers: two pages race in one room while a third watches; names
-// stay text; an unknown room and a server that goes away get clear messages.
+// stay text; the cars are heard; a player who reloads drives on; an unknown room and a
+// server that goes away get clear messages.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, state, waitFor } from './harness.mjs';
+import { startServer, launch, state, waitFor, waitTicks } from './harness.mjs';
 
 
 let server;
@@ -67,9 +68,36 @@ test('two pages race in one room and a third watches both cars move', async () =
     const s = await state(p);
     assert.equal(await p.textContent('#position'), `${s.cars[s.player].rank}/2`, name);
     assert.ok(s.lap_time_s > 1, `${name}: lap clock ${s.lap_time_s}`);
-    assert.match(await p.textContent('#time'), /^\d+:\d\d\.\d{3}$/, name);
+    assert.match(await p.textContent('#lap-time'), /^\d+:\d\d\.\d{3}$/, name);
   }
   assert.match(await cy.textContent('#position'), /^[12]\/2 \(watching\)$/);
+  // The HUD's clock runs with the race (regression: it was written into a hidden select).
+  const seconds = (text) => { const [m, sec] = text.split(':'); return Number(m) * 60 + Number(sec); };
+  const c1 = seconds(await ada.textContent('#lap-time'));
+  await waitTicks(ada, 240);
+  const c2 = seconds(await ada.textContent('#lap-time'));
+  assert.ok(c2 - c1 > 1.5 && c2 - c1 < 3.5, `Ada's clock ${c1} then ${c2}`);
+});
+
+test('online, each player hears their own engine and the other car from where it is; the spectator hears the car it follows', async () => {
+  // Regression: online play was silent.
+  const { ada, cy } = pages;
+  await cy.mouse.click(5, 5);
+  const heard = async (p) => p.evaluate(() => ({ audio: window.hempster.audio(), s: window.hempster.state() }));
+  const firing = (rpm) => Math.max(rpm, 300) / 60 * 3;
+  for (const [name, p] of Object.entries({ ada, cy })) {
+    const { audio, s } = await heard(p);
+    const me = s.cars[s.player];
+    assert.ok(audio.running, `${name}: ${JSON.stringify(audio)}`);
+    assert.ok(Math.abs(audio.engine_hz - firing(me.rpm)) < 0.2 * firing(me.rpm) + 5, `${name}: ${audio.engine_hz} Hz at ${me.rpm} rpm`);
+    // The other car is one voice, placed where it is.
+    const other = s.cars.find((c) => c.id !== me.id);
+    const voice = audio.voices.find((v) => v.id === other.id);
+    assert.ok(voice, `${name} hears car ${other.id}: ${JSON.stringify(audio.voices)}`);
+    const d = Math.hypot(other.position[0] - me.position[0], other.position[1] - me.position[1], other.position[2] - me.position[2]);
+    // Sampled on different frames: within what two frames of driving move a car.
+    assert.ok(Math.abs(voice.distance_m - d) < 10, `${name}: voice at ${voice.distance_m} m, car at ${d.toFixed(1)} m`);
+  }
 });
 
 test('an online page whose GPU device is lost draws again and keeps racing', async () => {
@@ -82,6 +110,32 @@ test('an online page whose GPU device is lost draws again and keeps racing', asy
   await waitFor(bob, 'predicting again', (s) => s.predicted_tick > s.tick, 10000);
 });
 
+test('a player who reloads mid-race drives on in the same car', async () => {
+  // Regression: a reload put the player in the lobby as a new member ("Ready is not
+  // allowed while Racing") while the old car was parked and renamed "Car 1".
+  const { ada, bob } = pages;
+  await bob.keyboard.up('ArrowUp');
+  const before = await state(bob);
+  assert.equal(before.phase, 'racing');
+  // The page keeps its room in the address: a reload joins it, not a new one.
+  assert.match(bob.url(), new RegExp(`room=${before.room}`));
+  await bob.reload();
+  const back = await waitFor(bob, 'racing again, predicting', (s) => s.phase === 'racing' && s.predicted_tick > s.tick, 60000);
+  assert.equal(back.you, before.you);
+  assert.equal(back.message, null);
+  assert.equal(await bob.isVisible('#lobby'), false);
+  // Taken back where the server has the car, not on the grid, and it drives on.
+  const mine = (s) => s.cars.find((c) => c.id === s.you);
+  const from = mine(back).position;
+  await bob.keyboard.down('ArrowUp');
+  const on = await waitFor(bob, 'driving on', (s) => Math.hypot(mine(s).position[0] - from[0], mine(s).position[1] - from[1]) > 5, 60000);
+  await bob.keyboard.up('ArrowUp');
+  assert.equal(mine(on).name, '<b>Bob</b>');
+  // Ada still races against Bob: the same car, his name.
+  const seen = await state(ada);
+  assert.ok(seen.cars.some((c) => c.id === before.you && c.name === '<b>Bob</b>'), JSON.stringify(seen.cars));
+});
+
 test('an unknown room code is a clear message', async () => {
   const dee = await open('dee', 'room=ZZZZZ&name=Dee');
   await dee.waitForSelector('#error:not([hidden])', { timeout: 20000 });
@@ -91,7 +145,10 @@ test('an unknown room code is a clear message', async () => {
 test('the server going away mid-race says so and offers the menu', async () => {
   const ada = pages.ada;
   server.stop();
-  await ada.waitForSelector('#error:not([hidden])', { timeout: 20000 });
+  // First the page tries again, and says so; then it gives up.
+  await ada.waitForSelector('#net-status:not([hidden])', { timeout: 20000 });
+  assert.match(await ada.textContent('#net-status'), /reconnecting \(try \d of \d\)/);
+  await ada.waitForSelector('#error:not([hidden])', { timeout: 60000 });
   assert.match(await ada.textContent('#error-text'), /server went away|closed the connection/i);
   assert.ok(await ada.isVisible('#back'));
 });

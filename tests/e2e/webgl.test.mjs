@@ -2,7 +2,7 @@
 // same scene (sky, the car's shadow on the road) and the race runs.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, measureShadow } from './harness.mjs';
+import { startServer, launch, measureShadow, waitTicks } from './harness.mjs';
 
 let server, browser, page, ready;
 
@@ -36,7 +36,7 @@ test('with WebGL2 the sky is at the top, the road shows its texture and the car\
     if (s.phase === 'racing') break;
     await page.waitForTimeout(100);
   }
-  await page.waitForTimeout(2500);
+  await waitTicks(page, 300);
   const m = await measureShadow(page, 'webgl-shadow');
   console.log(`webgl2 luminance: ${JSON.stringify(m)}`);
   for (const [r, g, b] of m.sky) assert.ok(b > r + 20 && b > 80, `sky: ${[r, g, b]}`);

@@ -6,7 +6,7 @@ use crate::camera::Camera;
 use crate::display::Display;
 use crate::game::LocalGame;
 use crate::loading::LoadedTrack;
-use crate::mesh::car_model;
+use crate::mesh::{car_model, wheel_poses};
 use crate::render::CarPose;
 use sim_core::input::DriverInput;
 use sim_core::tick::TICK_HZ;
@@ -21,9 +21,8 @@ pub struct Client {
     game: LocalGame,
     display: Display,
     camera: Camera,
-    /// Per car: its model index in the renderer and each wheel's spin angle.
+    /// Per car: its model index in the renderer.
     models: Vec<usize>,
-    spins: Vec<Vec<f32>>,
     input: DriverInput,
     /// Page time of the last frame, ms, and simulation time owed, s.
     last_ms: Option<f64>,
@@ -62,7 +61,6 @@ impl Client {
         display.set_track(scenery, pictures);
         let world = game.race().world();
         let mut models = Vec::new();
-        let mut spins = Vec::new();
         let mut footprint = (glam::Vec3::ZERO, glam::Vec3::ONE, 0.0);
         for (k, (id, _)) in game.race().entrants().iter().enumerate() {
             let vehicle = world.vehicle(*id).expect("spawned");
@@ -85,14 +83,12 @@ impl Client {
                 footprint = ((lo + hi) / 2.0, (hi - lo) / 2.0, ground);
             }
             models.push(display.add_car(model));
-            spins.push(vec![0.0; vehicle.wheels.len()]);
         }
         let mut client = Client {
             game,
             display,
             camera: Camera::new(),
             models,
-            spins,
             input: DriverInput::default(),
             last_ms: None,
             owed: 0.0,
@@ -120,10 +116,10 @@ impl Client {
             self.owed -= tick;
         }
         self.follow(dt);
-        let poses = self.poses(dt);
-        self.display
-            .draw(&self.camera, &poses, dt)
-            .map_err(|e| JsError::new(&e))
+        let poses = self.poses();
+        // Never an error: without a picture (a lost GPU) the race goes on.
+        self.display.draw(&self.camera, &poses, dt);
+        Ok(())
     }
 
     /// Hands the player's car to an autopilot (`on`) or back.
@@ -180,7 +176,8 @@ impl Client {
 
     /// The game as JSON: `{mode, tick, phase, countdown_s, laps, player, lap_time_s,
     /// best_lap_s, cars: [{id, name, speed_kmh, rpm, gear, lap, rank, position}], fps,
-    /// gpu, gpu_recoveries, camera, input}`.
+    /// gpu, gpu_recoveries, gpu_status, gpu_message, camera, input}` (the picture's fields:
+    /// [`Display::describe`]).
     pub fn state(&self) -> String {
         let mut v = serde_json::to_value(self.game.state()).expect("plain data");
         self.display.describe(&mut v);
@@ -202,32 +199,19 @@ impl Client {
         }
     }
 
-    fn poses(&mut self, dt: f64) -> Vec<CarPose> {
+    fn poses(&self) -> Vec<CarPose> {
         let world = self.game.race().world();
         self.game
             .race()
             .entrants()
             .iter()
             .zip(&self.models)
-            .zip(&mut self.spins)
-            .filter_map(|((&(id, _), &model), spins)| {
-                let frame = world.body_frame(id)?;
-                let vehicle = world.vehicle(id)?;
-                let wheels = vehicle
-                    .state
-                    .wheels
-                    .iter()
-                    .zip(spins.iter_mut())
-                    .map(|(w, spin)| {
-                        *spin = (*spin + w.omega * dt as f32).rem_euclid(std::f32::consts::TAU);
-                        (w.steer, *spin)
-                    })
-                    .collect();
+            .filter_map(|(&(id, _), &model)| {
                 Some(CarPose {
                     model,
                     position: world.world_position(id)?,
-                    rotation: frame.rotation,
-                    wheels,
+                    rotation: world.body_frame(id)?.rotation,
+                    wheels: wheel_poses(world.vehicle(id)?),
                 })
             })
             .collect()

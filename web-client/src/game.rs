@@ -70,6 +70,11 @@ pub struct GameState {
     pub results: Vec<ResultLine>,
     /// The player's car is driving itself.
     pub autopilot: bool,
+    /// The race rules warn the player's car that it drives the wrong way.
+    pub wrong_way: bool,
+    /// Something the page should tell the player about the race it got (a field clamped
+    /// to the track's grid).
+    pub notice: Option<String>,
 }
 
 /// The player's car and `ai` autopilots on `track`.
@@ -83,6 +88,7 @@ pub struct LocalGame {
     impacts: Vec<f32>,
     /// The player's car drives itself (the autopilots' driver takes it over).
     autopilot: bool,
+    notice: Option<String>,
 }
 
 /// A change of velocity in one tick above this, m/s, is a knock: braking at 1.5 g changes
@@ -106,9 +112,14 @@ pub fn builtin_car(name: &str) -> Result<Assembly, String> {
 
 impl LocalGame {
     /// The player starts from the back of the grid, behind `ai` autopilots that alternate
-    /// the two built-in cars.
+    /// the two built-in cars. More autopilots than [`MAX_AI`] or than the track has grid
+    /// slots for are cut to fit, and [`GameState::notice`] says so.
     pub fn new(track: &Track, car: &str, ai: u32, laps: u32) -> Result<LocalGame, String> {
-        let ai = ai.min(MAX_AI);
+        let fits = max_opponents(track);
+        let notice = (ai > fits).then(|| {
+            format!("This track's grid has room for {fits} autopilot opponents: racing {fits}, not {ai}.")
+        });
+        let ai = ai.min(fits);
         let player_car = builtin_car(car)?;
         let opponents = [builtin_car("p917")?, builtin_car("hatch")?];
         let cars: Vec<&Assembly> = (0..=ai)
@@ -152,6 +163,7 @@ impl LocalGame {
             last_velocity: vec![glam::Vec3::ZERO; n],
             impacts: vec![0.0; n],
             autopilot: false,
+            notice,
         })
     }
 
@@ -168,7 +180,11 @@ impl LocalGame {
     }
 
     /// One 120 Hz tick with the player's controls (ignored while the autopilot drives).
+    /// Once the race is over the scene holds still behind the results.
     pub fn step(&mut self, input: DriverInput) {
+        if self.race.race().phase() == Phase::Over {
+            return;
+        }
         if !self.autopilot {
             self.race.drive(self.player, Some(input.sanitized()));
         }
@@ -178,8 +194,7 @@ impl LocalGame {
             let v = world.body_frame(*id).map_or(glam::Vec3::ZERO, |f| f.linvel);
             let dv = (v - self.last_velocity[k]).length();
             self.last_velocity[k] = v;
-            let knock = if dv > IMPACT_THRESHOLD { dv } else { 0.0 };
-            self.impacts[k] = (self.impacts[k] * 0.9).max(knock);
+            self.impacts[k] = knock(self.impacts[k], dv);
         }
     }
 
@@ -216,18 +231,8 @@ impl LocalGame {
                     lap: standing.map_or(0, |s| s.laps),
                     rank: standing.map_or(0, |s| s.position),
                     position: world.world_position(id).expect("spawned").to_array(),
-                    heading: {
-                        let f = frame.rotation * glam::Vec3::Y;
-                        libm::atan2f(-f.x, f.y)
-                    },
-                    slip: vehicle
-                        .state
-                        .wheels
-                        .iter()
-                        .filter(|w| w.contact)
-                        .map(|w| w.tyre.slip_ratio.abs().max(w.tyre.slip_angle.abs()) / 0.3)
-                        .fold(0.0f32, f32::max)
-                        .min(1.0),
+                    heading: heading(frame.rotation),
+                    slip: slip(vehicle),
                     impact,
                 }
             })
@@ -267,8 +272,42 @@ impl LocalGame {
             cars,
             results,
             autopilot: self.autopilot,
+            wrong_way: self.race.wrong_way(self.player),
+            notice: self.notice.clone(),
         }
     }
+}
+
+/// Where a body turned by `rotation` points, rad anticlockwise from +y, seen from above.
+pub fn heading(rotation: glam::Quat) -> f32 {
+    let f = rotation * glam::Vec3::Y;
+    libm::atan2f(-f.x, f.y)
+}
+
+/// How hard `vehicle`'s tyres slide, 0 (gripping) to 1 (a slip ratio or angle of 0.3 or
+/// more on some wheel on the ground): what the tyre squeal follows.
+pub fn slip(vehicle: &sim_core::vehicle::Vehicle) -> f32 {
+    vehicle
+        .state
+        .wheels
+        .iter()
+        .filter(|w| w.contact)
+        .map(|w| w.tyre.slip_ratio.abs().max(w.tyre.slip_angle.abs()) / 0.3)
+        .fold(0.0f32, f32::max)
+        .min(1.0)
+}
+
+/// The knock `impact` (m/s, fading) after a tick that changed a car's velocity by `dv`
+/// m/s: a change above [`IMPACT_THRESHOLD`] is a knock; the last one fades by a tenth a tick.
+pub fn knock(impact: f32, dv: f32) -> f32 {
+    (impact * 0.9).max(if dv > IMPACT_THRESHOLD { dv } else { 0.0 })
+}
+
+/// Most autopilot opponents a local game on `track` takes: [`MAX_AI`], and one grid slot
+/// left for the player.
+pub fn max_opponents(track: &Track) -> u32 {
+    let slots = u32::try_from(track.start_slots.len()).unwrap_or(u32::MAX);
+    MAX_AI.min(slots.saturating_sub(1))
 }
 
 #[cfg(test)]
@@ -458,6 +497,105 @@ mod tests {
             }
         }
         panic!("the autopilot did not finish: {:?}", game.state().results);
+    }
+
+    #[test]
+    fn more_opponents_than_the_grid_holds_are_cut_to_fit_and_said() {
+        // Regression: the menu's default of 5 opponents on the long road (4 grid slots)
+        // failed the first race with "6 cars for 4 grid slots".
+        let road = track("long_road");
+        let slots = road.start_slots.len() as u32;
+        assert_eq!(max_opponents(&road), slots - 1);
+        let game = LocalGame::new(&road, "p917", 5, 1).unwrap();
+        let s = game.state();
+        assert_eq!(s.cars.len() as u32, slots);
+        let notice = s.notice.expect("the cut is said");
+        assert!(
+            notice.contains(&format!("racing {}, not 5", slots - 1)),
+            "{notice}"
+        );
+        // Within the grid: no notice.
+        let game = LocalGame::new(&ring(), "p917", 5, 1).unwrap();
+        assert_eq!(game.state().notice, None);
+    }
+
+    #[test]
+    fn a_race_that_is_over_holds_still_behind_the_results() {
+        // Regression: the results screen lay over a race that kept driving.
+        let mut game = LocalGame::new(&ring(), "hatch", 1, 1).unwrap();
+        let mut ticks = 0;
+        while game.state().phase != "over" {
+            game.step(DriverInput::default());
+            ticks += 1;
+            assert!(ticks < 400 * TICK_HZ, "not over in 400 s");
+        }
+        let before = game.state();
+        for _ in 0..TICK_HZ {
+            game.step(DriverInput {
+                throttle: 1.0,
+                ..Default::default()
+            });
+        }
+        let after = game.state();
+        assert_eq!(after.tick, before.tick);
+        assert_eq!(
+            after.cars.iter().map(|c| c.position).collect::<Vec<_>>(),
+            before.cars.iter().map(|c| c.position).collect::<Vec<_>>()
+        );
+    }
+
+    #[test]
+    fn driving_the_wrong_way_is_warned() {
+        // The ring's grid faces along the line: turned round and driven, the car is warned
+        // within the rules' wrong-way time; turned back, the warning goes.
+        let mut game = LocalGame::new(&ring(), "p917", 0, 1).unwrap();
+        for _ in 0..3 * TICK_HZ {
+            game.step(DriverInput::default());
+        }
+        assert!(!game.state().wrong_way);
+        // Reverse gear backs the car along the line the wrong way: above the rules' 3 m/s
+        // for their 1.5 s.
+        game.step(DriverInput {
+            shift: -1,
+            ..Default::default()
+        });
+        assert_eq!(game.state().cars[0].gear, -1);
+        let mut warned = false;
+        for _ in 0..8 * TICK_HZ {
+            game.step(DriverInput {
+                throttle: 0.6,
+                ..Default::default()
+            });
+            if game.state().wrong_way {
+                warned = true;
+                break;
+            }
+        }
+        assert!(warned, "{:?}", game.state().cars[0]);
+        // Forward again: stopped, out of reverse, and driven along the line, the warning
+        // goes as soon as it moves forward.
+        while game.state().cars[0].speed_kmh > 1.0 {
+            game.step(DriverInput {
+                brake: 1.0,
+                ..Default::default()
+            });
+        }
+        game.step(DriverInput {
+            shift: 1,
+            ..Default::default()
+        });
+        let mut cleared = false;
+        for _ in 0..8 * TICK_HZ {
+            game.step(DriverInput {
+                throttle: 0.6,
+                ..Default::default()
+            });
+            if !game.state().wrong_way {
+                cleared = true;
+                break;
+            }
+        }
+        assert!(cleared, "{:?}", game.state().cars[0]);
     }
 
     #[test]

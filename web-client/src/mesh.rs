@@ -126,6 +126,37 @@ pub struct CarModel {
     pub hubs: Vec<Vec3>,
 }
 
+/// One wheel as drawn: its centre in the body frame, its steering angle about the joint
+/// axis and its spin angle, rad.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WheelPose {
+    pub hub: Vec3,
+    pub steer: f32,
+    pub spin: f32,
+}
+
+/// Wheel `k` of `vehicle` with its joint `length` (m, the suspension's travel), `steer`
+/// and `spin` (rad): its centre on the joint axis, as the physics has it.
+pub fn wheel_pose(vehicle: &Vehicle, k: usize, length: f32, steer: f32, spin: f32) -> WheelPose {
+    let s = &vehicle.wheels[k].suspension;
+    WheelPose {
+        hub: s.mount + s.axis * length,
+        steer,
+        spin,
+    }
+}
+
+/// Every wheel of `vehicle` as its state has it: travel, steering and spin.
+pub fn wheel_poses(vehicle: &Vehicle) -> Vec<WheelPose> {
+    vehicle
+        .state
+        .wheels
+        .iter()
+        .enumerate()
+        .map(|(k, w)| wheel_pose(vehicle, k, w.length, w.steer, w.angle))
+        .collect()
+}
+
 /// A body box spanning the wheels (plus overhangs), a glass house on it, and the wheels of
 /// `vehicle`, in `paint`.
 pub fn car_model(vehicle: &Vehicle, paint: [f32; 3]) -> CarModel {

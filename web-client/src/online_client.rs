@@ -20,18 +20,13 @@ pub struct OnlineClient {
     display: Display,
     camera: Camera,
     input: DriverInput,
-    /// Renderer model per blueprint, and the grid the models were made for.
-    models: BTreeMap<String, (usize, f32)>,
+    /// Renderer model per blueprint and paint.
+    models: BTreeMap<String, usize>,
+    /// Each blueprint's vehicle (its wheels' geometry), made once.
+    vehicles: BTreeMap<String, Vehicle>,
     spins: BTreeMap<u32, f32>,
     last_ms: Option<f64>,
-    /// What a correction moved the player's car by, still to be eased out of the picture, m.
-    smoothing: glam::DVec3,
 }
-
-/// Corrections up to this far are eased out of the picture, m; farther ones snap.
-pub const SMOOTH_LIMIT: f64 = 2.0;
-/// How fast an eased correction fades, 1/s (raising it shows more of the jump).
-pub const SMOOTH_RATE: f64 = 10.0;
 
 crate::display::page_controls!(OnlineClient);
 
@@ -39,7 +34,9 @@ crate::display::page_controls!(OnlineClient);
 impl OnlineClient {
     /// `kind` is `create` (then `arg` is the track and `laps` its laps), `join` or
     /// `spectate` (then `arg` is the room code). It draws on `canvas` through `gpu`
-    /// (`auto`, `webgpu` or `webgl2`).
+    /// (`auto`, `webgpu` or `webgl2`). `session` is the token of this tab's earlier
+    /// connection (as 16 hex digits, or empty), to take its car back after a reload.
+    #[allow(clippy::too_many_arguments)]
     pub async fn connect(
         canvas: web_sys::HtmlCanvasElement,
         gpu: String,
@@ -48,7 +45,9 @@ impl OnlineClient {
         kind: String,
         arg: String,
         laps: u8,
+        session: String,
     ) -> Result<OnlineClient, JsError> {
+        let session = u64::from_str_radix(&session, 16).ok();
         let want = match kind.as_str() {
             "create" => Want::Create {
                 track: arg,
@@ -67,34 +66,45 @@ impl OnlineClient {
             .await
             .map_err(|e| JsError::new(&e))?;
         Ok(OnlineClient {
-            online: Online::new(&name, &car, want),
+            online: Online::with_session(&name, &car, want, session),
             display,
             camera: Camera::new(),
             input: DriverInput::default(),
             models: BTreeMap::new(),
+            vehicles: BTreeMap::new(),
             spins: BTreeMap::new(),
             last_ms: None,
-            smoothing: glam::DVec3::ZERO,
         })
     }
 
     /// A frame from the server.
     pub fn receive(&mut self, bytes: &[u8], now_ms: f64) -> Result<(), JsError> {
-        let before = self.own_position(now_ms);
         self.online
             .receive(bytes, now_ms)
-            .map_err(|e| JsError::new(&e))?;
-        // A reconciliation moved the car: draw it where it was and ease it over, unless the
-        // jump is too large to hide.
-        if let (Some(a), Some(b)) = (before, self.own_position(now_ms)) {
-            let jump = a - b + self.smoothing;
-            self.smoothing = if jump.length() <= SMOOTH_LIMIT {
-                jump
-            } else {
-                glam::DVec3::ZERO
-            };
-        }
-        Ok(())
+            .map_err(|e| JsError::new(&e))
+    }
+
+    /// The session token (16 hex digits; empty before the welcome), for the page to keep
+    /// for this tab.
+    pub fn session(&self) -> String {
+        self.online
+            .session()
+            .map_or_else(String::new, |t| format!("{t:016x}"))
+    }
+
+    /// The room code (empty before a room), for the page's address.
+    pub fn room(&self) -> String {
+        self.online.room().unwrap_or_default().to_string()
+    }
+
+    /// The socket dropped; the page is opening another.
+    pub fn disconnected(&mut self) {
+        self.online.disconnected();
+    }
+
+    /// The new socket is open: hello again and back into the room.
+    pub fn reconnected(&mut self) {
+        self.online.reconnected();
     }
 
     /// The frames to send now, oldest first.
@@ -123,7 +133,9 @@ impl OnlineClient {
             )));
         }
         self.display.set_track(track.scenery, track.pictures);
-        self.online.set_track(track.track);
+        self.online
+            .set_track(track.track)
+            .map_err(|e| JsError::new(&e))?;
         Ok(())
     }
 
@@ -159,15 +171,14 @@ impl OnlineClient {
             } else {
                 [0.1, 0.25, 0.7]
             };
-            let (model, radius) = self.model(blueprint, paint)?;
+            let model = self.model(blueprint, paint)?;
+            let vehicle = &self.vehicles[blueprint];
+            let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);
             let spin = self.spins.entry(*id).or_insert(0.0);
             // Rolling: the wheels turn with the car's speed.
             let speed = self.online.speed(*id).unwrap_or(0.0);
             *spin = (*spin + speed / radius * dt as f32).rem_euclid(std::f32::consts::TAU);
-            let mut position = pose.position.to_world();
-            if Some(*id) == you {
-                position += self.smoothing;
-            }
+            let position = pose.position.to_world();
             if Some(*id) == followed {
                 self.camera.follow(position, pose.rotation, dt);
             }
@@ -175,20 +186,20 @@ impl OnlineClient {
                 model,
                 position,
                 rotation: pose.rotation,
-                wheels: vec![(0.0, *spin); 4],
+                wheels: self.online.wheels(*id, pose, vehicle, *spin),
             });
         }
         if self.display.has_track() {
-            self.display
-                .draw(&self.camera, &draw, dt)
-                .map_err(|e| JsError::new(&e))?;
+            // Never an error: without a picture (a lost GPU) the game goes on.
+            self.display.draw(&self.camera, &draw, dt);
         }
         Ok(())
     }
 
     /// The game as JSON: `{mode: "online", phase, room, track, players, you, host, tick,
     /// predicted_tick, cars: [{id, name, speed_kmh, rpm, gear, lap, position}], message,
-    /// corrections, worst_correction_m, results, fps, gpu, gpu_recoveries, camera}`.
+    /// corrections, worst_correction_m, results, fps, gpu, gpu_recoveries, gpu_status,
+    /// gpu_message, camera}` (the picture's fields: [`Display::describe`]).
     pub fn state(&self, now_ms: f64) -> String {
         let mut v = serde_json::to_value(self.online.state(now_ms)).expect("plain data");
         self.display.describe(&mut v);
@@ -198,26 +209,21 @@ impl OnlineClient {
 }
 
 impl OnlineClient {
-    fn own_position(&self, now_ms: f64) -> Option<glam::DVec3> {
-        let you = self.online.you()?;
-        self.online
-            .poses(now_ms)
-            .into_iter()
-            .find(|(id, _)| *id == you)
-            .map(|(_, p)| p.position.to_world())
-    }
-
-    /// The renderer's model of `blueprint` (made once, from a car spawned in a scratch
-    /// vehicle), and its wheel radius.
-    fn model(&mut self, blueprint: &str, paint: [f32; 3]) -> Result<(usize, f32), JsError> {
+    /// The renderer's model of `blueprint` in `paint` (made once, from its vehicle, which
+    /// is kept in `vehicles`).
+    fn model(&mut self, blueprint: &str, paint: [f32; 3]) -> Result<usize, JsError> {
         let key = format!("{blueprint}/{paint:?}");
         if let Some(m) = self.models.get(&key) {
             return Ok(*m);
         }
-        let assembly = builtin_car(blueprint).map_err(|e| JsError::new(&e))?;
-        let vehicle = Vehicle::of_assembly(&assembly);
-        let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);
-        let model = (self.display.add_car(car_model(&vehicle, paint)), radius);
+        if !self.vehicles.contains_key(blueprint) {
+            let assembly = builtin_car(blueprint).map_err(|e| JsError::new(&e))?;
+            self.vehicles
+                .insert(blueprint.to_string(), Vehicle::of_assembly(&assembly));
+        }
+        let model = self
+            .display
+            .add_car(car_model(&self.vehicles[blueprint], paint));
         self.models.insert(key, model);
         Ok(model)
     }

@@ -92,8 +92,8 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
         assert!(t0.elapsed() < Duration::from_secs(10), "{s:?}");
     }
     assert_eq!(bob.track_name(), Some("ring"));
-    host.set_track(ring());
-    bob.set_track(ring());
+    host.set_track(ring()).unwrap();
+    bob.set_track(ring()).unwrap();
     host.start();
     // The countdown (3 s) and 4 s of racing, both flat out, at about 120 Hz of page frames.
     let full = DriverInput {
@@ -165,4 +165,337 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
     assert_eq!((a.player, b.player), (Some(0), Some(1)));
     // Names are data: Bob's markup arrives as he typed it, for the page to show as text.
     assert!(a.cars.iter().any(|c| c.name == "<b>Bob</b>"));
+}
+
+/// A room on the ring with a client a name in `names`, the first hosting, all ready, the
+/// track loaded; the sockets in the same order.
+async fn room(
+    addr: std::net::SocketAddr,
+    t0: Instant,
+    names: &[&str],
+) -> (Vec<Online>, Vec<Ws>, String) {
+    let short = Duration::from_millis(20);
+    let mut clients = vec![Online::new(
+        names[0],
+        "p917",
+        Want::Create {
+            track: "ring".into(),
+            laps: 3,
+            max_players: 8,
+        },
+    )];
+    let mut sockets = vec![connect(addr).await];
+    while clients[0].state(0.0).room.is_none() {
+        pump(&mut sockets[0], &mut clients[0], t0, short).await;
+    }
+    let code = clients[0].state(0.0).room.unwrap();
+    for name in &names[1..] {
+        clients.push(Online::new(name, "p917", Want::Join(code.clone())));
+        sockets.push(connect(addr).await);
+    }
+    loop {
+        for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
+            pump(ws, c, t0, short).await;
+        }
+        let s = clients[0].state(0.0);
+        if s.players.len() == names.len() && s.players.iter().all(|p| p.ready || p.host) {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(10), "{s:?}");
+    }
+    for c in &mut clients {
+        c.set_track(ring()).unwrap();
+    }
+    (clients, sockets, code)
+}
+
+/// Ada stands on pole; Cy beside her; Bob, on the slot 8 m straight behind Ada, goes flat
+/// out into her. The corrections of Ada's and Bob's own cars (count, largest, m) over the
+/// countdown and 4 s after Go, with the other cars in each prediction or without.
+async fn push(predict_others: bool) -> [(u32, f64); 2] {
+    let addr = server().await;
+    let t0 = Instant::now();
+    let (mut clients, mut sockets, _) = room(addr, t0, &["Ada", "Cy", "Bob"]).await;
+    for c in &mut clients {
+        c.set_predict_others(predict_others);
+    }
+    clients[0].start();
+    let full = DriverInput {
+        throttle: 1.0,
+        ..Default::default()
+    };
+    loop {
+        let now = t0.elapsed().as_secs_f64() * 1000.0;
+        for (k, c) in clients.iter_mut().enumerate() {
+            c.step(now, if k == 2 { full } else { DriverInput::default() });
+        }
+        for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
+            pump(ws, c, t0, Duration::from_millis(3)).await;
+        }
+        let s = clients[0].state(now);
+        if s.phase == "racing" && s.tick > 360 + 4 * 120 {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(30), "{s:?}");
+    }
+    let now = t0.elapsed().as_secs_f64() * 1000.0;
+    let (ada, bob) = (clients[0].state(now), clients[2].state(now));
+    // The push happened: Ada, who never touched a pedal, was shoved metres down the road.
+    let ada_car = &bob.cars[0];
+    let start = ring().start_slots[0].position;
+    let shoved =
+        ((ada_car.position[0] - start.x).powi(2) + (ada_car.position[1] - start.y).powi(2)).sqrt();
+    assert!(shoved > 2.0, "Ada moved {shoved} m");
+    [
+        (ada.corrections, ada.worst_correction_m),
+        (bob.corrections, bob.worst_correction_m),
+    ]
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_push_between_two_cars_is_predicted_with_the_other_cars_in_the_prediction() {
+    let without = push(false).await;
+    let with = push(true).await;
+    println!(
+        "own-car corrections in a push (count, largest m): without the others Ada {:?} Bob {:?}; with them Ada {:?} Bob {:?}",
+        without[0], without[1], with[0], with[1]
+    );
+    // Measured here: without, about 80 corrections each of up to 0.16-0.23 m; with, 8-17
+    // of at most 11 mm. The push needs the other car in the prediction; without it, it
+    // arrives as a string of decimetre corrections.
+    for k in 0..2 {
+        assert!(without[k].1 > 0.05, "without: {without:?}");
+        assert!(with[k].1 < 0.05, "with: {with:?}");
+        assert!(2 * with[k].0 < without[k].0, "{with:?} vs {without:?}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
+    let addr = server().await;
+    let t0 = Instant::now();
+    let (mut clients, mut sockets, code) = room(addr, t0, &["Ada", "Bob"]).await;
+    clients[0].start();
+    let full = DriverInput {
+        throttle: 1.0,
+        ..Default::default()
+    };
+    // Both flat out until 2 s after Go.
+    let drive = |clients: &mut Vec<Online>, now: f64| {
+        for c in clients.iter_mut() {
+            c.step(now, full);
+        }
+    };
+    loop {
+        let now = t0.elapsed().as_secs_f64() * 1000.0;
+        drive(&mut clients, now);
+        for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
+            pump(ws, c, t0, Duration::from_millis(3)).await;
+        }
+        if clients[1].state(now).tick > 360 + 2 * 120 {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(20));
+    }
+    let now = t0.elapsed().as_secs_f64() * 1000.0;
+    let before = clients[1].state(now);
+    let token = clients[1].session();
+    assert!(token.is_some());
+    // The reload: the page and its socket are gone; a new page with the tab's session.
+    drop(sockets.pop());
+    clients.pop();
+    let mut bob = Online::with_session("Bob", "p917", Want::Join(code), token);
+    let mut ws = connect(addr).await;
+    let mut resumed = None;
+    let mut loaded = false;
+    while t0.elapsed() < Duration::from_secs(30) {
+        let now = t0.elapsed().as_secs_f64() * 1000.0;
+        clients[0].step(now, full);
+        bob.step(now, full);
+        pump(
+            &mut sockets[0],
+            &mut clients[0],
+            t0,
+            Duration::from_millis(3),
+        )
+        .await;
+        pump(&mut ws, &mut bob, t0, Duration::from_millis(3)).await;
+        if bob.track_name().is_some() && !loaded {
+            // The page loads the track the lobby names.
+            bob.set_track(ring()).unwrap();
+            loaded = true;
+        }
+        let s = bob.state(now);
+        if resumed.is_none() && s.phase == "racing" && s.predicted_tick > s.tick {
+            resumed = Some(s.clone());
+        }
+        if let Some(r) = &resumed
+            && s.tick > r.tick + 2 * 120
+        {
+            break;
+        }
+    }
+    let now = t0.elapsed().as_secs_f64() * 1000.0;
+    let resumed =
+        resumed.unwrap_or_else(|| panic!("Bob's page did not race again: {:?}", bob.state(now)));
+    let after = bob.state(now);
+    // The same car, taken from where the server had it (one resync), not from the grid.
+    assert_eq!(after.you, before.you);
+    assert_eq!(after.resyncs, 1);
+    assert!(after.message.is_none(), "{:?}", after.message);
+    let me = |s: &web_client::online::OnlineState| s.cars[s.player.unwrap()].clone();
+    let dist = |p: [f64; 3], q: [f64; 3]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
+    assert!(
+        dist(me(&resumed).position, me(&before).position) > 1.0,
+        "taken back down the road, not on the grid"
+    );
+    // And he drives on: 2 s flat out from there.
+    assert!(
+        dist(me(&after).position, me(&resumed).position) > 10.0,
+        "{:?}",
+        me(&after)
+    );
+    assert!(me(&after).speed_kmh > me(&before).speed_kmh);
+    // Ada never lost him: still Bob, never "Car 1".
+    let ada = clients[0].state(now);
+    assert!(ada.cars.iter().any(|c| c.name == "Bob"), "{:?}", ada.cars);
+    assert_eq!(ada.cars.len(), 2);
+}
+
+/// A TCP proxy on loopback in front of `server`: every chunk each way is held `delay`, and
+/// one in `1 / loss` is held a retransmission timeout (200 ms, Linux's least) and a round
+/// trip more, with everything behind it, as TCP delivers a lost segment's bytes: in order,
+/// late. Returns the proxy's address.
+async fn lossy_link(
+    server: std::net::SocketAddr,
+    delay: Duration,
+    loss: f64,
+) -> std::net::SocketAddr {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    tokio::spawn(async move {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        while let Ok((client, _)) = listener.accept().await {
+            let upstream = tokio::net::TcpStream::connect(server).await.unwrap();
+            let (cr, cw) = client.into_split();
+            let (ur, uw) = upstream.into_split();
+            for (mut from, mut to) in [
+                (
+                    Box::new(cr) as Box<dyn tokio::io::AsyncRead + Unpin + Send>,
+                    Box::new(uw) as Box<dyn tokio::io::AsyncWrite + Unpin + Send>,
+                ),
+                (Box::new(ur), Box::new(cw)),
+            ] {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                let mut rng = seed;
+                let (tx, mut rx) =
+                    tokio::sync::mpsc::unbounded_channel::<(tokio::time::Instant, Vec<u8>)>();
+                tokio::spawn(async move {
+                    let mut last = tokio::time::Instant::now();
+                    let mut buf = vec![0u8; 64 * 1024];
+                    while let Ok(n) = from.read(&mut buf).await {
+                        if n == 0 {
+                            break;
+                        }
+                        rng = rng
+                            .wrapping_mul(6364136223846793005)
+                            .wrapping_add(1442695040888963407);
+                        let lost = ((rng >> 11) as f64 / (1u64 << 53) as f64) < loss;
+                        let mut at = (tokio::time::Instant::now() + delay).max(last);
+                        if lost {
+                            at += Duration::from_millis(200) + 2 * delay;
+                        }
+                        last = at;
+                        if tx.send((at, buf[..n].to_vec())).is_err() {
+                            break;
+                        }
+                    }
+                });
+                tokio::spawn(async move {
+                    while let Some((at, bytes)) = rx.recv().await {
+                        tokio::time::sleep_until(at).await;
+                        if to.write_all(&bytes).await.is_err() {
+                            break;
+                        }
+                    }
+                });
+            }
+        }
+    });
+    addr
+}
+
+/// Two players race the ring, each driven by an autopilot reading its own prediction,
+/// through a link that adds 50 ms each way and loses 1 % of its segments; the corrections
+/// of each one's own car per minute (count, largest). For the note on the netcode, not
+/// for CI: `cargo test -p web-client --test online -- --ignored lossy --nocapture`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore]
+async fn own_car_corrections_per_minute_over_a_lossy_link() {
+    for predict_others in [false, true] {
+        println!("the other car in the prediction: {predict_others}");
+        corrections_over_a_lossy_link(predict_others).await;
+    }
+}
+
+async fn corrections_over_a_lossy_link(predict_others: bool) {
+    use sim_core::autopilot::{Autopilot, AutopilotTuning, CarView};
+    use sim_core::progress::DriveLine;
+    let server = server().await;
+    let addr = lossy_link(server, Duration::from_millis(50), 0.01).await;
+    let t0 = Instant::now();
+    let (mut clients, mut sockets, _) = room(addr, t0, &["Ada", "Bob"]).await;
+    for c in &mut clients {
+        c.set_predict_others(predict_others);
+    }
+    clients[0].start();
+    let mut pilots: Vec<Option<Autopilot>> = vec![None, None];
+    let line = DriveLine::new(ring().drive_line.clone());
+    let minute = 60.0;
+    let mut go_at = None;
+    loop {
+        let now = t0.elapsed().as_secs_f64() * 1000.0;
+        for (c, pilot) in clients.iter_mut().zip(pilots.iter_mut()) {
+            let input = match c.prediction() {
+                Some((world, me)) => {
+                    let p = pilot.get_or_insert_with(|| {
+                        Autopilot::for_car(world, me, line.clone(), AutopilotTuning::default())
+                    });
+                    CarView::of(world, me).map_or_else(DriverInput::default, |v| p.drive(&v))
+                }
+                None => DriverInput::default(),
+            };
+            c.step(now, input);
+        }
+        for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
+            pump(ws, c, t0, Duration::from_millis(3)).await;
+        }
+        let s = clients[0].state(now);
+        if s.phase == "racing" && go_at.is_none() {
+            go_at = Some(now);
+        }
+        if go_at.is_some_and(|g| now - g > minute * 1000.0) || s.phase == "results" {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(120));
+    }
+    let now = t0.elapsed().as_secs_f64() * 1000.0;
+    let raced = (now - go_at.unwrap()) / 1000.0;
+    for c in &clients {
+        let s = c.state(now);
+        let me = &s.cars[s.player.unwrap()];
+        println!(
+            "{}: {:.0} corrections a minute, largest {:.3} m, {} resyncs, lead {} ticks, {:.0} s raced, {:.0} km/h at the end",
+            me.name,
+            f64::from(s.corrections) * 60.0 / raced,
+            s.worst_correction_m,
+            s.resyncs,
+            c.lead(),
+            raced,
+            me.speed_kmh
+        );
+    }
 }

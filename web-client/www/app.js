@@ -1,7 +1,10 @@
-// The page: menus, HUD, keyboard and gamepad input, and the loop that drives the WASM
-// client (`Client` in web-client/src/client.rs). `window.hempster` is the automation API:
-// `ready` (a Promise, resolved on the first frame drawn), `state()`, and `input` (what the
-// client is sending).
+// The page: the menu and its settings (display, keys, gamepad), loading, the HUD, results
+// and banners, keyboard and gamepad input, sound, and the loops that drive the two WASM
+// clients: a local race (`Client`, web-client/src/client.rs) and an online one
+// (`OnlineClient`, web-client/src/online_client.rs) with its WebSocket, which reconnects on
+// its own and keeps the tab's session. `window.hempster` is the automation API: `ready` (a
+// Promise, resolved on the first frame drawn), `state()`, `input` (what the client is
+// sending), `audio()`, and the picture tests' handles.
 import init, { Client, OnlineClient, load_track } from './pkg/web_client.js';
 import { Sound } from './audio.js';
 import { DEFAULT_PAD, PAD_LABELS, describe, learn, loadPad, savePad, snapshot, value } from './pad.js';
@@ -208,6 +211,12 @@ const clock = (s) => {
   return `${m}:${(s - m * 60).toFixed(3).padStart(6, '0')}`;
 };
 
+// A banner shows while `text` is set.
+function banner(id, text) {
+  $(id).hidden = !text;
+  if (text && $(id).textContent !== text) $(id).textContent = text;
+}
+
 function hud(s) {
   const me = s.cars[s.player];
   $('speed').textContent = Math.round(me.speed_kmh);
@@ -215,9 +224,31 @@ function hud(s) {
   $('gear').textContent = me.gear === 0 ? 'N' : me.gear < 0 ? 'R' : me.gear;
   $('lap').textContent = `${Math.min(me.lap + 1, s.laps)}/${s.laps}`;
   $('position').textContent = `${me.rank}/${s.cars.length}${s.autopilot ? ' · autopilot' : ''}`;
-  $('time').textContent = clock(s.phase === 'countdown' ? 0 : s.lap_time_s);
-  $('best').textContent = clock(s.best_lap_s);
+  $('lap-time').textContent = clock(s.phase === 'countdown' ? 0 : s.lap_time_s);
+  $('best-lap').textContent = clock(s.best_lap_s);
   $('countdown').textContent = s.phase === 'countdown' ? Math.ceil(s.countdown_s) : '';
+  $('wrong-way').hidden = !s.wrong_way;
+}
+
+// The results panel, local and online alike: one line a car, with the name it raced under.
+function showResults(results, note, buttons) {
+  show('results');
+  $('hud').hidden = true;
+  $('results-note').textContent = note;
+  for (const [id, onclick] of Object.entries({ 'results-again': null, 'results-back': null, ...buttons })) {
+    $(id).hidden = !onclick;
+    $(id).onclick = onclick;
+  }
+  $('results-menu').onclick = () => { location.search = ''; };
+  $('results-list').replaceChildren(...results.map((r) => Object.assign(document.createElement('li'),
+    { textContent: `${r.name}: ${r.finished ? clock(r.total_s) : `${r.laps} laps, not finished`}${r.best_lap_s ? `, best ${clock(r.best_lap_s)}` : ''}` })));
+}
+
+// Sound for the followed car `me` (its `throttle` as given or guessed) and every other car
+// of `s` heard from it, by distance and direction.
+function listen(s, me, throttle) {
+  sound.update(me.rpm, throttle, me.slip ?? 0, me.impact ?? 0);
+  sound.others({ position: me.position, heading: me.heading ?? 0 }, s.cars.filter((c) => c !== me));
 }
 
 async function fetchWithProgress(url, label) {
@@ -282,18 +313,21 @@ async function startLocal({ track, car, ai, laps, autopilot }) {
       readInput(dt);
       client.set_input(input.steering, input.throttle, input.brake, input.handbrake, input.shift);
       input.shift = 0;
-      if (sizeCanvas(canvas)) client.resize(canvas.width, canvas.height);
+      // The one in the page: the display swaps in a fresh canvas to fall back to WebGL2.
+      const view = $('view');
+      if (sizeCanvas(view)) client.resize(view.width, view.height);
       client.frame(now);
       const s = JSON.parse(client.state());
       hud(s);
+      banner('gpu-status', s.gpu_message);
+      // A field cut to the track's grid is said at the start.
+      banner('hud-notice', s.notice && (s.phase === 'countdown' || (s.lap === 0 && s.lap_time_s < 10)) ? s.notice : '');
       if (s.phase === 'over' && $('results').hidden) {
-        show('results');
-        $('results-note').textContent = 'Esc for the menu.';
-        $('results-list').replaceChildren(...s.results.map((r) => Object.assign(document.createElement('li'),
-          { textContent: `${r.name}: ${r.finished ? clock(r.total_s) : `${r.laps} laps, not finished`}${r.best_lap_s ? `, best ${clock(r.best_lap_s)}` : ''}` })));
+        // The race holds still behind its results.
+        showResults(s.results, 'The race is over.', { 'results-again': () => location.reload() });
       }
       const me = s.cars[s.player];
-      sound.update(me.rpm, input.throttle, me.slip, me.impact);
+      listen(s, me, s.autopilot ? 0.5 : input.throttle);
       if (first) { first = false; mark('first_frame'); resolveReady({ backend: s.gpu, firstFrameMs: phases.first_frame, phases }); }
     } catch (e) {
       fail(String(e.message || e));
@@ -304,6 +338,14 @@ async function startLocal({ track, car, ai, laps, autopilot }) {
   requestAnimationFrame(frame);
 }
 
+// This tab's session with the server (sessionStorage: a reload keeps it, another tab has
+// its own): the token and the room it was for, so a reload takes the same car back.
+const SESSION = 'hempster.session';
+// A dropped socket is opened again after 0.5 s, 1 s, 2 s, 4 s, then every 5 s, this many
+// times before the page gives up.
+const RECONNECT_TRIES = 6;
+const reconnectDelay = (k) => Math.min(5000, 500 * 2 ** k);
+
 // An online game: the socket's frames go to the WASM client and its frames back.
 async function startOnline({ name, car, kind, arg, laps }) {
   show('loading');
@@ -312,25 +354,47 @@ async function startOnline({ name, car, kind, arg, laps }) {
   $('loading-text').textContent = 'Starting the GPU…';
   const canvas = $('view');
   sizeCanvas(canvas);
-  client = await OnlineClient.connect(canvas, gpu, name, car, kind, arg, laps);
+  let saved = null;
+  try { saved = JSON.parse(sessionStorage.getItem(SESSION) || 'null'); } catch { /* none */ }
+  const token = kind !== 'create' && saved?.room === arg ? String(saved.token || '') : '';
+  client = await OnlineClient.connect(canvas, gpu, name, car, kind, arg, laps, token);
   client.set_time_of_day(timeOfDay);
   client.set_shadows(display.shadows);
   online = true;
-  const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`);
-  ws.binaryType = 'arraybuffer';
+  let ws = null;
+  let tries = 0;
+  let gone = false;
   const flush = () => {
-    if (ws.readyState !== WebSocket.OPEN) return;
+    if (!ws || ws.readyState !== WebSocket.OPEN) return;
     for (const frame of client.take_outgoing()) ws.send(frame);
   };
-  let gone = false;
-  ws.onopen = flush;
-  ws.onmessage = (e) => { client.receive(new Uint8Array(e.data), performance.now()); flush(); };
-  ws.onclose = (e) => {
-    if (gone) return;
-    gone = true;
-    client.closed(e.reason || '');
-    fail(e.reason ? `The server closed the connection: ${e.reason}` : 'The server went away.');
+  const open = () => {
+    ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`);
+    ws.binaryType = 'arraybuffer';
+    ws.onopen = () => {
+      if (tries > 0) client.reconnected();
+      tries = 0;
+      banner('net-status', '');
+      flush();
+    };
+    ws.onmessage = (e) => { client.receive(new Uint8Array(e.data), performance.now()); flush(); };
+    ws.onclose = (e) => {
+      if (gone) return;
+      // A close with a reason is the server's word (a refusal, too slow a client): final.
+      if (e.reason || tries >= RECONNECT_TRIES) {
+        gone = true;
+        client.closed(e.reason || '');
+        banner('net-status', '');
+        fail(e.reason ? `The server closed the connection: ${e.reason}` : 'The server went away.');
+        return;
+      }
+      client.disconnected();
+      tries += 1;
+      banner('net-status', `Connection lost: reconnecting (try ${tries} of ${RECONNECT_TRIES})…`);
+      setTimeout(open, reconnectDelay(tries - 1));
+    };
   };
+  open();
   $('lobby-start').onclick = () => { client.start(); flush(); };
   let loadingTrack = false;
   let last = performance.now();
@@ -350,10 +414,14 @@ async function startOnline({ name, car, kind, arg, laps }) {
       readInput(dt);
       client.set_input(input.steering, input.throttle, input.brake, input.handbrake, input.shift);
       input.shift = 0;
-      if (sizeCanvas(canvas)) client.resize(canvas.width, canvas.height);
+      // The one in the page: the display swaps in a fresh canvas to fall back to WebGL2.
+      const view = $('view');
+      if (sizeCanvas(view)) client.resize(view.width, view.height);
       client.frame(now);
       flush();
       const s = JSON.parse(client.state(now));
+      banner('gpu-status', s.gpu_message);
+      remember(kind);
       onlineUi(s, shownPhase);
       shownPhase = s.phase;
       if (first && s.phase !== 'connecting') { first = false; mark('first_frame'); resolveReady({ backend: s.gpu, firstFrameMs: phases.first_frame, phases }); }
@@ -367,20 +435,31 @@ async function startOnline({ name, car, kind, arg, laps }) {
   requestAnimationFrame(frame);
 }
 
+// Once in a room: its code goes into the address (a reload joins it, not a new one) and
+// the session into this tab's storage.
+function remember(kind) {
+  const room = client.room();
+  const token = client.session();
+  if (!room || !token) return;
+  const q = new URLSearchParams(location.search);
+  if (q.get('room') !== room) {
+    q.set('room', room);
+    q.delete('track');
+    q.delete('laps');
+    history.replaceState(null, '', `?${q}`);
+  }
+  const saved = JSON.stringify({ token, room, spectate: kind === 'spectate' });
+  if (sessionStorage.getItem(SESSION) !== saved) sessionStorage.setItem(SESSION, saved);
+}
+
 // Results stay up (the room is already back in its lobby) until dismissed.
 let resultsDismissed = false;
 function onlineUi(s, before) {
   if (s.phase === 'countdown') resultsDismissed = false;
   if (s.results.length && !resultsDismissed && (s.phase === 'lobby' || s.phase === 'results')) {
     if ($('results').hidden) {
-      show('results');
-      $('hud').hidden = true;
-      $('results-note').textContent = 'The room is back in its lobby for the next race.';
-      $('results-back').hidden = false;
-      $('results-back').onclick = () => { resultsDismissed = true; };
-      const names = Object.fromEntries(s.players.map((p) => [p.id, p.name]));
-      $('results-list').replaceChildren(...s.results.map((r) => Object.assign(document.createElement('li'),
-        { textContent: `${names[r.id] ?? `Car ${r.id}`}: ${r.finished ? clock(r.total / 120) : `${r.laps} laps, not finished`}` })));
+      showResults(s.results, 'The room is back in its lobby for the next race.',
+        { 'results-back': () => { resultsDismissed = true; } });
     }
     return;
   }
@@ -401,7 +480,10 @@ function onlineUi(s, before) {
     show(null);
     $('hud').hidden = false;
     // The followed car: this player's, or a spectator's first.
-    if (s.player != null) hud(s);
+    if (s.player != null) {
+      hud(s);
+      listen(s, s.cars[s.player], s.you == null ? 0.5 : input.throttle);
+    }
     if (s.you == null) $('position').textContent = `${$('position').textContent} (watching)`;
   }
 }
@@ -448,6 +530,17 @@ async function menu() {
     const [tracks, cars, rooms] = await Promise.all(
       ['/api/tracks', '/api/cars', '/api/rooms'].map((u) => fetch(u).then((r) => r.json())));
     for (const t of tracks) $('track').append(new Option(`${t.name} (${(t.length_m / 1000).toFixed(1)} km)`, t.name));
+    // The circuit first; the opponents' field holds what the chosen track's grid takes
+    // (one slot is the player's).
+    if (tracks.some((t) => t.name === 'ring')) $('track').value = 'ring';
+    const fit = () => {
+      const slots = tracks.find((t) => t.name === $('track').value)?.grid_slots ?? 16;
+      const most = Math.max(0, Math.min(15, slots - 1));
+      $('ai').max = String(most);
+      if (Number($('ai').value) > most) $('ai').value = String(most);
+    };
+    $('track').onchange = fit;
+    fit();
     for (const c of cars) $('car').append(new Option(c.name, c.name));
     for (const r of rooms) {
       const li = document.createElement('li');
@@ -463,13 +556,13 @@ async function menu() {
 
 $('start-local').addEventListener('click', () => {
   const q = new URLSearchParams({ play: 'local', track: $('track').value, car: $('car').value,
-    ai: $('ai').value, laps: $('laps').value, time: $('time').value });
+    ai: $('ai').value, laps: $('laps').value, time: $('time-of-day').value });
   location.search = q.toString();
 });
 $('back').addEventListener('click', () => { location.search = ''; });
 const go = (extra) => {
   const q = new URLSearchParams({ name: $('name').value || 'Driver', car: $('car').value || 'p917',
-    time: $('time').value, ...extra });
+    time: $('time-of-day').value, ...extra });
   location.search = q.toString();
 };
 $('host').addEventListener('click', () => go({ room: 'new', track: $('track').value, laps: $('laps').value }));

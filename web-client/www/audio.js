@@ -1,15 +1,26 @@
-// The car's sounds in WebAudio: the engine (a sawtooth at the firing frequency and a sine
-// an octave below, through a low-pass that opens with the throttle), tyre squeal (filtered
-// noise following the slip) and impacts (a short burst of low noise). The context starts on
-// the first key or click, as browsers require.
+// The cars' sounds in WebAudio: the followed car's engine (a sawtooth at the firing
+// frequency and a sine an octave below, through a low-pass that opens with the throttle),
+// tyre squeal (filtered noise following the slip) and impacts (a short burst of low noise);
+// and the other cars' engines, each through a panner placed where the car is, heard from
+// the followed car. The context starts on the first key or click, as browsers require.
 
 const CYLINDERS = 6;
+// Other cars heard at once: the nearest this many (each voice costs two oscillators).
+const MAX_VOICES = 6;
+// A car this far away is heard at full level, m; twice as far at half (inverse distance).
+const REF_DISTANCE = 8;
+// Farther than this a car is not heard at all, m.
+const MAX_DISTANCE = 400;
+
+const firingHz = (rpm) => Math.max(rpm, 300) / 60 * CYLINDERS / 2;
 
 export class Sound {
   constructor() {
     this.ctx = null;
-    this.level = { engine_hz: 0, engine_gain: 0, squeal_gain: 0, impacts: 0, last_knock: 0 };
+    this.level = { engine_hz: 0, engine_gain: 0, squeal_gain: 0, impacts: 0, last_knock: 0, voices: [] };
     this.lastImpact = 0;
+    // Car id -> its voice (oscillators, gain, panner).
+    this.voices = new Map();
   }
 
   /** Starts the context (call from a user gesture). */
@@ -61,7 +72,7 @@ export class Sound {
 
   /** Follows the player's car: `rpm`, `throttle` 0..1, `slip` 0..1, `impact` m/s. */
   update(rpm, throttle, slip, impact) {
-    const hz = Math.max(rpm, 300) / 60 * CYLINDERS / 2;
+    const hz = firingHz(rpm);
     const engineGain = 0.15 + 0.35 * throttle;
     const squeal = slip > 0.35 ? Math.min(1, (slip - 0.35) / 0.65) * 0.6 : 0;
     this.level.engine_hz = hz;
@@ -95,6 +106,75 @@ export class Sound {
     src.connect(low).connect(gain).connect(this.master);
     src.start(t, Math.random());
     src.stop(t + 0.35);
+  }
+
+  /** The other cars (`cars`: `{id, rpm, position}`, world metres, z up) heard from
+   * `listener` (`{position, heading}`, heading rad anticlockwise from +y): the nearest
+   * MAX_VOICES within MAX_DISTANCE, each from where it is. */
+  others(listener, cars) {
+    const [lx, ly, lz] = listener.position;
+    const fwd = [-Math.sin(listener.heading), Math.cos(listener.heading)];
+    const heard = cars
+      .map((c) => ({ c, d: Math.hypot(c.position[0] - lx, c.position[1] - ly, c.position[2] - lz) }))
+      .filter((h) => h.d < MAX_DISTANCE)
+      .sort((a, b) => a.d - b.d)
+      .slice(0, MAX_VOICES);
+    // What the state reports: each voice's distance and side (+1 left, -1 right).
+    this.level.voices = heard.map(({ c, d }) => {
+      const dx = c.position[0] - lx, dy = c.position[1] - ly;
+      const cross = fwd[0] * dy - fwd[1] * dx;
+      return { id: c.id, distance_m: Math.round(d * 10) / 10, side: Math.abs(cross) < 0.5 ? 0 : Math.sign(cross), hz: firingHz(c.rpm) };
+    });
+    if (!this.ctx) return;
+    const ctx = this.ctx;
+    const t = ctx.currentTime;
+    const l = ctx.listener;
+    // The listener at the followed car, facing its way, z up: world axes as they are.
+    if (l.positionX) {
+      l.positionX.setValueAtTime(lx, t); l.positionY.setValueAtTime(ly, t); l.positionZ.setValueAtTime(lz, t);
+      l.forwardX.setValueAtTime(fwd[0], t); l.forwardY.setValueAtTime(fwd[1], t); l.forwardZ.setValueAtTime(0, t);
+      l.upX.setValueAtTime(0, t); l.upY.setValueAtTime(0, t); l.upZ.setValueAtTime(1, t);
+    } else {
+      l.setPosition(lx, ly, lz);
+      l.setOrientation(fwd[0], fwd[1], 0, 0, 0, 1);
+    }
+    const wanted = new Set(heard.map((h) => h.c.id));
+    for (const [id, v] of this.voices) {
+      if (!wanted.has(id)) { v.saw.stop(); v.sub.stop(); v.panner.disconnect(); this.voices.delete(id); }
+    }
+    for (const { c } of heard) {
+      let v = this.voices.get(c.id);
+      if (!v) v = this.voice(c.id);
+      const hz = firingHz(c.rpm);
+      v.saw.frequency.setTargetAtTime(hz, t, 0.05);
+      v.sub.frequency.setTargetAtTime(hz / 2, t, 0.05);
+      v.panner.positionX.setValueAtTime(c.position[0], t);
+      v.panner.positionY.setValueAtTime(c.position[1], t);
+      v.panner.positionZ.setValueAtTime(c.position[2], t);
+    }
+  }
+
+  voice(id) {
+    const ctx = this.ctx;
+    const saw = ctx.createOscillator();
+    saw.type = 'sawtooth';
+    const sub = ctx.createOscillator();
+    sub.type = 'sine';
+    const filter = ctx.createBiquadFilter();
+    filter.type = 'lowpass';
+    filter.frequency.value = 1500;
+    const gain = ctx.createGain();
+    gain.gain.value = 0.12;
+    const panner = new PannerNode(ctx, { panningModel: 'equalpower', distanceModel: 'inverse',
+      refDistance: REF_DISTANCE, maxDistance: MAX_DISTANCE, rolloffFactor: 1 });
+    saw.connect(filter);
+    sub.connect(filter);
+    filter.connect(gain).connect(panner).connect(this.master);
+    saw.start();
+    sub.start();
+    const v = { saw, sub, panner };
+    this.voices.set(id, v);
+    return v;
   }
 
   /** What is playing, for `window.hempster.audio()`. */

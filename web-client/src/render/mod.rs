@@ -106,16 +106,15 @@ pub struct GpuCar {
     pub body: GpuMesh,
     pub glass: GpuMesh,
     pub wheel: GpuMesh,
-    pub hubs: Vec<Vec3>,
 }
 
-/// What one frame shows: each car's pose and its wheels' steer and spin.
+/// What one frame shows: each car's pose and its wheels' travel, steer and spin.
 pub struct CarPose {
     pub model: usize,
     pub position: DVec3,
     pub rotation: Quat,
-    /// Per wheel: (steer angle, spin angle), rad.
-    pub wheels: Vec<(f32, f32)>,
+    /// Per wheel: where its centre is (the suspension's travel), its steering and spin.
+    pub wheels: Vec<crate::mesh::WheelPose>,
 }
 
 /// One draw in the list: which mesh, its camera-relative matrix, tint.
@@ -183,17 +182,21 @@ impl Api {
 }
 
 impl Renderer {
-    /// A renderer on `canvas` through `api`; an error says why there is none. A canvas
-    /// keeps the first kind of context it gives out, so WebGPU is asked for an adapter
-    /// before the canvas is touched, and WebGL2 is only tried without one.
+    /// A renderer on `canvas` through `api`, with an instance and adapter of its own (a
+    /// lost device's instance may be gone); an error says why there is none. A canvas
+    /// keeps the first kind of context it gives out, so for `Auto` WebGPU is asked for an
+    /// adapter before the canvas is touched, and WebGL2 is only tried without one.
+    /// `WebGpu` asks its new instance only: right after a loss Chromium may answer a
+    /// throwaway request with no adapter and the next one with one.
     pub async fn new(canvas: web_sys::HtmlCanvasElement, api: Api) -> Result<Renderer, String> {
         let (width, height) = (canvas.width().max(1), canvas.height().max(1));
         let webgpu = match api {
             Api::WebGl2 => false,
-            Api::WebGpu | Api::Auto => wgpu::util::is_browser_webgpu_supported().await,
+            Api::WebGpu => true,
+            Api::Auto => wgpu::util::is_browser_webgpu_supported().await,
         };
-        if api == Api::WebGpu && !webgpu {
-            return Err("this browser gives no WebGPU adapter".into());
+        if api == Api::WebGpu && !has_navigator_gpu() {
+            return Err("this browser has no WebGPU".into());
         }
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
             backends: if webgpu {
@@ -366,7 +369,6 @@ impl Renderer {
             body: upload(&self.device, "car body", DVec3::ZERO, 0, &model.body),
             glass: upload(&self.device, "car glass", DVec3::ZERO, 0, &model.glass),
             wheel: upload(&self.device, "wheel", DVec3::ZERO, 0, &model.wheel),
-            hubs: model.hubs.clone(),
         });
         self.cars.len() - 1
     }
@@ -443,17 +445,17 @@ impl Renderer {
             ));
         }
         for pose in poses {
-            let Some(car) = self.cars.get(pose.model) else {
+            if self.cars.get(pose.model).is_none() {
                 continue;
-            };
+            }
             let body =
                 Mat4::from_rotation_translation(pose.rotation, camera.relative(pose.position));
             draws.push((MeshRef::Body(pose.model), body, [1.0; 4]));
-            for (hub, &(steer, spin)) in car.hubs.iter().zip(&pose.wheels) {
+            for wheel in &pose.wheels {
                 let m = body
-                    * Mat4::from_translation(*hub)
-                    * Mat4::from_rotation_z(steer)
-                    * Mat4::from_rotation_x(-spin);
+                    * Mat4::from_translation(wheel.hub)
+                    * Mat4::from_rotation_z(wheel.steer)
+                    * Mat4::from_rotation_x(-wheel.spin);
                 draws.push((MeshRef::Wheel(pose.model), m, [1.0; 4]));
             }
         }
@@ -542,6 +544,14 @@ impl Renderer {
         self.queue.present(frame);
         Ok(())
     }
+}
+
+/// Whether the page has `navigator.gpu` (without it wgpu would pick another backend).
+fn has_navigator_gpu() -> bool {
+    let get = |o: &wasm_bindgen::JsValue, k: &str| js_sys::Reflect::get(o, &k.into()).ok();
+    get(&js_sys::global(), "navigator")
+        .and_then(|n| get(&n, "gpu"))
+        .is_some_and(|g| !g.is_undefined() && !g.is_null())
 }
 
 fn depth_view(device: &wgpu::Device, width: u32, height: u32) -> wgpu::TextureView {
