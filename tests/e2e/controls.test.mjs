@@ -154,11 +154,14 @@ test('the HUD clock runs through a lap, the best lap shows after it, and the rac
   await waitFor(page, 'the start', (s) => s.phase === 'racing', 60000);
   const seconds = (text) => { const [m, s] = text.split(':'); return Number(m) * 60 + Number(s); };
   await waitTicks(page, 120);
+  // Two seconds of race time later the clock shows about two more: no more than the ticks
+  // that passed between the readings, and a frame's lag.
+  const from = (await state(page)).tick;
   const t1 = seconds(await page.textContent('#lap-time'));
   await waitTicks(page, 240);
   const t2 = seconds(await page.textContent('#lap-time'));
-  // Two seconds of race time later the clock shows about two more (a frame or two apart).
-  assert.ok(t2 - t1 > 1.5 && t2 - t1 < 3, `clock ${t1} then ${t2}`);
+  const span = ((await state(page)).tick - from) / 120;
+  assert.ok(t2 - t1 > 1.5 && t2 - t1 < span + 0.5, `clock ${t1} then ${t2} over ${span} s`);
   assert.equal(await page.textContent('#best-lap'), '-');
   const lapped = await waitFor(page, 'the first lap done', (s) => s.best_lap_s != null, 240000);
   const best = await page.textContent('#best-lap');

@@ -73,10 +73,14 @@ test('two pages race in one room and a third watches both cars move', async () =
   assert.match(await cy.textContent('#position'), /^[12]\/2 \(watching\)$/);
   // The HUD's clock runs with the race (regression: it was written into a hidden select).
   const seconds = (text) => { const [m, sec] = text.split(':'); return Number(m) * 60 + Number(sec); };
+  // Two seconds of race time on, it shows about two more: no more than the ticks that
+  // passed between the readings, and a frame's lag (a page drawing 2 frames a second).
+  const from = (await state(ada)).tick;
   const c1 = seconds(await ada.textContent('#lap-time'));
   await waitTicks(ada, 240);
   const c2 = seconds(await ada.textContent('#lap-time'));
-  assert.ok(c2 - c1 > 1.5 && c2 - c1 < 3.5, `Ada's clock ${c1} then ${c2}`);
+  const span = ((await state(ada)).tick - from) / 120;
+  assert.ok(c2 - c1 > 1.5 && c2 - c1 < span + 0.5, `Ada's clock ${c1} then ${c2} over ${span} s`);
 });
 
 test('online, each player hears their own engine and the other car from where it is; the spectator hears the car it follows', async () => {

@@ -90,14 +90,31 @@ pub struct OnlineCar {
 }
 
 /// A car's race so far, as this client follows it: its distance along the drive line from
-/// the snapshots (for the ranks), and its laps and place from the server's messages.
+/// the snapshots (for the ranks), and its laps and place from the server's messages (which
+/// can come before its first snapshot: a client joining a running race hears them first).
 #[derive(Clone, Debug)]
 struct Progress {
-    counter: LapCounter,
+    /// From the car's first snapshot on.
+    counter: Option<LapCounter>,
+    /// The counter started after Go (a reload, a reconnection, a spectator coming late):
+    /// it never saw the start, so the distance is the server's laps and where on the line.
+    late: bool,
     /// Tick its lap in progress started, and its best lap, ticks.
     lap_started: Tick,
     best: Option<Tick>,
     finished: Option<u32>,
+}
+
+impl Progress {
+    fn new(go: Tick) -> Progress {
+        Progress {
+            counter: None,
+            late: false,
+            lap_started: go,
+            best: None,
+            finished: None,
+        }
+    }
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -522,16 +539,17 @@ impl Online {
                     self.latest.insert(*id, *car);
                     if let Some(line) = &self.line {
                         let at = car.position().to_world();
-                        let go = self.go;
-                        self.progress
+                        let p = self
+                            .progress
                             .entry(*id)
-                            .or_insert_with(|| Progress {
-                                counter: LapCounter::new(line, at),
-                                lap_started: go,
-                                best: None,
-                                finished: None,
-                            })
-                            .counter
+                            .or_insert_with(|| Progress::new(self.go));
+                        if p.counter.is_none() {
+                            // A second after Go the field has left the grid: a counter
+                            // started now never sees the start line from behind.
+                            p.late = tick > self.go + Tick::from(TICK_HZ);
+                        }
+                        p.counter
+                            .get_or_insert_with(|| LapCounter::new(line, at))
                             .update(line, at);
                     }
                 }
@@ -611,15 +629,18 @@ impl Online {
             }
             ServerMessage::Lap { id, lap, time, .. } => {
                 self.laps.insert(id, lap);
-                if let Some(p) = self.progress.get_mut(&id) {
-                    p.lap_started += time;
-                    p.best = Some(p.best.map_or(time, |b| b.min(time)));
-                }
+                let p = self
+                    .progress
+                    .entry(id)
+                    .or_insert_with(|| Progress::new(self.go));
+                p.lap_started += time;
+                p.best = Some(p.best.map_or(time, |b| b.min(time)));
             }
             ServerMessage::Finished { id, place, .. } => {
-                if let Some(p) = self.progress.get_mut(&id) {
-                    p.finished = Some(place);
-                }
+                self.progress
+                    .entry(id)
+                    .or_insert_with(|| Progress::new(self.go))
+                    .finished = Some(place);
             }
             ServerMessage::CarRemoved { id } => {
                 if let (Some(e), Some(world)) = (self.others.remove(&id), self.world.as_mut()) {
@@ -898,8 +919,21 @@ impl Online {
                 finished: Some(place),
                 ..
             }) => (0, f64::from(*place)),
-            Some(p) => (1, -p.counter.distance()),
-            None => (2, 0.0),
+            Some(Progress {
+                counter: Some(counter),
+                late,
+                ..
+            }) => {
+                let distance = match (late, &self.line) {
+                    (true, Some(line)) => {
+                        f64::from(self.laps.get(&id).copied().unwrap_or(0)) * line.length()
+                            + counter.projection().s
+                    }
+                    _ => counter.distance(),
+                };
+                (1, -distance)
+            }
+            _ => (2, 0.0),
         };
         let mut order: Vec<u32> = cars.iter().map(|c| c.id).collect();
         order.sort_by(|a, b| {
@@ -1413,6 +1447,17 @@ mod tests {
             },
             0.0,
         );
+        // Her first lap took 1200 ticks (10 s): heard before any snapshot.
+        give(
+            &mut o,
+            ServerMessage::Lap {
+                id: 1,
+                lap: 1,
+                time: 1200,
+                best: true,
+            },
+            0.0,
+        );
         give(&mut o, lobby(&[(1, "Ada"), (2, "Bob")], Some(1)), 0.0);
         assert!(
             sent(&mut o)
@@ -1426,6 +1471,14 @@ mod tests {
         give(&mut o, standing_off(&track, &[1, 2], 1, 2001, off), 0.0);
         let s = o.state(0.0);
         assert_eq!((s.phase, s.resyncs, s.corrections), ("racing", 1, 0));
+        // The lap heard before any snapshot counts: best 10 s, the second lap from 1560.
+        assert_eq!(s.best_lap_s, Some(10.0));
+        assert!(
+            (s.lap_time_s - (2001.0 - 1560.0) / 120.0).abs() < 1e-9,
+            "{}",
+            s.lap_time_s
+        );
+        assert_eq!(s.cars[0].lap, 1);
         let slot = track.start_slots[0].position;
         assert!(
             (drawn(&o, 0.0) - (slot + off)).length() < 0.5,

@@ -232,6 +232,7 @@ function hud(s) {
 
 // The results panel, local and online alike: one line a car, with the name it raced under.
 function showResults(results, note, buttons) {
+  sound.hush(true);
   show('results');
   $('hud').hidden = true;
   $('results-note').textContent = note;
@@ -247,6 +248,7 @@ function showResults(results, note, buttons) {
 // Sound for the followed car `me` (its `throttle` as given or guessed) and every other car
 // of `s` heard from it, by distance and direction.
 function listen(s, me, throttle) {
+  sound.hush(false);
   sound.update(me.rpm, throttle, me.slip ?? 0, me.impact ?? 0);
   sound.others({ position: me.position, heading: me.heading ?? 0 }, s.cars.filter((c) => c !== me));
 }
@@ -322,12 +324,12 @@ async function startLocal({ track, car, ai, laps, autopilot }) {
       banner('gpu-status', s.gpu_message);
       // A field cut to the track's grid is said at the start.
       banner('hud-notice', s.notice && (s.phase === 'countdown' || (s.lap === 0 && s.lap_time_s < 10)) ? s.notice : '');
-      if (s.phase === 'over' && $('results').hidden) {
-        // The race holds still behind its results.
-        showResults(s.results, 'The race is over.', { 'results-again': () => location.reload() });
+      if (s.phase === 'over') {
+        // The race holds still behind its results, and is quiet.
+        if ($('results').hidden) showResults(s.results, 'The race is over.', { 'results-again': () => location.reload() });
+      } else {
+        listen(s, s.cars[s.player], s.autopilot ? 0.5 : input.throttle);
       }
-      const me = s.cars[s.player];
-      listen(s, me, s.autopilot ? 0.5 : input.throttle);
       if (first) { first = false; mark('first_frame'); resolveReady({ backend: s.gpu, firstFrameMs: phases.first_frame, phases }); }
     } catch (e) {
       fail(String(e.message || e));
@@ -464,6 +466,7 @@ function onlineUi(s, before) {
     return;
   }
   if (s.phase === 'lobby') {
+    sound.hush(true);
     show('lobby');
     $('hud').hidden = true;
     $('lobby-code').textContent = s.room || '';

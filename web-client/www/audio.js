@@ -177,6 +177,12 @@ export class Sound {
     return v;
   }
 
+  /** Silence (`on`) between races, or the cars heard again. */
+  hush(on) {
+    this.level.hushed = on;
+    if (this.ctx) this.master.gain.setTargetAtTime(on ? 0 : 0.5, this.ctx.currentTime, 0.1);
+  }
+
   /** What is playing, for `window.hempster.audio()`. */
   state() {
     return { running: !!this.ctx && this.ctx.state === 'running', ...this.level };
