@@ -140,6 +140,24 @@ test('a player who reloads mid-race drives on in the same car', async () => {
   assert.ok(seen.cars.some((c) => c.id === before.you && c.name === '<b>Bob</b>'), JSON.stringify(seen.cars));
 });
 
+test('a dropped connection comes back on its own, says so, and drives the same car', async () => {
+  const { ada, bob } = pages;
+  const before = await state(bob);
+  await bob.evaluate(() => window.hempster.dropSocket());
+  // Seen while it happens (the first try waits half a second).
+  await bob.waitForSelector('#net-status:not([hidden])', { timeout: 20000 });
+  assert.match(await bob.textContent('#net-status'), /Connection lost: reconnecting \(try 1 of \d\)/);
+  const back = await waitFor(bob, 'racing again, predicting', (s) => !s.reconnecting && s.phase === 'racing' && s.predicted_tick > s.tick && s.tick > before.tick, 60000);
+  assert.equal(back.you, before.you);
+  await bob.waitForSelector('#net-status', { state: 'hidden' });
+  const mine = (s) => s.cars.find((c) => c.id === s.you);
+  const from = mine(back).position;
+  await bob.keyboard.down('ArrowUp');
+  await waitFor(bob, 'driving on', (s) => Math.hypot(mine(s).position[0] - from[0], mine(s).position[1] - from[1]) > 5, 60000);
+  await bob.keyboard.up('ArrowUp');
+  assert.ok((await state(ada)).cars.some((c) => c.id === before.you && c.name === '<b>Bob</b>'));
+});
+
 test('an unknown room code is a clear message', async () => {
   const dee = await open('dee', 'room=ZZZZZ&name=Dee');
   await dee.waitForSelector('#error:not([hidden])', { timeout: 20000 });

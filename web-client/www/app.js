@@ -33,6 +33,7 @@ const timeOfDay = (() => {
 })();
 let client = null;
 let online = false;
+let dropSocket = null;
 let resolveReady, rejectReady;
 // When each stage of loading finished, ms since the page started (`ready` gives them).
 const phases = {};
@@ -62,6 +63,8 @@ window.hempster = {
   probe: () => (client?.probe ? JSON.parse(client.probe()) : null),
   audio: () => sound.state(),
   loseDevice: () => client?.lose_device(),
+  // Online: drops the socket as a network would (for tests of the reconnection).
+  dropSocket: () => dropSocket?.(),
 };
 
 function show(id) {
@@ -397,6 +400,7 @@ async function startOnline({ name, car, kind, arg, laps }) {
     };
   };
   open();
+  dropSocket = () => ws?.close();
   $('lobby-start').onclick = () => { client.start(); flush(); };
   let loadingTrack = false;
   let last = performance.now();
