@@ -260,8 +260,8 @@ async fn a_push_between_two_cars_is_predicted_with_the_other_cars_in_the_predict
         "own-car corrections in a push (count, largest m): without the others Ada {:?} Bob {:?}; with them Ada {:?} Bob {:?}",
         without[0], without[1], with[0], with[1]
     );
-    // Measured here: without, about 80 corrections each of up to 0.16-0.23 m; with, 8-17
-    // of at most 11 mm. The push needs the other car in the prediction; without it, it
+    // Measured here: without, 77-87 corrections each of up to 0.23-0.27 m; with, 5-10 of
+    // at most 12 mm. The push needs the other car in the prediction; without it, it
     // arrives as a string of decimetre corrections.
     for k in 0..2 {
         assert!(without[k].1 > 0.05, "without: {without:?}");
