@@ -3,7 +3,7 @@
 // screen with the autopilot driving the player's car.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, state, waitFor, waitTicks } from './harness.mjs';
+import { startServer, launch, state, waitFor, waitFrames, waitTicks } from './harness.mjs';
 
 let server, browser;
 
@@ -176,9 +176,8 @@ test('the HUD clock runs through a lap, the best lap shows after it, and the rac
   const s = await state(page);
   assert.equal(s.phase, 'over');
   assert.deepEqual(s.results.map((r) => r.place).sort(), [1, 2]);
-  // Behind the results the race holds still (pictures go on: the frame rate is counted).
-  await page.waitForTimeout(2000);
-  const later = await state(page);
+  // Behind the results the race holds still while pictures go on being drawn.
+  const later = await waitFrames(page, 10);
   assert.equal(later.tick, s.tick, 'the scene is frozen');
   assert.deepEqual(later.cars.map((c) => c.position), s.cars.map((c) => c.position));
   // Race again starts the same race anew; Menu is there too.

@@ -1,7 +1,7 @@
 // Frame times of the local game in Chromium on SwiftShader (`cargo xtask bench` runs it):
 // WebGPU and WebGL2, shadows on and off, at two sizes. SwiftShader is the CPU standing in
 // for a GPU, so only the ratios mean anything. Prints one JSON line per case.
-import { startServer, launch } from './harness.mjs';
+import { startServer, launch, waitFor } from './harness.mjs';
 
 const FRAMES = 40;
 const server = await startServer();
@@ -13,7 +13,7 @@ try {
       await page.goto(`${server.url}/?play=local&track=ring&ai=5&laps=1&gpu=${gpu}`);
       const ready = await page.evaluate(() => window.hempster.ready);
       // Past the countdown's first second, the cars standing: the same picture each time.
-      await page.waitForTimeout(1500);
+      await waitFor(page, 'a second of countdown', (s) => s.tick >= 120);
       await page.evaluate(() => window.hempster.pause(true));
       for (const shadows of [true, false]) {
         await page.evaluate((on) => window.hempster.shadows(on), shadows);

@@ -70,7 +70,7 @@ export async function measureShadow(page, shot = 'shadow') {
       Math.sin(e));
     window.hempster.pause(true);
   });
-  await page.waitForTimeout(1000);
+  await waitFrames(page, 4);
   const probe = await page.evaluate(() => window.hempster.probe());
   const png = await page.screenshot();
   if (process.env.E2E_SHOTS) (await import('node:fs')).writeFileSync(`${process.env.E2E_SHOTS}/${shot}.png`, png);
@@ -81,7 +81,7 @@ export async function measureShadow(page, shot = 'shadow') {
   const grain = spread(picture, ...probe.lit);
   // The same frame without shadows: that pixel is lit road.
   await page.evaluate(() => window.hempster.shadows(false));
-  await page.waitForTimeout(1000);
+  await waitFrames(page, 4);
   const unshadowed = luminance(decodePng(await page.screenshot()), ...probe.shadow);
   await page.evaluate(() => { window.hempster.shadows(true); window.hempster.pause(false); });
   return { sky, shadow, lit, grain, unshadowed, probe };
@@ -184,4 +184,11 @@ export async function waitFor(page, what, check, ms = 30000) {
 export async function waitTicks(page, ticks, ms = 120000) {
   const from = (await state(page)).tick;
   return waitFor(page, `${ticks} ticks after ${from}`, (s) => s.tick >= from + ticks, ms);
+}
+
+/** Waits until `page` has drawn `frames` more frames (`gpu_frames`): a picture set up now is
+ * on the canvas, however slowly the page draws. */
+export async function waitFrames(page, frames, ms = 60000) {
+  const from = (await state(page)).gpu_frames;
+  return waitFor(page, `${frames} frames after ${from}`, (s) => s.gpu_frames >= from + frames, ms);
 }
