@@ -20,7 +20,7 @@
 use futures_util::{SinkExt, StreamExt};
 use hempster::catalog::Catalog;
 use hempster::metrics::Metrics;
-use hempster::{AppState, Limits, app};
+use hempster::{AppState, Limits};
 use sim_core::protocol::{
     ClientMessage, PROTOCOL_VERSION, ServerMessage, decode_server, encode_client,
 };
@@ -218,7 +218,11 @@ async fn server() -> (SocketAddr, Arc<Metrics>) {
         .await
         .expect("a port");
     let addr = listener.local_addr().expect("bound");
-    tokio::spawn(async move { axum::serve(listener, app(state)).await.expect("serving") });
+    tokio::spawn(async move {
+        hempster::listener::serve(listener, state, std::future::pending())
+            .await
+            .expect("serving")
+    });
     (addr, metrics)
 }
 

@@ -31,7 +31,7 @@ pub struct Catalog {
     /// The loaded tracks by name, for the rooms.
     pub track_data: BTreeMap<String, Arc<Track>>,
     /// Their glTF files, for the browsers (`/tracks/NAME.glb`).
-    pub track_files: BTreeMap<String, Arc<Vec<u8>>>,
+    pub track_files: BTreeMap<String, bytes::Bytes>,
 }
 
 /// The shipped tracks, compiled in: (name, glTF binary).
@@ -56,7 +56,7 @@ impl Catalog {
             if catalog.offer(name, loaded, name) {
                 catalog
                     .track_files
-                    .insert(name.to_string(), Arc::new(bytes.to_vec()));
+                    .insert(name.to_string(), bytes::Bytes::from_static(bytes));
             }
         }
         catalog.add_builtin_cars();
@@ -105,7 +105,7 @@ impl Catalog {
             if catalog.offer(&name, loaded, &path.display().to_string())
                 && let Ok(bytes) = bytes
             {
-                catalog.track_files.insert(name, Arc::new(bytes));
+                catalog.track_files.insert(name, bytes::Bytes::from(bytes));
             }
         }
         catalog.add_builtin_cars();

@@ -5,21 +5,33 @@
 //! and never locks it. Results go to SQLite ([`store`]); bots ([`bot`]) drive over real
 //! sockets; the server finds its LAN neighbours over mDNS ([`discovery`]).
 //!
-//! [`app`] builds the router from an [`AppState`], apart from `main`, so tests run the same
-//! server in-process on port 0.
+//! [`app`] builds the router from an [`AppState`], apart from `main`, and
+//! [`listener::serve`] runs it behind the server's own accept loop (connection caps, header
+//! and idle timeouts), so tests run the same server in-process on port 0.
+//!
+//! - [`socket`]: one WebSocket connection, its handshake and phase.
+//! - [`room`]: the rooms, one task each; [`session`]: a race as a room runs it.
+//! - [`sessions`]: session tokens and the hello rate per address.
+//! - [`budget`]: rooms' tick times, and the share of the CPU each may take.
+//! - [`listener`]: the accept loop; [`web`]: the web client's files.
+//! - [`store`]: results in SQLite; [`catalog`]: tracks and cars; [`metrics`]: `/metrics`.
+//! - [`bot`]: autopilot clients over real sockets; [`discovery`]: LAN neighbours (mDNS).
 
 pub mod bot;
+pub mod budget;
 pub mod catalog;
 pub mod discovery;
+pub mod listener;
 pub mod metrics;
 pub mod room;
 pub mod session;
+pub mod sessions;
 pub mod socket;
 pub mod store;
 pub mod web;
 
 use axum::Router;
-use axum::extract::{State, WebSocketUpgrade};
+use axum::extract::{ConnectInfo, State, WebSocketUpgrade};
 use axum::http::header;
 use axum::response::{Html, IntoResponse, Json};
 use axum::routing::get;
@@ -30,7 +42,8 @@ use std::sync::Arc;
 use std::time::Instant;
 use store::Store;
 
-/// Limits an operator sets on the command line.
+/// Limits an operator sets on the command line. Each caps what one client, one address or
+/// the whole server may hold, so that no client can take the server from the others.
 #[derive(Clone, Copy, Debug)]
 pub struct Limits {
     /// Rooms open at once.
@@ -40,6 +53,28 @@ pub struct Limits {
     /// Room clocks run this many times faster than real time: 1 in play; tests race whole
     /// laps in seconds with more.
     pub time_scale: f64,
+    /// Rooms one client may have open at once (a room counts against the client that
+    /// created it until it closes, parked cars' grace included).
+    pub rooms_per_client: usize,
+    /// Rooms the clients of one IP address may have open at once.
+    pub rooms_per_address: usize,
+    /// Spectators one room admits.
+    pub max_spectators: usize,
+    /// TCP connections open at once, all addresses together; past it a connection is
+    /// answered 503 and closed.
+    pub max_connections: usize,
+    /// TCP connections open at once from one IP address.
+    pub connections_per_address: usize,
+    /// Hellos one address may send a second, sustained (a burst of four times as many is
+    /// taken): raising it lets more clients of one address connect at once, and lets a
+    /// token guesser try faster.
+    pub hellos_per_second: f64,
+    /// A request's headers must arrive within this, from its first byte (slow clients hold
+    /// a connection for nothing).
+    pub header_timeout: std::time::Duration,
+    /// A connection that sends nothing for this long is closed (a WebSocket answers the
+    /// server's pings, so only a dead or stuck one falls silent).
+    pub idle_timeout: std::time::Duration,
 }
 
 impl Default for Limits {
@@ -48,6 +83,14 @@ impl Default for Limits {
             max_rooms: 32,
             max_players: sim_core::protocol::MAX_PLAYERS,
             time_scale: 1.0,
+            rooms_per_client: 2,
+            rooms_per_address: 4,
+            max_spectators: 16,
+            max_connections: 1024,
+            connections_per_address: 256,
+            hellos_per_second: 16.0,
+            header_timeout: std::time::Duration::from_secs(10),
+            idle_timeout: std::time::Duration::from_secs(60),
         }
     }
 }
@@ -60,9 +103,11 @@ pub struct AppState {
     pub metrics: Arc<Metrics>,
     pub limits: Limits,
     pub store: Store,
-    /// Session tokens handed out, to the client id they stand for: a client that reconnects
-    /// with its token is that client again (and gets its parked car back).
-    pub sessions: Arc<std::sync::Mutex<std::collections::BTreeMap<u64, u32>>>,
+    /// Session tokens handed out, and the hellos each address sent: a client that
+    /// reconnects with its token is that client again (and gets its parked car back).
+    pub sessions: sessions::Sessions,
+    /// TCP connections open, by address (the accept loop's caps).
+    pub gate: listener::Gate,
     /// The server's clock starts here: ticks since start are what `Pong` reports.
     pub started: Instant,
     /// LAN discovery, when it runs (`hempster serve` starts it unless `--no-mdns`).
@@ -80,7 +125,8 @@ impl AppState {
             metrics: Arc::new(Metrics::default()),
             limits,
             store,
-            sessions: Arc::default(),
+            sessions: sessions::Sessions::default(),
+            gate: listener::Gate::default(),
             started: Instant::now(),
             discovery: None,
             web: web::WebFiles::new(None),
@@ -99,7 +145,7 @@ pub fn app(state: AppState) -> Router {
     Router::new()
         .route("/", get(root))
         .route("/ws", get(ws))
-        .route("/healthz", get(|| async { "ok" }))
+        .route("/healthz", get(healthz))
         .route("/metrics", get(metrics_text))
         .route("/api/tracks", get(tracks))
         .route("/api/cars", get(cars))
@@ -121,15 +167,18 @@ async fn track_file(
         .strip_suffix(".glb")
         .and_then(|name| state.catalog.track_files.get(name));
     match bytes {
-        Some(b) => web::file_response(
-            &state.gzip,
-            &headers,
-            &format!("tracks/{file}"),
-            // The catalog's tracks do not change while the server runs.
-            0,
-            "model/gltf-binary",
-            b,
-        ),
+        Some(b) => {
+            web::file_response(
+                &state.gzip,
+                &headers,
+                &format!("tracks/{file}"),
+                // The catalog's tracks do not change while the server runs.
+                0,
+                "model/gltf-binary",
+                b.clone(),
+            )
+            .await
+        }
         None => (axum::http::StatusCode::NOT_FOUND, "no such track").into_response(),
     }
 }
@@ -140,15 +189,18 @@ async fn root(
     State(state): State<AppState>,
     headers: axum::http::HeaderMap,
 ) -> axum::response::Response {
-    match state.web.get("index.html") {
-        Some(page) => web::file_response(
-            &state.gzip,
-            &headers,
-            "index.html",
-            state.web.version("index.html"),
-            "text/html; charset=utf-8",
-            &page,
-        ),
+    match state.web.get("index.html").await {
+        Some((version, page)) => {
+            web::file_response(
+                &state.gzip,
+                &headers,
+                "index.html",
+                version,
+                "text/html; charset=utf-8",
+                page,
+            )
+            .await
+        }
         None => index(State(state)).await.into_response(),
     }
 }
@@ -190,16 +242,42 @@ pub fn escape(text: &str) -> String {
         .collect()
 }
 
-async fn ws(State(state): State<AppState>, upgrade: WebSocketUpgrade) -> impl IntoResponse {
+/// The WebSocket handshake. A frame whose header says it is larger than the protocol's
+/// client limit is refused as soon as the header is read, before its payload.
+async fn ws(
+    State(state): State<AppState>,
+    ConnectInfo(peer): ConnectInfo<std::net::SocketAddr>,
+    upgrade: WebSocketUpgrade,
+) -> impl IntoResponse {
+    let limit = sim_core::protocol::MAX_CLIENT_FRAME;
     upgrade
-        .max_message_size(sim_core::protocol::MAX_CLIENT_FRAME)
-        .on_upgrade(move |socket| socket::serve(socket, state))
+        .max_frame_size(limit)
+        .max_message_size(limit)
+        // Client frames are small: a small read buffer keeps idle sockets cheap.
+        .read_buffer_size(4 * 1024)
+        .on_upgrade(move |socket| socket::serve(socket, state, peer))
+}
+
+/// `/healthz`: `ok`, or 503 with the reason while results cannot be stored.
+async fn healthz(State(state): State<AppState>) -> axum::response::Response {
+    match state.store.failure() {
+        None => "ok".into_response(),
+        Some(why) => (
+            axum::http::StatusCode::SERVICE_UNAVAILABLE,
+            format!("storing results fails: {why}"),
+        )
+            .into_response(),
+    }
 }
 
 async fn metrics_text(State(state): State<AppState>) -> impl IntoResponse {
     (
         [(header::CONTENT_TYPE, "text/plain; version=0.0.4")],
-        state.metrics.render(state.rooms.count()),
+        state.metrics.render(
+            state.rooms.count(),
+            state.gate.open(),
+            state.store.failure().is_none(),
+        ),
     )
 }
 
@@ -241,15 +319,22 @@ async fn servers(State(state): State<AppState>) -> Json<serde_json::Value> {
     Json(serde_json::to_value(peers).expect("plain data"))
 }
 
+/// The open rooms, with their current (or last) race's tick times: p50 and p99 in ms, the
+/// ticks they cover and how many overran the tick period.
 async fn rooms(State(state): State<AppState>) -> Json<serde_json::Value> {
     let rooms: Vec<_> = state
         .rooms
-        .summaries()
+        .handles()
         .into_iter()
-        .map(|r| {
+        .map(|h| {
+            let r = h.summary();
+            let stats = h.stats.lock().expect("the room's tick stats").clone();
+            let ms = |q: f64| stats.quantile(q).map(|s| s * 1e3);
             serde_json::json!({
                 "code": r.code, "track": r.track, "laps": r.laps,
                 "players": r.players, "max_players": r.max_players, "racing": r.racing,
+                "ticks": stats.ticks(), "tick_p50_ms": ms(0.5), "tick_p99_ms": ms(0.99),
+                "tick_max_ms": stats.max() * 1e3, "tick_overruns": stats.overruns,
             })
         })
         .collect();

@@ -39,14 +39,23 @@ enum Command {
 }
 
 #[derive(clap::Args)]
+#[command(after_help = "Examples:
+  hempster bot --room K7M2Q --count 8            8 bots join room K7M2Q and wait for its host
+  hempster bot --room new --count 16 --laps 1    16 bots in a room of their own: prints
+                                                 `room CODE`, then races as soon as all are in
+
+At the end it prints one JSON object: room, bots, seconds, snapshots, inputs_sent, finished
+(bots whose car took the flag) and kbit_per_s_down_per_bot.")]
 struct BotArgs {
     /// The server's WebSocket.
     #[arg(long, default_value = "ws://127.0.0.1:8080/ws")]
     url: String,
-    /// Room code to join.
+    /// Room code to join, or `new`: the first bot creates a room (--track, --laps, for
+    /// --count players) and hosts it, prints `room CODE` as soon as it has the code, and
+    /// starts the race once every bot has joined and is ready.
     #[arg(long)]
     room: String,
-    /// Bots to start.
+    /// Bots to start (at most 64 with `--room new`: a room's player limit).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
     count: u32,
     /// Stop after this many seconds (default: when the race's results arrive).
@@ -58,6 +67,12 @@ struct BotArgs {
     /// Folder with the room's track (the bots steer along its drive line).
     #[arg(long, default_value = "assets/tracks")]
     tracks: PathBuf,
+    /// With `--room new`: the track the room races on.
+    #[arg(long, default_value = "ring")]
+    track: String,
+    /// With `--room new`: laps of the race.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u8).range(1..=50))]
+    laps: u8,
 }
 
 #[derive(clap::Args)]
@@ -81,11 +96,36 @@ struct ServeArgs {
     /// Most players in one room.
     #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u8).range(1..=64))]
     max_players: u8,
+    /// Most rooms one player may have open at once.
+    #[arg(long, default_value_t = 2)]
+    max_rooms_per_client: usize,
+    /// Most rooms the players of one IP address may have open at once.
+    #[arg(long, default_value_t = 4)]
+    max_rooms_per_address: usize,
+    /// Most spectators in one room.
+    #[arg(long, default_value_t = 16)]
+    max_spectators: usize,
+    /// Most TCP connections open at once (HTTP and WebSocket); past it, 503.
+    #[arg(long, default_value_t = 1024)]
+    max_connections: usize,
+    /// Most TCP connections open at once from one IP address.
+    #[arg(long, default_value_t = 256)]
+    max_connections_per_address: usize,
+    /// Hellos (new WebSocket sessions) one address may open a second, after a burst of
+    /// four times as many.
+    #[arg(long, default_value_t = 16.0)]
+    hellos_per_second: f64,
+    /// Seconds a request's headers may take to arrive.
+    #[arg(long, default_value_t = 10)]
+    header_timeout: u64,
+    /// Seconds without a byte from a client before its connection is closed.
+    #[arg(long, default_value_t = 60)]
+    idle_timeout: u64,
     /// The name other servers and the browsers' server lists show (default: host:port).
     #[arg(long)]
     name: Option<String>,
     /// Folder of the web client's build, for files the binary does not embed (release
-    /// binaries from `cargo xtask dist` embed it).
+    /// binaries from `cargo xtask dist` embed it; `cargo xtask web` builds this one).
     #[arg(long, default_value = "target/web")]
     web: PathBuf,
     /// Do not announce this server on the LAN nor listen for others (mDNS).
@@ -197,14 +237,27 @@ fn serve(args: ServeArgs) -> Result<()> {
             folder.map_or("the binary".into(), |d| d.display().to_string())
         );
     }
+    if !(args.hellos_per_second.is_finite() && args.hellos_per_second > 0.0) {
+        bail!("--hellos-per-second must be a positive number");
+    }
     let limits = hempster::Limits {
         max_rooms: args.max_rooms,
         max_players: args.max_players,
         time_scale: args.time_scale.clamp(0.01, 100.0),
+        rooms_per_client: args.max_rooms_per_client,
+        rooms_per_address: args.max_rooms_per_address,
+        max_spectators: args.max_spectators,
+        max_connections: args.max_connections,
+        connections_per_address: args.max_connections_per_address,
+        hellos_per_second: args.hellos_per_second,
+        header_timeout: std::time::Duration::from_secs(args.header_timeout.max(1)),
+        idle_timeout: std::time::Duration::from_secs(args.idle_timeout.max(3)),
     };
+    // The results must be writable before the first race, not found lost after it.
     let store = hempster::store::Store::open(&args.data_dir).with_context(|| {
         format!(
-            "opening the results database in {}",
+            "the results database in {} cannot be opened for writing (is the folder \
+             read-only, or the database open in another program?)",
             args.data_dir.display()
         )
     })?;
@@ -244,12 +297,11 @@ fn serve(args: ServeArgs) -> Result<()> {
                 Err(e) => eprintln!("warning: no LAN discovery (mDNS): {e}"),
             }
         }
-        axum::serve(listener, hempster::app(state))
-            .with_graceful_shutdown(async {
-                let _ = tokio::signal::ctrl_c().await;
-            })
-            .await
-            .context("serving")
+        hempster::listener::serve(listener, state, async {
+            let _ = tokio::signal::ctrl_c().await;
+        })
+        .await
+        .context("serving")
     })
 }
 
@@ -257,21 +309,36 @@ fn bots(args: BotArgs) -> Result<()> {
     let started = std::time::Instant::now();
     let config = hempster::bot::BotConfig {
         url: args.url,
-        room: args.room,
+        room: args.room.clone(),
         count: args.count,
         seconds: args.seconds,
         car: args.car,
         tracks: args.tracks,
     };
     let runtime = tokio::runtime::Runtime::new().context("starting the runtime")?;
-    let stats = runtime
-        .block_on(hempster::bot::run(config))
-        .map_err(anyhow::Error::msg)?;
+    let (room, stats) = if args.room == "new" {
+        let room = hempster::bot::NewRoom {
+            track: args.track,
+            laps: args.laps,
+        };
+        // Scripts read the code while the bots run: out at once, on a line of its own.
+        let announce = |code: &str| {
+            println!("room {code}");
+            let _ = std::io::stdout().flush();
+        };
+        runtime.block_on(hempster::bot::host(config, room, announce))
+    } else {
+        runtime
+            .block_on(hempster::bot::run(config))
+            .map(|stats| (args.room, stats))
+    }
+    .map_err(anyhow::Error::msg)?;
     let seconds = started.elapsed().as_secs_f64();
     let bytes: u64 = stats.iter().map(|s| s.bytes_received).sum();
     println!(
         "{}",
         serde_json::json!({
+            "room": room,
             "bots": stats.len(),
             "seconds": seconds,
             "snapshots": stats.iter().map(|s| s.snapshots).sum::<u64>(),

@@ -71,6 +71,16 @@ pub struct Metrics {
     pub bytes_in: AtomicU64,
     pub bytes_out: AtomicU64,
     pub protocol_errors: AtomicU64,
+    /// TCP connections answered 503 by the connection caps.
+    pub refused_connections: AtomicU64,
+    /// Hellos refused by the per-address rate.
+    pub refused_hellos: AtomicU64,
+    /// Room ticks that took longer than the tick period.
+    pub tick_overruns: AtomicU64,
+    /// Ticks a room was held back because it took more than its share of the CPU.
+    pub ticks_deferred: AtomicU64,
+    /// Races whose results could not be stored.
+    pub store_failures: AtomicU64,
     /// Every tick's duration, s, when recording (load benchmarks want exact percentiles, not
     /// buckets); `None` in a normal server.
     pub tick_log: Option<std::sync::Mutex<Vec<f32>>>,
@@ -88,6 +98,11 @@ impl Default for Metrics {
             bytes_in: AtomicU64::new(0),
             bytes_out: AtomicU64::new(0),
             protocol_errors: AtomicU64::new(0),
+            refused_connections: AtomicU64::new(0),
+            refused_hellos: AtomicU64::new(0),
+            tick_overruns: AtomicU64::new(0),
+            ticks_deferred: AtomicU64::new(0),
+            store_failures: AtomicU64::new(0),
             tick_log: None,
         }
     }
@@ -114,7 +129,8 @@ impl Metrics {
         counter.fetch_add(n, Ordering::Relaxed);
     }
 
-    pub fn render(&self, rooms: usize) -> String {
+    /// The text of `/metrics`; `storing` is false while the results database fails.
+    pub fn render(&self, rooms: usize, connections: usize, storing: bool) -> String {
         let mut out = String::new();
         let mut put = |name: &str, kind: &str, help: &str, value: u64| {
             let _ = writeln!(out, "# HELP hempster_{name} {help}");
@@ -164,6 +180,48 @@ impl Metrics {
             "counter",
             "Frames refused by the protocol checks.",
             get(&self.protocol_errors),
+        );
+        put(
+            "tcp_connections",
+            "gauge",
+            "TCP connections open (HTTP and WebSocket).",
+            connections as u64,
+        );
+        put(
+            "connections_refused_total",
+            "counter",
+            "TCP connections refused by the connection caps.",
+            get(&self.refused_connections),
+        );
+        put(
+            "hellos_refused_total",
+            "counter",
+            "Hellos refused by the per-address rate.",
+            get(&self.refused_hellos),
+        );
+        put(
+            "tick_overruns_total",
+            "counter",
+            "Room ticks longer than the tick period.",
+            get(&self.tick_overruns),
+        );
+        put(
+            "ticks_deferred_total",
+            "counter",
+            "Ticks held back from rooms that took more than their share of the CPU.",
+            get(&self.ticks_deferred),
+        );
+        put(
+            "store_failures_total",
+            "counter",
+            "Races whose results could not be stored.",
+            get(&self.store_failures),
+        );
+        put(
+            "store_ok",
+            "gauge",
+            "1 while results are stored, 0 after the last attempt failed.",
+            u64::from(storing),
         );
         self.tick_seconds.render(
             &mut out,

@@ -8,17 +8,20 @@
 //! builds a [`Session`] and steps it on its own clock at 120 Hz, hearing inputs and
 //! telling everyone the countdown, laps, finishes and results; then it is a lobby again.
 
+use crate::budget::{Budget, TickStats};
 use crate::session::{Driver, Entry, Session};
 use crate::store::{RaceRecord, ResultRecord, Store};
 use sim_core::protocol::InputFrame;
 use sim_core::protocol::{
-    LobbyPlayer, ROOM_CODE_ALPHABET, ROOM_CODE_LEN, Refusal, RoomSummary, ServerMessage,
+    LobbyPlayer, Notice, ROOM_CODE_ALPHABET, ROOM_CODE_LEN, Refusal, RoomSummary, ServerMessage,
+    unique_name,
 };
 use sim_core::snapshot::{SERVER_HISTORY, SnapshotHistory};
 use sim_core::tick::{TICK_HZ, Tick};
 use sim_core::track::Track;
 use std::collections::BTreeMap;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::net::IpAddr;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::sync::{Notify, mpsc, oneshot, watch};
@@ -28,39 +31,80 @@ const INBOX: usize = 256;
 
 /// A connection's outbox: what rooms (and the socket itself) queue for that client.
 /// Sending never waits: a client whose outbox is full is not reading (a slow consumer) and
-/// is kicked, so it can never stall a room.
+/// is closed, so it can never stall a room.
 #[derive(Clone, Debug)]
 pub struct Outbox {
     tx: mpsc::Sender<ServerMessage>,
-    kick: Arc<Notify>,
+    closer: Arc<Closer>,
 }
+
+/// How anyone holding an outbox closes its connection, with a reason.
+#[derive(Debug, Default)]
+pub struct Closer {
+    notify: Notify,
+    reason: Mutex<Option<String>>,
+}
+
+impl Closer {
+    /// Resolves once someone asked to close; then [`Closer::reason`] says why.
+    pub async fn asked(&self) {
+        self.notify.notified().await
+    }
+
+    pub fn reason(&self) -> Option<String> {
+        self.reason.lock().expect("the close reason").clone()
+    }
+}
+
+/// How long a connection's own reply may wait for room in its outbox: a client that sends
+/// requests and does not read the answers is closed after it.
+const REPLY_WAIT: Duration = Duration::from_secs(5);
 
 impl Outbox {
     /// An outbox holding up to `capacity` messages, and the writer's end of it.
-    pub fn new(capacity: usize) -> (Outbox, mpsc::Receiver<ServerMessage>, Arc<Notify>) {
+    pub fn new(capacity: usize) -> (Outbox, mpsc::Receiver<ServerMessage>, Arc<Closer>) {
         let (tx, rx) = mpsc::channel(capacity);
-        let kick = Arc::new(Notify::new());
+        let closer = Arc::new(Closer::default());
         (
             Outbox {
                 tx,
-                kick: kick.clone(),
+                closer: closer.clone(),
             },
             rx,
-            kick,
+            closer,
         )
     }
 
-    /// Queues `message`; false (and the client kicked) when the outbox is full, false when
+    /// Queues `message`; false (and the client closed) when the outbox is full, false when
     /// the connection is gone.
     pub fn send(&self, message: ServerMessage) -> bool {
         match self.tx.try_send(message) {
             Ok(()) => true,
             Err(mpsc::error::TrySendError::Full(_)) => {
-                self.kick.notify_one();
+                self.close("too slow: outbox full");
                 false
             }
             Err(mpsc::error::TrySendError::Closed(_)) => false,
         }
+    }
+
+    /// Queues the connection's own reply, waiting for room: a burst of requests is answered
+    /// at the pace the client reads, and one that does not read is closed.
+    pub async fn reply(&self, message: ServerMessage) {
+        match tokio::time::timeout(REPLY_WAIT, self.tx.send(message)).await {
+            Ok(_) => {}
+            Err(_) => self.close("too slow: not reading the replies"),
+        }
+    }
+
+    /// Closes the connection with `reason` (the first reason given stands).
+    pub fn close(&self, reason: &str) {
+        let mut r = self.closer.reason.lock().expect("the close reason");
+        if r.is_none() {
+            *r = Some(reason.to_string());
+        }
+        drop(r);
+        self.closer.notify.notify_one();
     }
 
     pub fn is_closed(&self) -> bool {
@@ -83,6 +127,9 @@ pub enum RoomCommand {
         name: String,
         car: Option<String>,
         outbox: Outbox,
+        /// Set by the room once this member has a car (at once, or when the race it joined
+        /// during ends): the socket's phase follows it.
+        seat: Arc<AtomicBool>,
         reply: oneshot::Sender<Result<Option<u32>, Refusal>>,
     },
     Ready {
@@ -123,12 +170,27 @@ pub struct RoomHandle {
     pub code: String,
     pub commands: mpsc::Sender<RoomCommand>,
     summary: watch::Receiver<RoomSummary>,
+    /// Who opened it: it counts against their room limits while it is open.
+    pub owner: Owner,
+    /// Tick durations of its current (or last) race.
+    pub stats: Arc<Mutex<TickStats>>,
+}
+
+/// The client that opened a room, and its address.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Owner {
+    pub client: u32,
+    pub ip: IpAddr,
 }
 
 impl RoomHandle {
     /// Whether a race is running (the sockets switch their players' phase by it).
     pub fn racing(&self) -> bool {
         self.summary.borrow().racing
+    }
+
+    pub fn summary(&self) -> RoomSummary {
+        self.summary.borrow().clone()
     }
 }
 
@@ -146,25 +208,68 @@ pub struct RoomConfig {
     pub store: Store,
     /// Where tick durations and snapshot sizes are counted.
     pub metrics: Arc<crate::metrics::Metrics>,
+    /// Spectators it admits.
+    pub max_spectators: usize,
 }
 
-/// The open rooms.
-#[derive(Clone, Default)]
+/// The open rooms, and the CPU budget their races share.
+#[derive(Clone)]
 pub struct Rooms {
     open: Arc<Mutex<BTreeMap<String, RoomHandle>>>,
-    created: Arc<AtomicU64>,
+    pub budget: Budget,
+}
+
+impl Default for Rooms {
+    fn default() -> Self {
+        Rooms::new(Budget::of_this_machine())
+    }
+}
+
+/// How many rooms may be open: in all, by one client, by one address.
+#[derive(Clone, Copy, Debug)]
+pub struct RoomLimits {
+    pub total: usize,
+    pub per_client: usize,
+    pub per_address: usize,
 }
 
 impl Rooms {
-    /// Opens a room and starts its task; the creator joins it next (as its host).
-    pub fn create(&self, config: RoomConfig, max_rooms: usize) -> Result<RoomHandle, Refusal> {
+    pub fn new(budget: Budget) -> Self {
+        Rooms {
+            open: Arc::default(),
+            budget,
+        }
+    }
+
+    /// Opens a room for `owner` and starts its task; the owner joins it next (as its host).
+    pub fn create(
+        &self,
+        config: RoomConfig,
+        limits: RoomLimits,
+        owner: Owner,
+    ) -> Result<RoomHandle, Refusal> {
         let mut open = self.open.lock().expect("the room registry");
-        if open.len() >= max_rooms {
+        if open.len() >= limits.total {
             return Err(Refusal::TooManyRooms);
         }
+        let mine = open
+            .values()
+            .filter(|h| h.owner.client == owner.client)
+            .count();
+        if mine >= limits.per_client {
+            return Err(Refusal::Limit(format!(
+                "you have {mine} rooms open, the most one player may have; \
+                 a room closes when its last player has left"
+            )));
+        }
+        let here = open.values().filter(|h| h.owner.ip == owner.ip).count();
+        if here >= limits.per_address {
+            return Err(Refusal::Limit(format!(
+                "{here} rooms are open from your address, the most it may have"
+            )));
+        }
         let code = loop {
-            let n = self.created.fetch_add(1, Ordering::Relaxed);
-            let code = room_code(n);
+            let code = room_code(crate::sessions::random_u64());
             if !open.contains_key(&code) {
                 break code;
             }
@@ -179,10 +284,13 @@ impl Rooms {
         };
         let (summary_tx, summary_rx) = watch::channel(summary.clone());
         let (tx, rx) = mpsc::channel(INBOX);
+        let stats = Arc::new(Mutex::new(TickStats::default()));
         let handle = RoomHandle {
             code: code.clone(),
             commands: tx,
             summary: summary_rx,
+            owner,
+            stats: stats.clone(),
         };
         open.insert(code.clone(), handle.clone());
         let room = Room {
@@ -195,6 +303,10 @@ impl Rooms {
             race: None,
             bots: Vec::new(),
             seq: 0,
+            stats,
+            lobby_sent: None,
+            lobby_due: false,
+            empty_since: None,
         };
         tokio::spawn(room.run(rx));
         Ok(handle)
@@ -213,6 +325,12 @@ impl Rooms {
         open.values().map(|h| h.summary.borrow().clone()).collect()
     }
 
+    /// Every open room's handle.
+    pub fn handles(&self) -> Vec<RoomHandle> {
+        let open = self.open.lock().expect("the room registry");
+        open.values().cloned().collect()
+    }
+
     pub fn count(&self) -> usize {
         self.open.lock().expect("the room registry").len()
     }
@@ -227,18 +345,10 @@ fn bot_name(k: usize) -> String {
     format!("Autopilot {}", k + 1)
 }
 
-/// splitmix64's finalizer: a bijection of u64 that scatters consecutive inputs.
-pub(crate) fn mix(n: u64) -> u64 {
-    let mut z = n.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
-/// The `n`th room code: `n` scrambled by a bijective mix (splitmix64), so codes do not
-/// count up visibly, then written in [`ROOM_CODE_ALPHABET`].
-fn room_code(n: u64) -> String {
-    let mut z = mix(n);
+/// A room code from 64 random bits, written in [`ROOM_CODE_ALPHABET`] (31^5, 28.6
+/// million codes; the registry draws again on a code in use).
+fn room_code(random: u64) -> String {
+    let mut z = random;
     let alphabet = ROOM_CODE_ALPHABET.as_bytes();
     (0..ROOM_CODE_LEN)
         .map(|_| {
@@ -254,6 +364,11 @@ struct Member {
     name: String,
     /// Car id and blueprint; `None` for a spectator.
     car: Option<(u32, String)>,
+    /// The car a player who joined during a race drives in the next one; meanwhile a
+    /// spectator.
+    waiting: Option<String>,
+    /// Whether this member has a car: the socket's phase follows it.
+    seat: Arc<AtomicBool>,
     ready: bool,
     outbox: Outbox,
     /// The newest snapshot of this race the client acknowledged.
@@ -274,12 +389,36 @@ struct Room {
     /// The last snapshot's sequence number; it runs on across races, so an
     /// acknowledgement from an earlier race never names a baseline of this one.
     seq: u32,
+    /// This race's tick durations, shared with the handle (`/api/rooms`).
+    stats: Arc<Mutex<TickStats>>,
+    /// When the lobby last went out, and whether a change since waits for the next turn.
+    lobby_sent: Option<Instant>,
+    lobby_due: bool,
+    /// Since when no member has been here (parked cars or bots may still race).
+    empty_since: Option<Instant>,
 }
 
-/// A race being stepped, and the wall-clock instant its tick 0 stood for.
+/// The lobby goes out at most this often: a flood of ready toggles costs its members a few
+/// messages a second, not one each.
+pub const LOBBY_PERIOD: Duration = Duration::from_millis(250);
+
+/// How often a room logs that it overruns its ticks or its share of the CPU.
+const LOG_EVERY: Duration = Duration::from_secs(10);
+
+/// A race being stepped on the room's clock.
 struct Running {
     session: Session,
-    started: Instant,
+    /// The tick the room's clock has reached (fractional): it runs at the room's rate times
+    /// the share of the CPU the budget allows it.
+    clock: f64,
+    /// When the clock was last advanced.
+    woke: Instant,
+    /// A tick's recent cost, s (a moving average): what the room asks of the budget.
+    cost: f64,
+    /// Ticks held back by the budget, not yet counted in the metrics.
+    deferred: f64,
+    /// When an overrun or a slowdown was last logged.
+    logged: Option<Instant>,
     /// Car id to (driver's name, blueprint) as the grid formed: drivers may leave.
     grid: BTreeMap<u32, (String, String)>,
     /// When the next snapshot is due.
@@ -302,6 +441,9 @@ impl Room {
         ));
         clock.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
         loop {
+            let lobby_at = self
+                .lobby_sent
+                .map_or_else(Instant::now, |t| t + LOBBY_PERIOD);
             let command = tokio::select! {
                 command = commands.recv() => match command {
                     Some(command) => command,
@@ -315,6 +457,10 @@ impl Room {
                     if self.abandoned() {
                         break;
                     }
+                    continue;
+                }
+                _ = tokio::time::sleep_until(lobby_at.into()), if self.lobby_due => {
+                    self.send_lobby();
                     continue;
                 }
             };
@@ -333,6 +479,11 @@ impl Room {
             }
             self.members.retain(|m| !m.outbox.is_closed());
             changed |= !gone.is_empty();
+            if self.members.is_empty() {
+                self.empty_since.get_or_insert_with(Instant::now);
+            } else {
+                self.empty_since = None;
+            }
             if self.abandoned() {
                 break;
             }
@@ -342,16 +493,24 @@ impl Room {
                 self.broadcast_lobby();
             }
         }
+        self.rooms.budget.leave(&self.summary.code);
         self.rooms.remove(&self.summary.code);
     }
 
-    /// Nobody is here, and no parked car is waiting for its driver to come back.
+    /// Nobody is here, and no parked car is waiting for its driver to come back, or the
+    /// drivers' grace has passed on the wall clock (a room slowed by the budget counts its
+    /// grace in ticks, which would keep it longer): bots and parked cars alone do not keep a
+    /// room open.
     fn abandoned(&self) -> bool {
+        let grace = Duration::from_secs_f64(
+            crate::session::GRACE as f64 / TICK_HZ as f64 / self.config.time_scale.max(1e-3),
+        );
         self.members.is_empty()
-            && !self
+            && (!self
                 .race
                 .as_ref()
                 .is_some_and(|r| r.session.awaits_anyone())
+                || self.empty_since.is_some_and(|t| t.elapsed() > grace))
     }
 
     /// People with cars, and bots: what the player limit counts.
@@ -371,17 +530,60 @@ impl Room {
         let Some(running) = self.race.as_mut() else {
             return false;
         };
-        let due = (running.started.elapsed().as_secs_f64()
-            * TICK_HZ as f64
-            * self.config.time_scale) as Tick;
+        let now = Instant::now();
+        let rate = TICK_HZ as f64 * self.config.time_scale;
+        let share = self
+            .rooms
+            .budget
+            .ask(&self.summary.code, running.cost * rate);
+        let wanted = now.duration_since(running.woke).as_secs_f64() * rate;
+        running.woke = now;
+        running.clock += wanted * share;
+        running.deferred += wanted * (1.0 - share);
+        if running.deferred >= 1.0 {
+            let whole = running.deferred.floor();
+            crate::metrics::Metrics::add(&self.config.metrics.ticks_deferred, whole as u64);
+            running.deferred -= whole;
+        }
+        let due = running.clock as Tick;
         let mut messages = Vec::new();
         let mut steps = 0;
         let mut durations = Vec::new();
         while running.session.tick() < due && steps < MAX_CATCH_UP && !running.session.is_over() {
             let t0 = Instant::now();
             messages.extend(running.session.step());
-            durations.push(t0.elapsed().as_secs_f64());
+            let d = t0.elapsed().as_secs_f64();
+            running.cost = if running.cost == 0.0 {
+                d
+            } else {
+                0.95 * running.cost + 0.05 * d
+            };
+            durations.push(d);
             steps += 1;
+        }
+        let period = 1.0 / rate;
+        let overran = durations.iter().filter(|&&d| d > period).count();
+        if (overran > 0 || share < 1.0) && running.logged.is_none_or(|t| t.elapsed() > LOG_EVERY) {
+            running.logged = Some(now);
+            let cars = running.grid.len();
+            if share < 1.0 {
+                eprintln!(
+                    "warning: room {}: {cars} cars ask for {:.2} CPU-s a second, more than \
+                     their share of the {:.2} budget: running at {:.0} % speed",
+                    self.summary.code,
+                    running.cost * rate,
+                    self.rooms.budget.capacity(),
+                    share * 100.0
+                );
+            } else {
+                eprintln!(
+                    "warning: room {}: a tick of {cars} cars took {:.1} ms, over its {:.1} ms \
+                     period",
+                    self.summary.code,
+                    durations.iter().copied().fold(0.0, f64::max) * 1e3,
+                    period * 1e3
+                );
+            }
         }
         let over = running.session.is_over();
         for message in messages {
@@ -429,8 +631,14 @@ impl Room {
                 *last += t0.elapsed().as_secs_f64();
             }
         }
+        let mut stats = self.stats.lock().expect("the room's tick stats");
         for d in durations {
             self.config.metrics.tick(d);
+            stats.record(d);
+            if d > period {
+                stats.overruns += 1;
+                crate::metrics::Metrics::add(&self.config.metrics.tick_overruns, 1);
+            }
         }
         over
     }
@@ -468,17 +676,32 @@ impl Room {
                     .collect(),
             };
             let store = self.config.store.clone();
+            let metrics = self.config.metrics.clone();
             tokio::task::spawn_blocking(move || {
                 if let Err(e) = store.record(&record) {
+                    crate::metrics::Metrics::add(&metrics.store_failures, 1);
                     eprintln!("warning: race in room {} not stored: {e}", record.room);
                 }
             });
         }
+        self.rooms.budget.leave(&self.summary.code);
         self.summary.racing = false;
-        self.summary_tx.send_replace(self.summary.clone());
         for m in &mut self.members {
             m.ready = false;
         }
+        // Who joined during the race drives in the next one, as far as the seats go.
+        let mut players = self.players();
+        for m in &mut self.members {
+            if m.waiting.is_some() && players < self.summary.max_players as usize {
+                let car = m.waiting.take().expect("just checked");
+                m.car = Some((self.next_car, car));
+                self.next_car += 1;
+                m.seat.store(true, Ordering::Relaxed);
+                players += 1;
+            }
+        }
+        self.summary.players = self.players() as u8;
+        self.summary_tx.send_replace(self.summary.clone());
     }
 
     fn start_race(&mut self) -> Result<(), Refusal> {
@@ -500,6 +723,10 @@ impl Room {
             .collect();
         let session = Session::new(&self.config.track, u32::from(self.config.laps), &entries)
             .map_err(Refusal::Protocol)?;
+        // Everyone knows the grid's names before the countdown names its cars.
+        if self.lobby_due {
+            self.send_lobby();
+        }
         let countdown = ServerMessage::Countdown {
             now: session.tick(),
             go: session.go(),
@@ -523,9 +750,14 @@ impl Room {
                     .map(|(k, (id, car))| (*id, (bot_name(k), car.clone()))),
             )
             .collect();
+        *self.stats.lock().expect("the room's tick stats") = TickStats::default();
         self.race = Some(Running {
+            clock: session.tick() as f64,
             session,
-            started: Instant::now(),
+            woke: Instant::now(),
+            cost: 0.0,
+            deferred: 0.0,
+            logged: None,
             grid,
             next_snapshot: Instant::now(),
             history: SnapshotHistory::new(SERVER_HISTORY),
@@ -546,6 +778,7 @@ impl Room {
                 name,
                 car,
                 outbox,
+                seat,
                 reply,
             } => {
                 // The same client on a new connection before its old one closed (a quick
@@ -554,8 +787,9 @@ impl Room {
                     && m.car.is_some() == car.is_some()
                 {
                     m.outbox = outbox;
-                    m.name = name;
                     m.acked = None;
+                    seat.store(m.car.is_some(), Ordering::Relaxed);
+                    m.seat = seat;
                     let id = m.car.as_ref().map(|(id, _)| *id);
                     let _ = reply.send(Ok(id));
                     self.catch_up(client);
@@ -572,50 +806,80 @@ impl Room {
                         .and_then(|r| r.grid.get(&id))
                         .map(|(_, b)| b.clone())
                 });
+                // Names are told apart in a room: a second "Ada" is "Ada (2)".
+                let bots: Vec<String> = (0..self.bots.len()).map(bot_name).collect();
+                let taken: Vec<&str> = self
+                    .members
+                    .iter()
+                    .filter(|m| m.client != client)
+                    .map(|m| m.name.as_str())
+                    .chain(bots.iter().map(String::as_str))
+                    .collect();
+                let unique = unique_name(&name, &taken);
+                let renamed = unique != name;
+                let member = |car, waiting| Member {
+                    client,
+                    name: unique.clone(),
+                    car,
+                    waiting,
+                    seat: seat.clone(),
+                    ready: false,
+                    outbox: outbox.clone(),
+                    acked: None,
+                };
+                let waiting = self.members.iter().filter(|m| m.waiting.is_some()).count();
+                let spectators = self
+                    .members
+                    .iter()
+                    .filter(|m| m.car.is_none() && m.waiting.is_none())
+                    .count();
                 let result = match car {
                     Some(_) if reclaimed.is_some() => {
                         let id = reclaimed.expect("just checked");
-                        self.members.push(Member {
-                            client,
-                            name,
-                            car: Some((id, blueprint.unwrap_or_default())),
-                            ready: true,
-                            outbox,
-                            acked: None,
-                        });
+                        let mut m = member(Some((id, blueprint.unwrap_or_default())), None);
+                        m.ready = true;
+                        self.members.push(m);
                         Ok(Some(id))
                     }
-                    Some(_) if self.players() >= self.summary.max_players as usize => {
+                    Some(_) if self.players() + waiting >= self.summary.max_players as usize => {
                         Err(Refusal::RoomFull)
+                    }
+                    // A race is running: watch it, and drive in the next one.
+                    Some(car) if self.race.is_some() => {
+                        self.members.push(member(None, Some(car)));
+                        Ok(None)
                     }
                     Some(car) => {
                         let id = self.next_car;
                         self.next_car += 1;
-                        self.members.push(Member {
-                            client,
-                            name,
-                            car: Some((id, car)),
-                            ready: false,
-                            outbox,
-                            acked: None,
-                        });
+                        self.members.push(member(Some((id, car)), None));
                         Ok(Some(id))
                     }
+                    None if spectators >= self.config.max_spectators => Err(Refusal::Limit(
+                        format!("the room has {spectators} spectators, the most it takes",),
+                    )),
                     None => {
-                        self.members.push(Member {
-                            client,
-                            name,
-                            car: None,
-                            ready: false,
-                            outbox,
-                            acked: None,
-                        });
+                        self.members.push(member(None, None));
                         Ok(None)
                     }
                 };
                 let joined = result.is_ok();
+                seat.store(matches!(result, Ok(Some(_))), Ordering::Relaxed);
+                let waits = self
+                    .members
+                    .last()
+                    .is_some_and(|m| m.client == client && m.waiting.is_some());
                 let _ = reply.send(result);
                 if joined {
+                    if renamed {
+                        self.send_to(
+                            client,
+                            ServerMessage::Notice(Notice::Renamed { name: unique }),
+                        );
+                    }
+                    if waits {
+                        self.send_to(client, ServerMessage::Notice(Notice::WatchingUntilRaceEnds));
+                    }
                     self.catch_up(client);
                 }
                 joined
@@ -740,8 +1004,20 @@ impl Room {
         }
     }
 
-    /// Everyone gets the lobby with their own `you`.
+    /// The lobby changed: everyone hears it now, or at the next [`LOBBY_PERIOD`] when it
+    /// went out less than that ago (the changes between are one message).
     fn broadcast_lobby(&mut self) {
+        if self.lobby_sent.is_some_and(|t| t.elapsed() < LOBBY_PERIOD) {
+            self.lobby_due = true;
+        } else {
+            self.send_lobby();
+        }
+    }
+
+    /// Everyone gets the lobby with their own `you`.
+    fn send_lobby(&mut self) {
+        self.lobby_due = false;
+        self.lobby_sent = Some(Instant::now());
         let host = self.host();
         let players: Vec<LobbyPlayer> = self
             .members
@@ -787,11 +1063,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn room_codes_are_distinct_and_from_the_alphabet() {
-        // 31^5 = 28.6 million codes: among 1000 rooms a repeat is unlikely (and the registry
-        // skips a code in use anyway); these first thousand are all distinct.
-        let codes: std::collections::BTreeSet<String> = (0..1000).map(room_code).collect();
-        assert_eq!(codes.len(), 1000);
+    fn room_codes_are_random_and_from_the_alphabet() {
+        // 31^5 = 28.6 million codes: among 1000 random ones a repeat has a chance of about
+        // 1.7 % (the registry draws again on a code in use): allow one.
+        let codes: std::collections::BTreeSet<String> = (0..1000)
+            .map(|_| room_code(crate::sessions::random_u64()))
+            .collect();
+        assert!(codes.len() >= 999);
         assert!(codes.iter().all(
             |c| c.len() == ROOM_CODE_LEN && c.chars().all(|ch| ROOM_CODE_ALPHABET.contains(ch))
         ));

@@ -10,14 +10,16 @@
 
 use crate::AppState;
 use crate::metrics::Metrics;
-use crate::room::{Outbox, RoomCommand, RoomConfig, RoomHandle};
+use crate::room::{Outbox, Owner, RoomCommand, RoomConfig, RoomHandle, RoomLimits};
 use axum::extract::ws::{CloseFrame, Message, WebSocket, close_code};
 use futures_util::{SinkExt, StreamExt};
 use sim_core::protocol::{
-    self, ClientMessage, PROTOCOL_VERSION, Phase, ProtocolError, Refusal, ServerMessage,
+    self, ClientMessage, MAX_CLIENT_FRAME, Notice, PROTOCOL_VERSION, Phase, ProtocolError, Refusal,
+    ServerMessage,
 };
+use std::net::SocketAddr;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use tokio::sync::oneshot;
 
 /// Messages queued for one client before it counts as a slow consumer: a second of
@@ -27,27 +29,36 @@ pub const OUTBOX: usize = 128;
 /// How long a closing handshake may take before the socket is dropped.
 const CLOSE_GRACE: std::time::Duration = std::time::Duration::from_secs(2);
 
-static NEXT_CLIENT: AtomicU32 = AtomicU32::new(1);
+/// Longest close reason a close frame carries, bytes (RFC 6455: 125 less the code).
+const MAX_CLOSE_REASON: usize = 123;
 
-/// Serves one upgraded connection until it closes.
-pub async fn serve(socket: WebSocket, state: AppState) {
+static NEXT_CLIENT: AtomicU32 = AtomicU32::new(1);
+static NEXT_CONNECTION: AtomicU64 = AtomicU64::new(1);
+
+/// Serves one upgraded connection from `peer` until it closes.
+pub async fn serve(socket: WebSocket, state: AppState, peer: SocketAddr) {
     let metrics = state.metrics.clone();
     Metrics::add(&metrics.connections, 1);
     Metrics::add(&metrics.clients, 1);
+    let idle = state.limits.idle_timeout;
     let (mut sink, mut stream) = socket.split();
-    let (outbox, mut queue, kick) = Outbox::new(OUTBOX);
+    let (outbox, mut queue, closer) = Outbox::new(OUTBOX);
     let (close_tx, mut close_rx) = oneshot::channel::<String>();
     let (gone_tx, mut gone_rx) = oneshot::channel::<()>();
 
-    // The writer: everything this client is sent goes through its outbox, in order.
+    // The writer: everything this client is sent goes through its outbox, in order, and a
+    // ping a third of the idle timeout after the last, which a live client answers.
     let writer_metrics = metrics.clone();
     let writer = tokio::spawn(async move {
+        let mut ping = tokio::time::interval(idle / 3);
+        ping.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        ping.tick().await;
         let reason = loop {
-            // Kicks first; then everything queued goes out before a close, so a refusal
-            // reaches the client ahead of the close that follows it.
-            tokio::select! {
+            // A close asked for first; then everything queued goes out before the reader's
+            // close, so a refusal reaches the client ahead of the close that follows it.
+            let out = tokio::select! {
                 biased;
-                _ = kick.notified() => break Some("too slow: outbox full".to_string()),
+                () = closer.asked() => break closer.reason(),
                 message = queue.recv() => {
                     // Every sender gone: the reader has ended, perhaps with a reason.
                     let Some(message) = message else { break close_rx.try_recv().ok() };
@@ -58,29 +69,37 @@ pub async fn serve(socket: WebSocket, state: AppState) {
                             }
                             Metrics::add(&writer_metrics.frames_out, 1);
                             Metrics::add(&writer_metrics.bytes_out, bytes.len() as u64);
-                            // A client that stops reading blocks this send; its kick still
-                            // ends the connection.
-                            tokio::select! {
-                                biased;
-                                _ = kick.notified() => break Some("too slow: outbox full".to_string()),
-                                sent = sink.send(Message::Binary(bytes.into())) => {
-                                    if sent.is_err() {
-                                        break None;
-                                    }
-                                }
-                            }
+                            Message::Binary(bytes.into())
                         }
-                        Err(e) => eprintln!("warning: not sent: {e}"),
+                        Err(e) => {
+                            eprintln!("warning: not sent: {e}");
+                            continue;
+                        }
                     }
                 }
+                _ = ping.tick() => Message::Ping(Default::default()),
                 reason = &mut close_rx => break reason.ok(),
+            };
+            // A client that stops reading blocks this send; a close still ends it.
+            tokio::select! {
+                biased;
+                () = closer.asked() => break closer.reason(),
+                sent = sink.send(out) => {
+                    if sent.is_err() {
+                        break None;
+                    }
+                }
             }
         };
         if let Some(reason) = reason {
             // A stuck client may not take even the close frame: give it a moment.
             let close = Message::Close(Some(CloseFrame {
-                code: close_code::POLICY,
-                reason: reason.into(),
+                code: if reason.starts_with("frame too large") {
+                    close_code::SIZE
+                } else {
+                    close_code::POLICY
+                },
+                reason: truncate(&reason, MAX_CLOSE_REASON).into(),
             }));
             let _ = tokio::time::timeout(CLOSE_GRACE, sink.send(close)).await;
         }
@@ -90,20 +109,41 @@ pub async fn serve(socket: WebSocket, state: AppState) {
 
     let mut connection = Connection {
         client: NEXT_CLIENT.fetch_add(1, Ordering::Relaxed),
+        id: NEXT_CONNECTION.fetch_add(1, Ordering::Relaxed),
+        token: None,
+        peer,
         phase: Phase::Connected,
         name: String::new(),
         room: None,
+        seat: Arc::new(AtomicBool::new(false)),
         outbox,
         state,
     };
     let mut close_reason = None;
     loop {
-        // The writer ends first when it kicks a slow client.
+        // The writer ends first when it closes a slow client.
         let frame = tokio::select! {
-            frame = stream.next() => frame,
+            frame = tokio::time::timeout(idle, stream.next()) => frame,
             _ = &mut gone_rx => break,
         };
-        let Some(Ok(frame)) = frame else { break };
+        let frame = match frame {
+            Ok(Some(Ok(frame))) => frame,
+            Ok(Some(Err(e))) => {
+                // The frame's header already said too much: refused before its payload.
+                let text = e.to_string();
+                close_reason = Some(if text.contains("too long") || text.contains("too big") {
+                    format!("frame too large: at most {MAX_CLIENT_FRAME} bytes")
+                } else {
+                    format!("bad frame: {text}")
+                });
+                break;
+            }
+            Ok(None) => break,
+            Err(_) => {
+                close_reason = Some(format!("idle: nothing heard for {} s", idle.as_secs()));
+                break;
+            }
+        };
         let bytes = match frame {
             Message::Binary(bytes) => bytes,
             Message::Text(_) => {
@@ -134,13 +174,18 @@ pub async fn serve(socket: WebSocket, state: AppState) {
                     // the client could not know, so they are dropped without a word.
                     ProtocolError::OutOfPhase("Inputs" | "Ack", Phase::Player) => {}
                     ProtocolError::OutOfPhase(..) | ProtocolError::Invalid(..) => {
-                        connection.reply(ServerMessage::Refused(Refusal::Protocol(e.to_string())));
+                        connection
+                            .reply(ServerMessage::Refused(Refusal::Protocol(e.to_string())))
+                            .await;
                     }
                 }
             }
         }
     }
     connection.leave_room().await;
+    if let Some(token) = connection.token {
+        connection.state.sessions.close(token, connection.id);
+    }
     if let Some(reason) = close_reason {
         let _ = close_tx.send(reason);
     } else {
@@ -148,14 +193,36 @@ pub async fn serve(socket: WebSocket, state: AppState) {
     }
     drop(connection);
     let _ = writer.await;
+    // The client answers our close with its own: read until then (briefly), so the socket
+    // closes without unread bytes, which would reset it and lose the close frame.
+    let _ = tokio::time::timeout(CLOSE_GRACE, async {
+        while let Some(Ok(_)) = stream.next().await {}
+    })
+    .await;
     metrics.clients.fetch_sub(1, Ordering::Relaxed);
+}
+
+/// `text` cut to at most `max` bytes on a character boundary.
+fn truncate(text: &str, max: usize) -> String {
+    let mut end = text.len().min(max);
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    text[..end].to_string()
 }
 
 struct Connection {
     client: u32,
+    /// This connection's number (a client may have had several).
+    id: u64,
+    /// The session it holds, once welcomed.
+    token: Option<u64>,
+    peer: SocketAddr,
     phase: Phase,
     name: String,
     room: Option<RoomHandle>,
+    /// Whether the room gave this client a car (a joiner during a race gets one after).
+    seat: Arc<AtomicBool>,
     outbox: Outbox,
     state: AppState,
 }
@@ -164,15 +231,18 @@ impl Connection {
     /// A player drives while the room races, and is back in the lobby after.
     fn refresh_phase(&mut self) {
         let racing = self.room.as_ref().is_some_and(RoomHandle::racing);
+        let seated = self.seat.load(Ordering::Relaxed);
         self.phase = match self.phase {
             Phase::Player if racing => Phase::Racing,
             Phase::Racing if !racing => Phase::Player,
+            // Joined during a race: a player once it is over.
+            Phase::Spectator if seated && !racing => Phase::Player,
             phase => phase,
         };
     }
 
-    fn reply(&self, message: ServerMessage) {
-        self.outbox.send(message);
+    async fn reply(&self, message: ServerMessage) {
+        self.outbox.reply(message).await;
     }
 
     /// Acts on a checked message; an error ends the connection with that reason.
@@ -186,38 +256,54 @@ impl Connection {
                 if version != PROTOCOL_VERSION {
                     self.reply(ServerMessage::Refused(Refusal::Version {
                         server: PROTOCOL_VERSION,
-                    }));
+                    }))
+                    .await;
                     return Err(format!(
                         "protocol version {version}, this server speaks {PROTOCOL_VERSION}"
                     ));
                 }
-                self.name = name;
+                let rate = self.state.limits.hellos_per_second;
+                if !self.state.sessions.allow_hello(self.peer.ip(), rate) {
+                    Metrics::add(&self.state.metrics.refused_hellos, 1);
+                    let why = format!("more than {rate} connections a second from your address");
+                    self.reply(ServerMessage::Refused(Refusal::Limit(why.clone())))
+                        .await;
+                    return Err(format!("too many hellos: {why}"));
+                }
+                // Decoding checked that a name is left once cleaned.
+                let clean = protocol::clean_name(&name).map_err(|e| e.to_string())?;
+                let renamed = clean != name;
+                self.name = clean;
                 self.phase = Phase::Lobby;
-                let token = {
-                    let mut sessions = self.state.sessions.lock().expect("the session table");
-                    match session.and_then(|t| sessions.get(&t).map(|&c| (t, c))) {
-                        // Back again: the same client, as the rooms know it.
-                        Some((token, client)) => {
-                            self.client = client;
-                            token
-                        }
-                        None => {
-                            let token = session_token(self.client);
-                            sessions.insert(token, self.client);
-                            token
-                        }
-                    }
-                };
+                let opened = self
+                    .state
+                    .sessions
+                    .open(session, self.client, self.id, &self.outbox);
+                // Back again: the same client, as the rooms know it; an older connection
+                // still holding the session is closed (the newest is the person's).
+                self.client = opened.client;
+                self.token = Some(opened.token);
+                if let Some(old) = opened.replaced {
+                    old.close("replaced by a newer connection of this session");
+                }
                 self.reply(ServerMessage::Welcome {
                     version: PROTOCOL_VERSION,
                     client: self.client,
-                    session: token,
+                    session: opened.token,
                     tick_hz: sim_core::tick::TICK_HZ as u16,
                     snapshot_hz: 60,
-                });
+                })
+                .await;
+                if renamed {
+                    self.reply(ServerMessage::Notice(Notice::Renamed {
+                        name: self.name.clone(),
+                    }))
+                    .await;
+                }
             }
             ClientMessage::ListRooms => {
-                self.reply(ServerMessage::Rooms(self.state.rooms.summaries()));
+                self.reply(ServerMessage::Rooms(self.state.rooms.summaries()))
+                    .await;
             }
             ClientMessage::CreateRoom {
                 track,
@@ -233,7 +319,7 @@ impl Connection {
                     None
                 };
                 if let Some(r) = refusal {
-                    self.reply(ServerMessage::Refused(r));
+                    self.reply(ServerMessage::Refused(r)).await;
                     return Ok(());
                 }
                 let slots = self.state.catalog.track(&track).map_or(0, |t| t.grid_slots);
@@ -248,25 +334,42 @@ impl Connection {
                     time_scale: self.state.limits.time_scale,
                     store: self.state.store.clone(),
                     metrics: self.state.metrics.clone(),
+                    max_spectators: self.state.limits.max_spectators,
                 };
-                match self.state.rooms.create(config, self.state.limits.max_rooms) {
+                let limits = RoomLimits {
+                    total: self.state.limits.max_rooms,
+                    per_client: self.state.limits.rooms_per_client,
+                    per_address: self.state.limits.rooms_per_address,
+                };
+                let owner = Owner {
+                    client: self.client,
+                    ip: self.peer.ip(),
+                };
+                match self.state.rooms.create(config, limits, owner) {
                     Ok(room) => self.join(room, Some(car)).await,
-                    Err(r) => self.reply(ServerMessage::Refused(r)),
+                    Err(r) => self.reply(ServerMessage::Refused(r)).await,
                 }
             }
             ClientMessage::JoinRoom { code, car } => {
                 if !self.state.catalog.has_car(&car) {
-                    self.reply(ServerMessage::Refused(Refusal::UnknownCar));
+                    self.reply(ServerMessage::Refused(Refusal::UnknownCar))
+                        .await;
                     return Ok(());
                 }
                 match self.state.rooms.get(&code) {
                     Some(room) => self.join(room, Some(car)).await,
-                    None => self.reply(ServerMessage::Refused(Refusal::NoSuchRoom)),
+                    None => {
+                        self.reply(ServerMessage::Refused(Refusal::NoSuchRoom))
+                            .await
+                    }
                 }
             }
             ClientMessage::Spectate { code } => match self.state.rooms.get(&code) {
                 Some(room) => self.join(room, None).await,
-                None => self.reply(ServerMessage::Refused(Refusal::NoSuchRoom)),
+                None => {
+                    self.reply(ServerMessage::Refused(Refusal::NoSuchRoom))
+                        .await
+                }
             },
             ClientMessage::Ready { ready } => {
                 self.tell_room(RoomCommand::Ready {
@@ -292,10 +395,13 @@ impl Connection {
                 self.leave_room().await;
                 self.phase = Phase::Lobby;
             }
-            ClientMessage::Ping { nonce } => self.reply(ServerMessage::Pong {
-                nonce,
-                tick: self.state.tick(),
-            }),
+            ClientMessage::Ping { nonce } => {
+                self.reply(ServerMessage::Pong {
+                    nonce,
+                    tick: self.state.tick(),
+                })
+                .await
+            }
             ClientMessage::Inputs { first, frames } => {
                 if let Some(room) = &self.room {
                     // Never wait on a busy room for inputs: a flood loses only its own frames.
@@ -321,7 +427,8 @@ impl Connection {
 
     async fn join(&mut self, room: RoomHandle, car: Option<String>) {
         let (reply, answer) = oneshot::channel();
-        let spectator = car.is_none();
+        // A fresh seat for each room joined: an old room cannot seat this client anew.
+        self.seat = Arc::new(AtomicBool::new(false));
         let sent = room
             .commands
             .send(RoomCommand::Join {
@@ -329,21 +436,26 @@ impl Connection {
                 name: self.name.clone(),
                 car,
                 outbox: self.outbox.clone(),
+                seat: self.seat.clone(),
                 reply,
             })
             .await;
         match (sent, answer.await) {
-            (Ok(()), Ok(Ok(_))) => {
+            (Ok(()), Ok(Ok(car))) => {
                 self.room = Some(room);
-                self.phase = if spectator {
-                    Phase::Spectator
-                } else {
+                // A player joining during a race watches it first (the room said so).
+                self.phase = if car.is_some() {
                     Phase::Player
+                } else {
+                    Phase::Spectator
                 };
             }
-            (Ok(()), Ok(Err(refusal))) => self.reply(ServerMessage::Refused(refusal)),
+            (Ok(()), Ok(Err(refusal))) => self.reply(ServerMessage::Refused(refusal)).await,
             // The room closed between the lookup and the join.
-            _ => self.reply(ServerMessage::Refused(Refusal::NoSuchRoom)),
+            _ => {
+                self.reply(ServerMessage::Refused(Refusal::NoSuchRoom))
+                    .await
+            }
         }
     }
 
@@ -364,15 +476,4 @@ impl Connection {
                 .await;
         }
     }
-}
-
-/// A token the client keeps to reconnect: the client id mixed with the clock and a heap
-/// address, so it is not guessable from the id alone (a LAN game's secret, not a
-/// cryptographic one).
-fn session_token(client: u32) -> u64 {
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64);
-    let salt = nanos ^ (Arc::as_ptr(&Arc::new(0u8)) as u64).rotate_left(32);
-    crate::room::mix((u64::from(client) << 32) ^ salt)
 }

@@ -46,10 +46,19 @@ pub struct BestLap {
 #[derive(Clone)]
 pub struct Store {
     db: Arc<Mutex<Connection>>,
+    /// Why the last race could not be written, until one is again (`/healthz`, `/metrics`).
+    failure: Arc<Mutex<Option<String>>>,
 }
+
+/// How long a write waits for a lock another process holds on the database, ms.
+const BUSY_TIMEOUT_MS: u64 = 2000;
 
 const SCHEMA: &str = "
 PRAGMA journal_mode = WAL;
+CREATE TABLE IF NOT EXISTS server (
+    key TEXT PRIMARY KEY,
+    value INTEGER NOT NULL
+);
 CREATE TABLE IF NOT EXISTS races (
     id INTEGER PRIMARY KEY,
     room TEXT NOT NULL,
@@ -79,11 +88,39 @@ CREATE TABLE IF NOT EXISTS laps (
 ";
 
 impl Store {
-    /// Opens (creating if needed) the database in `dir`.
+    /// Opens (creating if needed) the database in `dir`, and writes to it once: a folder
+    /// or file the server cannot write (read-only, locked by another process) is an error
+    /// here, at start, rather than a lost race later.
     pub fn open(dir: &Path) -> rusqlite::Result<Store> {
         std::fs::create_dir_all(dir)
             .map_err(|e| rusqlite::Error::InvalidPath(format!("{}: {e}", dir.display()).into()))?;
-        Store::with(Connection::open(dir.join("hempster.sqlite"))?)
+        let store = Store::with(Connection::open(dir.join("hempster.sqlite"))?)?;
+        store.check_writable()?;
+        Ok(store)
+    }
+
+    /// Writes the start time into the database (one row, replaced each start).
+    pub fn check_writable(&self) -> rusqlite::Result<()> {
+        let db = self.db.lock().expect("the database");
+        if db.is_readonly(rusqlite::MAIN_DB)? {
+            return Err(rusqlite::Error::SqliteFailure(
+                rusqlite::ffi::Error::new(rusqlite::ffi::SQLITE_READONLY),
+                Some("the database file is read-only".into()),
+            ));
+        }
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs() as i64);
+        db.execute(
+            "INSERT OR REPLACE INTO server (key, value) VALUES ('started_at', ?1)",
+            params![now],
+        )?;
+        Ok(())
+    }
+
+    /// Why results are not being stored (the last write failed), if they are not.
+    pub fn failure(&self) -> Option<String> {
+        self.failure.lock().expect("the store's health").clone()
     }
 
     /// A database in memory (tests, and `--data-dir` left out of a throwaway server).
@@ -92,14 +129,24 @@ impl Store {
     }
 
     fn with(conn: Connection) -> rusqlite::Result<Store> {
+        conn.busy_timeout(std::time::Duration::from_millis(BUSY_TIMEOUT_MS))?;
         conn.execute_batch(SCHEMA)?;
         Ok(Store {
             db: Arc::new(Mutex::new(conn)),
+            failure: Arc::default(),
         })
     }
 
-    /// Writes a whole race in one transaction.
+    /// Writes a whole race in one transaction; the outcome is what [`Store::failure`] says
+    /// until the next.
     pub fn record(&self, race: &RaceRecord) -> rusqlite::Result<i64> {
+        let written = self.write(race);
+        *self.failure.lock().expect("the store's health") =
+            written.as_ref().err().map(|e| e.to_string());
+        written
+    }
+
+    fn write(&self, race: &RaceRecord) -> rusqlite::Result<i64> {
         let mut db = self.db.lock().expect("the database");
         let tx = db.transaction()?;
         tx.execute(

@@ -1,11 +1,18 @@
 //! The web client's files: its page, script and style, and under `pkg/` the WASM module
 //! and its JavaScript bindings, from the table the build embedded (release binaries made by
 //! `cargo xtask dist`), else from a folder on disk (`hempster serve --web DIR`).
+//!
+//! Every file is served from one shared copy ([`Bytes`], reference-counted): a hundred
+//! clients fetching the 7 MB module hold one module between them, not a hundred. Files on
+//! disk are read off the runtime's workers and kept until they change.
 
 use axum::extract::State;
-use axum::http::{HeaderMap, StatusCode, Uri, header};
+use axum::http::{HeaderMap, Method, StatusCode, Uri, header};
 use axum::response::{IntoResponse, Response};
+use bytes::Bytes;
+use std::collections::HashMap;
 use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
 
 include!(concat!(env!("OUT_DIR"), "/web_assets.rs"));
 
@@ -16,14 +23,22 @@ pub struct WebFiles {
     pub embedded: &'static [(&'static str, &'static [u8])],
     /// A folder to read files from when they are not embedded.
     pub dir: Option<PathBuf>,
+    /// Files read from the folder, by path: the version they were read at, and the bytes.
+    read: Arc<Mutex<HashMap<String, (u64, Bytes)>>>,
 }
 
 impl WebFiles {
     /// What this binary embedded, and `dir` for anything else.
     pub fn new(dir: Option<PathBuf>) -> Self {
+        WebFiles::with(EMBEDDED, dir)
+    }
+
+    /// Files from `embedded`, then `dir`.
+    pub fn with(embedded: &'static [(&'static str, &'static [u8])], dir: Option<PathBuf>) -> Self {
         WebFiles {
-            embedded: EMBEDDED,
+            embedded,
             dir,
+            read: Arc::default(),
         }
     }
 
@@ -80,27 +95,15 @@ impl WebFiles {
         if self.embedded.iter().any(|(p, _)| *p == path) {
             return 0;
         }
-        let Some(meta) = self
-            .dir
-            .as_ref()
-            .and_then(|d| std::fs::metadata(d.join(path)).ok())
-        else {
+        let Some(file) = self.on_disk(path) else {
             return 0;
         };
-        let modified = meta
-            .modified()
-            .ok()
-            .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
-            .map_or(0, |d| d.as_nanos() as u64);
-        modified ^ meta.len().rotate_left(40)
+        std::fs::metadata(file).map_or(0, |m| version_of(&m))
     }
 
-    /// The file at `path` (relative, `/`-separated), if there is one. Paths that climb out
-    /// of the folder (`..`, absolute, backslashes) are never read.
-    pub fn get(&self, path: &str) -> Option<std::borrow::Cow<'static, [u8]>> {
-        if let Some((_, bytes)) = self.embedded.iter().find(|(p, _)| *p == path) {
-            return Some(std::borrow::Cow::Borrowed(bytes));
-        }
+    /// Where `path` is on disk, when it is a path inside the folder: paths that climb out of
+    /// it (`..`, absolute, backslashes) are never read.
+    fn on_disk(&self, path: &str) -> Option<PathBuf> {
         let safe = !path.is_empty()
             && !path.contains('\\')
             && path
@@ -109,9 +112,51 @@ impl WebFiles {
         if !safe {
             return None;
         }
-        let file = self.dir.as_ref()?.join(path);
-        std::fs::read(file).ok().map(std::borrow::Cow::Owned)
+        Some(self.dir.as_ref()?.join(path))
     }
+
+    /// The file at `path` (relative, `/`-separated) and its version, if there is one; a
+    /// file on disk is read (off the runtime's workers) only when it changed since.
+    pub async fn get(&self, path: &str) -> Option<(u64, Bytes)> {
+        if let Some((_, bytes)) = self.embedded.iter().find(|(p, _)| *p == path) {
+            return Some((0, Bytes::from_static(bytes)));
+        }
+        let file = self.on_disk(path)?;
+        let meta = tokio::fs::metadata(&file).await.ok()?;
+        if !meta.is_file() {
+            return None;
+        }
+        let version = version_of(&meta);
+        if let Some((v, bytes)) = self.read.lock().expect("the web files").get(path)
+            && *v == version
+        {
+            return Some((version, bytes.clone()));
+        }
+        let bytes = Bytes::from(tokio::fs::read(&file).await.ok()?);
+        self.read
+            .lock()
+            .expect("the web files")
+            .insert(path.to_string(), (version, bytes.clone()));
+        Some((version, bytes))
+    }
+
+    /// [`WebFiles::get`] for a thread of its own (the gzip warm-up), reading as it goes.
+    pub fn get_blocking(&self, path: &str) -> Option<Bytes> {
+        if let Some((_, bytes)) = self.embedded.iter().find(|(p, _)| *p == path) {
+            return Some(Bytes::from_static(bytes));
+        }
+        std::fs::read(self.on_disk(path)?).ok().map(Bytes::from)
+    }
+}
+
+/// A file's version from its metadata: modification time and length.
+fn version_of(meta: &std::fs::Metadata) -> u64 {
+    let modified = meta
+        .modified()
+        .ok()
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(0, |d| d.as_nanos() as u64);
+    modified ^ meta.len().rotate_left(40)
 }
 
 /// The content type browsers need, by extension (WASM streaming compilation insists on
@@ -130,29 +175,36 @@ pub fn content_type(path: &str) -> &'static str {
 }
 
 /// A cached file's gzipped copy, and the version of the file it was made from.
-type Gzipped = (u64, std::sync::Arc<Vec<u8>>);
+type Gzipped = (u64, Bytes);
 
 /// Gzipped copies of files, made once for each version and kept: [`GzipCache::warm`]
 /// makes them all when the server starts (the 7 MB WASM module takes most of a second at
 /// the best compression), a file first asked for or changed on disk (`cargo xtask web`
-/// while serving: a new [`WebFiles::version`]) is compressed on that request.
+/// while serving: a new [`WebFiles::version`]) is compressed for that request, off the
+/// runtime's workers.
 #[derive(Clone, Debug, Default)]
-pub struct GzipCache(std::sync::Arc<std::sync::Mutex<std::collections::HashMap<String, Gzipped>>>);
+pub struct GzipCache(Arc<Mutex<HashMap<String, Gzipped>>>);
 
 impl GzipCache {
+    /// The cached copy under `key` when it was made from `version`.
+    fn cached(&self, key: &str, version: u64) -> Option<Bytes> {
+        match self.0.lock().expect("the gzip cache").get(key) {
+            Some((v, z)) if *v == version => Some(z.clone()),
+            _ => None,
+        }
+    }
+
     /// `bytes` gzipped, from the cache under `key` when made from the same `version` of
-    /// them (0 for bytes that never change while the server runs).
-    pub fn get(&self, key: &str, version: u64, bytes: &[u8]) -> std::sync::Arc<Vec<u8>> {
-        if let Some((v, z)) = self.0.lock().expect("the gzip cache").get(key)
-            && *v == version
-        {
-            return z.clone();
+    /// them (0 for bytes that never change while the server runs); compresses here.
+    pub fn get(&self, key: &str, version: u64, bytes: &[u8]) -> Bytes {
+        if let Some(z) = self.cached(key, version) {
+            return z;
         }
         let mut encoder = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
         let z = std::io::Write::write_all(&mut encoder, bytes)
             .and_then(|()| encoder.finish())
-            .map(std::sync::Arc::new)
-            .unwrap_or_else(|_| std::sync::Arc::new(Vec::new()));
+            .map(Bytes::from)
+            .unwrap_or_default();
         self.0
             .lock()
             .expect("the gzip cache")
@@ -160,14 +212,27 @@ impl GzipCache {
         z
     }
 
+    /// [`GzipCache::get`] for a request: a copy not yet made is compressed on the blocking
+    /// pool, never on the runtime's workers.
+    pub async fn get_async(&self, key: &str, version: u64, bytes: Bytes) -> Bytes {
+        if let Some(z) = self.cached(key, version) {
+            return z;
+        }
+        let cache = self.clone();
+        let key = key.to_string();
+        tokio::task::spawn_blocking(move || cache.get(&key, version, &bytes))
+            .await
+            .unwrap_or_default()
+    }
+
     /// Compresses every web file and track ahead of the first request, on a thread of its
     /// own (a request meanwhile compresses what it needs itself).
-    pub fn warm(&self, web: &WebFiles, tracks: Vec<(String, std::sync::Arc<Vec<u8>>)>) {
+    pub fn warm(&self, web: &WebFiles, tracks: Vec<(String, Bytes)>) {
         let cache = self.clone();
         let web = web.clone();
         std::thread::spawn(move || {
             for path in web.paths() {
-                if let Some(bytes) = web.get(&path) {
+                if let Some(bytes) = web.get_blocking(&path) {
                     cache.get(&path, web.version(&path), &bytes);
                 }
             }
@@ -179,14 +244,14 @@ impl GzipCache {
 }
 
 /// A file's response: gzipped when the client takes gzip and the type compresses well
-/// (not for images), else as it is.
-pub fn file_response(
+/// (not for images), else as it is; the body shares the bytes, it copies nothing.
+pub async fn file_response(
     cache: &GzipCache,
     headers: &HeaderMap,
     key: &str,
     version: u64,
     content_type: &'static str,
-    bytes: &[u8],
+    bytes: Bytes,
 ) -> Response {
     let takes_gzip = headers
         .get(header::ACCEPT_ENCODING)
@@ -194,7 +259,7 @@ pub fn file_response(
         .is_some_and(|v| v.split(',').any(|e| e.trim().starts_with("gzip")));
     let compresses = !content_type.starts_with("image/") && bytes.len() > 512;
     if takes_gzip && compresses {
-        let z = cache.get(key, version, bytes);
+        let z = cache.get_async(key, version, bytes.clone()).await;
         if !z.is_empty() {
             return (
                 [
@@ -202,7 +267,7 @@ pub fn file_response(
                     (header::CONTENT_ENCODING, "gzip"),
                     (header::VARY, "accept-encoding"),
                 ],
-                z.as_ref().clone(),
+                z,
             )
                 .into_response();
         }
@@ -212,23 +277,39 @@ pub fn file_response(
             (header::CONTENT_TYPE, content_type),
             (header::VARY, "accept-encoding"),
         ],
-        bytes.to_vec(),
+        bytes,
     )
         .into_response()
 }
 
-/// Any path no route took: a web client file, or 404.
-pub async fn serve(State(state): State<crate::AppState>, uri: Uri, headers: HeaderMap) -> Response {
+/// Any path no route took: a web client file (GET and HEAD only), or 404.
+pub async fn serve(
+    State(state): State<crate::AppState>,
+    method: Method,
+    uri: Uri,
+    headers: HeaderMap,
+) -> Response {
+    if method != Method::GET && method != Method::HEAD {
+        return (
+            StatusCode::METHOD_NOT_ALLOWED,
+            [(header::ALLOW, "GET, HEAD")],
+            "the web files are read with GET or HEAD",
+        )
+            .into_response();
+    }
     let path = uri.path().trim_start_matches('/');
-    match state.web.get(path) {
-        Some(bytes) => file_response(
-            &state.gzip,
-            &headers,
-            path,
-            state.web.version(path),
-            content_type(path),
-            &bytes,
-        ),
+    match state.web.get(path).await {
+        Some((version, bytes)) => {
+            file_response(
+                &state.gzip,
+                &headers,
+                path,
+                version,
+                content_type(path),
+                bytes,
+            )
+            .await
+        }
         None => (StatusCode::NOT_FOUND, "no such file").into_response(),
     }
 }
@@ -245,13 +326,16 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::write(dir.join("extra.js"), "// on disk").unwrap();
         std::fs::write(dir.join("web_client.js"), "// shadowed").unwrap();
-        let web = WebFiles {
-            embedded: TABLE,
-            dir: Some(dir.clone()),
-        };
-        assert_eq!(web.get("web_client.js").as_deref(), Some(&b"export {}"[..]));
-        assert_eq!(web.get("a/b.wasm").as_deref(), Some(&b"\0asm"[..]));
-        assert_eq!(web.get("extra.js").as_deref(), Some(&b"// on disk"[..]));
+        let web = WebFiles::with(TABLE, Some(dir.clone()));
+        assert_eq!(
+            web.get_blocking("web_client.js").as_deref(),
+            Some(&b"export {}"[..])
+        );
+        assert_eq!(web.get_blocking("a/b.wasm").as_deref(), Some(&b"\0asm"[..]));
+        assert_eq!(
+            web.get_blocking("extra.js").as_deref(),
+            Some(&b"// on disk"[..])
+        );
         for evil in [
             "../Cargo.toml",
             "a/../../x",
@@ -260,7 +344,7 @@ mod tests {
             "",
             "a//b",
         ] {
-            assert!(web.get(evil).is_none(), "{evil}");
+            assert!(web.get_blocking(evil).is_none(), "{evil}");
         }
         assert_eq!(content_type("x/web_client_bg.wasm"), "application/wasm");
         assert!(web.describe().starts_with("web client embedded (2 files"));
@@ -273,10 +357,8 @@ mod tests {
         std::io::Read::read_to_string(&mut flate2::read::GzDecoder::new(&z[..]), &mut back)
             .unwrap();
         assert_eq!(back, text);
-        assert!(std::sync::Arc::ptr_eq(
-            &z,
-            &cache.get("t", 0, text.as_bytes())
-        ));
+        // The same copy again: the same allocation.
+        assert_eq!(z.as_ptr(), cache.get("t", 0, text.as_bytes()).as_ptr());
         std::fs::remove_dir_all(dir).unwrap();
     }
 
@@ -284,16 +366,13 @@ mod tests {
     fn a_file_changed_on_disk_is_not_served_from_a_stale_gzip() {
         let dir = std::env::temp_dir().join(format!("hempster-stale-{}", std::process::id()));
         std::fs::create_dir_all(dir.join("pkg")).unwrap();
-        let web = WebFiles {
-            embedded: &[],
-            dir: Some(dir.clone()),
-        };
+        let web = WebFiles::with(&[], Some(dir.clone()));
         let path = "pkg/web_client.js";
         let cache = GzipCache::default();
         let old = "old build ".repeat(100);
         let new = "new build ".repeat(100);
         std::fs::write(dir.join(path), &old).unwrap();
-        cache.get(path, web.version(path), &web.get(path).unwrap());
+        cache.get(path, web.version(path), &web.get_blocking(path).unwrap());
         // Rebuilt a second later, the same length.
         std::fs::write(dir.join(path), &new).unwrap();
         let later = std::time::SystemTime::now() + std::time::Duration::from_secs(1);
@@ -303,7 +382,7 @@ mod tests {
             .unwrap()
             .set_modified(later)
             .unwrap();
-        let z = cache.get(path, web.version(path), &web.get(path).unwrap());
+        let z = cache.get(path, web.version(path), &web.get_blocking(path).unwrap());
         let mut back = String::new();
         std::io::Read::read_to_string(&mut flate2::read::GzDecoder::new(&z[..]), &mut back)
             .unwrap();
@@ -317,15 +396,9 @@ mod tests {
         std::fs::create_dir_all(dir.join("pkg")).unwrap();
         std::fs::write(dir.join("index.html"), "<!doctype html>").unwrap();
         std::fs::write(dir.join("pkg/web_client.js"), "export {}").unwrap();
-        let web = WebFiles {
-            embedded: &[],
-            dir: Some(dir.clone()),
-        };
+        let web = WebFiles::with(&[], Some(dir.clone()));
         assert_eq!(web.paths(), ["index.html", "pkg/web_client.js"]);
-        let embedded = WebFiles {
-            embedded: TABLE,
-            dir: Some(dir.clone()),
-        };
+        let embedded = WebFiles::with(TABLE, Some(dir.clone()));
         assert_eq!(embedded.paths(), ["web_client.js", "a/b.wasm"]);
         std::fs::remove_dir_all(dir).unwrap();
     }

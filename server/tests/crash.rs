@@ -5,37 +5,21 @@ mod common;
 
 use common::*;
 use sim_core::protocol::{ClientMessage, ServerMessage};
-use std::io::{BufRead, BufReader};
 use std::net::SocketAddr;
-use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
 /// Starts the server on a free loopback port with its database in `dir`, 16 times real time
 /// (a 917's lap of the ring in about 5 s); returns it and its address.
-fn serve(dir: &std::path::Path) -> (Child, SocketAddr) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hempster"))
-        .args(["serve", "--bind", "127.0.0.1", "--port", "0", "--no-mdns"])
-        .args(["--time-scale", "16", "--tracks"])
-        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks"))
-        .arg("--data-dir")
-        .arg(dir)
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("the hempster binary");
-    // "Hempster is serving. Open one of:" then "  http://127.0.0.1:PORT/".
-    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
-    let addr = lines
-        .by_ref()
-        .map_while(Result::ok)
-        .find_map(|l| {
-            l.trim()
-                .strip_prefix("http://")
-                .and_then(|a| a.trim_end_matches('/').parse().ok())
-        })
-        .expect("the URL it serves");
-    // Keep draining its output so it never blocks on a full pipe.
-    std::thread::spawn(move || lines.for_each(drop));
-    (child, addr)
+fn serve(dir: &std::path::Path) -> (Server, SocketAddr) {
+    let dir = dir.display().to_string();
+    serve_process(&[
+        "--time-scale",
+        "16",
+        "--tracks",
+        "assets/tracks",
+        "--data-dir",
+        &dir,
+    ])
 }
 
 /// Host and one autopilot on the ring, 1 lap: starts the race; the host stands on the grid.
@@ -81,8 +65,8 @@ async fn a_server_killed_mid_race_keeps_every_finished_race() {
             snapshots += 1;
         }
     }
-    server.kill().expect("SIGKILL");
-    server.wait().unwrap();
+    server.0.kill().expect("SIGKILL");
+    server.0.wait().unwrap();
 
     // The database holds race 1 whole (its results, laps and best lap), nothing of race 2,
     // and passes SQLite's integrity check.
@@ -105,7 +89,7 @@ async fn a_server_killed_mid_race_keeps_every_finished_race() {
     let body = http_get(addr, "/api/results").await;
     assert!(body.starts_with("HTTP/1.1 200"), "{body}");
     assert!(body.contains(code.as_deref().unwrap()), "{body}");
-    again.kill().unwrap();
-    again.wait().unwrap();
+    again.0.kill().unwrap();
+    again.0.wait().unwrap();
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -5,7 +5,7 @@ mod common;
 
 use common::*;
 use futures_util::SinkExt;
-use hempster::{AppState, Limits, app};
+use hempster::{AppState, Limits};
 use sim_core::protocol::{
     ClientMessage, InputFrame, MAX_CLIENT_FRAME, PROTOCOL_VERSION, Refusal, ServerMessage,
 };
@@ -274,13 +274,14 @@ async fn a_client_that_never_reads_is_dropped_and_the_room_goes_on() {
     send(&mut slow, &ClientMessage::Spectate { code }).await;
     lobby(&mut ada).await;
 
-    // Every ready toggle sends the lobby to everyone, the slow one included. Ada's own
-    // round trips must keep flowing all along.
-    for k in 0..3000 {
-        send(&mut ada, &ClientMessage::Ready { ready: k % 2 == 0 }).await;
-        lobby(&mut ada).await;
-    }
-    for _ in 0..100 {
+    // The race sends everyone 60 snapshots a second, the slow one included. Ada's own
+    // snapshots must keep flowing all along.
+    send(&mut ada, &ClientMessage::Start).await;
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(20);
+    while tokio::time::Instant::now() < deadline {
+        for _ in 0..30 {
+            recv(&mut ada).await;
+        }
         if http_get(addr, "/metrics")
             .await
             .contains("hempster_clients 1\n")
@@ -288,7 +289,6 @@ async fn a_client_that_never_reads_is_dropped_and_the_room_goes_on() {
             drop(slow);
             return;
         }
-        tokio::time::sleep(Duration::from_millis(20)).await;
     }
     panic!(
         "the slow client is still connected: {}",
@@ -699,7 +699,11 @@ async fn two_servers_on_the_lan_find_each_other_and_list_each_other() {
         let discovery = hempster::discovery::Discovery::start(name, addr.port(), mdns_port)
             .expect("an mDNS daemon");
         state.discovery = Some(std::sync::Arc::new(discovery));
-        tokio::spawn(async move { axum::serve(listener, app(state)).await.unwrap() });
+        tokio::spawn(async move {
+            hempster::listener::serve(listener, state, std::future::pending())
+                .await
+                .unwrap()
+        });
         addrs.push(addr);
     }
     // Each lists the other (and not itself), with its port and protocol version, within a

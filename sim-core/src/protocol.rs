@@ -16,13 +16,20 @@ use crate::tick::Tick;
 use serde::{Deserialize, Serialize};
 
 /// Bumped on every incompatible change to either enum.
-pub const PROTOCOL_VERSION: u16 = 2;
+pub const PROTOCOL_VERSION: u16 = 3;
 /// Largest frame a client may send, bytes: a hello or a full input batch fits many times.
 pub const MAX_CLIENT_FRAME: usize = 1024;
 /// Largest frame the server sends, bytes (a 64-car snapshot or a long room list).
 pub const MAX_SERVER_FRAME: usize = 64 * 1024;
 /// Longest player name, characters.
 pub const MAX_NAME_CHARS: usize = 24;
+/// Combining marks kept on one base character. Raising it lets through taller stacks of
+/// diacritics (a name that draws over the lines above and below it); real scripts such as
+/// Vietnamese (ễ: e, circumflex, tilde) need 2.
+pub const MAX_COMBINING_MARKS: usize = 2;
+/// Longest raw name a hello may carry, characters: room for invisible characters and
+/// marks that [`clean_name`] strips, but not for an unbounded amount of them.
+pub const MAX_RAW_NAME_CHARS: usize = 4 * MAX_NAME_CHARS;
 /// Most input frames in one message: a client resends what the server has not yet applied,
 /// a quarter of a second at 120 Hz.
 pub const MAX_INPUTS_PER_MESSAGE: usize = 30;
@@ -143,6 +150,20 @@ pub enum Refusal {
     RaceRunning,
     /// The frame broke the protocol; the connection closes.
     Protocol(String),
+    /// A limit of this server (rooms per client or address, spectators per room, hellos a
+    /// second, its tick budget), with the reason for a person.
+    Limit(String),
+}
+
+/// Something the server tells a client that is neither an answer nor a refusal.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Notice {
+    /// Joined as a player while a race runs: watching it until it ends, then a player in
+    /// the lobby (a [`ServerMessage::Lobby`] with `you` set says when).
+    WatchingUntilRaceEnds,
+    /// The name was cleaned of invisible characters or taken in the room: this is the one
+    /// the others see.
+    Renamed { name: String },
 }
 
 /// A room as the lobby list shows it.
@@ -249,6 +270,7 @@ pub enum ServerMessage {
         nonce: u32,
         tick: Tick,
     },
+    Notice(Notice),
 }
 
 /// Where a connection is in its life; each phase admits some messages.
@@ -386,22 +408,95 @@ impl ClientMessage {
     }
 }
 
-/// Names are what a person types: 1 to [`MAX_NAME_CHARS`] characters, no control characters,
-/// no leading or trailing spaces. Markup characters are allowed (a client shows names as text).
+/// Names are what a person types: [`clean_name`] must leave 1 to [`MAX_NAME_CHARS`]
+/// characters of it, and the raw name may be at most [`MAX_RAW_NAME_CHARS`] characters.
+/// Invisible characters are not refused here but stripped: the server keeps
+/// `clean_name(name)`. Markup characters are allowed (a client shows names as text).
 pub fn validate_name(name: &str) -> Result<(), ProtocolError> {
+    let raw = name.chars().count();
+    if raw > MAX_RAW_NAME_CHARS {
+        return Err(ProtocolError::Invalid(
+            "name",
+            format!("too long: {raw} characters, at most {MAX_RAW_NAME_CHARS} before cleaning"),
+        ));
+    }
+    clean_name(name).map(|_| ())
+}
+
+/// The name others see for `raw`: without control, format and line or paragraph separator
+/// characters (Unicode categories Cc, Cf, Zl, Zp: right-to-left overrides, zero-width
+/// spaces and joiners, byte order marks, tag characters, newlines), with every other
+/// space (Zs) a plain one, runs of spaces collapsed and the ends trimmed, and at most
+/// [`MAX_COMBINING_MARKS`] combining marks (Mn, Mc, Me) on each base character (marks with
+/// no base before them are dropped). Refused when nothing is left or more than
+/// [`MAX_NAME_CHARS`] characters are.
+pub fn clean_name(raw: &str) -> Result<String, ProtocolError> {
+    use unicode_general_category::{GeneralCategory as G, get_general_category};
+    let mut name = String::with_capacity(raw.len());
+    // Marks on the last character kept; `None` before the first one.
+    let mut marks: Option<usize> = None;
+    for c in raw.chars() {
+        match get_general_category(c) {
+            G::Control | G::Format | G::LineSeparator | G::ParagraphSeparator => {}
+            G::SpaceSeparator => {
+                // Leading and repeated spaces are dropped here, a trailing one below.
+                if !(name.is_empty() || name.ends_with(' ')) {
+                    name.push(' ');
+                    marks = Some(0);
+                }
+            }
+            G::NonspacingMark | G::SpacingMark | G::EnclosingMark => {
+                if let Some(n) = marks.as_mut().filter(|n| **n < MAX_COMBINING_MARKS) {
+                    *n += 1;
+                    name.push(c);
+                }
+            }
+            _ => {
+                name.push(c);
+                marks = Some(0);
+            }
+        }
+    }
+    if name.ends_with(' ') {
+        name.pop();
+    }
     let count = name.chars().count();
-    let why = if count == 0 {
-        Some("empty".to_string())
+    if count == 0 {
+        Err(ProtocolError::Invalid(
+            "name",
+            "empty once invisible characters are removed".into(),
+        ))
     } else if count > MAX_NAME_CHARS {
-        Some(format!("{count} characters, at most {MAX_NAME_CHARS}"))
-    } else if name.chars().any(char::is_control) {
-        Some("contains a control character".into())
-    } else if name.trim() != name {
-        Some("leading or trailing space".into())
+        Err(ProtocolError::Invalid(
+            "name",
+            format!("too long: {count} characters, at most {MAX_NAME_CHARS}"),
+        ))
     } else {
-        None
+        Ok(name)
+    }
+}
+
+/// `name`, or `name (2)`, `name (3)`, ... the first that no entry of `taken` equals,
+/// compared without regard to case (Unicode lowercase). The base is shortened, by
+/// characters, where the suffix would make the name longer than [`MAX_NAME_CHARS`].
+pub fn unique_name(name: &str, taken: &[&str]) -> String {
+    let taken: Vec<String> = taken.iter().map(|t| t.to_lowercase()).collect();
+    let free = |candidate: &str| {
+        let lower = candidate.to_lowercase();
+        !taken.contains(&lower)
     };
-    why.map_or(Ok(()), |w| Err(ProtocolError::Invalid("name", w)))
+    if free(name) {
+        return name.to_string();
+    }
+    (2usize..)
+        .map(|n| {
+            let suffix = format!(" ({n})");
+            let room = MAX_NAME_CHARS.saturating_sub(suffix.chars().count());
+            let base: String = name.chars().take(room).collect();
+            format!("{}{suffix}", base.trim_end())
+        })
+        .find(|candidate| free(candidate))
+        .expect("a finite list leaves some suffix free")
 }
 
 fn validate_code(code: &str) -> Result<(), ProtocolError> {
@@ -436,8 +531,22 @@ pub fn decode_client(bytes: &[u8], phase: Phase) -> Result<ClientMessage, Protoc
     if bytes.len() > MAX_CLIENT_FRAME {
         return Err(ProtocolError::TooLarge(bytes.len(), MAX_CLIENT_FRAME));
     }
-    let msg: ClientMessage =
-        postcard::from_bytes(bytes).map_err(|e| ProtocolError::Malformed(e.to_string()))?;
+    let (msg, rest): (ClientMessage, _) =
+        postcard::take_from_bytes(bytes).map_err(|e| ProtocolError::Malformed(e.to_string()))?;
+    // One message a frame: bytes after it are not ours to guess at.
+    if !rest.is_empty() {
+        return Err(ProtocolError::Malformed(format!(
+            "{} bytes after the message",
+            rest.len()
+        )));
+    }
+    // One way to write each message: an overlong integer (postcard takes `0x80 0x00` for 0)
+    // is not it.
+    if encode_client(&msg) != bytes {
+        return Err(ProtocolError::Malformed(
+            "not written the canonical way".into(),
+        ));
+    }
     if !msg.allowed_in(phase) {
         return Err(ProtocolError::OutOfPhase(msg.name(), phase));
     }
@@ -639,20 +748,219 @@ mod tests {
     fn names_are_length_limited_and_markup_is_kept_as_text() {
         let ok = |n: &str| decode_client(&encode_client(&hello(n)), Phase::Connected);
         assert!(ok("<b>Ada</b> & Bob").is_ok());
+        assert_eq!(clean_name("<b>Ada</b> & Bob").unwrap(), "<b>Ada</b> & Bob");
         assert!(ok("Zoë 🏎").is_ok());
         assert!(ok(&"x".repeat(MAX_NAME_CHARS)).is_ok());
-        for bad in [
-            "",
-            " Ada",
-            "Ada\n",
-            "A\u{0}da",
-            &"x".repeat(MAX_NAME_CHARS + 1),
-        ] {
+        // Spaces at the ends and control characters are stripped now, not refused.
+        for fixable in [" Ada", "Ada\n", "A\u{0}da"] {
+            assert!(ok(fixable).is_ok(), "{fixable:?}");
+            assert_eq!(clean_name(fixable).unwrap(), "Ada", "{fixable:?}");
+        }
+        for bad in ["", " ", "\n\u{0}", &"x".repeat(MAX_NAME_CHARS + 1)] {
             assert!(
                 matches!(ok(bad), Err(ProtocolError::Invalid("name", _))),
                 "{bad:?}"
             );
         }
+    }
+
+    fn clean(raw: &str) -> String {
+        clean_name(raw).unwrap_or_else(|e| panic!("{raw:?}: {e}"))
+    }
+
+    #[test]
+    fn a_right_to_left_override_is_stripped_from_a_name() {
+        assert_eq!(clean("Ada\u{202E}gnirts"), "Adagnirts");
+        // And the other bidirectional controls: embeddings, isolates, marks.
+        assert_eq!(
+            clean(
+                "\u{202A}\u{202B}\u{202C}\u{202D}\u{2066}\u{2067}\u{2068}\u{2069}\u{200E}\u{200F}Bo"
+            ),
+            "Bo"
+        );
+    }
+
+    #[test]
+    fn zero_width_characters_and_byte_order_marks_are_stripped() {
+        // Zero-width space, non-joiner, joiner, word joiner, byte order mark, soft hyphen.
+        assert_eq!(
+            clean("A\u{200B}d\u{200C}a\u{200D}\u{2060}\u{FEFF}\u{AD}"),
+            "Ada"
+        );
+    }
+
+    #[test]
+    fn tag_characters_are_stripped() {
+        // U+E0041 TAG LATIN CAPITAL LETTER A ... U+E007F CANCEL TAG: invisible text.
+        assert_eq!(clean("Ada\u{E0041}\u{E0042}\u{E007F}"), "Ada");
+    }
+
+    #[test]
+    fn line_and_paragraph_separators_and_control_characters_are_stripped() {
+        assert_eq!(
+            clean("Ada\u{2028}Love\u{2029}lace\r\n\t\u{7F}\u{85}\u{1B}[31m"),
+            "AdaLovelace[31m"
+        );
+    }
+
+    #[test]
+    fn other_spaces_become_one_plain_space_and_the_ends_are_trimmed() {
+        assert_eq!(
+            clean("\u{3000}Ada\u{A0}\u{A0} \u{2003}Lovelace\u{202F} "),
+            "Ada Lovelace"
+        );
+        // Invisible characters between spaces do not keep them apart.
+        assert_eq!(clean("Ada \u{200B} Bob"), "Ada Bob");
+    }
+
+    #[test]
+    fn a_stack_of_combining_marks_keeps_two_on_its_base() {
+        let tall = format!("A{}", "\u{301}".repeat(30));
+        assert_eq!(clean(&tall), "A\u{301}\u{301}");
+        // The expectations here are written for two.
+        const { assert!(MAX_COMBINING_MARKS == 2) };
+        // Each base gets its own allowance; enclosing and spacing marks count too.
+        let zalgo = format!(
+            "Z{}a{}l\u{20DD}\u{20DD}\u{20DD}g\u{93F}\u{93F}\u{93F}o",
+            "\u{300}".repeat(5),
+            "\u{316}".repeat(9)
+        );
+        assert_eq!(
+            clean(&zalgo),
+            "Z\u{300}\u{300}a\u{316}\u{316}l\u{20DD}\u{20DD}g\u{93F}\u{93F}o"
+        );
+        // Marks cannot hide behind a stripped character either.
+        assert_eq!(clean("A\u{301}\u{200B}\u{301}\u{301}"), "A\u{301}\u{301}");
+    }
+
+    #[test]
+    fn combining_marks_with_no_base_at_the_start_are_dropped() {
+        assert_eq!(clean("\u{301}\u{302}Ada"), "Ada");
+        assert_eq!(clean(" \u{202E}\u{301}Ada"), "Ada");
+        assert!(clean_name("\u{301}\u{302}").is_err());
+    }
+
+    #[test]
+    fn vietnamese_and_other_real_names_are_unchanged() {
+        for name in [
+            "Nguyễn",
+            // The same, decomposed: e, circumflex, tilde.
+            "Nguye\u{302}\u{303}n",
+            "Trần Hưng Đạo",
+            "Zoë 🏎\u{FE0F}",
+            "Łukasz Żółć",
+            "Μαρία",
+            "王小明",
+            "क्षत्रिय",
+            "محمد",
+            "<b>Ada</b> & Bob",
+        ] {
+            assert_eq!(clean(name), name);
+        }
+    }
+
+    #[test]
+    fn a_name_of_only_invisible_characters_is_refused() {
+        for raw in [
+            "",
+            "   ",
+            "\u{202E}",
+            "\u{200B}\u{200D}\u{FEFF}\u{E0041}",
+            "\u{2028}\u{2029}\u{3000}\n",
+            "\u{301}\u{301}",
+        ] {
+            assert_eq!(
+                clean_name(raw),
+                Err(ProtocolError::Invalid(
+                    "name",
+                    "empty once invisible characters are removed".into()
+                )),
+                "{raw:?}"
+            );
+            assert!(
+                decode_client(&encode_client(&hello(raw)), Phase::Connected).is_err(),
+                "{raw:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_name_too_long_once_cleaned_is_refused_and_the_raw_name_is_bounded() {
+        assert!(clean_name(&"x".repeat(MAX_NAME_CHARS + 1)).is_err());
+        // Invisible padding does not count against the cleaned name...
+        let padded = format!("{}{}", "x".repeat(MAX_NAME_CHARS), "\u{200B}".repeat(10));
+        assert_eq!(clean(&padded), "x".repeat(MAX_NAME_CHARS));
+        assert!(validate_name(&padded).is_ok());
+        // ...but a raw name is at most four times the limit.
+        let huge = format!("Ada{}", "\u{200B}".repeat(MAX_RAW_NAME_CHARS));
+        assert_eq!(clean(&huge), "Ada");
+        assert!(matches!(
+            validate_name(&huge),
+            Err(ProtocolError::Invalid("name", why)) if why.contains("too long")
+        ));
+        let just = format!("Ada{}", "\u{200B}".repeat(MAX_RAW_NAME_CHARS - 3));
+        assert!(validate_name(&just).is_ok());
+    }
+
+    #[test]
+    fn a_hello_with_a_right_to_left_override_in_its_name_decodes() {
+        let msg = hello("\u{202E}Ada\u{200B}");
+        assert_eq!(
+            decode_client(&encode_client(&msg), Phase::Connected),
+            Ok(msg)
+        );
+        assert_eq!(clean("\u{202E}Ada\u{200B}"), "Ada");
+    }
+
+    #[test]
+    fn a_name_taken_in_the_room_gets_the_first_free_suffix() {
+        assert_eq!(unique_name("Ada", &[]), "Ada");
+        assert_eq!(unique_name("Ada", &["Bob"]), "Ada");
+        assert_eq!(unique_name("Ada", &["Ada"]), "Ada (2)");
+        assert_eq!(unique_name("Ada", &["Ada", "Ada (2)"]), "Ada (3)");
+        assert_eq!(unique_name("Ada", &["Ada (2)", "Ada"]), "Ada (3)");
+        // A gap is filled.
+        assert_eq!(unique_name("Ada", &["Ada", "Ada (3)"]), "Ada (2)");
+        // Case does not tell names apart, in any script.
+        assert_eq!(unique_name("ada", &["ADA"]), "ada (2)");
+        assert_eq!(unique_name("ÉMILE", &["émile"]), "ÉMILE (2)");
+        assert_eq!(unique_name("Ada", &["ada", "ADA (2)"]), "Ada (3)");
+        let many: Vec<String> = std::iter::once("Bo".to_string())
+            .chain((2..12).map(|n| format!("Bo ({n})")))
+            .collect();
+        let many: Vec<&str> = many.iter().map(String::as_str).collect();
+        assert_eq!(unique_name("Bo", &many), "Bo (12)");
+    }
+
+    #[test]
+    fn a_long_name_is_shortened_so_its_suffix_fits() {
+        let long = "x".repeat(MAX_NAME_CHARS);
+        let got = unique_name(&long, &[&long]);
+        assert_eq!(got, format!("{} (2)", "x".repeat(MAX_NAME_CHARS - 4)));
+        assert_eq!(got.chars().count(), MAX_NAME_CHARS);
+        // By characters, not bytes: a name of accented letters.
+        let accented = "é".repeat(MAX_NAME_CHARS);
+        let got = unique_name(&accented, &[&accented]);
+        assert_eq!(got.chars().count(), MAX_NAME_CHARS);
+        assert!(got.ends_with(" (2)"));
+        // A cut that lands on a space does not leave two.
+        let spaced = format!("{} bcdefghi", "a".repeat(MAX_NAME_CHARS - 10 - 4 + 1));
+        assert_eq!(spaced.chars().count(), MAX_NAME_CHARS - 4);
+        let taken = [spaced.as_str()];
+        let got = unique_name(&spaced, &taken);
+        assert!(!got.contains("  "), "{got:?}");
+        assert!(got.chars().count() <= MAX_NAME_CHARS);
+        // Every suffix up to two digits still fits, and every result is itself a valid name.
+        let mut taken = vec![long.clone()];
+        for _ in 0..120 {
+            let refs: Vec<&str> = taken.iter().map(String::as_str).collect();
+            let next = unique_name(&long, &refs);
+            assert!(next.chars().count() <= MAX_NAME_CHARS, "{next}");
+            assert_eq!(clean(&next), next);
+            assert!(!taken.contains(&next));
+            taken.push(next);
+        }
+        assert!(taken.contains(&format!("{} (121)", "x".repeat(MAX_NAME_CHARS - 6))));
     }
 
     #[test]

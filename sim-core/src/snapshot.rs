@@ -299,7 +299,8 @@ fn read_position(r: &mut BitReader, reference: IVec3) -> Option<(IVec3, [i32; 3]
         for c in &mut offset {
             *c = i32::from(r.read(8)? as u8 as i8);
         }
-        reference + IVec3::from_array(offset)
+        // Saturating: a corrupt reference near the edge of the world must not overflow.
+        reference.saturating_add(IVec3::from_array(offset))
     };
     let mut position = [0i32; 3];
     for c in &mut position {
@@ -525,7 +526,9 @@ fn dead_reckon(
             position[k].saturating_add(step.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32);
     }
     let mean = Vec3::from_array(std::array::from_fn(|k| {
-        (base.angvel[k] + angvel[k]) as f32 * (0.5 * ANGULAR_STEP)
+        // In i64: a corrupt frame's values may sum past i32 (valid ones never do, and give
+        // the same float either way).
+        (i64::from(base.angvel[k]) + i64::from(angvel[k])) as f32 * (0.5 * ANGULAR_STEP)
     }));
     let turn = Quat::from_scaled_axis(mean * (ticks as f32 / TICK_HZ as f32));
     (position, QuantRotation::of(turn * base.rotation.to_quat()))

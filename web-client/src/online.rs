@@ -19,8 +19,8 @@ use sim_core::interpolation::InterpolationBuffer;
 use sim_core::prediction::{Correction, Other, Prediction};
 use sim_core::progress::{DriveLine, LapCounter};
 use sim_core::protocol::{
-    ClientMessage, InputFrame, LobbyPlayer, MAX_INPUTS_PER_MESSAGE, PROTOCOL_VERSION, Refusal,
-    ResultEntry, ServerMessage, decode_server, encode_client,
+    ClientMessage, InputFrame, LobbyPlayer, MAX_INPUTS_PER_MESSAGE, Notice, PROTOCOL_VERSION,
+    Refusal, ResultEntry, ServerMessage, decode_server, encode_client,
 };
 use sim_core::snapshot::{CLIENT_HISTORY, CarSnapshot, Pose, SnapshotHistory};
 use sim_core::tick::{TICK_HZ, Tick};
@@ -444,6 +444,7 @@ impl Online {
                 }
             }
             ServerMessage::Rooms(_) | ServerMessage::Pong { .. } => {}
+            ServerMessage::Notice(notice) => self.message = Some(notice_text(&notice)),
             ServerMessage::WrongWay { id, on } => {
                 if on {
                     self.wrong_way.insert(id);
@@ -1035,6 +1036,16 @@ fn smoothing_at(offset: DVec3, at: f64, now_ms: f64) -> DVec3 {
     offset * (-SMOOTH_RATE * ((now_ms - at).max(0.0) / 1000.0)).exp()
 }
 
+/// What a notice means, for a person.
+pub fn notice_text(n: &Notice) -> String {
+    match n {
+        Notice::WatchingUntilRaceEnds => {
+            "A race is running: you watch it, and drive in the next one.".into()
+        }
+        Notice::Renamed { name } => format!("You race as \u{201c}{name}\u{201d}."),
+    }
+}
+
 /// What a refusal means, for a person.
 pub fn refusal_text(r: &Refusal) -> String {
     match r {
@@ -1048,6 +1059,7 @@ pub fn refusal_text(r: &Refusal) -> String {
         Refusal::UnknownCar => "The server has no such car.".into(),
         Refusal::NotHost => "Only the host can do that.".into(),
         Refusal::RaceRunning => "A race is running: watch it, or join the next one.".into(),
+        Refusal::Limit(why) => format!("The server says no: {why}."),
         // The details are for developers (the console); a player needs to know it is not
         // their doing and what to do.
         Refusal::Protocol(_) => {

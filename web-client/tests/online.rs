@@ -4,7 +4,7 @@
 
 use futures_util::{SinkExt, StreamExt};
 use hempster::catalog::Catalog;
-use hempster::{AppState, Limits, app};
+use hempster::{AppState, Limits};
 use sim_core::input::DriverInput;
 use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
@@ -31,7 +31,11 @@ async fn server() -> std::net::SocketAddr {
     );
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
-    tokio::spawn(async move { axum::serve(listener, app(state)).await.unwrap() });
+    tokio::spawn(async move {
+        hempster::listener::serve(listener, state, std::future::pending())
+            .await
+            .unwrap()
+    });
     addr
 }
 

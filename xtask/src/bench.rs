@@ -3,7 +3,14 @@
 //! the cost of a race tick on the ring (autopilots, race rules and collisions included), and
 //! the server's room tick with its snapshots, and the server under load through real
 //! sockets (one room of 16 clients, many rooms at once), and the browser client's frame
-//! times in Chromium on SwiftShader (WebGPU and WebGL2, shadows on and off).
+//! times in Chromium on SwiftShader (WebGPU and WebGL2, shadows on and off), and last the
+//! soak test ([`soak`]: 8 rooms of 16 bots for 10 minutes, the server's memory and tick
+//! times watched).
+//!
+//! `cargo xtask bench soak [--minutes N]` runs only the soak; `--minutes` sets its length
+//! in the whole bench too.
+
+mod soak;
 
 use crate::{Workspace, capture, cargo_step, step, wasm};
 use anyhow::{Context, Result, bail};
@@ -62,7 +69,31 @@ struct Timing {
     digest: String,
 }
 
+const USAGE: &str = "usage: cargo xtask bench [soak] [--minutes N]
+  soak         only the soak test: 8 rooms of 16 bots, the server's memory and tick times
+  --minutes N  the soak's length (default 10)";
+
 pub fn run(ws: &Workspace) -> Result<()> {
+    let mut only_soak = false;
+    let mut minutes = soak::DEFAULT_MINUTES;
+    let mut args = std::env::args().skip(2);
+    while let Some(arg) = args.next() {
+        match arg.as_str() {
+            "soak" => only_soak = true,
+            "--minutes" => {
+                let value = args
+                    .next()
+                    .with_context(|| format!("--minutes N\n{USAGE}"))?;
+                minutes = value
+                    .parse()
+                    .with_context(|| format!("--minutes {value}: not a number\n{USAGE}"))?;
+            }
+            other => bail!("unknown argument `{other}`\n{USAGE}"),
+        }
+    }
+    if only_soak {
+        return soak::run(ws, minutes);
+    }
     step("toolchain", || wasm::ensure_tools(ws))?;
     cargo_step(ws, &["bench", "-p", "sim-core", "--bench", "tick"])?;
 
@@ -239,7 +270,7 @@ pub fn run(ws: &Workspace) -> Result<()> {
         );
     }
     frames(ws)?;
-    Ok(())
+    soak::run(ws, minutes)
 }
 
 fn timings(program: &str, printed: &str) -> Result<BTreeMap<u32, Timing>> {

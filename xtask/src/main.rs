@@ -3,7 +3,7 @@
 //! - `cargo xtask test`: the one test command (CI runs it through `.ci/run`): formatting,
 //!   clippy for the host and for wasm32, the workspace tests, and the WASM determinism test.
 //! - `cargo xtask bench`: the criterion tick benchmark, native vs WASM tick cost, the
-//!   server under load and the browser's frame times.
+//!   server under load, the browser's frame times and a soak test (`bench soak` alone).
 //! - `cargo xtask tracks`: regenerates the shipped tracks from their source files.
 //! - `cargo xtask run [-- ARGS]`: builds the web client and the server, runs `hempster serve`.
 //! - `cargo xtask dist`: the release binary with the web client embedded, checked.
@@ -32,7 +32,8 @@ commands:
   dist    the release binary with the web client embedded (target/release/hempster)
   web     only the web client, into target/web (what `hempster serve --web` serves)
   test    formatting, clippy (host and wasm32), cargo test, WASM determinism
-  bench   criterion tick benchmark, then native vs WASM cost per tick
+  bench   criterion tick benchmark, native vs WASM cost per tick, the server under load,
+          then a 10-minute soak (`bench soak [--minutes N]`: only the soak)
   tracks  regenerate assets/tracks/*.glb from assets/tracks/src/*.json";
 
 fn main() -> ExitCode {

@@ -4,7 +4,7 @@
 
 use futures_util::{SinkExt, StreamExt};
 use hempster::catalog::Catalog;
-use hempster::{AppState, Limits, app};
+use hempster::{AppState, Limits};
 use sim_core::protocol::{
     ClientMessage, LobbyPlayer, PROTOCOL_VERSION, ServerMessage, decode_server, encode_client,
 };
@@ -25,7 +25,7 @@ pub fn catalog() -> Catalog {
     catalog.add_track("ring".into(), ring);
     catalog
         .track_files
-        .insert("ring".into(), std::sync::Arc::new(bytes));
+        .insert("ring".into(), bytes::Bytes::from(bytes));
     catalog.add_builtin_cars();
     catalog
 }
@@ -48,11 +48,27 @@ pub fn start_with_small_buffers() -> SocketAddr {
 }
 
 pub fn serve_on(listener: tokio::net::TcpListener, limits: Limits) -> SocketAddr {
-    let addr = listener.local_addr().unwrap();
     let store = hempster::store::Store::in_memory().unwrap();
-    let state = AppState::new(catalog(), limits, store);
-    tokio::spawn(async move { axum::serve(listener, app(state)).await.unwrap() });
+    serve_state(listener, AppState::new(catalog(), limits, store))
+}
+
+/// Serves `state` as it is (a test's own store, budget or limits).
+pub fn serve_state(listener: tokio::net::TcpListener, state: AppState) -> SocketAddr {
+    let addr = listener.local_addr().unwrap();
+    tokio::spawn(async move {
+        hempster::listener::serve(listener, state, std::future::pending())
+            .await
+            .unwrap()
+    });
     addr
+}
+
+/// [`serve_state`] on a free loopback port.
+pub async fn start_state(state: AppState) -> SocketAddr {
+    serve_state(
+        tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap(),
+        state,
+    )
 }
 
 pub async fn connect(addr: SocketAddr) -> Ws {
@@ -169,4 +185,41 @@ pub async fn http_get(addr: SocketAddr, path: &str) -> String {
     let mut out = String::new();
     stream.read_to_string(&mut out).await.unwrap();
     out
+}
+
+/// `hempster serve` as a process of its own, killed when dropped.
+pub struct Server(pub std::process::Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// `hempster serve` on a free loopback port without mDNS, from the workspace root, with
+/// `args` after those; returns it and the address it prints ("Hempster is serving. Open one
+/// of:" then "  http://127.0.0.1:PORT/").
+pub fn serve_process<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> (Server, SocketAddr) {
+    use std::io::BufRead;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_hempster"))
+        .args(["serve", "--bind", "127.0.0.1", "--port", "0", "--no-mdns"])
+        .args(args)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("the hempster binary");
+    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    let addr = lines
+        .by_ref()
+        .map_while(Result::ok)
+        .find_map(|l| {
+            l.trim()
+                .strip_prefix("http://")
+                .and_then(|a| a.trim_end_matches('/').parse().ok())
+        })
+        .expect("the URL it serves");
+    // Keep draining its output so it never blocks on a full pipe.
+    std::thread::spawn(move || lines.for_each(drop));
+    (Server(child), addr)
 }
