@@ -402,6 +402,14 @@ struct Room {
 /// messages a second, not one each.
 pub const LOBBY_PERIOD: Duration = Duration::from_millis(250);
 
+/// Ticks at the start of a race left out of its cost (the world's first steps build its
+/// acceleration structures).
+const WARM_UP_TICKS: u32 = 10;
+
+/// Weight of the newest tick in a room's cost estimate: raising it follows changes in the
+/// race faster, and lets single slow ticks (a collision pile-up) swing the room's share.
+const COST_SMOOTHING: f64 = 0.1;
+
 /// How often a room logs that it overruns its ticks or its share of the CPU.
 const LOG_EVERY: Duration = Duration::from_secs(10);
 
@@ -415,6 +423,8 @@ struct Running {
     woke: Instant,
     /// A tick's recent cost, s (a moving average): what the room asks of the budget.
     cost: f64,
+    /// Ticks stepped in this race.
+    stepped: u32,
     /// Ticks held back by the budget, not yet counted in the metrics.
     deferred: f64,
     /// When an overrun or a slowdown was last logged.
@@ -553,11 +563,16 @@ impl Room {
             let t0 = Instant::now();
             messages.extend(running.session.step());
             let d = t0.elapsed().as_secs_f64();
-            running.cost = if running.cost == 0.0 {
-                d
-            } else {
-                0.95 * running.cost + 0.05 * d
-            };
+            // The first ticks pay for building the world's acceleration structures: they
+            // say nothing of what the race costs to run.
+            running.stepped += 1;
+            if running.stepped > WARM_UP_TICKS {
+                running.cost = if running.cost == 0.0 {
+                    d
+                } else {
+                    (1.0 - COST_SMOOTHING) * running.cost + COST_SMOOTHING * d
+                };
+            }
             durations.push(d);
             steps += 1;
         }
@@ -756,6 +771,7 @@ impl Room {
             session,
             woke: Instant::now(),
             cost: 0.0,
+            stepped: 0,
             deferred: 0.0,
             logged: None,
             grid,

@@ -618,22 +618,21 @@ async fn a_heavy_room_runs_slow_past_the_budget_and_the_light_room_beside_it_doe
     let mut state = AppState::new(
         catalog(),
         Limits {
-            max_players: 16,
+            max_players: 24,
             ..Limits::default()
         },
         hempster::store::Store::in_memory().unwrap(),
     );
     state.rooms = hempster::room::Rooms::new(hempster::budget::Budget::new(0.02));
     let addr = start_state(state).await;
-    let mut rooms = Vec::new();
-    for (name, bots) in [("Light", 0u8), ("Heavy", 11)] {
+    for (name, bots) in [("Light", 0u8), ("Heavy", 23)] {
         let (mut ws, _) = welcomed(addr, name).await;
         send(
             &mut ws,
             &ClientMessage::CreateRoom {
                 track: "ring".into(),
                 laps: 50,
-                max_players: 12,
+                max_players: 24,
                 car: "p917".into(),
             },
         )
@@ -644,29 +643,37 @@ async fn a_heavy_room_runs_slow_past_the_budget_and_the_light_room_beside_it_doe
             lobby(&mut ws).await;
         }
         send(&mut ws, &ClientMessage::Start).await;
-        rooms.push(ws);
+        // Read all it is sent, so it is never closed as a slow client.
+        tokio::spawn(async move { while let Some(Ok(_)) = ws.next().await {} });
     }
-    // The ticks each room reached after 3 s of racing.
-    let deadline = tokio::time::Instant::now() + Duration::from_secs(3);
-    let mut reached = [0u64; 2];
-    while tokio::time::Instant::now() < deadline {
-        for (k, ws) in rooms.iter_mut().enumerate() {
-            if let Ok(Some(Ok(Message::Binary(b)))) =
-                tokio::time::timeout(Duration::from_millis(5), ws.next()).await
-                && let Ok(ServerMessage::Snapshot { tick, .. }) =
-                    sim_core::protocol::decode_server(&b)
-            {
-                reached[k] = tick;
-            }
-        }
-    }
+    // The ticks each room has stepped, by its player count (1 and 24), from /api/rooms.
+    let stepped = || async {
+        let api = http_get(addr, "/api/rooms").await;
+        let rooms: serde_json::Value =
+            serde_json::from_str(&api[api.find('[').unwrap()..]).unwrap();
+        let of = |players: u64| {
+            rooms
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|r| r["players"] == players)
+                .map_or(0, |r| r["ticks"].as_u64().unwrap())
+        };
+        [of(1), of(24)]
+    };
+    // Between 2 s and 6 s after the start: the first ticks of a race are its most
+    // expensive, and the budget learns the rooms' costs from the rest.
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let before = stepped().await;
+    tokio::time::sleep(Duration::from_secs(4)).await;
+    let after = stepped().await;
+    let (light, heavy) = (after[0] - before[0], after[1] - before[1]);
+    println!("over 4 s the light room stepped {light} ticks, the heavy one {heavy}");
     // The budget shares 2 % of a core equally between two rooms that each want more: the
-    // 12-car room gets as much CPU as the 1-car room, so fewer ticks.
+    // 24-car room gets as much CPU as the 1-car room, so far fewer ticks.
     assert!(
-        reached[0] > 2 * reached[1],
-        "light room at tick {}, heavy at {}",
-        reached[0],
-        reached[1]
+        light > 2 * heavy,
+        "the light room stepped {light} ticks, the heavy one {heavy}"
     );
     let metrics = http_get(addr, "/metrics").await;
     assert!(
@@ -745,4 +752,99 @@ async fn many_clients_fetching_a_large_web_file_share_one_copy_of_it() {
     assert!(health_ms < 500, "/healthz took {health_ms} ms");
     std::fs::remove_dir_all(web).unwrap();
     std::fs::remove_dir_all(data).unwrap();
+}
+
+/// The issue's load, measured: five rooms of 64 cars racing 50 laps on this machine's real
+/// budget, and one bystander room of one player. Prints the bystander's snapshots and ticks
+/// a second and the heavy rooms' speed; the bystander must keep 50 snapshots and 110 ticks
+/// a second. Ignored: it takes every core for half a minute, and its figures are the
+/// machine's. `cargo test -p hempster --test hardening -- --ignored five_heavy --nocapture`;
+/// `HEMPSTER_HEAVY_ROOMS=N` races N heavy rooms instead of five.
+#[tokio::test(flavor = "multi_thread")]
+#[ignore = "a measurement: half a minute of every core"]
+async fn five_heavy_rooms_leave_a_bystander_at_full_speed() {
+    let heavy_rooms: usize = std::env::var("HEMPSTER_HEAVY_ROOMS")
+        .ok()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(5);
+    let addr = start(Limits {
+        rooms_per_address: heavy_rooms + 1,
+        max_rooms: heavy_rooms + 1,
+        ..Limits::default()
+    })
+    .await;
+    let mut hosts = Vec::new();
+    for k in 0..heavy_rooms {
+        let (mut ws, _) = welcomed(addr, &format!("Heavy {k}")).await;
+        send(
+            &mut ws,
+            &ClientMessage::CreateRoom {
+                track: "ring".into(),
+                laps: 50,
+                max_players: 64,
+                car: "p917".into(),
+            },
+        )
+        .await;
+        lobby(&mut ws).await;
+        send(&mut ws, &ClientMessage::SetBots { count: 63 }).await;
+        send(&mut ws, &ClientMessage::Start).await;
+        // Read everything it is sent, so it is never closed as a slow client.
+        hosts.push(tokio::spawn(async move {
+            while let Some(Ok(_)) = ws.next().await {}
+        }));
+    }
+    tokio::time::sleep(Duration::from_secs(5)).await;
+    let heavy_ticks = |api: &str| -> u64 {
+        let body = &api[api.find('[').unwrap()..];
+        let rooms: serde_json::Value = serde_json::from_str(body).unwrap();
+        rooms
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|r| r["players"] == 64)
+            .map(|r| r["ticks"].as_u64().unwrap())
+            .sum()
+    };
+    let (mut me, _) = welcomed(addr, "Bystander").await;
+    send(&mut me, &create_laps("p917", 50)).await;
+    lobby(&mut me).await;
+    send(&mut me, &ClientMessage::Start).await;
+    // Past the countdown's first second.
+    let mut first = None;
+    while first.is_none() {
+        if let ServerMessage::Snapshot { tick, .. } = recv(&mut me).await
+            && tick > 120
+        {
+            first = Some(tick);
+        }
+    }
+    let before = heavy_ticks(&http_get(addr, "/api/rooms").await);
+    let started = std::time::Instant::now();
+    let (mut snapshots, mut last) = (0u32, first.unwrap());
+    while started.elapsed() < Duration::from_secs(20) {
+        if let ServerMessage::Snapshot { tick, .. } = recv(&mut me).await {
+            snapshots += 1;
+            last = tick;
+        }
+    }
+    let seconds = started.elapsed().as_secs_f64();
+    let heavy = (heavy_ticks(&http_get(addr, "/api/rooms").await) - before) as f64
+        / seconds
+        / heavy_rooms as f64;
+    let snapshot_rate = f64::from(snapshots) / seconds;
+    let tick_rate = (last - first.unwrap()) as f64 / seconds;
+    let metrics = http_get(addr, "/metrics").await;
+    let deferred = metrics
+        .lines()
+        .find(|l| l.starts_with("hempster_ticks_deferred_total "))
+        .unwrap_or_default()
+        .to_string();
+    println!(
+        "{heavy_rooms} heavy rooms; bystander: {snapshot_rate:.1} snapshots/s, \
+         {tick_rate:.1} ticks/s; heavy rooms: {heavy:.1} ticks/s each ({:.0} % speed); \
+         {deferred}",
+        heavy / 1.2
+    );
+    assert!(snapshot_rate >= 50.0 && tick_rate >= 110.0);
 }
