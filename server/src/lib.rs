@@ -319,8 +319,8 @@ async fn servers(State(state): State<AppState>) -> Json<serde_json::Value> {
     Json(serde_json::to_value(peers).expect("plain data"))
 }
 
-/// The open rooms, with their current (or last) race's tick times: p50 and p99 in ms, the
-/// ticks they cover and how many overran the tick period.
+/// The open rooms, with their current (or last) race's tick times (p50 and p99 in ms, the
+/// ticks they cover and how many overran the tick period) and the size of its input log.
 async fn rooms(State(state): State<AppState>) -> Json<serde_json::Value> {
     let rooms: Vec<_> = state
         .rooms
@@ -328,13 +328,15 @@ async fn rooms(State(state): State<AppState>) -> Json<serde_json::Value> {
         .into_iter()
         .map(|h| {
             let r = h.summary();
-            let stats = h.stats.lock().expect("the room's tick stats").clone();
+            let race = h.stats.lock().expect("the room's race stats").clone();
+            let stats = &race.ticks;
             let ms = |q: f64| stats.quantile(q).map(|s| s * 1e3);
             serde_json::json!({
                 "code": r.code, "track": r.track, "laps": r.laps,
                 "players": r.players, "max_players": r.max_players, "racing": r.racing,
                 "ticks": stats.ticks(), "tick_p50_ms": ms(0.5), "tick_p99_ms": ms(0.99),
                 "tick_max_ms": stats.max() * 1e3, "tick_overruns": stats.overruns,
+                "input_log_bytes": race.input_log_bytes,
             })
         })
         .collect();

@@ -172,8 +172,17 @@ pub struct RoomHandle {
     summary: watch::Receiver<RoomSummary>,
     /// Who opened it: it counts against their room limits while it is open.
     pub owner: Owner,
-    /// Tick durations of its current (or last) race.
-    pub stats: Arc<Mutex<TickStats>>,
+    /// Its current (or last) race's figures.
+    pub stats: Arc<Mutex<RaceStats>>,
+}
+
+/// What a room's current (or last) race has cost, for `/api/rooms`.
+#[derive(Clone, Debug, Default)]
+pub struct RaceStats {
+    /// How long its ticks took.
+    pub ticks: TickStats,
+    /// Bytes of its input log (which grows with the race's length and its people).
+    pub input_log_bytes: usize,
 }
 
 /// The client that opened a room, and its address.
@@ -284,7 +293,7 @@ impl Rooms {
         };
         let (summary_tx, summary_rx) = watch::channel(summary.clone());
         let (tx, rx) = mpsc::channel(INBOX);
-        let stats = Arc::new(Mutex::new(TickStats::default()));
+        let stats = Arc::new(Mutex::new(RaceStats::default()));
         let handle = RoomHandle {
             code: code.clone(),
             commands: tx,
@@ -389,8 +398,8 @@ struct Room {
     /// The last snapshot's sequence number; it runs on across races, so an
     /// acknowledgement from an earlier race never names a baseline of this one.
     seq: u32,
-    /// This race's tick durations, shared with the handle (`/api/rooms`).
-    stats: Arc<Mutex<TickStats>>,
+    /// This race's figures, shared with the handle (`/api/rooms`).
+    stats: Arc<Mutex<RaceStats>>,
     /// When the lobby last went out, and whether a change since waits for the next turn.
     lobby_sent: Option<Instant>,
     lobby_due: bool,
@@ -646,12 +655,15 @@ impl Room {
                 *last += t0.elapsed().as_secs_f64();
             }
         }
-        let mut stats = self.stats.lock().expect("the room's tick stats");
+        let mut stats = self.stats.lock().expect("the room's race stats");
+        if let Some(running) = &self.race {
+            stats.input_log_bytes = running.session.input_log().coded_bytes();
+        }
         for d in durations {
             self.config.metrics.tick(d);
-            stats.record(d);
+            stats.ticks.record(d);
             if d > period {
-                stats.overruns += 1;
+                stats.ticks.overruns += 1;
                 crate::metrics::Metrics::add(&self.config.metrics.tick_overruns, 1);
             }
         }
@@ -765,7 +777,7 @@ impl Room {
                     .map(|(k, (id, car))| (*id, (bot_name(k), car.clone()))),
             )
             .collect();
-        *self.stats.lock().expect("the room's tick stats") = TickStats::default();
+        *self.stats.lock().expect("the room's race stats") = RaceStats::default();
         self.race = Some(Running {
             clock: session.tick() as f64,
             session,

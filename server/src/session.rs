@@ -12,6 +12,7 @@ use sim_core::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic};
 use sim_core::blueprint::{BUILTIN_CARS, builtin_source, load_assembly};
 use sim_core::ids::EntityId;
 use sim_core::input::DriverInput;
+use sim_core::input_log::InputLog;
 use sim_core::progress::{DriveLine, Projection};
 use sim_core::protocol::{InputFrame, ResultEntry, ServerMessage};
 use sim_core::race::{CarObservation, Phase, Race, RaceEvent, RaceRules};
@@ -68,9 +69,9 @@ pub struct Session {
     cars: Vec<Car>,
     /// Every entry's entity and car id, removed cars included (for the results).
     ids: Vec<(EntityId, u32)>,
-    /// Every person's input as applied: (tick, car id, frame). Replayed into a session built
-    /// from the same entries, it gives the same race to the bit.
-    log: Vec<(Tick, u32, InputFrame)>,
+    /// Every person's input as applied, change-coded. Replayed into a session built from
+    /// the same entries, it gives the same race to the bit.
+    log: InputLog,
 }
 
 impl Session {
@@ -118,13 +119,14 @@ impl Session {
         };
         let race = Race::new(line.clone(), rules, world.tick(), &grid).within(track);
         let ids = cars.iter().map(|c| (c.id, c.car)).collect();
+        let start = world.tick();
         Ok(Session {
             world,
             race,
             line,
             cars,
             ids,
-            log: Vec::new(),
+            log: InputLog::new(start),
         })
     }
 
@@ -179,8 +181,8 @@ impl Session {
         }
     }
 
-    /// The inputs applied so far, in order: (tick, car id, frame).
-    pub fn input_log(&self) -> &[(Tick, u32, InputFrame)] {
+    /// The inputs applied so far.
+    pub fn input_log(&self) -> &InputLog {
         &self.log
     }
 
@@ -233,7 +235,7 @@ impl Session {
                     if let Some(frame) = fresh {
                         c.held = frame;
                         c.applied = Some(tick);
-                        self.log.push((tick, c.car, frame));
+                        self.log.push(tick, c.car, frame);
                     }
                     let input = c.held.to_input();
                     DriverInput {
@@ -455,7 +457,8 @@ mod tests {
         }
         // Replay: each logged frame on its tick, nothing else.
         let mut replay = Session::new(&ring(), 1, &entries).unwrap();
-        let mut log = live.input_log().iter().peekable();
+        let frames = live.input_log().frames();
+        let mut log = frames.iter().peekable();
         for t in 0..1500u64 {
             while let Some(&&(tick, car, frame)) = log.peek() {
                 if tick != t {
@@ -467,7 +470,18 @@ mod tests {
             }
             replay.step();
         }
-        assert!(live.input_log().len() > 500);
+        // Only changes are kept: the first frame, 14 steering changes (the gear request at
+        // 600, the throttle off at 900 and the brake on at 1200 come with three of them)
+        // and the frame after the gear request.
+        assert_eq!(live.input_log().len(), 16);
+        assert!(frames.contains(&(
+            600,
+            0,
+            InputFrame {
+                shift: 1,
+                ..frames[0].2
+            }
+        )));
         assert_eq!(replay.state_digest(), live.state_digest());
         assert_eq!(replay.input_log(), live.input_log());
     }

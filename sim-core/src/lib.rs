@@ -18,6 +18,7 @@ pub mod engine;
 pub mod gearbox;
 pub mod ids;
 pub mod input;
+pub mod input_log;
 pub mod interpolation;
 pub mod prediction;
 pub mod progress;

@@ -69,6 +69,7 @@ struct RoomTicks {
     ticks: Option<u64>,
     p50_ms: Option<f64>,
     p99_ms: Option<f64>,
+    input_log_bytes: Option<u64>,
 }
 
 pub fn run(ws: &Workspace, minutes: f64) -> Result<()> {
@@ -100,16 +101,23 @@ fn soak_in(ws: &Workspace, bin: &Path, seconds: f64, data: &Path) -> Result<()> 
     println!("server: pid {pid}, http://{addr}/");
 
     let program = bin.to_str().context("a UTF-8 path to hempster")?;
-    // The load generator shares the machine with the server: it gets the CPU the server
-    // leaves (`nice`), so the rooms' tick times are the server's own.
-    let nice = crate::succeeds(std::process::Command::new("nice").arg("true"));
+    // The load generator shares the machine with the server: it gets only the CPU the
+    // server leaves (the idle scheduling class where `chrt` has it, else `nice`), so the
+    // rooms' tick times are the server's own and not the bots' preemptions.
+    let lowly: &[&str] =
+        if crate::succeeds(std::process::Command::new("chrt").args(["-i", "0", "true"])) {
+            &["chrt", "-i", "0"]
+        } else if crate::succeeds(std::process::Command::new("nice").arg("true")) {
+            &["nice", "-n", "19"]
+        } else {
+            &[]
+        };
     let mut bots = Vec::new();
     let (lines_tx, lines) = mpsc::channel::<(usize, String)>();
     for k in 0..ROOMS {
-        let mut child = if nice {
-            ws.command("nice", ["-n", "10", program])
-        } else {
-            ws.command(program, [""; 0])
+        let mut child = match lowly.split_first() {
+            Some((first, rest)) => ws.command(first, rest.iter().copied().chain([program])),
+            None => ws.command(program, [""; 0]),
         };
         let mut child = child
             .arg("bot")
@@ -270,6 +278,15 @@ fn soak_in(ws: &Workspace, bin: &Path, seconds: f64, data: &Path) -> Result<()> 
         );
     }
 
+    let logged: Option<u64> = ticks.iter().map(|t| t.input_log_bytes).sum();
+    if let Some(bytes) = logged {
+        println!(
+            "  the races' input logs at the end: {:.2} MiB in all (part of the growth: a \
+             race keeps its people's inputs)",
+            bytes as f64 / (1024.0 * 1024.0)
+        );
+    }
+
     println!(
         "\n{:>5} {:>6} {:>9} {:>12} {:>12} {:>9} {:>17} {:>18}",
         "room",
@@ -408,6 +425,7 @@ fn room_ticks(rooms: &serde_json::Value, code: Option<&str>) -> RoomTicks {
         ticks: room["ticks"].as_u64(),
         p50_ms: room["tick_p50_ms"].as_f64(),
         p99_ms: room["tick_p99_ms"].as_f64(),
+        input_log_bytes: room["input_log_bytes"].as_u64(),
     }
 }
 
