@@ -12,7 +12,7 @@
 use futures_util::{SinkExt, StreamExt};
 use glam::{IVec3, Vec3};
 use sim_core::autopilot::{Autopilot, AutopilotTuning, CarLimits, CarView, Traffic, place_on};
-use sim_core::blueprint::{BUILTIN_CARS, builtin_source, load_assembly};
+use sim_core::blueprint::builtin_car;
 use sim_core::progress::DriveLine;
 use sim_core::protocol::{
     ClientMessage, InputFrame, MAX_INPUTS_PER_MESSAGE, MAX_LAPS, MAX_PLAYERS, PROTOCOL_VERSION,
@@ -416,28 +416,17 @@ where
 
 /// The autopilot's limits for a built-in car (from a car spawned in a scratch world).
 fn car_limits(car: &str) -> Result<CarLimits, String> {
-    let path = BUILTIN_CARS
-        .iter()
-        .find(|(n, _)| *n == car)
-        .map(|(_, p)| *p)
-        .ok_or_else(|| format!("no built-in car `{car}`"))?;
-    let assembly = load_assembly(&builtin_source(), path)
-        .map_err(|e| format!("{car}: {} errors", e.len()))?
-        .assembly;
+    let assembly = builtin_car(car)?;
     Ok(CarLimits::of(&Vehicle::of_assembly(&assembly)))
 }
 
 fn load_line(dir: &std::path::Path, track: &str) -> Result<DriveLine, String> {
     let path = dir.join(format!("{track}.glb"));
-    let bytes = match std::fs::read(&path) {
-        Ok(bytes) => bytes,
+    let track = match std::fs::read(&path) {
+        Ok(bytes) => sim_core::track::glb::read(track, &bytes)?.0,
         // A shipped track is in the binary too.
-        Err(e) => crate::catalog::BUILTIN_TRACKS
-            .iter()
-            .find(|(name, _)| *name == track)
-            .map(|(_, bytes)| bytes.to_vec())
-            .ok_or_else(|| format!("{}: {e}", path.display()))?,
+        Err(e) => sim_core::track::builtin_track(track)
+            .map_err(|unknown| format!("{}: {e}; {unknown}", path.display()))?,
     };
-    let (track, _) = sim_core::track::glb::read(track, &bytes)?;
     Ok(DriveLine::new(track.drive_line))
 }

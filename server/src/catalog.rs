@@ -34,24 +34,11 @@ pub struct Catalog {
     pub track_files: BTreeMap<String, bytes::Bytes>,
 }
 
-/// The shipped tracks, compiled in: (name, glTF binary).
-pub const BUILTIN_TRACKS: &[(&str, &[u8])] = &[
-    (
-        "long_road",
-        include_bytes!("../../assets/tracks/long_road.glb"),
-    ),
-    (
-        "proving_ground",
-        include_bytes!("../../assets/tracks/proving_ground.glb"),
-    ),
-    ("ring", include_bytes!("../../assets/tracks/ring.glb")),
-];
-
 impl Catalog {
     /// The shipped tracks and the built-in cars, from the binary alone.
     pub fn builtin() -> Catalog {
         let mut catalog = Catalog::default();
-        for (name, bytes) in BUILTIN_TRACKS {
+        for (name, bytes) in sim_core::track::BUILTIN_TRACKS {
             let loaded = sim_core::track::glb::read(name, bytes).map(|(t, _)| t);
             if catalog.offer(name, loaded, name) {
                 catalog

@@ -272,7 +272,7 @@ async fn healthz(State(state): State<AppState>) -> axum::response::Response {
 
 async fn metrics_text(State(state): State<AppState>) -> impl IntoResponse {
     (
-        [(header::CONTENT_TYPE, "text/plain; version=0.0.4")],
+        [(header::CONTENT_TYPE, crate::metrics::CONTENT_TYPE)],
         state.metrics.render(
             state.rooms.count(),
             state.gate.open(),

@@ -110,7 +110,7 @@ pub async fn serve(
             let pass = match pass {
                 Ok(pass) => pass,
                 Err(why) => {
-                    crate::metrics::Metrics::add(&metrics.refused_connections, 1);
+                    metrics.refused_connections.inc();
                     refuse(stream, &why).await;
                     return;
                 }

@@ -561,7 +561,7 @@ impl Room {
         running.deferred += wanted * (1.0 - share);
         if running.deferred >= 1.0 {
             let whole = running.deferred.floor();
-            crate::metrics::Metrics::add(&self.config.metrics.ticks_deferred, whole as u64);
+            self.config.metrics.ticks_deferred.inc_by(whole as u64);
             running.deferred -= whole;
         }
         let due = running.clock as Tick;
@@ -664,7 +664,7 @@ impl Room {
             stats.ticks.record(d);
             if d > period {
                 stats.ticks.overruns += 1;
-                crate::metrics::Metrics::add(&self.config.metrics.tick_overruns, 1);
+                self.config.metrics.tick_overruns.inc();
             }
         }
         over
@@ -706,7 +706,7 @@ impl Room {
             let metrics = self.config.metrics.clone();
             tokio::task::spawn_blocking(move || {
                 if let Err(e) = store.record(&record) {
-                    crate::metrics::Metrics::add(&metrics.store_failures, 1);
+                    metrics.store_failures.inc();
                     eprintln!("warning: race in room {} not stored: {e}", record.room);
                 }
             });

@@ -9,7 +9,7 @@
 
 use glam::IVec3;
 use sim_core::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic};
-use sim_core::blueprint::{BUILTIN_CARS, builtin_source, load_assembly};
+use sim_core::blueprint::builtin_car;
 use sim_core::ids::EntityId;
 use sim_core::input::DriverInput;
 use sim_core::input_log::InputLog;
@@ -86,17 +86,9 @@ impl Session {
         }
         let mut world = World::on_track(track)?;
         let line = DriveLine::new(track.drive_line.clone());
-        let source = builtin_source();
         let mut cars = Vec::with_capacity(entries.len());
         for (entry, slot) in entries.iter().zip(&track.start_slots) {
-            let path = BUILTIN_CARS
-                .iter()
-                .find(|(name, _)| *name == entry.blueprint)
-                .map(|(_, path)| *path)
-                .ok_or_else(|| format!("no car `{}`", entry.blueprint))?;
-            let assembly = load_assembly(&source, path)
-                .map_err(|e| format!("{}: {} errors", entry.blueprint, e.len()))?
-                .assembly;
+            let assembly = builtin_car(&entry.blueprint)?;
             let id = world.spawn(&assembly, Spawn::on_slot(slot, 0.0));
             cars.push(Car {
                 car: entry.car,
@@ -386,10 +378,7 @@ mod tests {
     use super::*;
 
     fn ring() -> Track {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
-        sim_core::track::glb::read("ring", &std::fs::read(path).unwrap())
-            .unwrap()
-            .0
+        sim_core::track::builtin_track("ring").unwrap()
     }
 
     fn person(car: u32, client: u32) -> Entry {

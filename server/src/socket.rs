@@ -9,7 +9,7 @@
 //! room.
 
 use crate::AppState;
-use crate::metrics::Metrics;
+
 use crate::room::{Outbox, Owner, RoomCommand, RoomConfig, RoomHandle, RoomLimits};
 use axum::extract::ws::{CloseFrame, Message, WebSocket, close_code};
 use futures_util::{SinkExt, StreamExt};
@@ -38,8 +38,8 @@ static NEXT_CONNECTION: AtomicU64 = AtomicU64::new(1);
 /// Serves one upgraded connection from `peer` until it closes.
 pub async fn serve(socket: WebSocket, state: AppState, peer: SocketAddr) {
     let metrics = state.metrics.clone();
-    Metrics::add(&metrics.connections, 1);
-    Metrics::add(&metrics.clients, 1);
+    metrics.connections.inc();
+    metrics.clients.inc();
     let idle = state.limits.idle_timeout;
     let (mut sink, mut stream) = socket.split();
     let (outbox, mut queue, closer) = Outbox::new(OUTBOX);
@@ -67,8 +67,8 @@ pub async fn serve(socket: WebSocket, state: AppState, peer: SocketAddr) {
                             if matches!(message, ServerMessage::Snapshot { .. }) {
                                 writer_metrics.snapshot_bytes.observe(bytes.len() as f64);
                             }
-                            Metrics::add(&writer_metrics.frames_out, 1);
-                            Metrics::add(&writer_metrics.bytes_out, bytes.len() as u64);
+                            writer_metrics.frames_out.inc();
+                            writer_metrics.bytes_out.inc_by(bytes.len() as u64);
                             Message::Binary(bytes.into())
                         }
                         Err(e) => {
@@ -153,8 +153,8 @@ pub async fn serve(socket: WebSocket, state: AppState, peer: SocketAddr) {
             Message::Close(_) => break,
             Message::Ping(_) | Message::Pong(_) => continue,
         };
-        Metrics::add(&metrics.frames_in, 1);
-        Metrics::add(&metrics.bytes_in, bytes.len() as u64);
+        metrics.frames_in.inc();
+        metrics.bytes_in.inc_by(bytes.len() as u64);
         connection.refresh_phase();
         match protocol::decode_client(&bytes, connection.phase) {
             Ok(message) => {
@@ -164,7 +164,7 @@ pub async fn serve(socket: WebSocket, state: AppState, peer: SocketAddr) {
                 }
             }
             Err(e) => {
-                Metrics::add(&metrics.protocol_errors, 1);
+                metrics.protocol_errors.inc();
                 match e {
                     ProtocolError::TooLarge(..) | ProtocolError::Malformed(_) => {
                         close_reason = Some(e.to_string());
@@ -199,7 +199,7 @@ pub async fn serve(socket: WebSocket, state: AppState, peer: SocketAddr) {
         while let Some(Ok(_)) = stream.next().await {}
     })
     .await;
-    metrics.clients.fetch_sub(1, Ordering::Relaxed);
+    metrics.clients.dec();
 }
 
 /// `text` cut to at most `max` bytes on a character boundary.
@@ -264,7 +264,7 @@ impl Connection {
                 }
                 let rate = self.state.limits.hellos_per_second;
                 if !self.state.sessions.allow_hello(self.peer.ip(), rate) {
-                    Metrics::add(&self.state.metrics.refused_hellos, 1);
+                    self.state.metrics.refused_hellos.inc();
                     let why = format!("more than {rate} connections a second from your address");
                     self.reply(ServerMessage::Refused(Refusal::Limit(why.clone())))
                         .await;

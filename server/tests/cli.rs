@@ -250,7 +250,7 @@ fn sim_rejects_an_offset_beyond_the_world() {
 
 #[test]
 fn check_reports_what_is_wrong_with_a_track() {
-    use sim_core::track::{StartSlot, SurfaceKind, SurfaceMesh, Track, glb};
+    use sim_core::track::{StartSlot, SurfaceKind, SurfaceMesh, Track, authoring};
     let road = SurfaceMesh {
         surface: SurfaceKind::Asphalt,
         vertices: vec![
@@ -280,7 +280,7 @@ fn check_reports_what_is_wrong_with_a_track() {
         meshes: vec![road],
     };
     let ok = scratch("good.glb");
-    std::fs::write(&ok, glb::write(&good)).unwrap();
+    std::fs::write(&ok, authoring::glb::write(&good)).unwrap();
     let out = hempster(&["check", ok.to_str().unwrap()]);
     assert!(
         out.status.success(),
@@ -297,7 +297,7 @@ fn check_reports_what_is_wrong_with_a_track() {
         ..good
     };
     let file = scratch("bad.glb");
-    std::fs::write(&file, glb::write(&bad)).unwrap();
+    std::fs::write(&file, authoring::glb::write(&bad)).unwrap();
     let out = hempster(&["check", file.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);

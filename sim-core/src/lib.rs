@@ -6,31 +6,37 @@
 //!
 //! Pure Rust with no I/O of its own beyond reading blueprint files: the server, the CLI and
 //! the browser client all run this same crate.
+//!
+//! By part:
+//! - [`vehicle`]: the vehicle model and its engine, gearbox, drivetrain, suspension, tyre
+//!   and aerodynamics.
+//! - [`blueprint`]: the XML blueprints cars are loaded from.
+//! - [`track`]: tracks read from glTF, their surfaces, checks and authoring.
+//! - [`world`]: the physical world that steps the cars on a track; [`tick`] its clock,
+//!   [`ids`] its entities, [`input`] what a driver asks of a car, [`world_space`] its
+//!   positions, [`digest`] its state digest.
+//! - [`race`]: the race rules, progress along the drive line and the autopilot.
+//! - [`net`]: the protocol, snapshots, prediction, interpolation and the input log.
+//! - [`headless`]: scenarios, telemetry and the benchmark workload.
+//!
+//! Each part's modules are also re-exported here (`sim_core::tyre` is
+//! `sim_core::vehicle::tyre`), so a module can move inside its part without its users
+//! changing.
 
-pub mod aero;
-pub mod autopilot;
-pub mod bench;
 pub mod blueprint;
-pub mod curve;
 pub mod digest;
-pub mod drivetrain;
-pub mod engine;
-pub mod gearbox;
+pub mod headless;
 pub mod ids;
 pub mod input;
-pub mod input_log;
-pub mod interpolation;
-pub mod prediction;
-pub mod progress;
-pub mod protocol;
+pub mod net;
 pub mod race;
-pub mod scenario;
-pub mod snapshot;
-pub mod suspension;
-pub mod telemetry;
 pub mod tick;
 pub mod track;
-pub mod tyre;
 pub mod vehicle;
 pub mod world;
 pub mod world_space;
+
+pub use headless::{bench, scenario, telemetry};
+pub use net::{input_log, interpolation, prediction, protocol, snapshot};
+pub use race::{autopilot, progress};
+pub use vehicle::{aero, curve, drivetrain, engine, gearbox, suspension, tyre};

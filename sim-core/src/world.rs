@@ -11,7 +11,7 @@ use crate::digest::Digest;
 use crate::ids::{EntityId, IdDatabase};
 use crate::input::DriverInput;
 use crate::tick::{TICK_DT, Tick};
-use crate::track::{StartSlot, Track};
+use crate::track::{StartSlot, Surface, Track};
 use crate::tyre::TyreTuning;
 use crate::vehicle::{BodyFrame, GroundHit, MAX_WHEELS, Vehicle};
 use crate::world_space::{CELL_SIZE, WorldPosition};
@@ -55,25 +55,6 @@ const COMBINE_RULE: CoefficientCombineRule = CoefficientCombineRule::Min;
 /// 300 km/h (0.7 m) and some. Two cars closing at 40 m/s meet 0.33 m apart from one tick to
 /// the next; with contacts found only once they touch, they sank 13 cm into each other.
 const SOFT_CCD_PREDICTION: f32 = 1.0;
-
-/// A road surface: what a tyre finds under it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Surface {
-    /// Friction factor on the tyre's µ values (dry asphalt 1).
-    pub grip: f32,
-    /// Factor on the tyre's rolling resistance (asphalt 1).
-    pub rolling: f32,
-    /// Whether this counts as the road (asphalt, kerbs) for track limits.
-    pub road: bool,
-}
-
-impl Surface {
-    pub const ASPHALT: Surface = Surface {
-        grip: 1.0,
-        rolling: 1.0,
-        road: true,
-    };
-}
 
 /// Where a spawned car starts.
 #[derive(Clone, Copy, Debug)]

@@ -1,27 +1,24 @@
 //! The autopilot on the shipped tracks: it laps every circuit in every shipped car without
 //! putting a wheel off the road.
 
-use sim_core::blueprint::{BUILTIN_CARS, builtin_source, load_assembly};
+use sim_core::blueprint::builtin_car;
 use sim_core::scenario::{self, Config, Scenario};
-use sim_core::track::{Track, glb};
+use sim_core::track::Track;
 
 fn shipped(name: &str) -> Track {
-    let path = format!("{}/../assets/tracks/{name}.glb", env!("CARGO_MANIFEST_DIR"));
-    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    glb::read(name, &bytes).expect("a valid track").0
+    sim_core::track::builtin_track(name).expect("a shipped track")
 }
 
 /// Runs the lap scenario and returns its JSON summary.
 fn lap(car: &str, track: &str, laps: u32) -> serde_json::Value {
-    let path = BUILTIN_CARS.iter().find(|(n, _)| *n == car).unwrap().1;
-    let loaded = load_assembly(&builtin_source(), path).expect("a built-in car");
+    let assembly = builtin_car(car).expect("a built-in car");
     let config = Config {
         scenario: Scenario::Lap,
         track: Some(shipped(track)),
         laps,
         ..Config::default()
     };
-    scenario::run(&loaded.assembly, &config, |_| {}).expect("a lap run")
+    scenario::run(&assembly, &config, |_| {}).expect("a lap run")
 }
 
 fn assert_clean_laps(car: &str, track: &str, laps: u32, slowest_s: f64) {

@@ -8,7 +8,7 @@ use rapier3d::prelude::Pose;
 use sim_core::blueprint::{Assembly, builtin_source, load_assembly};
 use sim_core::input::DriverInput;
 use sim_core::tick::TICK_HZ;
-use sim_core::track::{Track, glb};
+use sim_core::track::Track;
 use sim_core::world::{Spawn, World};
 use sim_core::world_space::WorldPosition;
 
@@ -17,10 +17,7 @@ fn car(path: &str) -> Assembly {
 }
 
 fn ring() -> Track {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
-    glb::read("ring.glb", &std::fs::read(path).unwrap())
-        .unwrap()
-        .0
+    sim_core::track::builtin_track("ring").unwrap()
 }
 
 /// Horizontal distance from `p` to the closed drive line, m.

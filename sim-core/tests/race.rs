@@ -16,9 +16,7 @@ use sim_core::world::{Spawn, World};
 use sim_core::world_space::WorldPosition;
 
 fn ring() -> sim_core::track::Track {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
-    let bytes = std::fs::read(path).expect("the shipped ring");
-    glb::read("ring", &bytes).expect("a valid track").0
+    sim_core::track::builtin_track("ring").unwrap()
 }
 
 fn cars() -> Vec<Assembly> {

@@ -6,11 +6,9 @@ use sim_core::blueprint::{Assembly, builtin_source, load_assembly};
 use sim_core::scenario::{HeadlessRace, RaceConfig};
 use sim_core::snapshot::{CarSnapshot, SnapshotCars};
 use sim_core::tick::TICK_HZ;
-use sim_core::track::glb;
 
 fn ring() -> sim_core::track::Track {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
-    glb::read("ring", &std::fs::read(path).unwrap()).unwrap().0
+    sim_core::track::builtin_track("ring").unwrap()
 }
 
 #[test]

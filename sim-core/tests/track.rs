@@ -4,7 +4,7 @@ use glam::DVec3;
 use sim_core::blueprint::{builtin_source, load_assembly};
 use sim_core::input::DriverInput;
 use sim_core::track::check::check;
-use sim_core::track::{StartSlot, SurfaceKind, SurfaceMesh, Track, glb};
+use sim_core::track::{StartSlot, SurfaceKind, SurfaceMesh, Track, authoring, glb};
 use sim_core::world::{Spawn, World};
 use sim_core::world_space::WorldPosition;
 
@@ -77,7 +77,7 @@ fn straight() -> Track {
 #[test]
 fn a_written_track_reads_back_the_same() {
     let track = straight();
-    let bytes = glb::write(&track);
+    let bytes = authoring::glb::write(&track);
     assert_eq!(&bytes[..4], b"glTF");
     let (read, warnings) = glb::read("straight.glb", &bytes).expect("reads");
     assert!(warnings.is_empty(), "{warnings:?}");
@@ -106,7 +106,7 @@ fn start_slot_headings_survive_the_gltf_axes() {
             heading: h,
         })
         .collect();
-    let (read, _) = glb::read("t.glb", &glb::write(&track)).unwrap();
+    let (read, _) = glb::read("t.glb", &authoring::glb::write(&track)).unwrap();
     for (a, b) in read.start_slots.iter().zip(&track.start_slots) {
         let d = (a.heading - b.heading).rem_euclid(std::f32::consts::TAU);
         assert!(
@@ -170,7 +170,7 @@ fn broken_tracks_get_clear_errors() {
 fn an_open_drive_line_in_the_file_is_reported_as_open() {
     // Same bytes with the DriveLine primitive's mode turned from LINE_LOOP (2) to
     // LINE_STRIP (3): the JSON keeps its length, so the GLB stays valid.
-    let mut bytes = glb::write(&straight());
+    let mut bytes = authoring::glb::write(&straight());
     let at = bytes
         .windows(8)
         .position(|w| w == b"\"mode\":2")
@@ -186,7 +186,7 @@ fn an_open_drive_line_in_the_file_is_reported_as_open() {
 fn garbage_is_an_error_naming_the_file() {
     let err = glb::read("junk.glb", b"not a gltf at all").unwrap_err();
     assert!(err.starts_with("junk.glb: "), "{err}");
-    let bytes = glb::write(&straight());
+    let bytes = authoring::glb::write(&straight());
     for cut in [0, 11, 20, bytes.len() / 2, bytes.len() - 1] {
         assert!(
             glb::read("cut.glb", &bytes[..cut]).is_err(),
@@ -265,8 +265,9 @@ fn grass_stops_a_car_later_than_asphalt() {
 fn shipped(name: &str) -> (Track, Vec<u8>) {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/tracks");
     let text = std::fs::read_to_string(dir.join(format!("src/{name}.json"))).unwrap();
-    let built =
-        sim_core::track::generate::build(&sim_core::track::generate::parse(name, &text).unwrap());
+    let built = sim_core::track::authoring::generate::build(
+        &sim_core::track::authoring::generate::parse(name, &text).unwrap(),
+    );
     (
         built,
         std::fs::read(dir.join(format!("{name}.glb"))).unwrap(),
@@ -278,7 +279,7 @@ fn shipped_tracks_are_valid_and_regenerate_byte_for_byte() {
     for name in ["ring", "proving_ground", "long_road"] {
         let (built, committed) = shipped(name);
         assert!(
-            glb::write(&built) == committed,
+            authoring::glb::write(&built) == committed,
             "{name}.glb is stale: run `cargo xtask tracks`"
         );
         let (track, warnings) = glb::read(name, &committed).unwrap();

@@ -1,11 +1,13 @@
 // What the browser tests share: a `hempster serve` of their own on a free loopback port,
-// Debian's Chromium with WebGPU on SwiftShader, and a PNG decoder for screenshots.
+// Debian's Chromium with WebGPU on SwiftShader, and screenshots decoded with pngjs.
 import { spawn } from 'node:child_process';
 import { mkdtempSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
-import { inflateSync } from 'node:zlib';
+import pngjs from 'pngjs';
 import { chromium } from 'playwright-core';
+
+const { PNG } = pngjs;
 
 // Headless Chromium 156 here needs SwiftShader for Vulkan and for ANGLE, and its WebGPU
 // adapter only with --enable-unsafe-swiftshader; with ANGLE on Vulkan the canvas never
@@ -87,54 +89,15 @@ export async function measureShadow(page, shot = 'shadow') {
   return { sky, shadow, lit, grain, unshadowed, probe };
 }
 
-/** A PNG (8-bit RGB or RGBA, as Chromium writes them) as `{ width, height, at(x, y) }`,
- * `at` taking fractions of the size and giving [r, g, b] in 0..255. */
+/** A PNG screenshot as `{ width, height, at(x, y) }`, `at` taking fractions of the size and
+ * giving [r, g, b] in 0..255. pngjs decodes it (to RGBA, whatever the file's colour type). */
 export function decodePng(buf) {
-  let pos = 8;
-  let width = 0, height = 0, channels = 0;
-  const idat = [];
-  while (pos < buf.length) {
-    const len = buf.readUInt32BE(pos);
-    const type = buf.toString('ascii', pos + 4, pos + 8);
-    const data = buf.subarray(pos + 8, pos + 8 + len);
-    if (type === 'IHDR') {
-      width = data.readUInt32BE(0);
-      height = data.readUInt32BE(4);
-      if (data[8] !== 8) throw new Error('only 8-bit PNGs');
-      channels = { 2: 3, 6: 4 }[data[9]];
-      if (!channels) throw new Error(`PNG colour type ${data[9]}`);
-    } else if (type === 'IDAT') {
-      idat.push(data);
-    }
-    pos += 12 + len;
-  }
-  const raw = inflateSync(Buffer.concat(idat));
-  const stride = width * channels;
-  const pixels = Buffer.alloc(height * stride);
-  for (let y = 0; y < height; y++) {
-    const filter = raw[y * (stride + 1)];
-    const line = raw.subarray(y * (stride + 1) + 1, (y + 1) * (stride + 1));
-    for (let x = 0; x < stride; x++) {
-      const a = x >= channels ? pixels[y * stride + x - channels] : 0;
-      const b = y > 0 ? pixels[(y - 1) * stride + x] : 0;
-      const c = x >= channels && y > 0 ? pixels[(y - 1) * stride + x - channels] : 0;
-      let v = line[x];
-      if (filter === 1) v += a;
-      else if (filter === 2) v += b;
-      else if (filter === 3) v += (a + b) >> 1;
-      else if (filter === 4) {
-        const p = a + b - c;
-        const pa = Math.abs(p - a), pb = Math.abs(p - b), pc = Math.abs(p - c);
-        v += pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
-      }
-      pixels[y * stride + x] = v & 255;
-    }
-  }
+  const { width, height, data } = PNG.sync.read(buf);
   const at = (fx, fy) => {
     const x = Math.min(width - 1, Math.max(0, Math.round(fx * (width - 1))));
     const y = Math.min(height - 1, Math.max(0, Math.round(fy * (height - 1))));
-    const i = y * stride + x * channels;
-    return [pixels[i], pixels[i + 1], pixels[i + 2]];
+    const i = (y * width + x) * 4;
+    return [data[i], data[i + 1], data[i + 2]];
   };
   return { width, height, at };
 }

@@ -4,7 +4,7 @@
 //! `window.hempster.state()`.
 
 use serde::Serialize;
-use sim_core::blueprint::{Assembly, BUILTIN_CARS, builtin_source, load_assembly};
+use sim_core::blueprint::{Assembly, builtin_car};
 use sim_core::input::DriverInput;
 use sim_core::race::Phase;
 use sim_core::scenario::{HeadlessRace, RaceConfig};
@@ -94,21 +94,6 @@ pub struct LocalGame {
 /// A change of velocity in one tick above this, m/s, is a knock: braking at 1.5 g changes
 /// it by 0.12 m/s a tick.
 pub const IMPACT_THRESHOLD: f32 = 0.5;
-
-/// The built-in car called `name` (`p917`, `hatch`).
-pub fn builtin_car(name: &str) -> Result<Assembly, String> {
-    let path = BUILTIN_CARS
-        .iter()
-        .find(|(n, _)| *n == name)
-        .map(|(_, p)| *p)
-        .ok_or_else(|| {
-            let known: Vec<&str> = BUILTIN_CARS.iter().map(|(n, _)| *n).collect();
-            format!("no car `{name}` (there are {})", known.join(", "))
-        })?;
-    load_assembly(&builtin_source(), path)
-        .map(|l| l.assembly)
-        .map_err(|e| format!("{name}: {} blueprint errors", e.len()))
-}
 
 impl LocalGame {
     /// The player starts from the back of the grid, behind `ai` autopilots that alternate
@@ -313,12 +298,10 @@ pub fn max_opponents(track: &Track) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use sim_core::track::glb;
 
     /// A shipped track.
     fn track(name: &str) -> Track {
-        let path = format!("{}/../assets/tracks/{name}.glb", env!("CARGO_MANIFEST_DIR"));
-        glb::read(name, &std::fs::read(path).unwrap()).unwrap().0
+        sim_core::track::builtin_track(name).unwrap()
     }
 
     fn ring() -> Track {

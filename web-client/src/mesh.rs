@@ -211,7 +211,7 @@ mod tests {
 
     #[test]
     fn a_car_model_sits_on_its_wheels() {
-        let assembly = crate::game::builtin_car("p917").unwrap();
+        let assembly = sim_core::blueprint::builtin_car("p917").unwrap();
         let model = car_model(&Vehicle::of_assembly(&assembly), [0.8, 0.1, 0.1]);
         assert_eq!(model.hubs.len(), 4);
         assert_eq!(model.body.len(), 36);

@@ -358,7 +358,7 @@ impl Online {
         else {
             return Ok(());
         };
-        let assembly = crate::game::builtin_car(self.car_of(me).unwrap_or(&self.car))?;
+        let assembly = sim_core::blueprint::builtin_car(self.car_of(me).unwrap_or(&self.car))?;
         let mut world = World::on_track(track)?;
         let id = world.spawn(&assembly, Spawn::on_slot(slot, 0.0));
         let now = self.clock.map_or(self.go, |(tick, _)| tick);
@@ -693,7 +693,7 @@ impl Online {
                 Some(&e) => e,
                 None => {
                     if !self.assemblies.contains_key(&blueprint) {
-                        let assembly = crate::game::builtin_car(&blueprint)?;
+                        let assembly = sim_core::blueprint::builtin_car(&blueprint)?;
                         self.assemblies.insert(blueprint.clone(), assembly);
                     }
                     let slot = sim_core::track::StartSlot {
@@ -1076,10 +1076,7 @@ mod tests {
     use sim_core::snapshot::SnapshotCars;
 
     fn ring() -> Track {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
-        sim_core::track::glb::read("ring", &std::fs::read(path).unwrap())
-            .unwrap()
-            .0
+        sim_core::track::builtin_track("ring").unwrap()
     }
 
     fn give(o: &mut Online, m: ServerMessage, now_ms: f64) {
@@ -1099,7 +1096,7 @@ mod tests {
         tick: Tick,
         off: DVec3,
     ) -> ServerMessage {
-        let assembly = crate::game::builtin_car("p917").unwrap();
+        let assembly = sim_core::blueprint::builtin_car("p917").unwrap();
         let mut world = World::on_track(track).unwrap();
         let cars = grid
             .iter()
@@ -1555,7 +1552,7 @@ mod tests {
         let track = ring();
         let mut o = on_the_grid(&track);
         // Bob's car, as the server sends it: standing on its slot, front wheels at 0.15 rad.
-        let assembly = crate::game::builtin_car("p917").unwrap();
+        let assembly = sim_core::blueprint::builtin_car("p917").unwrap();
         let mut world = World::on_track(&track).unwrap();
         let e = world.spawn(&assembly, Spawn::on_slot(&track.start_slots[1], 0.0));
         world.set_input(

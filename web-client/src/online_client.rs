@@ -4,11 +4,11 @@
 
 use crate::camera::Camera;
 use crate::display::Display;
-use crate::game::builtin_car;
 use crate::loading::LoadedTrack;
 use crate::mesh::car_model;
 use crate::online::{Online, Want};
 use crate::render::CarPose;
+use sim_core::blueprint::builtin_car;
 use sim_core::input::DriverInput;
 use sim_core::vehicle::Vehicle;
 use std::collections::BTreeMap;

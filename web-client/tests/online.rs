@@ -14,10 +14,7 @@ type Ws =
     tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
 
 fn ring() -> sim_core::track::Track {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
-    sim_core::track::glb::read("ring", &std::fs::read(path).unwrap())
-        .unwrap()
-        .0
+    sim_core::track::builtin_track("ring").unwrap()
 }
 
 async fn server() -> std::net::SocketAddr {

@@ -56,12 +56,16 @@ pub fn run(ws: &Workspace) -> Result<()> {
     Ok(())
 }
 
-/// What driving a browser needs: playwright-core (`npm ci` in `tests/e2e`) and Chromium;
+/// The npm packages the browser tests import (`tests/e2e/package.json`).
+const E2E_PACKAGES: [&str; 2] = ["playwright-core", "pngjs"];
+
+/// What driving a browser needs: the npm packages (`npm ci` in `tests/e2e`) and Chromium;
 /// the browser's path.
 pub fn browser_tools(ws: &Workspace) -> Result<String> {
     step("browser test tools", || {
         let e2e = ws.root.join("tests/e2e");
-        if !e2e.join("node_modules/playwright-core").exists() {
+        let modules = e2e.join("node_modules");
+        if E2E_PACKAGES.iter().any(|p| !modules.join(p).exists()) {
             exec(
                 ws.command("npm", ["ci", "--no-audit", "--no-fund"])
                     .current_dir(&e2e),

@@ -1,9 +1,10 @@
 //! `cargo xtask tracks`: regenerates `assets/tracks/*.glb` from `assets/tracks/src/*.json`
-//! (see `sim_core::track::generate`) and validates each result.
+//! (see `sim_core::track::authoring::generate`) and validates each result.
 
 use crate::Workspace;
 use anyhow::{Context, Result, bail};
-use sim_core::track::{check::check, generate, glb};
+use sim_core::track::authoring::{self, generate};
+use sim_core::track::check::check;
 
 pub fn run(ws: &Workspace) -> Result<()> {
     let src_dir = ws.root.join("assets/tracks/src");
@@ -26,7 +27,7 @@ pub fn run(ws: &Workspace) -> Result<()> {
             .root
             .join("assets/tracks")
             .join(format!("{}.glb", src.name));
-        let bytes = glb::write(&track);
+        let bytes = authoring::glb::write(&track);
         std::fs::write(&out, &bytes).with_context(|| format!("writing {}", out.display()))?;
         let length: f64 = (0..track.drive_line.len())
             .map(|i| {

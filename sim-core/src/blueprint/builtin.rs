@@ -2,6 +2,7 @@
 //! build (WASM included) can load the built-in cars without a file system.
 
 use super::source::MemorySource;
+use super::{Assembly, load_assembly};
 
 /// The built-in cars: short name and the path of its assembly in [`builtin_source`].
 pub const BUILTIN_CARS: &[(&str, &str)] = &[("p917", "CarAssembly1.xml"), ("hatch", "Hatch.xml")];
@@ -44,6 +45,24 @@ pub fn builtin_source() -> MemorySource {
     source
 }
 
+/// The built-in car called `name` (`p917`, `hatch`), loaded from [`builtin_source`].
+pub fn builtin_car(name: &str) -> Result<Assembly, String> {
+    let path = BUILTIN_CARS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, p)| *p)
+        .ok_or_else(|| {
+            let known: Vec<&str> = BUILTIN_CARS.iter().map(|(n, _)| *n).collect();
+            format!("no car `{name}` (there are {})", known.join(", "))
+        })?;
+    load_assembly(&builtin_source(), path)
+        .map(|l| l.assembly)
+        .map_err(|errors| {
+            let lines: Vec<String> = errors.iter().map(ToString::to_string).collect();
+            format!("{name}: {}", lines.join("\n"))
+        })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -54,5 +73,14 @@ mod tests {
         for (name, path) in BUILTIN_CARS {
             assert!(source.files.contains_key(*path), "{name}: {path}");
         }
+    }
+
+    #[test]
+    fn an_unknown_car_is_an_error_naming_the_known_ones() {
+        assert!(builtin_car("hatch").is_ok());
+        assert_eq!(
+            builtin_car("tractor").unwrap_err(),
+            "no car `tractor` (there are p917, hatch)"
+        );
     }
 }

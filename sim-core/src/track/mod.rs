@@ -9,13 +9,33 @@
 //! glTF is y-up; the simulation is z-up with +y north, so a glTF point (x, y, z) is the
 //! world point (x, -z, y).
 
+pub mod authoring;
+mod builtin;
 pub mod check;
-pub mod generate;
 pub mod glb;
-pub mod look;
 
-use crate::world::Surface;
+pub use builtin::{BUILTIN_TRACKS, builtin_track};
+
 use glam::DVec3;
+
+/// A road surface: what a tyre finds under it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Surface {
+    /// Friction factor on the tyre's µ values (dry asphalt 1).
+    pub grip: f32,
+    /// Factor on the tyre's rolling resistance (asphalt 1).
+    pub rolling: f32,
+    /// Whether this counts as the road (asphalt, kerbs) for track limits.
+    pub road: bool,
+}
+
+impl Surface {
+    pub const ASPHALT: Surface = Surface {
+        grip: 1.0,
+        rolling: 1.0,
+        road: true,
+    };
+}
 
 /// The road surfaces a track can use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]

@@ -11,6 +11,24 @@
 //! wheel's joint feels gravity but not the body's own acceleration; the engine's torque
 //! reaction on the body (a roll moment for a longitudinal engine) is not applied.
 
+//!
+//! Its parts, each a module:
+//! - [`engine`]: torque curves, idle governor and rev limiter.
+//! - [`gearbox`]: ratios, automatic shifting and the shift time.
+//! - [`drivetrain`]: clutch, differential and the spin solver that couples them.
+//! - [`suspension`]: the prismatic joint with its roll axis, spring, dampers and stops.
+//! - [`tyre`]: the rigid ring clamped by the steady-state slip model.
+//! - [`aero`]: drag and lift.
+//! - [`curve`]: the piecewise-linear curves the parts are tabulated with.
+
+pub mod aero;
+pub mod curve;
+pub mod drivetrain;
+pub mod engine;
+pub mod gearbox;
+pub mod suspension;
+pub mod tyre;
+
 use crate::aero::Aero;
 use crate::blueprint::Assembly;
 use crate::digest::Digest;

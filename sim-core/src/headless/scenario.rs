@@ -10,7 +10,7 @@
 //! telemetry.
 
 use crate::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic};
-use crate::blueprint::{Assembly, BUILTIN_CARS, builtin_source, load_assembly};
+use crate::blueprint::{Assembly, builtin_car};
 use crate::ids::EntityId;
 use crate::input::DriverInput;
 use crate::progress::{DriveLine, LapCounter, Projection};
@@ -252,19 +252,7 @@ pub fn run(
 /// Runs a scenario on a built-in car (`p917`, `hatch`) and returns its JSON summary as text
 /// (used by the WASM determinism test and the browser).
 pub fn run_builtin_json(car: &str, scenario: &str, ticks: u32) -> Result<String, String> {
-    let path = BUILTIN_CARS
-        .iter()
-        .find(|(name, _)| *name == car)
-        .map(|(_, path)| *path)
-        .ok_or_else(|| format!("unknown built-in car `{car}`"))?;
-    let source = builtin_source();
-    let loaded = load_assembly(&source, path).map_err(|errors| {
-        errors
-            .iter()
-            .map(ToString::to_string)
-            .collect::<Vec<_>>()
-            .join("\n")
-    })?;
+    let assembly = builtin_car(car)?;
     let scenario =
         Scenario::from_name(scenario).ok_or_else(|| format!("unknown scenario `{scenario}`"))?;
     let config = Config {
@@ -272,7 +260,7 @@ pub fn run_builtin_json(car: &str, scenario: &str, ticks: u32) -> Result<String,
         ticks: Some(ticks),
         ..Config::default()
     };
-    Ok(run(&loaded.assembly, &config, |_| {})?.to_string())
+    Ok(run(&assembly, &config, |_| {})?.to_string())
 }
 
 /// Per-run bookkeeping: the driver's targets and the figures it measures.

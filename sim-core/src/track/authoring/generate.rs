@@ -8,7 +8,7 @@
 //! The output depends only on the source: the same file gives the same bytes (all
 //! transcendental functions come from `libm`, not the platform's C library).
 
-use super::{StartSlot, SurfaceKind, SurfaceMesh, Track};
+use crate::track::{StartSlot, SurfaceKind, SurfaceMesh, Track};
 use glam::{DVec2, DVec3};
 use serde::Deserialize;
 
@@ -231,7 +231,7 @@ struct Meshes {
 
 impl Meshes {
     fn quad(&mut self, surface: SurfaceKind, q: [DVec3; 4]) {
-        let mesh = super::surface_mesh(&mut self.meshes, surface);
+        let mesh = crate::track::surface_mesh(&mut self.meshes, surface);
         let base = mesh.vertices.len() as u32;
         mesh.vertices.extend(q);
         // Counter-clockwise seen from above for a quad given as a0, a1, b1, b0.

@@ -4,7 +4,7 @@
 //! of it (it picks surfaces by material name); the writer puts it in the `.glb` and the
 //! browser draws it, as it would a track made in Blender.
 
-use super::SurfaceKind;
+use crate::track::SurfaceKind;
 
 /// Edge of the generated textures, texels.
 pub const TEXTURE_SIZE: u32 = 64;
@@ -152,7 +152,7 @@ impl Texture {
                 rgb.extend(texel.map(|v| (encode(v.clamp(0.0, 1.0)) * 255.0 + 0.5) as u8));
             }
         }
-        png(n, n, &rgb)
+        encode_png(n, n, &rgb)
     }
 }
 
@@ -209,62 +209,19 @@ fn linear_to_srgb(v: f32) -> f32 {
     }
 }
 
-/// An 8-bit RGB PNG of `rgb` (rows top to bottom), its image data in stored (uncompressed)
-/// deflate blocks: the textures are small, and the server gzips the file on the way out.
-pub fn png(width: u32, height: u32, rgb: &[u8]) -> Vec<u8> {
-    let stride = width as usize * 3;
-    assert_eq!(rgb.len(), stride * height as usize, "RGB data for the size");
-    let mut raw = Vec::with_capacity((stride + 1) * height as usize);
-    for row in rgb.chunks_exact(stride) {
-        raw.push(0); // filter: none
-        raw.extend_from_slice(row);
-    }
-    // zlib: header, stored blocks of at most 65535 bytes, Adler-32.
-    let mut z = vec![0x78, 0x01];
-    let blocks: Vec<&[u8]> = raw.chunks(65_535).collect();
-    for (k, block) in blocks.iter().enumerate() {
-        z.push(u8::from(k + 1 == blocks.len()));
-        let len = block.len() as u16;
-        z.extend_from_slice(&len.to_le_bytes());
-        z.extend_from_slice(&(!len).to_le_bytes());
-        z.extend_from_slice(block);
-    }
-    let (mut a, mut b) = (1u32, 0u32);
-    for &byte in &raw {
-        a = (a + u32::from(byte)) % 65_521;
-        b = (b + a) % 65_521;
-    }
-    z.extend_from_slice(&((b << 16) | a).to_be_bytes());
-
-    let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
-    let mut ihdr = Vec::new();
-    ihdr.extend_from_slice(&width.to_be_bytes());
-    ihdr.extend_from_slice(&height.to_be_bytes());
-    ihdr.extend_from_slice(&[8, 2, 0, 0, 0]); // 8 bits, RGB, deflate, no filter, no interlace
-    for (kind, data) in [(b"IHDR", ihdr.as_slice()), (b"IDAT", &z), (b"IEND", &[])] {
-        out.extend_from_slice(&(data.len() as u32).to_be_bytes());
-        let start = out.len();
-        out.extend_from_slice(kind);
-        out.extend_from_slice(data);
-        let crc = crc32(&out[start..]);
-        out.extend_from_slice(&crc.to_be_bytes());
-    }
+/// An 8-bit RGB PNG of `rgb` (rows top to bottom), written by the `png` crate.
+fn encode_png(width: u32, height: u32, rgb: &[u8]) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut encoder = png::Encoder::new(&mut out, width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    // Writing into memory fails only on data of the wrong size for the image.
+    let mut writer = encoder.write_header().expect("a PNG header in memory");
+    writer
+        .write_image_data(rgb)
+        .expect("RGB data of the image's size");
+    writer.finish().expect("a PNG in memory");
     out
-}
-
-fn crc32(bytes: &[u8]) -> u32 {
-    let mut crc = !0u32;
-    for &b in bytes {
-        crc ^= u32::from(b);
-        for _ in 0..8 {
-            crc = if crc & 1 != 0 {
-                (crc >> 1) ^ 0xedb8_8320
-            } else {
-                crc >> 1
-            };
-        }
-    }
-    !crc
 }
 
 #[cfg(test)]
@@ -272,20 +229,18 @@ mod tests {
     use super::*;
 
     #[test]
-    fn crc32_matches_the_known_check_value() {
-        // The CRC-32 check value of "123456789" (ISO-HDLC).
-        assert_eq!(crc32(b"123456789"), 0xcbf4_3926);
-    }
-
-    #[test]
     fn a_texture_is_a_png_of_its_size_that_tiles() {
-        let png = Texture::AsphaltNormal.png();
-        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-        assert_eq!(&png[12..16], b"IHDR");
-        assert_eq!(
-            u32::from_be_bytes(png[16..20].try_into().unwrap()),
-            TEXTURE_SIZE
-        );
+        let bytes = Texture::AsphaltNormal.png();
+        let mut reader = png::Decoder::new(std::io::Cursor::new(bytes))
+            .read_info()
+            .expect("a PNG");
+        let info = reader.info();
+        assert_eq!((info.width, info.height), (TEXTURE_SIZE, TEXTURE_SIZE));
+        assert_eq!(info.color_type, png::ColorType::Rgb);
+        let mut rgb = vec![0; reader.output_buffer_size().expect("a small image")];
+        reader.next_frame(&mut rgb).expect("its pixels");
+        // A normal map's blue (z, out of the surface) is never below half.
+        assert!(rgb.chunks_exact(3).all(|t| t[2] >= 128));
         // Noise wraps: the texel past the last is the first.
         for y in [0, 17, 63] {
             assert!((value_noise(1, TEXTURE_SIZE, y, 8) - value_noise(1, 0, y, 8)).abs() < 1e-6);
