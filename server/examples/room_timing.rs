@@ -9,7 +9,7 @@
 //! `{"cars","p50_us","p99_us","snapshot_bytes","bytes_per_car","kbit_per_s_per_client"}`
 //! (sizes are means over the timed snapshots; bytes per car counts only the cars' bits).
 
-use hempster::session::{Driver, Entry, Session};
+use hempster::session::{Entry, Session};
 use sim_core::protocol::{ServerMessage, encode_server};
 use sim_core::snapshot::{SERVER_HISTORY, SnapshotHistory};
 use sim_core::tick::TICK_HZ;
@@ -28,15 +28,13 @@ fn main() {
     if sizes.is_empty() {
         sizes = vec![1, 8, 16, 64];
     }
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../assets/tracks/ring.glb");
-    let bytes = std::fs::read(path).expect("the shipped ring");
-    let (ring, _) = sim_core::track::glb::read("ring", &bytes).expect("a valid track");
+    let ring = sim_core::track::builtin_track("ring").expect("the shipped ring");
     for n in sizes {
         let entries: Vec<Entry> = (0..n)
             .map(|k| Entry {
                 car: k,
                 blueprint: if k % 2 == 0 { "p917" } else { "hatch" }.into(),
-                driver: Driver::Autopilot,
+                person: None,
             })
             .collect();
         let mut session = Session::new(&ring, 3, &entries).expect("a session");

@@ -1,44 +1,24 @@
-//! A race in a room: the authoritative world, the race rules and every car's inputs. The
-//! room task owns it and steps it on the room's clock; nothing else touches it.
+//! A race in a room: the race loop ([`Grid`]) with the room's people in it. The room task
+//! owns it and steps it on the room's clock; nothing else touches it.
 //!
-//! Inputs arrive stamped with the tick they are for and wait in a per-car jitter buffer;
-//! each tick a car applies the input stamped for it, or holds its last one when none came
-//! (a late or lost packet). Inputs for ticks already stepped are dropped, and a car buffers
-//! at most [`MAX_AHEAD`] ticks ahead. Cars without a person (bots, and players who left)
-//! are driven by the autopilot.
+//! A person's car takes the inputs they send, stamped with the tick they are for, through
+//! the grid's jitter buffer (a late or lost input holds the last one). Cars without a
+//! person (bots, and players who left) are driven by the autopilot. This layer maps the
+//! room's client and car ids onto the grid's cars and the race's events onto messages.
 
 use glam::IVec3;
-use sim_core::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic};
 use sim_core::blueprint::builtin_car;
 use sim_core::ids::EntityId;
-use sim_core::input::DriverInput;
 use sim_core::input_log::InputLog;
-use sim_core::progress::{DriveLine, Projection};
 use sim_core::protocol::{InputFrame, ResultEntry, ServerMessage};
-use sim_core::race::{CarObservation, Phase, Race, RaceEvent, RaceRules};
-use sim_core::scenario::observe;
+use sim_core::race::{Driver, Grid, Phase, RaceEvent};
 use sim_core::snapshot::{CarSnapshot, SnapshotCars};
 use sim_core::tick::Tick;
-use sim_core::track::{StartSlot, Track};
-use sim_core::world::{Spawn, World};
-use std::collections::BTreeMap;
+use sim_core::track::Track;
 
-/// Furthest ahead of the room's clock a car's inputs may be buffered, ticks (one second).
-pub const MAX_AHEAD: Tick = 120;
+pub use sim_core::race::MAX_AHEAD;
 /// How long a parked car waits for its driver to reconnect, ticks (30 s).
 pub const GRACE: Tick = 30 * 120;
-
-/// Who drives a car.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Driver {
-    /// A connected person, by client id.
-    Person(u32),
-    /// The autopilot.
-    Autopilot,
-    /// Its person has gone: the autopilot pulls it over and stops it off the racing line;
-    /// it leaves the race at tick `until` unless the person comes back first.
-    Parked { client: u32, until: Tick },
-}
 
 /// One entry on the grid.
 #[derive(Clone, Debug)]
@@ -47,140 +27,114 @@ pub struct Entry {
     pub car: u32,
     /// Built-in blueprint name (`p917`, `hatch`).
     pub blueprint: String,
-    pub driver: Driver,
+    /// The client who drives it; `None`: the autopilot.
+    pub person: Option<u32>,
 }
 
-struct Car {
+/// A car of the grid, as the room knows it.
+struct Seat {
+    /// The lobby's id for it.
     car: u32,
     id: EntityId,
-    driver: Driver,
-    held: InputFrame,
-    /// The newest tick whose own input was applied.
-    applied: Option<Tick>,
-    pending: BTreeMap<Tick, InputFrame>,
-    pilot: Autopilot,
-    last: Projection,
+    /// Its person's client id, while the car is theirs (driven, or parked for them).
+    person: Option<u32>,
 }
 
 pub struct Session {
-    world: World,
-    race: Race,
-    line: DriveLine,
-    cars: Vec<Car>,
+    grid: Grid,
+    seats: Vec<Seat>,
     /// Every entry's entity and car id, removed cars included (for the results).
     ids: Vec<(EntityId, u32)>,
-    /// Every person's input as applied, change-coded. Replayed into a session built from
-    /// the same entries, it gives the same race to the bit.
-    log: InputLog,
 }
 
 impl Session {
     /// The grid in `entries` order on `track`'s slots, the countdown starting now.
     pub fn new(track: &Track, laps: u32, entries: &[Entry]) -> Result<Session, String> {
-        if entries.len() > track.start_slots.len() {
-            return Err(format!(
-                "{} cars for {} grid slots",
-                entries.len(),
-                track.start_slots.len()
-            ));
-        }
-        let mut world = World::on_track(track)?;
-        let line = DriveLine::new(track.drive_line.clone());
-        let mut cars = Vec::with_capacity(entries.len());
-        for (entry, slot) in entries.iter().zip(&track.start_slots) {
-            let assembly = builtin_car(&entry.blueprint)?;
-            let id = world.spawn(&assembly, Spawn::on_slot(slot, 0.0));
-            cars.push(Car {
-                car: entry.car,
-                id,
-                driver: entry.driver.clone(),
-                held: InputFrame::default(),
-                applied: None,
-                pending: BTreeMap::new(),
-                pilot: Autopilot::for_car(&world, id, line.clone(), AutopilotTuning::default()),
-                last: line.project(slot.position),
-            });
-        }
-        let grid: Vec<_> = cars
+        let assemblies = entries
             .iter()
-            .map(|c| (c.id, world.world_position(c.id).expect("spawned")))
+            .map(|e| builtin_car(&e.blueprint))
+            .collect::<Result<Vec<_>, _>>()?;
+        let drivers: Vec<_> = entries
+            .iter()
+            .zip(&assemblies)
+            .map(|(e, a)| {
+                let driver = match e.person {
+                    Some(_) => Driver::Scheduled,
+                    None => Driver::Autopilot,
+                };
+                (a, driver)
+            })
             .collect();
-        let rules = RaceRules {
-            laps: laps.max(1),
-            ..RaceRules::default()
-        };
-        let race = Race::new(line.clone(), rules, world.tick(), &grid).within(track);
-        let ids = cars.iter().map(|c| (c.id, c.car)).collect();
-        let start = world.tick();
-        Ok(Session {
-            world,
-            race,
-            line,
-            cars,
-            ids,
-            log: InputLog::new(start),
-        })
+        let grid = Grid::new(track, laps, &drivers)?;
+        let seats: Vec<Seat> = entries
+            .iter()
+            .zip(grid.cars())
+            .map(|(e, c)| Seat {
+                car: e.car,
+                id: c.id,
+                person: e.person,
+            })
+            .collect();
+        let ids = seats.iter().map(|s| (s.id, s.car)).collect();
+        Ok(Session { grid, seats, ids })
     }
 
     pub fn tick(&self) -> Tick {
-        self.world.tick()
+        self.grid.tick()
     }
 
     /// The tick of the start, before and after it.
     pub fn go(&self) -> Tick {
-        self.race.go()
+        self.grid.race().go()
     }
 
     pub fn is_over(&self) -> bool {
-        self.race.phase() == Phase::Over
+        self.grid.race().phase() == Phase::Over
     }
 
     pub fn state_digest(&self) -> u64 {
-        self.world.state_digest()
+        self.grid.world().state_digest()
+    }
+
+    /// The grid car `client` drives now (not one parked for them).
+    fn driven_by(&self, client: u32) -> Option<EntityId> {
+        self.seats
+            .iter()
+            .filter(|s| s.person == Some(client))
+            .map(|s| s.id)
+            .find(|&id| {
+                self.grid
+                    .car(id)
+                    .is_some_and(|c| c.driver == Driver::Scheduled)
+            })
     }
 
     /// Buffers a person's inputs for ticks `first..`; the ones already stepped, or too far
     /// ahead, are dropped. Returns the number kept.
     pub fn push_inputs(&mut self, client: u32, first: Tick, frames: &[InputFrame]) -> usize {
-        let now = self.world.tick();
-        let Some(car) = self
-            .cars
-            .iter_mut()
-            .find(|c| c.driver == Driver::Person(client))
-        else {
-            return 0;
-        };
-        let mut kept = 0;
-        for (k, frame) in frames.iter().enumerate() {
-            let tick = first.saturating_add(k as Tick);
-            if tick >= now && tick <= now + MAX_AHEAD {
-                car.pending.insert(tick, *frame);
-                kept += 1;
-            }
+        match self.driven_by(client) {
+            Some(id) => self.grid.schedule(id, first, frames),
+            None => 0,
         }
-        kept
     }
 
     /// A person left: their car pulls over and waits [`GRACE`] ticks for them.
     pub fn park(&mut self, client: u32) {
-        let until = self.world.tick() + GRACE;
-        for car in &mut self.cars {
-            if car.driver == Driver::Person(client) {
-                car.driver = Driver::Parked { client, until };
-                car.pending.clear();
-                car.pilot.pull_over(true);
-            }
+        if let Some(id) = self.driven_by(client) {
+            let until = self.grid.tick() + GRACE;
+            self.grid.park(id, until);
         }
     }
 
     /// The inputs applied so far.
     pub fn input_log(&self) -> &InputLog {
-        &self.log
+        self.grid.input_log()
     }
 
     /// Whether some parked car still waits for its driver.
     pub fn awaits_anyone(&self) -> bool {
-        self.cars
+        self.grid
+            .cars()
             .iter()
             .any(|c| matches!(c.driver, Driver::Parked { .. }))
     }
@@ -188,85 +142,26 @@ impl Session {
     /// The person is back: their parked car, if it is still in the race, is theirs again.
     /// Returns its car id.
     pub fn reclaim(&mut self, client: u32) -> Option<u32> {
-        let car = self
-            .cars
-            .iter_mut()
-            .find(|c| matches!(c.driver, Driver::Parked { client: c0, .. } if c0 == client))?;
-        car.driver = Driver::Person(client);
-        car.pilot.pull_over(false);
-        Some(car.car)
+        let seat = self
+            .seats
+            .iter()
+            .find(|s| s.person == Some(client) && self.grid.car(s.id).is_some())?;
+        self.grid.reclaim(seat.id).then_some(seat.car)
     }
 
     /// One 120 Hz tick; returns what everyone should hear about it.
     pub fn step(&mut self) -> Vec<ServerMessage> {
-        let tick = self.world.tick();
-        let views: Vec<CarView> = self
-            .cars
-            .iter()
-            .map(|c| CarView::of(&self.world, c.id).expect("spawned"))
-            .collect();
-        let traffic: Vec<Traffic> = self
-            .cars
-            .iter_mut()
-            .zip(&views)
-            .map(|(c, view)| Traffic::of(&self.line, &mut c.last, view))
-            .collect();
-        for (c, view) in self.cars.iter_mut().zip(&views) {
-            let input = match c.driver {
-                Driver::Person(_) => {
-                    // Stale entries (a tick already gone) cannot remain: they were dropped
-                    // on arrival or are consumed here in order.
-                    while let Some((&t, _)) = c.pending.first_key_value() {
-                        if t >= tick {
-                            break;
-                        }
-                        c.pending.pop_first();
-                    }
-                    // A gear request counts on its own tick only, not while held.
-                    let fresh = c.pending.remove(&tick);
-                    if let Some(frame) = fresh {
-                        c.held = frame;
-                        c.applied = Some(tick);
-                        self.log.push(tick, c.car, frame);
-                    }
-                    let input = c.held.to_input();
-                    DriverInput {
-                        shift: if fresh.is_some() { input.shift } else { 0 },
-                        ..input
-                    }
-                }
-                Driver::Autopilot | Driver::Parked { .. } => {
-                    c.pilot.drive_in_traffic(view, &traffic)
-                }
-            };
-            self.world.set_input(c.id, self.race.gate(tick, input));
-        }
-        self.world.step();
-        let observations: Vec<CarObservation> = self
-            .cars
-            .iter()
-            .map(|c| observe(&self.world, c.id, c.driver == Driver::Autopilot).expect("spawned"))
-            .collect();
+        let stepped = self.grid.step();
         let mut out = Vec::new();
-        // Parked cars whose time is up leave the world and the grid.
-        let now = self.world.tick();
-        let expired: Vec<(EntityId, u32)> = self
-            .cars
-            .iter()
-            .filter(|c| matches!(c.driver, Driver::Parked { until, .. } if now >= until))
-            .map(|c| (c.id, c.car))
-            .collect();
-        for (id, car) in expired {
-            self.world.remove_car(id);
-            self.cars.retain(|c| c.id != id);
-            out.push(ServerMessage::CarRemoved { id: car });
+        for id in stepped.removed {
+            if let Some(k) = self.seats.iter().position(|s| s.id == id) {
+                out.push(ServerMessage::CarRemoved {
+                    id: self.seats.remove(k).car,
+                });
+            }
         }
-        let observations: Vec<CarObservation> = observations
-            .into_iter()
-            .filter(|o| self.cars.iter().any(|c| c.id == o.id))
-            .collect();
-        for event in self.race.update(self.world.tick(), &observations) {
-            let car_of = |id: EntityId| self.cars.iter().find(|c| c.id == id).map(|c| c.car);
+        for event in stepped.events {
+            let car_of = |id: EntityId| self.seats.iter().find(|s| s.id == id).map(|s| s.car);
             match event {
                 RaceEvent::Lap {
                     car,
@@ -285,19 +180,8 @@ impl Session {
                 RaceEvent::WrongWay { car, on } => {
                     out.extend(car_of(car).map(|id| ServerMessage::WrongWay { id, on }))
                 }
-                RaceEvent::Reset {
-                    car,
-                    position,
-                    heading,
-                } => {
-                    self.world
-                        .reset_car(car, Spawn::on_slot(&StartSlot { position, heading }, 0.0));
-                    if let Some(c) = self.cars.iter_mut().find(|c| c.id == car) {
-                        c.last = self.line.project(position);
-                    }
-                }
                 RaceEvent::Over => out.push(ServerMessage::Results(self.results())),
-                RaceEvent::Countdown { .. } | RaceEvent::Go { .. } => {}
+                RaceEvent::Reset { .. } | RaceEvent::Countdown { .. } | RaceEvent::Go { .. } => {}
             }
         }
         out
@@ -312,25 +196,26 @@ impl Session {
 
     /// Car ids in grid order (the order of the poses in a snapshot).
     pub fn grid(&self) -> Vec<u32> {
-        self.cars.iter().map(|c| c.car).collect()
+        self.seats.iter().map(|s| s.car).collect()
     }
 
     /// Every car's state quantized against the world's origin cell, in grid order, keyed by
     /// car id: what the next snapshot carries.
     pub fn cars(&self) -> (IVec3, SnapshotCars) {
-        let reference = self.world.origin();
+        let world = self.grid.world();
+        let reference = world.origin();
         let cars = self
-            .cars
+            .seats
             .iter()
-            .map(|c| {
-                let state = self.world.car_state(c.id).expect("spawned");
-                (c.car, CarSnapshot::of(reference, &state))
+            .map(|s| {
+                let state = world.car_state(s.id).expect("spawned");
+                (s.car, CarSnapshot::of(reference, &state))
             })
             .collect();
         (
             reference,
             SnapshotCars {
-                tick: self.world.tick(),
+                tick: world.tick(),
                 cars,
             },
         )
@@ -338,15 +223,13 @@ impl Session {
 
     /// The newest tick of `client`'s own inputs that has been applied.
     pub fn last_input(&self, client: u32) -> Option<Tick> {
-        self.cars
-            .iter()
-            .find(|c| c.driver == Driver::Person(client))
-            .and_then(|c| c.applied)
+        self.grid.car(self.driven_by(client)?)?.applied()
     }
 
     /// [`Session::results`] with every car's lap times, ticks.
     pub fn lap_results(&self) -> Vec<(ResultEntry, Vec<Tick>)> {
-        self.race
+        self.grid
+            .race()
             .results()
             .into_iter()
             .filter_map(|r| {
@@ -366,10 +249,7 @@ impl Session {
 
     /// The input the car of `client` applied last (for tests and the netcode harness).
     pub fn held_input(&self, client: u32) -> Option<InputFrame> {
-        self.cars
-            .iter()
-            .find(|c| c.driver == Driver::Person(client))
-            .map(|c| c.held)
+        Some(self.grid.car(self.driven_by(client)?)?.held())
     }
 }
 
@@ -385,7 +265,7 @@ mod tests {
         Entry {
             car,
             blueprint: "hatch".into(),
-            driver: Driver::Person(client),
+            person: Some(client),
         }
     }
 
@@ -421,7 +301,7 @@ mod tests {
             Entry {
                 car: 1,
                 blueprint: "p917".into(),
-                driver: Driver::Autopilot,
+                person: None,
             },
         ];
         // Live: inputs arrive in batches, some late (dropped), some ticks without any.
@@ -453,7 +333,7 @@ mod tests {
                 if tick != t {
                     break;
                 }
-                assert_eq!(car, 0);
+                assert_eq!(car, frames[0].1, "only the person's car is logged");
                 replay.push_inputs(1, tick, &[frame]);
                 log.next();
             }
@@ -486,7 +366,7 @@ mod tests {
                     Entry {
                         car: 1,
                         blueprint: "p917".into(),
-                        driver: Driver::Autopilot,
+                        person: None,
                     },
                 ],
             )

@@ -1,5 +1,6 @@
-//! One WebSocket connection: the hello/welcome handshake, the connection's [`Phase`], and
-//! every frame checked by [`protocol::decode_client`] before anything acts on it.
+//! One WebSocket connection: the hello/welcome handshake, the connection's
+//! [`ConnectionPhase`], and every frame checked by [`protocol::decode_client`] before
+//! anything acts on it.
 //!
 //! Reactions to bad input, by kind: a frame that is too large, not binary, or not a message
 //! of the protocol closes the connection with the reason; a well-formed message that is out
@@ -14,8 +15,8 @@ use crate::room::{Outbox, Owner, RoomCommand, RoomConfig, RoomHandle, RoomLimits
 use axum::extract::ws::{CloseFrame, Message, WebSocket, close_code};
 use futures_util::{SinkExt, StreamExt};
 use sim_core::protocol::{
-    self, ClientMessage, MAX_CLIENT_FRAME, Notice, PROTOCOL_VERSION, Phase, ProtocolError, Refusal,
-    ServerMessage,
+    self, ClientMessage, ConnectionPhase, MAX_CLIENT_FRAME, Notice, PROTOCOL_VERSION,
+    ProtocolError, Refusal, ServerMessage,
 };
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -112,7 +113,7 @@ pub async fn serve(socket: WebSocket, state: AppState, peer: SocketAddr) {
         id: NEXT_CONNECTION.fetch_add(1, Ordering::Relaxed),
         token: None,
         peer,
-        phase: Phase::Connected,
+        phase: ConnectionPhase::Connected,
         name: String::new(),
         room: None,
         seat: Arc::new(AtomicBool::new(false)),
@@ -172,7 +173,7 @@ pub async fn serve(socket: WebSocket, state: AppState, peer: SocketAddr) {
                     }
                     // Inputs and acks sent as the race ended cross the results on the wire:
                     // the client could not know, so they are dropped without a word.
-                    ProtocolError::OutOfPhase("Inputs" | "Ack", Phase::Player) => {}
+                    ProtocolError::OutOfPhase("Inputs" | "Ack", ConnectionPhase::Player) => {}
                     ProtocolError::OutOfPhase(..) | ProtocolError::Invalid(..) => {
                         connection
                             .reply(ServerMessage::Refused(Refusal::Protocol(e.to_string())))
@@ -218,7 +219,7 @@ struct Connection {
     /// The session it holds, once welcomed.
     token: Option<u64>,
     peer: SocketAddr,
-    phase: Phase,
+    phase: ConnectionPhase,
     name: String,
     room: Option<RoomHandle>,
     /// Whether the room gave this client a car (a joiner during a race gets one after).
@@ -233,10 +234,10 @@ impl Connection {
         let racing = self.room.as_ref().is_some_and(RoomHandle::racing);
         let seated = self.seat.load(Ordering::Relaxed);
         self.phase = match self.phase {
-            Phase::Player if racing => Phase::Racing,
-            Phase::Racing if !racing => Phase::Player,
+            ConnectionPhase::Player if racing => ConnectionPhase::Racing,
+            ConnectionPhase::Racing if !racing => ConnectionPhase::Player,
             // Joined during a race: a player once it is over.
-            Phase::Spectator if seated && !racing => Phase::Player,
+            ConnectionPhase::Spectator if seated && !racing => ConnectionPhase::Player,
             phase => phase,
         };
     }
@@ -274,7 +275,7 @@ impl Connection {
                 let clean = protocol::clean_name(&name).map_err(|e| e.to_string())?;
                 let renamed = clean != name;
                 self.name = clean;
-                self.phase = Phase::Lobby;
+                self.phase = ConnectionPhase::Lobby;
                 let opened = self
                     .state
                     .sessions
@@ -393,7 +394,7 @@ impl Connection {
             }
             ClientMessage::Leave => {
                 self.leave_room().await;
-                self.phase = Phase::Lobby;
+                self.phase = ConnectionPhase::Lobby;
             }
             ClientMessage::Ping { nonce } => {
                 self.reply(ServerMessage::Pong {
@@ -445,9 +446,9 @@ impl Connection {
                 self.room = Some(room);
                 // A player joining during a race watches it first (the room said so).
                 self.phase = if car.is_some() {
-                    Phase::Player
+                    ConnectionPhase::Player
                 } else {
-                    Phase::Spectator
+                    ConnectionPhase::Spectator
                 };
             }
             (Ok(()), Ok(Err(refusal))) => self.reply(ServerMessage::Refused(refusal)).await,

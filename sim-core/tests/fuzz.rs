@@ -12,9 +12,9 @@ use proptest::prelude::*;
 use proptest::sample::Index;
 use proptest::test_runner::FileFailurePersistence;
 use sim_core::protocol::{
-    ClientMessage, InputFrame, LobbyPlayer, MAX_CLIENT_FRAME, MAX_INPUTS_PER_MESSAGE,
-    MAX_NAME_CHARS, Notice, PROTOCOL_VERSION, Phase, Refusal, ResultEntry, RoomSummary,
-    ServerMessage, decode_client, decode_server, encode_client, encode_server,
+    ClientMessage, ConnectionPhase, InputFrame, LobbyPlayer, MAX_CLIENT_FRAME,
+    MAX_INPUTS_PER_MESSAGE, MAX_NAME_CHARS, Notice, PROTOCOL_VERSION, Refusal, ResultEntry,
+    RoomSummary, ServerMessage, decode_client, decode_server, encode_client, encode_server,
 };
 use sim_core::snapshot::{BitWriter, CarSnapshot, MAX_BASELINE_AGE, SnapshotCars, SnapshotHistory};
 use sim_core::tick::Tick;
@@ -23,12 +23,12 @@ use sim_core::world::CarState;
 use sim_core::world_space::WorldPosition;
 use std::sync::LazyLock;
 
-const PHASES: [Phase; 5] = [
-    Phase::Connected,
-    Phase::Lobby,
-    Phase::Player,
-    Phase::Racing,
-    Phase::Spectator,
+const PHASES: [ConnectionPhase; 5] = [
+    ConnectionPhase::Connected,
+    ConnectionPhase::Lobby,
+    ConnectionPhase::Player,
+    ConnectionPhase::Racing,
+    ConnectionPhase::Spectator,
 ];
 
 fn config(cases: u32) -> ProptestConfig {
@@ -58,7 +58,7 @@ fn hello(name: &str, session: Option<u64>) -> ClientMessage {
 
 /// Valid client messages, every variant and several values of each field, with a phase that
 /// admits each.
-fn client_corpus() -> Vec<(ClientMessage, Phase)> {
+fn client_corpus() -> Vec<(ClientMessage, ConnectionPhase)> {
     use ClientMessage as M;
     let frame = |steering, throttle, brake, handbrake, shift| InputFrame {
         steering,
@@ -68,15 +68,27 @@ fn client_corpus() -> Vec<(ClientMessage, Phase)> {
         shift,
     };
     let mut corpus = vec![
-        (hello("Ada", None), Phase::Connected),
-        (hello("Ada", Some(0)), Phase::Connected),
-        (hello("<b>Bob</b> & co", Some(u64::MAX)), Phase::Connected),
-        (hello("Nguyễn Trần", Some(0xdead_beef)), Phase::Connected),
-        (hello("\u{202E}Ada\u{200B}", None), Phase::Connected),
-        (hello(&"x".repeat(MAX_NAME_CHARS), None), Phase::Connected),
+        (hello("Ada", None), ConnectionPhase::Connected),
+        (hello("Ada", Some(0)), ConnectionPhase::Connected),
+        (
+            hello("<b>Bob</b> & co", Some(u64::MAX)),
+            ConnectionPhase::Connected,
+        ),
+        (
+            hello("Nguyễn Trần", Some(0xdead_beef)),
+            ConnectionPhase::Connected,
+        ),
+        (
+            hello("\u{202E}Ada\u{200B}", None),
+            ConnectionPhase::Connected,
+        ),
+        (
+            hello(&"x".repeat(MAX_NAME_CHARS), None),
+            ConnectionPhase::Connected,
+        ),
         (
             hello(&"é".repeat(MAX_NAME_CHARS), Some(7)),
-            Phase::Connected,
+            ConnectionPhase::Connected,
         ),
         (
             M::Hello {
@@ -84,9 +96,9 @@ fn client_corpus() -> Vec<(ClientMessage, Phase)> {
                 name: "Zoë 🏎".into(),
                 session: None,
             },
-            Phase::Connected,
+            ConnectionPhase::Connected,
         ),
-        (M::ListRooms, Phase::Lobby),
+        (M::ListRooms, ConnectionPhase::Lobby),
         (
             M::CreateRoom {
                 track: "ring".into(),
@@ -94,7 +106,7 @@ fn client_corpus() -> Vec<(ClientMessage, Phase)> {
                 max_players: 1,
                 car: "p917".into(),
             },
-            Phase::Lobby,
+            ConnectionPhase::Lobby,
         ),
         (
             M::CreateRoom {
@@ -103,39 +115,39 @@ fn client_corpus() -> Vec<(ClientMessage, Phase)> {
                 max_players: 64,
                 car: "x".repeat(64),
             },
-            Phase::Lobby,
+            ConnectionPhase::Lobby,
         ),
         (
             M::JoinRoom {
                 code: "K7M2Q".into(),
                 car: "hatch".into(),
             },
-            Phase::Lobby,
+            ConnectionPhase::Lobby,
         ),
         (
             M::Spectate {
                 code: "ABCDE".into(),
             },
-            Phase::Lobby,
+            ConnectionPhase::Lobby,
         ),
-        (M::Ready { ready: true }, Phase::Player),
-        (M::Ready { ready: false }, Phase::Player),
-        (M::Start, Phase::Player),
-        (M::SetBots { count: 0 }, Phase::Player),
-        (M::SetBots { count: 255 }, Phase::Player),
+        (M::Ready { ready: true }, ConnectionPhase::Player),
+        (M::Ready { ready: false }, ConnectionPhase::Player),
+        (M::Start, ConnectionPhase::Player),
+        (M::SetBots { count: 0 }, ConnectionPhase::Player),
+        (M::SetBots { count: 255 }, ConnectionPhase::Player),
         (
             M::Inputs {
                 first: 0,
                 frames: vec![InputFrame::default()],
             },
-            Phase::Racing,
+            ConnectionPhase::Racing,
         ),
         (
             M::Inputs {
                 first: 1_000_000,
                 frames: vec![frame(-127, 255, 0, 0, 1), frame(127, 0, 255, 255, -1)],
             },
-            Phase::Racing,
+            ConnectionPhase::Racing,
         ),
         (
             M::Inputs {
@@ -144,14 +156,14 @@ fn client_corpus() -> Vec<(ClientMessage, Phase)> {
                     .map(|k| frame(k as i8 - 15, k as u8 * 8, 0, 0, k as i8 % 3 - 1))
                     .collect(),
             },
-            Phase::Racing,
+            ConnectionPhase::Racing,
         ),
-        (M::Ack { snapshot: 0 }, Phase::Racing),
-        (M::Ack { snapshot: u32::MAX }, Phase::Spectator),
-        (M::Leave, Phase::Lobby),
-        (M::Leave, Phase::Spectator),
-        (M::Ping { nonce: 0 }, Phase::Lobby),
-        (M::Ping { nonce: u32::MAX }, Phase::Racing),
+        (M::Ack { snapshot: 0 }, ConnectionPhase::Racing),
+        (M::Ack { snapshot: u32::MAX }, ConnectionPhase::Spectator),
+        (M::Leave, ConnectionPhase::Lobby),
+        (M::Leave, ConnectionPhase::Spectator),
+        (M::Ping { nonce: 0 }, ConnectionPhase::Lobby),
+        (M::Ping { nonce: u32::MAX }, ConnectionPhase::Racing),
     ];
     // Every variant is there: the match stops compiling when a variant is added (add it
     // above, and to the count), and the count of names says none is missing.
@@ -226,7 +238,7 @@ fn mutate(bytes: &mut Vec<u8>, m: &Mutation) {
 const CANONICAL_ONLY: bool = true;
 
 /// What every frame the client decoder accepts must satisfy, in phase `phase`.
-fn check_accepted(bytes: &[u8], phase: Phase) -> Result<(), TestCaseError> {
+fn check_accepted(bytes: &[u8], phase: ConnectionPhase) -> Result<(), TestCaseError> {
     let Ok(msg) = decode_client(bytes, phase) else {
         return Ok(());
     };
@@ -250,7 +262,7 @@ fn check_accepted(bytes: &[u8], phase: Phase) -> Result<(), TestCaseError> {
     Ok(())
 }
 
-static CLIENT: LazyLock<Vec<(ClientMessage, Phase)>> = LazyLock::new(client_corpus);
+static CLIENT: LazyLock<Vec<(ClientMessage, ConnectionPhase)>> = LazyLock::new(client_corpus);
 
 #[test]
 fn the_client_corpus_is_valid_and_re_encodes_exactly() {

@@ -59,11 +59,11 @@ impl Client {
             .await
             .map_err(|e| JsError::new(&e))?;
         display.set_track(scenery, pictures);
-        let world = game.race().world();
+        let world = game.grid().world();
         let mut models = Vec::new();
         let mut footprint = (glam::Vec3::ZERO, glam::Vec3::ONE, 0.0);
-        for (k, (id, _)) in game.race().entrants().iter().enumerate() {
-            let vehicle = world.vehicle(*id).expect("spawned");
+        for (k, car) in game.grid().cars().iter().enumerate() {
+            let vehicle = world.vehicle(car.id).expect("spawned");
             let paint = if k == game.player() {
                 [0.8, 0.08, 0.05]
             } else if k % 2 == 0 {
@@ -137,8 +137,8 @@ impl Client {
     /// car's footprint away from the sun (inside its shadow), `lit`, on the ground 1.5 m
     /// beside the car on the sun's side, and `car`, the body's centre. JSON.
     pub fn probe(&self) -> String {
-        let (id, _) = self.game.race().entrants()[self.game.player()];
-        let world = self.game.race().world();
+        let id = self.game.grid().cars()[self.game.player()].id;
+        let world = self.game.grid().world();
         let (Some(position), Some(frame)) = (world.world_position(id), world.body_frame(id)) else {
             return "{}".into();
         };
@@ -192,21 +192,22 @@ impl Client {
 
 impl Client {
     fn follow(&mut self, dt: f64) {
-        let (id, _) = self.game.race().entrants()[self.game.player()];
-        let world = self.game.race().world();
+        let id = self.game.grid().cars()[self.game.player()].id;
+        let world = self.game.grid().world();
         if let (Some(p), Some(f)) = (world.world_position(id), world.body_frame(id)) {
             self.camera.follow(p, f.rotation, dt);
         }
     }
 
     fn poses(&self) -> Vec<CarPose> {
-        let world = self.game.race().world();
+        let world = self.game.grid().world();
         self.game
-            .race()
-            .entrants()
+            .grid()
+            .cars()
             .iter()
             .zip(&self.models)
-            .filter_map(|(&(id, _), &model)| {
+            .filter_map(|(car, &model)| {
+                let id = car.id;
                 Some(CarPose {
                     model,
                     position: world.world_position(id)?,

@@ -7,7 +7,7 @@ use serde::Serialize;
 use sim_core::blueprint::{Assembly, builtin_car};
 use sim_core::input::DriverInput;
 use sim_core::race::Phase;
-use sim_core::scenario::{HeadlessRace, RaceConfig};
+use sim_core::race::{Driver, Grid};
 use sim_core::tick::{TICK_HZ, Tick};
 use sim_core::track::Track;
 
@@ -17,7 +17,7 @@ pub const MAX_AI: u32 = 15;
 
 /// One car as the HUD and the automation API see it.
 #[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct CarState {
+pub struct CarRow {
     pub id: u32,
     pub name: String,
     pub speed_kmh: f32,
@@ -65,7 +65,7 @@ pub struct GameState {
     /// The player's lap in progress and best lap, s.
     pub lap_time_s: f64,
     pub best_lap_s: Option<f64>,
-    pub cars: Vec<CarState>,
+    pub cars: Vec<CarRow>,
     /// The classification so far (final once `phase` is `over`).
     pub results: Vec<ResultLine>,
     /// The player's car is driving itself.
@@ -79,7 +79,7 @@ pub struct GameState {
 
 /// The player's car and `ai` autopilots on `track`.
 pub struct LocalGame {
-    race: HeadlessRace,
+    grid: Grid,
     names: Vec<String>,
     player: usize,
     go: Tick,
@@ -116,16 +116,20 @@ impl LocalGame {
                 }
             })
             .collect();
-        // HeadlessRace gives slot k the k-th blueprint in turn: with one blueprint a slot,
-        // the list is the grid.
-        let config = RaceConfig {
-            cars: ai + 1,
-            laps: laps.max(1),
-            max_ticks: None,
-        };
-        let mut race = HeadlessRace::new(&cars, track, &config)?;
         let player = ai as usize;
-        race.drive(player, Some(DriverInput::default()));
+        let entries: Vec<(&Assembly, Driver)> = cars
+            .iter()
+            .enumerate()
+            .map(|(k, &car)| {
+                let driver = if k == player {
+                    Driver::Controls(DriverInput::default())
+                } else {
+                    Driver::Autopilot
+                };
+                (car, driver)
+            })
+            .collect();
+        let grid = Grid::new(track, laps, &entries)?;
         let names: Vec<String> = (0..=ai)
             .map(|k| {
                 if k == ai {
@@ -135,13 +139,13 @@ impl LocalGame {
                 }
             })
             .collect();
-        let go = match race.race().phase() {
+        let go = match grid.race().phase() {
             Phase::Countdown { go } => go,
             _ => 0,
         };
         let n = names.len();
         Ok(LocalGame {
-            race,
+            grid,
             names,
             player,
             go,
@@ -156,7 +160,8 @@ impl LocalGame {
     pub fn set_autopilot(&mut self, on: bool) {
         self.autopilot = on;
         if on {
-            self.race.drive(self.player, None);
+            let me = self.grid.cars()[self.player].id;
+            self.grid.set_driver(me, Driver::Autopilot);
         }
     }
 
@@ -167,24 +172,28 @@ impl LocalGame {
     /// One 120 Hz tick with the player's controls (ignored while the autopilot drives).
     /// Once the race is over the scene holds still behind the results.
     pub fn step(&mut self, input: DriverInput) {
-        if self.race.race().phase() == Phase::Over {
+        if self.grid.race().phase() == Phase::Over {
             return;
         }
         if !self.autopilot {
-            self.race.drive(self.player, Some(input.sanitized()));
+            let me = self.grid.cars()[self.player].id;
+            self.grid
+                .set_driver(me, Driver::Controls(input.sanitized()));
         }
-        self.race.step();
-        let world = self.race.world();
-        for (k, (id, _)) in self.race.entrants().iter().enumerate() {
-            let v = world.body_frame(*id).map_or(glam::Vec3::ZERO, |f| f.linvel);
+        self.grid.step();
+        let world = self.grid.world();
+        for (k, car) in self.grid.cars().iter().enumerate() {
+            let v = world
+                .body_frame(car.id)
+                .map_or(glam::Vec3::ZERO, |f| f.linvel);
             let dv = (v - self.last_velocity[k]).length();
             self.last_velocity[k] = v;
             self.impacts[k] = knock(self.impacts[k], dv);
         }
     }
 
-    pub fn race(&self) -> &HeadlessRace {
-        &self.race
+    pub fn grid(&self) -> &Grid {
+        &self.grid
     }
 
     pub fn player(&self) -> usize {
@@ -192,22 +201,23 @@ impl LocalGame {
     }
 
     pub fn state(&self) -> GameState {
-        let world = self.race.world();
+        let world = self.grid.world();
         let tick = world.tick();
-        let standings = self.race.race().standings();
-        let results = self.race.race().results();
+        let standings = self.grid.race().standings();
+        let results = self.grid.race().results();
         let seconds = |t: Tick| t as f64 / f64::from(TICK_HZ);
         let cars = self
-            .race
-            .entrants()
+            .grid
+            .cars()
             .iter()
             .zip(&self.names)
             .zip(&self.impacts)
-            .map(|((&(id, _), name), &impact)| {
+            .map(|((car, name), &impact)| {
+                let id = car.id;
                 let frame = world.body_frame(id).expect("spawned");
                 let vehicle = world.vehicle(id).expect("spawned");
                 let standing = standings.iter().find(|s| s.car == id);
-                CarState {
+                CarRow {
                     id: id.0,
                     name: name.clone(),
                     speed_kmh: frame.linvel.length() * 3.6,
@@ -222,22 +232,22 @@ impl LocalGame {
                 }
             })
             .collect();
-        let me = self.race.entrants()[self.player].0;
+        let me = self.grid.cars()[self.player].id;
         let mine = results.iter().find(|r| r.car == me);
         let done: Tick = mine.map_or(0, |r| r.lap_times.iter().sum());
-        let (phase, countdown_s) = match self.race.race().phase() {
+        let (phase, countdown_s) = match self.grid.race().phase() {
             Phase::Countdown { go } => ("countdown", seconds(go.saturating_sub(tick))),
             Phase::Racing => ("racing", 0.0),
             Phase::Over => ("over", 0.0),
         };
-        let entrants = self.race.entrants();
+        let grid = self.grid.cars();
         let results = results
             .iter()
             .map(|r| ResultLine {
                 place: r.place,
-                name: entrants
+                name: grid
                     .iter()
-                    .position(|(id, _)| *id == r.car)
+                    .position(|c| c.id == r.car)
                     .map_or_else(String::new, |k| self.names[k].clone()),
                 finished: r.finished,
                 laps: r.laps,
@@ -250,14 +260,14 @@ impl LocalGame {
             tick,
             phase,
             countdown_s,
-            laps: self.race.race().rules().laps,
+            laps: self.grid.race().rules().laps,
             player: self.player,
             lap_time_s: seconds(tick.saturating_sub(self.go + done)),
             best_lap_s: mine.and_then(|r| r.best).map(seconds),
             cars,
             results,
             autopilot: self.autopilot,
-            wrong_way: self.race.wrong_way(self.player),
+            wrong_way: self.grid.cars()[self.player].wrong_way,
             notice: self.notice.clone(),
         }
     }

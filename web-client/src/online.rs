@@ -792,7 +792,7 @@ impl Online {
                 f.shift = 0;
             }
             first_shift = false;
-            let applied = sim_core::race::gate(self.go, tick, f.to_input());
+            let applied = sim_core::race::start_gate(self.go, tick, f.to_input());
             self.prediction.record(tick, applied);
             world.set_input(me, applied);
             world.step();
@@ -1279,7 +1279,7 @@ mod tests {
         o.take_outgoing()
             .iter()
             .filter_map(|f| {
-                use sim_core::protocol::Phase::*;
+                use sim_core::protocol::ConnectionPhase::*;
                 // Whatever phase admits it: the test checks what, not when.
                 [Connected, Lobby, Player, Racing]
                     .into_iter()

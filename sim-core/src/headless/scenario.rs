@@ -9,15 +9,15 @@
 //! under the [`Race`] rules. Nothing here does I/O: the CLI reads scripts and writes
 //! telemetry.
 
-use crate::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic};
+use crate::autopilot::{Autopilot, AutopilotTuning, CarView};
 use crate::blueprint::{Assembly, builtin_car};
 use crate::ids::EntityId;
 use crate::input::DriverInput;
-use crate::progress::{DriveLine, LapCounter, Projection};
-use crate::race::{CarObservation, Phase, Race, RaceEvent, RaceRules};
+use crate::progress::{DriveLine, LapCounter};
+use crate::race::{Driver, Grid, Phase, Race};
 use crate::telemetry::Telemetry;
 use crate::tick::{TICK_DT, TICK_HZ, Tick};
-use crate::track::{StartSlot, Track};
+use crate::track::Track;
 use crate::world::{GRAVITY, Spawn, World};
 use crate::world_space::WorldPosition;
 use glam::{DVec3, Quat, Vec3};
@@ -687,29 +687,11 @@ pub struct RaceConfig {
     pub max_ticks: Option<u64>,
 }
 
-/// A race of autopilot cars on a track, stepped tick by tick (the `race` scenario, and the
-/// race benchmark).
+/// A race of autopilot cars on a track, stepped tick by tick to its end (the `race`
+/// scenario, and the race benchmark): a [`Grid`] with a tick limit and a report.
 pub struct HeadlessRace {
-    world: World,
-    line: DriveLine,
-    entrants: Vec<Entrant>,
-    race: Race,
+    grid: Grid,
     max_ticks: Tick,
-    traffic: Vec<Traffic>,
-    views: Vec<CarView>,
-}
-
-struct Entrant {
-    id: EntityId,
-    blueprint: String,
-    pilot: Autopilot,
-    /// The car's last projection on the line, for the others' view of it.
-    last: Projection,
-    resets: u32,
-    /// A person's controls, when a person drives it rather than its autopilot.
-    manual: Option<DriverInput>,
-    /// The race rules' wrong-way warning is on for it.
-    wrong_way: bool,
 }
 
 impl HeadlessRace {
@@ -719,192 +701,80 @@ impl HeadlessRace {
         if cars.is_empty() {
             return Err("a race needs at least one car blueprint".into());
         }
-        let n = config.cars as usize;
-        if n == 0 || n > track.start_slots.len() {
-            return Err(format!(
-                "{n} cars for {} grid slots",
-                track.start_slots.len()
-            ));
+        if config.cars == 0 {
+            return Err(format!("0 cars for {} grid slots", track.start_slots.len()));
         }
-        let mut world = World::on_track(track)?;
-        let line = DriveLine::new(track.drive_line.clone());
-        let mut entrants = Vec::with_capacity(n);
-        for (k, slot) in track.start_slots.iter().take(n).enumerate() {
-            let assembly = cars[k % cars.len()];
-            let id = world.spawn(assembly, Spawn::on_slot(slot, 0.0));
-            entrants.push(Entrant {
-                id,
-                blueprint: assembly.name.clone(),
-                pilot: Autopilot::for_car(&world, id, line.clone(), AutopilotTuning::default()),
-                last: line.project(slot.position),
-                resets: 0,
-                manual: None,
-                wrong_way: false,
-            });
-        }
-        let rules = RaceRules {
-            laps: config.laps.max(1),
-            ..RaceRules::default()
-        };
+        let entries: Vec<(&Assembly, Driver)> = (0..config.cars as usize)
+            .map(|k| (cars[k % cars.len()], Driver::Autopilot))
+            .collect();
+        let grid = Grid::new(track, config.laps, &entries)?;
+        let rules = grid.race().rules();
         let max_ticks = config.max_ticks.unwrap_or(
             rules.countdown + rules.finish_timeout + rules.laps as u64 * 600 * TICK_HZ as u64,
         );
-        let grid: Vec<_> = entrants
-            .iter()
-            .map(|e| (e.id, world.world_position(e.id).expect("spawned")))
-            .collect();
-        let race = Race::new(line.clone(), rules, world.tick(), &grid).within(track);
-        Ok(HeadlessRace {
-            world,
-            line,
-            entrants,
-            race,
-            max_ticks,
-            traffic: Vec::with_capacity(n),
-            views: Vec::with_capacity(n),
-        })
+        Ok(HeadlessRace { grid, max_ticks })
+    }
+
+    pub fn grid(&self) -> &Grid {
+        &self.grid
     }
 
     pub fn world(&self) -> &World {
-        &self.world
-    }
-
-    /// Hands car `k` (grid order) to a person who gives it `input` from the next tick on,
-    /// or back to its autopilot with `None`. A person's gear request applies once.
-    pub fn drive(&mut self, k: usize, input: Option<DriverInput>) {
-        if let Some(e) = self.entrants.get_mut(k) {
-            e.manual = input;
-        }
-    }
-
-    /// The cars in grid order: (entity id, blueprint name).
-    pub fn entrants(&self) -> Vec<(EntityId, &str)> {
-        self.entrants
-            .iter()
-            .map(|e| (e.id, e.blueprint.as_str()))
-            .collect()
+        self.grid.world()
     }
 
     pub fn race(&self) -> &Race {
-        &self.race
-    }
-
-    /// Whether car `k` (grid order) is being warned that it drives the wrong way.
-    pub fn wrong_way(&self, k: usize) -> bool {
-        self.entrants.get(k).is_some_and(|e| e.wrong_way)
+        self.grid.race()
     }
 
     /// True once every car is classified or the tick limit is reached.
     pub fn is_over(&self) -> bool {
-        self.race.phase() == Phase::Over || self.world.tick() >= self.max_ticks
+        self.grid.race().phase() == Phase::Over || self.grid.tick() >= self.max_ticks
     }
 
-    /// One tick: every autopilot sees the others, its input passes the race's gate, the
-    /// world steps, the race rules see the result and cars they reset are put back.
     pub fn step(&mut self) {
-        self.traffic.clear();
-        self.views.clear();
-        for e in &mut self.entrants {
-            let view = CarView::of(&self.world, e.id).expect("spawned");
-            self.traffic
-                .push(Traffic::of(&self.line, &mut e.last, &view));
-            self.views.push(view);
-        }
-        let tick = self.world.tick();
-        for (e, view) in self.entrants.iter_mut().zip(&self.views) {
-            let input = match e.manual.as_mut() {
-                Some(manual) => {
-                    let input = *manual;
-                    manual.shift = 0;
-                    input
-                }
-                None => e.pilot.drive_in_traffic(view, &self.traffic),
-            };
-            self.world.set_input(e.id, self.race.gate(tick, input));
-        }
-        self.world.step();
-        let observations: Vec<CarObservation> = self
-            .entrants
-            .iter()
-            .map(|e| observe(&self.world, e.id, e.manual.is_none()).expect("spawned"))
-            .collect();
-        for event in self.race.update(self.world.tick(), &observations) {
-            match event {
-                RaceEvent::Reset {
-                    car,
-                    position,
-                    heading,
-                } => {
-                    self.world
-                        .reset_car(car, Spawn::on_slot(&StartSlot { position, heading }, 0.0));
-                    if let Some(e) = self.entrants.iter_mut().find(|e| e.id == car) {
-                        e.resets += 1;
-                        e.last = self.line.project(position);
-                    }
-                }
-                RaceEvent::WrongWay { car, on } => {
-                    if let Some(e) = self.entrants.iter_mut().find(|e| e.id == car) {
-                        e.wrong_way = on;
-                    }
-                }
-                _ => {}
-            }
-        }
+        self.grid.step();
     }
 
     /// The results so far as JSON: finishing order with total and best-lap times, resets,
     /// and the state digest.
     pub fn report(&self) -> Value {
         let seconds = crate::tick::seconds;
-        let results: Vec<Value> = self
-            .race
+        let race = self.grid.race();
+        let cars = self.grid.cars();
+        let results: Vec<Value> = race
             .results()
             .iter()
             .map(|r| {
-                let k = self
-                    .entrants
+                let k = cars
                     .iter()
-                    .position(|e| e.id == r.car)
-                    .expect("an entrant");
+                    .position(|c| c.id == r.car)
+                    .expect("a car on the grid");
                 json!({
                     "place": r.place,
                     "car": r.car.0,
-                    "blueprint": self.entrants[k].blueprint,
+                    "blueprint": cars[k].blueprint,
                     "grid": k + 1,
                     "finished": r.finished,
                     "laps": r.laps,
                     "total_s": r.total.map(seconds),
                     "best_lap_s": r.best.map(seconds),
                     "lap_times_s": r.lap_times.iter().map(|&t| seconds(t)).collect::<Vec<_>>(),
-                    "resets": self.entrants[k].resets,
+                    "resets": cars[k].resets,
                 })
             })
             .collect();
         json!({
             "scenario": "race",
-            "cars": self.entrants.len(),
-            "laps": self.race.rules().laps,
-            "ticks": self.world.tick(),
+            "cars": cars.len(),
+            "laps": race.rules().laps,
+            "ticks": self.grid.tick(),
             "tick_hz": TICK_HZ,
-            "over": self.race.phase() == Phase::Over,
+            "over": race.phase() == Phase::Over,
             "results": results,
-            "state_digest": format!("{:016x}", self.world.state_digest()),
+            "state_digest": format!("{:016x}", self.grid.world().state_digest()),
         })
     }
-}
-
-/// What the race rules need of car `id` after the world's last step; `autopilot` when an
-/// autopilot races it (always trying to move).
-pub fn observe(world: &World, id: EntityId, autopilot: bool) -> Option<CarObservation> {
-    let frame = world.body_frame(id)?;
-    Some(CarObservation {
-        id,
-        position: world.world_position(id)?,
-        velocity: frame.linvel.as_dvec3(),
-        up: (frame.rotation * Vec3::Z).as_dvec3(),
-        trying: autopilot || world.vehicle(id)?.input.throttle > 0.05,
-        grounded: world.grounded(id)?,
-    })
 }
 
 /// Runs a whole race (see [`HeadlessRace`]) and returns [`HeadlessRace::report`].

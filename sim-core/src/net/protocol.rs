@@ -4,9 +4,10 @@
 //!
 //! The client and the server both link this module, so they cannot disagree on the format.
 //! Decoding never panics: an oversized frame, bytes that are not a message, a message that
-//! is out of place in the connection's [`Phase`], and contents out of range (a name too long,
-//! too many inputs, an unknown gear request) are each a [`ProtocolError`] that says what was
-//! wrong; the server answers with [`ServerMessage::Refused`] or drops the frame.
+//! is out of place in the connection's [`ConnectionPhase`], and contents out of range (a
+//! name too long, too many inputs, an unknown gear request) are each a [`ProtocolError`]
+//! that says what was wrong; the server answers with [`ServerMessage::Refused`] or drops
+//! the frame.
 //!
 //! Inputs travel quantized ([`InputFrame`], 5 bytes): a quantized input cannot be NaN or out
 //! of range, and the server applies exactly what the client predicted with.
@@ -275,7 +276,7 @@ pub enum ServerMessage {
 
 /// Where a connection is in its life; each phase admits some messages.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Phase {
+pub enum ConnectionPhase {
     /// Before the hello.
     Connected,
     /// Welcomed, in no room.
@@ -296,7 +297,7 @@ pub enum ProtocolError {
     /// Not a message of this protocol (postcard's reason).
     Malformed(String),
     /// A well-formed message the connection's phase does not admit.
-    OutOfPhase(&'static str, Phase),
+    OutOfPhase(&'static str, ConnectionPhase),
     /// A field out of range (which, and why).
     Invalid(&'static str, String),
 }
@@ -339,9 +340,9 @@ impl ClientMessage {
 
     /// Whether `phase` admits this message. Leaving and pinging are always fine once
     /// welcomed; inputs only while racing; snapshot acks while racing or watching.
-    pub fn allowed_in(&self, phase: Phase) -> bool {
+    pub fn allowed_in(&self, phase: ConnectionPhase) -> bool {
         use ClientMessage as M;
-        use Phase as P;
+        use ConnectionPhase as P;
         match self {
             M::Hello { .. } => phase == P::Connected,
             M::Ping { .. } | M::Leave => phase != P::Connected,
@@ -527,7 +528,7 @@ fn asset_name(field: &'static str, name: &str) -> Result<(), ProtocolError> {
 }
 
 /// Decodes a client frame, in order: size, format, phase, contents.
-pub fn decode_client(bytes: &[u8], phase: Phase) -> Result<ClientMessage, ProtocolError> {
+pub fn decode_client(bytes: &[u8], phase: ConnectionPhase) -> Result<ClientMessage, ProtocolError> {
     if bytes.len() > MAX_CLIENT_FRAME {
         return Err(ProtocolError::TooLarge(bytes.len(), MAX_CLIENT_FRAME));
     }
@@ -590,8 +591,8 @@ mod tests {
     #[test]
     fn every_client_message_round_trips_in_its_phase() {
         let cases = [
-            (hello("Ada"), Phase::Connected),
-            (ClientMessage::ListRooms, Phase::Lobby),
+            (hello("Ada"), ConnectionPhase::Connected),
+            (ClientMessage::ListRooms, ConnectionPhase::Lobby),
             (
                 ClientMessage::CreateRoom {
                     track: "ring".into(),
@@ -599,34 +600,40 @@ mod tests {
                     max_players: 16,
                     car: "p917".into(),
                 },
-                Phase::Lobby,
+                ConnectionPhase::Lobby,
             ),
             (
                 ClientMessage::JoinRoom {
                     code: "K7M2Q".into(),
                     car: "hatch".into(),
                 },
-                Phase::Lobby,
+                ConnectionPhase::Lobby,
             ),
             (
                 ClientMessage::Spectate {
                     code: "K7M2Q".into(),
                 },
-                Phase::Lobby,
+                ConnectionPhase::Lobby,
             ),
-            (ClientMessage::Ready { ready: true }, Phase::Player),
-            (ClientMessage::Start, Phase::Player),
-            (ClientMessage::SetBots { count: 3 }, Phase::Player),
+            (
+                ClientMessage::Ready { ready: true },
+                ConnectionPhase::Player,
+            ),
+            (ClientMessage::Start, ConnectionPhase::Player),
+            (ClientMessage::SetBots { count: 3 }, ConnectionPhase::Player),
             (
                 ClientMessage::Inputs {
                     first: 1_000_000,
                     frames: vec![InputFrame::default(); 3],
                 },
-                Phase::Racing,
+                ConnectionPhase::Racing,
             ),
-            (ClientMessage::Ack { snapshot: 77 }, Phase::Spectator),
-            (ClientMessage::Leave, Phase::Player),
-            (ClientMessage::Ping { nonce: 9 }, Phase::Lobby),
+            (
+                ClientMessage::Ack { snapshot: 77 },
+                ConnectionPhase::Spectator,
+            ),
+            (ClientMessage::Leave, ConnectionPhase::Player),
+            (ClientMessage::Ping { nonce: 9 }, ConnectionPhase::Lobby),
         ];
         for (msg, phase) in cases {
             let bytes = encode_client(&msg);
@@ -694,7 +701,7 @@ mod tests {
     #[test]
     fn oversized_and_garbage_frames_are_errors_not_panics() {
         assert_eq!(
-            decode_client(&vec![0u8; MAX_CLIENT_FRAME + 1], Phase::Connected),
+            decode_client(&vec![0u8; MAX_CLIENT_FRAME + 1], ConnectionPhase::Connected),
             Err(ProtocolError::TooLarge(
                 MAX_CLIENT_FRAME + 1,
                 MAX_CLIENT_FRAME
@@ -708,7 +715,7 @@ mod tests {
         ] {
             assert!(
                 matches!(
-                    decode_client(garbage, Phase::Connected),
+                    decode_client(garbage, ConnectionPhase::Connected),
                     Err(ProtocolError::Malformed(_))
                 ),
                 "{garbage:?}"
@@ -722,7 +729,10 @@ mod tests {
             car: "p917".into(),
         });
         for n in 0..bytes.len() {
-            assert!(decode_client(&bytes[..n], Phase::Lobby).is_err(), "{n}");
+            assert!(
+                decode_client(&bytes[..n], ConnectionPhase::Lobby).is_err(),
+                "{n}"
+            );
         }
     }
 
@@ -730,23 +740,26 @@ mod tests {
     fn messages_out_of_phase_are_refused() {
         let start = encode_client(&ClientMessage::Start);
         assert_eq!(
-            decode_client(&start, Phase::Connected),
-            Err(ProtocolError::OutOfPhase("Start", Phase::Connected))
+            decode_client(&start, ConnectionPhase::Connected),
+            Err(ProtocolError::OutOfPhase(
+                "Start",
+                ConnectionPhase::Connected
+            ))
         );
         let inputs = encode_client(&ClientMessage::Inputs {
             first: 5,
             frames: vec![InputFrame::default()],
         });
         // A spectator cannot drive, nor a player before the race.
-        assert!(decode_client(&inputs, Phase::Spectator).is_err());
-        assert!(decode_client(&inputs, Phase::Player).is_err());
+        assert!(decode_client(&inputs, ConnectionPhase::Spectator).is_err());
+        assert!(decode_client(&inputs, ConnectionPhase::Player).is_err());
         // A second hello is out of place.
-        assert!(decode_client(&encode_client(&hello("Ada")), Phase::Lobby).is_err());
+        assert!(decode_client(&encode_client(&hello("Ada")), ConnectionPhase::Lobby).is_err());
     }
 
     #[test]
     fn names_are_length_limited_and_markup_is_kept_as_text() {
-        let ok = |n: &str| decode_client(&encode_client(&hello(n)), Phase::Connected);
+        let ok = |n: &str| decode_client(&encode_client(&hello(n)), ConnectionPhase::Connected);
         assert!(ok("<b>Ada</b> & Bob").is_ok());
         assert_eq!(clean_name("<b>Ada</b> & Bob").unwrap(), "<b>Ada</b> & Bob");
         assert!(ok("Zoë 🏎").is_ok());
@@ -878,7 +891,7 @@ mod tests {
                 "{raw:?}"
             );
             assert!(
-                decode_client(&encode_client(&hello(raw)), Phase::Connected).is_err(),
+                decode_client(&encode_client(&hello(raw)), ConnectionPhase::Connected).is_err(),
                 "{raw:?}"
             );
         }
@@ -906,7 +919,7 @@ mod tests {
     fn a_hello_with_a_right_to_left_override_in_its_name_decodes() {
         let msg = hello("\u{202E}Ada\u{200B}");
         assert_eq!(
-            decode_client(&encode_client(&msg), Phase::Connected),
+            decode_client(&encode_client(&msg), ConnectionPhase::Connected),
             Ok(msg)
         );
         assert_eq!(clean("\u{202E}Ada\u{200B}"), "Ada");
@@ -973,7 +986,7 @@ mod tests {
                     max_players,
                     car: "p917".into(),
                 }),
-                Phase::Lobby,
+                ConnectionPhase::Lobby,
             )
         };
         assert!(create(3, 16, "ring").is_ok());
@@ -987,7 +1000,7 @@ mod tests {
                     code: code.into(),
                     car: "hatch".into(),
                 }),
-                Phase::Lobby,
+                ConnectionPhase::Lobby,
             )
         };
         assert!(join("K7M2Q").is_ok());
@@ -1000,7 +1013,7 @@ mod tests {
                     first: 0,
                     frames: vec![InputFrame::default(); n],
                 }),
-                Phase::Racing,
+                ConnectionPhase::Racing,
             )
         };
         assert!(inputs(MAX_INPUTS_PER_MESSAGE).is_ok());

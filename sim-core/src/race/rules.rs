@@ -155,8 +155,9 @@ pub struct CarObservation {
     pub grounded: bool,
 }
 
-/// [`Race::gate`] for a race whose Go is at tick `go`: what a predicting client applies too.
-pub fn gate(go: Tick, tick: Tick, input: DriverInput) -> DriverInput {
+/// [`Race::gate`] for a race whose Go is at tick `go`, without a [`Race`]: what a predicting
+/// client applies.
+pub fn start_gate(go: Tick, tick: Tick, input: DriverInput) -> DriverInput {
     if tick < go {
         DriverInput {
             brake: 1.0,
@@ -371,7 +372,7 @@ impl Race {
     /// and handbrake with the rest as asked, so players can rev but not roll; from Go on,
     /// as asked, finished cars included (they drive their cool-down lap).
     pub fn gate(&self, tick: Tick, input: DriverInput) -> DriverInput {
-        gate(self.go, tick, input)
+        start_gate(self.go, tick, input)
     }
 
     /// Feeds the cars' state after stepping to `tick`; call once per tick. Cars missing from

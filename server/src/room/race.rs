@@ -1,0 +1,308 @@
+//! A room's race: starting it from the lobby, its clock (the budget's share of real time),
+//! the snapshots each member gets against the baseline it acknowledged, catching up a
+//! member who joins mid-race, and storing the results when it ends.
+
+use super::*;
+
+/// The lobby name of the `k`th autopilot driver.
+pub(super) fn bot_name(k: usize) -> String {
+    format!("Autopilot {}", k + 1)
+}
+
+impl Room {
+    /// Steps the race up to where the room's clock says it should be; true when it is over.
+    pub(super) fn advance(&mut self) -> bool {
+        let Some(running) = self.race.as_mut() else {
+            return false;
+        };
+        let now = Instant::now();
+        let rate = TICK_HZ as f64 * self.config.time_scale;
+        let share = self
+            .rooms
+            .budget
+            .ask(&self.summary.code, running.cost * rate);
+        let wanted = now.duration_since(running.woke).as_secs_f64() * rate;
+        running.woke = now;
+        running.clock += wanted * share;
+        running.deferred += wanted * (1.0 - share);
+        if running.deferred >= 1.0 {
+            let whole = running.deferred.floor();
+            self.config.metrics.ticks_deferred.inc_by(whole as u64);
+            running.deferred -= whole;
+        }
+        let due = running.clock as Tick;
+        let mut messages = Vec::new();
+        let mut steps = 0;
+        let mut durations = Vec::new();
+        while running.session.tick() < due && steps < MAX_CATCH_UP && !running.session.is_over() {
+            let t0 = Instant::now();
+            messages.extend(running.session.step());
+            let d = t0.elapsed().as_secs_f64();
+            // The first ticks pay for building the world's acceleration structures: they
+            // say nothing of what the race costs to run.
+            running.stepped += 1;
+            if running.stepped > WARM_UP_TICKS {
+                running.cost = if running.cost == 0.0 {
+                    d
+                } else {
+                    (1.0 - COST_SMOOTHING) * running.cost + COST_SMOOTHING * d
+                };
+            }
+            durations.push(d);
+            steps += 1;
+        }
+        let period = 1.0 / rate;
+        let overran = durations.iter().filter(|&&d| d > period).count();
+        if (overran > 0 || share < 1.0) && running.logged.is_none_or(|t| t.elapsed() > LOG_EVERY) {
+            running.logged = Some(now);
+            let cars = running.grid.len();
+            if share < 1.0 {
+                eprintln!(
+                    "warning: room {}: {cars} cars ask for {:.2} CPU-s a second, more than \
+                     their share of the {:.2} budget: running at {:.0} % speed",
+                    self.summary.code,
+                    running.cost * rate,
+                    self.rooms.budget.capacity(),
+                    share * 100.0
+                );
+            } else {
+                eprintln!(
+                    "warning: room {}: a tick of {cars} cars took {:.1} ms, over its {:.1} ms \
+                     period",
+                    self.summary.code,
+                    durations.iter().copied().fold(0.0, f64::max) * 1e3,
+                    period * 1e3
+                );
+            }
+        }
+        let over = running.session.is_over();
+        for message in messages {
+            for m in &self.members {
+                m.outbox.send(message.clone());
+            }
+        }
+        let due = Instant::now() >= running.next_snapshot;
+        if steps > 0 && due && !over {
+            let t0 = Instant::now();
+            // On a fixed schedule, not a period after the last one: the room wakes once a
+            // tick, and waiting a whole period from a late wake-up would send at 40 Hz.
+            running.next_snapshot += SNAPSHOT_PERIOD;
+            if running.next_snapshot <= t0 {
+                running.next_snapshot = t0 + SNAPSHOT_PERIOD;
+            }
+            self.seq = self.seq.wrapping_add(1);
+            running.send_snapshot(self.seq, &self.members);
+            // The snapshot belongs to the tick it follows.
+            if let Some(last) = durations.last_mut() {
+                *last += t0.elapsed().as_secs_f64();
+            }
+        }
+        let mut stats = self.stats.lock().expect("the room's race stats");
+        if let Some(running) = &self.race {
+            stats.input_log_bytes = running.session.input_log().coded_bytes();
+        }
+        for d in durations {
+            self.config.metrics.tick(d);
+            stats.ticks.record(d);
+            if d > period {
+                stats.ticks.overruns += 1;
+                self.config.metrics.tick_overruns.inc();
+            }
+        }
+        over
+    }
+
+    /// Stores the race (one transaction, off the room's thread) and goes back to the lobby,
+    /// where nobody is ready for the next race yet.
+    pub(super) fn finish_race(&mut self) {
+        if let Some(running) = self.race.take() {
+            let record = RaceRecord {
+                room: self.summary.code.clone(),
+                track: self.config.track_name.clone(),
+                laps: u32::from(self.config.laps),
+                ended_at: std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_secs() as i64),
+                results: running
+                    .session
+                    .lap_results()
+                    .into_iter()
+                    .map(|(r, lap_ticks)| {
+                        let (name, blueprint) =
+                            running.grid.get(&r.id).cloned().unwrap_or_default();
+                        ResultRecord {
+                            car: r.id,
+                            name,
+                            blueprint,
+                            place: r.place,
+                            finished: r.finished,
+                            laps: r.laps,
+                            total_ticks: r.total,
+                            best_lap_ticks: r.best,
+                            lap_ticks,
+                        }
+                    })
+                    .collect(),
+            };
+            let store = self.config.store.clone();
+            let metrics = self.config.metrics.clone();
+            tokio::task::spawn_blocking(move || {
+                if let Err(e) = store.record(&record) {
+                    metrics.store_failures.inc();
+                    eprintln!("warning: race in room {} not stored: {e}", record.room);
+                }
+            });
+        }
+        self.rooms.budget.leave(&self.summary.code);
+        self.summary.racing = false;
+        for m in &mut self.members {
+            m.ready = false;
+        }
+        // Who joined during the race drives in the next one, as far as the seats go.
+        let mut players = self.players();
+        for m in &mut self.members {
+            if m.waiting.is_some() && players < self.summary.max_players as usize {
+                let car = m.waiting.take().expect("just checked");
+                m.car = Some((self.next_car, car));
+                self.next_car += 1;
+                m.seat.store(true, Ordering::Relaxed);
+                players += 1;
+            }
+        }
+        self.summary.players = self.players() as u8;
+        self.summary_tx.send_replace(self.summary.clone());
+    }
+
+    pub(super) fn start_race(&mut self) -> Result<(), Refusal> {
+        let entries: Vec<Entry> = self
+            .members
+            .iter()
+            .filter_map(|m| {
+                m.car.as_ref().map(|(id, car)| Entry {
+                    car: *id,
+                    blueprint: car.clone(),
+                    person: Some(m.client),
+                })
+            })
+            .chain(self.bots.iter().map(|(id, car)| Entry {
+                car: *id,
+                blueprint: car.clone(),
+                person: None,
+            }))
+            .collect();
+        let session = Session::new(&self.config.track, u32::from(self.config.laps), &entries)
+            .map_err(Refusal::Protocol)?;
+        // Everyone knows the grid's names before the countdown names its cars.
+        if self.lobby_due {
+            self.send_lobby();
+        }
+        let countdown = ServerMessage::Countdown {
+            now: session.tick(),
+            go: session.go(),
+            grid: session.grid(),
+        };
+        for m in &self.members {
+            m.outbox.send(countdown.clone());
+        }
+        let grid = self
+            .members
+            .iter()
+            .filter_map(|m| {
+                m.car
+                    .as_ref()
+                    .map(|(id, car)| (*id, (m.name.clone(), car.clone())))
+            })
+            .chain(
+                self.bots
+                    .iter()
+                    .enumerate()
+                    .map(|(k, (id, car))| (*id, (bot_name(k), car.clone()))),
+            )
+            .collect();
+        *self.stats.lock().expect("the room's race stats") = RaceStats::default();
+        self.race = Some(Running {
+            clock: session.tick() as f64,
+            session,
+            woke: Instant::now(),
+            cost: 0.0,
+            stepped: 0,
+            deferred: 0.0,
+            logged: None,
+            grid,
+            next_snapshot: Instant::now(),
+            history: SnapshotHistory::new(SERVER_HISTORY),
+        });
+        for m in &mut self.members {
+            m.acked = None;
+        }
+        self.summary.racing = true;
+        self.summary_tx.send_replace(self.summary.clone());
+        Ok(())
+    }
+
+    /// A member joining a running race (a reload, a reconnection, a spectator) hears what
+    /// the others heard since the start: the countdown with the grid, every lap and every
+    /// finish so far, so its HUD and results start right.
+    pub(super) fn catch_up(&mut self, client: u32) {
+        let Some(running) = self.race.as_ref() else {
+            return;
+        };
+        let mut messages = vec![ServerMessage::Countdown {
+            now: running.session.tick(),
+            go: running.session.go(),
+            grid: running.session.grid(),
+        }];
+        for (entry, laps) in running.session.lap_results() {
+            let mut best: Option<Tick> = None;
+            for (k, &time) in laps.iter().enumerate() {
+                messages.push(ServerMessage::Lap {
+                    id: entry.id,
+                    lap: k as u32 + 1,
+                    time,
+                    best: best.is_none_or(|b| time < b),
+                });
+                best = Some(best.map_or(time, |b| b.min(time)));
+            }
+            if let (true, Some(total)) = (entry.finished, entry.total) {
+                messages.push(ServerMessage::Finished {
+                    id: entry.id,
+                    place: entry.place,
+                    total,
+                });
+            }
+        }
+        for m in messages {
+            self.send_to(client, m);
+        }
+    }
+}
+
+impl Running {
+    /// Snapshot `seq` of the cars to every member, each delta-coded against the newest
+    /// snapshot it acknowledged that is still in the history (absolute without one).
+    fn send_snapshot(&mut self, seq: u32, members: &[Member]) {
+        let (reference, cars) = self.session.cars();
+        // One encoding per baseline in use: on a LAN every client acknowledged the same.
+        let mut packed: Vec<(Option<u32>, Vec<u8>)> = Vec::new();
+        for m in members {
+            let baseline = m.acked.filter(|&b| self.history.get(b).is_some());
+            let bytes = match packed.iter().find(|(b, _)| *b == baseline) {
+                Some((_, bytes)) => bytes.clone(),
+                None => {
+                    let bytes = cars.encode(reference, baseline.and_then(|b| self.history.get(b)));
+                    packed.push((baseline, bytes.clone()));
+                    bytes
+                }
+            };
+            m.outbox.send(ServerMessage::Snapshot {
+                seq,
+                tick: self.session.tick(),
+                baseline,
+                reference: reference.to_array(),
+                last_input: self.session.last_input(m.client),
+                cars: bytes,
+            });
+        }
+        self.history.push(seq, cars);
+    }
+}

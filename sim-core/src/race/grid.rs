@@ -1,0 +1,402 @@
+//! The race loop: the cars on a track's grid, each with its [`Driver`], stepped tick by
+//! tick under the race rules. The headless race, the browser's local game and the server's
+//! rooms are thin layers over it, so a race runs the same, to the bit, wherever it runs.
+//!
+//! Each tick every car is seen (its view, and its place along the drive line for the
+//! others' traffic), each driver gives its input, the race's gate holds everyone before the
+//! start, the world steps, parked cars whose time is up leave, and the race rules see the
+//! rest; the resets they ask for are applied at once.
+
+use crate::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic};
+use crate::blueprint::Assembly;
+use crate::ids::EntityId;
+use crate::input::DriverInput;
+use crate::input_log::InputLog;
+use crate::progress::{DriveLine, Projection};
+use crate::protocol::InputFrame;
+use crate::race::{CarObservation, Race, RaceEvent, RaceRules};
+use crate::tick::Tick;
+use crate::track::{StartSlot, Track};
+use crate::world::{Spawn, World};
+use glam::Vec3;
+use std::collections::BTreeMap;
+
+/// Furthest ahead of the race's clock a scheduled input may be, ticks (one second).
+pub const MAX_AHEAD: Tick = 120;
+
+/// Who drives a car.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Driver {
+    /// The autopilot (AI opponents and bots).
+    Autopilot,
+    /// A person at this machine: these controls hold until changed; a gear request in them
+    /// applies on one tick.
+    Controls(DriverInput),
+    /// A person far away: each tick takes the input scheduled for it
+    /// ([`Grid::schedule`]), or holds the last one when none came.
+    Scheduled,
+    /// Its person has gone: the autopilot pulls it over and stops it off the racing line;
+    /// it leaves the race at tick `until` unless handed back first ([`Grid::reclaim`]).
+    Parked { until: Tick },
+}
+
+/// One car on the grid.
+pub struct GridCar {
+    pub id: EntityId,
+    /// The name of its blueprint.
+    pub blueprint: String,
+    pub driver: Driver,
+    /// Times the race rules put it back on the track.
+    pub resets: u32,
+    /// The race rules' wrong-way warning is on for it.
+    pub wrong_way: bool,
+    pilot: Autopilot,
+    /// Its last projection on the drive line, for the others' view of it.
+    last: Projection,
+    /// Scheduled inputs by tick, at most [`MAX_AHEAD`] ahead.
+    pending: BTreeMap<Tick, InputFrame>,
+    /// The scheduled input in force.
+    held: InputFrame,
+    /// The newest tick whose own scheduled input was applied.
+    applied: Option<Tick>,
+}
+
+impl GridCar {
+    /// The scheduled input in force (the last one applied).
+    pub fn held(&self) -> InputFrame {
+        self.held
+    }
+
+    /// The newest tick whose own scheduled input was applied.
+    pub fn applied(&self) -> Option<Tick> {
+        self.applied
+    }
+}
+
+/// What a tick did besides moving the cars, in order.
+#[derive(Debug, Default)]
+pub struct Stepped {
+    /// Parked cars whose time ran out: they have left the world.
+    pub removed: Vec<EntityId>,
+    /// What the race rules said (resets already applied).
+    pub events: Vec<RaceEvent>,
+}
+
+/// A race on a track: the world, the rules and every car with its driver.
+pub struct Grid {
+    world: World,
+    line: DriveLine,
+    race: Race,
+    cars: Vec<GridCar>,
+    /// Every scheduled input applied, change-coded: replayed as a schedule into a grid built
+    /// the same way, it gives the same race to the bit.
+    log: InputLog,
+    views: Vec<CarView>,
+    traffic: Vec<Traffic>,
+}
+
+impl Grid {
+    /// `entries` on the first grid slots of `track`, in order, racing `laps` laps; the
+    /// countdown starts at once.
+    pub fn new(track: &Track, laps: u32, entries: &[(&Assembly, Driver)]) -> Result<Grid, String> {
+        if entries.len() > track.start_slots.len() {
+            return Err(format!(
+                "{} cars for {} grid slots",
+                entries.len(),
+                track.start_slots.len()
+            ));
+        }
+        let mut world = World::on_track(track)?;
+        let line = DriveLine::new(track.drive_line.clone());
+        let mut cars = Vec::with_capacity(entries.len());
+        for (&(assembly, driver), slot) in entries.iter().zip(&track.start_slots) {
+            let id = world.spawn(assembly, Spawn::on_slot(slot, 0.0));
+            cars.push(GridCar {
+                id,
+                blueprint: assembly.name.clone(),
+                driver,
+                resets: 0,
+                wrong_way: false,
+                pilot: Autopilot::for_car(&world, id, line.clone(), AutopilotTuning::default()),
+                last: line.project(slot.position),
+                pending: BTreeMap::new(),
+                held: InputFrame::default(),
+                applied: None,
+            });
+        }
+        let grid: Vec<_> = cars
+            .iter()
+            .map(|c| (c.id, world.world_position(c.id).expect("spawned")))
+            .collect();
+        let rules = RaceRules {
+            laps: laps.max(1),
+            ..RaceRules::default()
+        };
+        let race = Race::new(line.clone(), rules, world.tick(), &grid).within(track);
+        let log = InputLog::new(world.tick());
+        Ok(Grid {
+            views: Vec::with_capacity(cars.len()),
+            traffic: Vec::with_capacity(cars.len()),
+            world,
+            line,
+            race,
+            cars,
+            log,
+        })
+    }
+
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    pub fn race(&self) -> &Race {
+        &self.race
+    }
+
+    pub fn tick(&self) -> Tick {
+        self.world.tick()
+    }
+
+    /// The cars still in the race, in grid order.
+    pub fn cars(&self) -> &[GridCar] {
+        &self.cars
+    }
+
+    pub fn car(&self, id: EntityId) -> Option<&GridCar> {
+        self.cars.iter().find(|c| c.id == id)
+    }
+
+    /// The scheduled inputs applied so far.
+    pub fn input_log(&self) -> &InputLog {
+        &self.log
+    }
+
+    /// Hands car `id` to `driver` from the next tick on.
+    pub fn set_driver(&mut self, id: EntityId, driver: Driver) {
+        if let Some(c) = self.cars.iter_mut().find(|c| c.id == id) {
+            c.driver = driver;
+        }
+    }
+
+    /// Schedules inputs for ticks `first..` of a [`Driver::Scheduled`] car; the ones for
+    /// ticks already stepped, or more than [`MAX_AHEAD`] ahead, are dropped. Returns the
+    /// number kept.
+    pub fn schedule(&mut self, id: EntityId, first: Tick, frames: &[InputFrame]) -> usize {
+        let now = self.world.tick();
+        let Some(car) = self
+            .cars
+            .iter_mut()
+            .find(|c| c.id == id && c.driver == Driver::Scheduled)
+        else {
+            return 0;
+        };
+        let mut kept = 0;
+        for (k, frame) in frames.iter().enumerate() {
+            let tick = first.saturating_add(k as Tick);
+            if tick >= now && tick <= now + MAX_AHEAD {
+                car.pending.insert(tick, *frame);
+                kept += 1;
+            }
+        }
+        kept
+    }
+
+    /// Car `id`'s person has gone: it pulls over and waits until tick `until`.
+    pub fn park(&mut self, id: EntityId, until: Tick) {
+        if let Some(car) = self.cars.iter_mut().find(|c| c.id == id) {
+            car.driver = Driver::Parked { until };
+            car.pending.clear();
+            car.pilot.pull_over(true);
+        }
+    }
+
+    /// A parked car's person is back: it takes scheduled inputs again. Returns whether the
+    /// car was parked (it may have left the race already).
+    pub fn reclaim(&mut self, id: EntityId) -> bool {
+        match self.cars.iter_mut().find(|c| c.id == id) {
+            Some(car) if matches!(car.driver, Driver::Parked { .. }) => {
+                car.driver = Driver::Scheduled;
+                car.pilot.pull_over(false);
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// One tick (see the module's doc).
+    pub fn step(&mut self) -> Stepped {
+        let tick = self.world.tick();
+        self.views.clear();
+        self.traffic.clear();
+        for c in &mut self.cars {
+            let view = CarView::of(&self.world, c.id).expect("spawned");
+            self.traffic
+                .push(Traffic::of(&self.line, &mut c.last, &view));
+            self.views.push(view);
+        }
+        for (c, view) in self.cars.iter_mut().zip(&self.views) {
+            let input = match &mut c.driver {
+                Driver::Autopilot | Driver::Parked { .. } => {
+                    c.pilot.drive_in_traffic(view, &self.traffic)
+                }
+                Driver::Controls(controls) => {
+                    let input = *controls;
+                    controls.shift = 0;
+                    input
+                }
+                Driver::Scheduled => {
+                    // Stale entries cannot remain: they were dropped on arrival or are
+                    // consumed here in order.
+                    while let Some((&t, _)) = c.pending.first_key_value() {
+                        if t >= tick {
+                            break;
+                        }
+                        c.pending.pop_first();
+                    }
+                    // A gear request counts on its own tick only, not while held.
+                    let fresh = c.pending.remove(&tick);
+                    if let Some(frame) = fresh {
+                        c.held = frame;
+                        c.applied = Some(tick);
+                        self.log.push(tick, c.id.0, frame);
+                    }
+                    let input = c.held.to_input();
+                    DriverInput {
+                        shift: if fresh.is_some() { input.shift } else { 0 },
+                        ..input
+                    }
+                }
+            };
+            self.world.set_input(c.id, self.race.gate(tick, input));
+        }
+        self.world.step();
+        let now = self.world.tick();
+        let mut observations: Vec<CarObservation> = self
+            .cars
+            .iter()
+            .map(|c| observe(&self.world, c.id, c.driver == Driver::Autopilot).expect("spawned"))
+            .collect();
+        let mut stepped = Stepped::default();
+        // Parked cars whose time is up leave the world and the grid.
+        for c in &self.cars {
+            if matches!(c.driver, Driver::Parked { until } if now >= until) {
+                stepped.removed.push(c.id);
+            }
+        }
+        for &id in &stepped.removed {
+            self.world.remove_car(id);
+            self.cars.retain(|c| c.id != id);
+            observations.retain(|o| o.id != id);
+        }
+        for event in self.race.update(now, &observations) {
+            match event {
+                RaceEvent::Reset {
+                    car,
+                    position,
+                    heading,
+                } => {
+                    self.world
+                        .reset_car(car, Spawn::on_slot(&StartSlot { position, heading }, 0.0));
+                    if let Some(c) = self.cars.iter_mut().find(|c| c.id == car) {
+                        c.resets += 1;
+                        c.last = self.line.project(position);
+                    }
+                }
+                RaceEvent::WrongWay { car, on } => {
+                    if let Some(c) = self.cars.iter_mut().find(|c| c.id == car) {
+                        c.wrong_way = on;
+                    }
+                }
+                _ => {}
+            }
+            stepped.events.push(event);
+        }
+        stepped
+    }
+}
+
+/// What the race rules need of car `id` after the world's last step; `autopilot` when an
+/// autopilot races it (always trying to move).
+pub fn observe(world: &World, id: EntityId, autopilot: bool) -> Option<CarObservation> {
+    let frame = world.body_frame(id)?;
+    Some(CarObservation {
+        id,
+        position: world.world_position(id)?,
+        velocity: frame.linvel.as_dvec3(),
+        up: (frame.rotation * Vec3::Z).as_dvec3(),
+        trying: autopilot || world.vehicle(id)?.input.throttle > 0.05,
+        grounded: world.grounded(id)?,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::blueprint::builtin_car;
+    use crate::track::builtin_track;
+
+    fn grid(drivers: &[Driver]) -> Grid {
+        let hatch = builtin_car("hatch").unwrap();
+        let entries: Vec<(&Assembly, Driver)> = drivers.iter().map(|&d| (&hatch, d)).collect();
+        Grid::new(&builtin_track("ring").unwrap(), 1, &entries).unwrap()
+    }
+
+    #[test]
+    fn a_parked_car_leaves_the_race_when_its_time_is_up_and_not_before() {
+        let mut g = grid(&[Driver::Scheduled, Driver::Scheduled, Driver::Autopilot]);
+        let [a, b, _] = [0, 1, 2].map(|k| g.cars()[k].id);
+        g.park(a, 10);
+        g.park(b, 10);
+        assert!(g.reclaim(b), "b comes back in time");
+        let mut removed = Vec::new();
+        for _ in 0..20 {
+            let stepped = g.step();
+            if !stepped.removed.is_empty() {
+                removed.push((g.tick(), stepped.removed));
+            }
+        }
+        // The step that reaches tick 10 removes it, from the grid and from the world.
+        assert_eq!(removed, [(10, vec![a])]);
+        assert!(g.car(a).is_none() && g.world().body_frame(a).is_none());
+        assert_eq!(g.car(b).unwrap().driver, Driver::Scheduled);
+        assert!(!g.reclaim(a), "gone for good");
+    }
+
+    #[test]
+    fn a_gear_request_in_held_controls_applies_on_one_tick() {
+        let up = DriverInput {
+            shift: 1,
+            ..DriverInput::default()
+        };
+        let mut g = grid(&[Driver::Controls(up)]);
+        let me = g.cars()[0].id;
+        let gear = |g: &Grid| g.world().vehicle(me).unwrap().state.gearbox.gear;
+        let first = gear(&g);
+        let mut gears = Vec::new();
+        for _ in 0..4 {
+            g.step();
+            gears.push(gear(&g));
+        }
+        // Held every tick, the request would climb a gear a tick.
+        assert_eq!(gears, [first + 1; 4]);
+    }
+
+    #[test]
+    fn scheduled_inputs_outside_the_window_or_for_another_driver_are_dropped() {
+        let mut g = grid(&[Driver::Scheduled, Driver::Autopilot]);
+        let [me, bot] = [0, 1].map(|k| g.cars()[k].id);
+        let frame = InputFrame {
+            throttle: 200,
+            ..InputFrame::default()
+        };
+        g.step();
+        // Tick 0 is gone; ticks 1 ..= 1 + MAX_AHEAD are taken.
+        assert_eq!(g.schedule(me, 0, &[frame; 3]), 2);
+        assert_eq!(g.schedule(me, 1 + MAX_AHEAD, &[frame; 2]), 1);
+        assert_eq!(g.schedule(bot, 1, &[frame]), 0);
+        g.step();
+        assert_eq!(g.car(me).unwrap().held(), frame);
+        assert_eq!(g.car(me).unwrap().applied(), Some(1));
+        assert_eq!(g.input_log().len(), 1);
+    }
+}
