@@ -80,7 +80,7 @@ test('the car accelerates under ArrowUp and turns under ArrowLeft, the HUD shows
   await page.keyboard.up('ArrowLeft');
   const p2 = me(await state()).position;
   // The engine sound follows the rpm: the firing frequency of a six at this speed.
-  const heard = await page.evaluate(() => ({ audio: window.hempster.audio(), s: window.hempster.state() }));
+  const heard = await page.evaluate(() => ({ audio: window.hempster.audio(), s: window.hempster.drawn() }));
   const rpm = heard.s.cars[heard.s.player].rpm;
   assert.ok(heard.audio.running, JSON.stringify(heard.audio));
   assert.ok(Math.abs(heard.audio.engine_hz - rpm / 60 * 3) < 0.15 * rpm / 60 * 3 + 5, `${heard.audio.engine_hz} Hz at ${rpm} rpm`);

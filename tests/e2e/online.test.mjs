@@ -73,21 +73,29 @@ test('two pages race in one room and a third watches both cars move', async () =
   assert.match(await cy.textContent('#position'), /^[12]\/2 \(watching\)$/);
   // The HUD's clock runs with the race (regression: it was written into a hidden select).
   const seconds = (text) => { const [m, sec] = text.split(':'); return Number(m) * 60 + Number(sec); };
-  // Two seconds of race time on, it shows about two more: no more than the ticks that
-  // passed between the readings, and a frame's lag (a page drawing 2 frames a second).
-  const from = (await state(ada)).tick;
-  const c1 = seconds(await ada.textContent('#lap-time'));
+  // What one frame drew: the clock's text and the state it was written from.
+  const shown = async () => {
+    const { text, s } = await ada.evaluate(() => ({ text: document.getElementById('lap-time').textContent, s: window.hempster.drawn() }));
+    const clock = seconds(text);
+    assert.ok(Math.abs(clock - s.lap_time_s) < 0.0015, `Ada's clock shows ${text} for ${s.lap_time_s} s`);
+    return { clock, tick: s.tick };
+  };
+  // Two seconds of race time on, it shows what the ticks between the two frames took
+  // (the tick is whole, the clock to the millisecond: within a tick and the rounding).
+  const c1 = await shown();
   await waitTicks(ada, 240);
-  const c2 = seconds(await ada.textContent('#lap-time'));
-  const span = ((await state(ada)).tick - from) / 120;
-  assert.ok(c2 - c1 > 1.5 && c2 - c1 < span + 0.5, `Ada's clock ${c1} then ${c2} over ${span} s`);
+  const c2 = await shown();
+  const span = (c2.tick - c1.tick) / 120;
+  assert.ok(c2.clock - c1.clock > 1.5 && Math.abs(c2.clock - c1.clock - span) < 1 / 120 + 0.002,
+    `Ada's clock ${c1.clock} then ${c2.clock} over ${span} s`);
 });
 
 test('online, each player hears their own engine and the other car from where it is; the spectator hears the car it follows', async () => {
   // Regression: online play was silent.
   const { ada, cy } = pages;
   await cy.mouse.click(5, 5);
-  const heard = async (p) => p.evaluate(() => ({ audio: window.hempster.audio(), s: window.hempster.state() }));
+  // The sound and the cars of one frame: the sound was made from that frame's state.
+  const heard = async (p) => p.evaluate(() => ({ audio: window.hempster.audio(), s: window.hempster.drawn() }));
   const firing = (rpm) => Math.max(rpm, 300) / 60 * 3;
   for (const [name, p] of Object.entries({ ada, cy })) {
     const { audio, s } = await heard(p);
@@ -99,8 +107,8 @@ test('online, each player hears their own engine and the other car from where it
     const voice = audio.voices.find((v) => v.id === other.id);
     assert.ok(voice, `${name} hears car ${other.id}: ${JSON.stringify(audio.voices)}`);
     const d = Math.hypot(other.position[0] - me.position[0], other.position[1] - me.position[1], other.position[2] - me.position[2]);
-    // Sampled on different frames: within what two frames of driving move a car.
-    assert.ok(Math.abs(voice.distance_m - d) < 10, `${name}: voice at ${voice.distance_m} m, car at ${d.toFixed(1)} m`);
+    // The same frame: the distance as the sound reports it, to a decimetre.
+    assert.ok(Math.abs(voice.distance_m - d) < 0.06, `${name}: voice at ${voice.distance_m} m, car at ${d.toFixed(1)} m`);
   }
 });
 

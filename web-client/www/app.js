@@ -3,8 +3,9 @@
 // clients: a local race (`Client`, web-client/src/client.rs) and an online one
 // (`OnlineClient`, web-client/src/online_client.rs) with its WebSocket, which reconnects on
 // its own and keeps the tab's session. `window.hempster` is the automation API: `ready` (a
-// Promise, resolved on the first frame drawn), `state()`, `input` (what the client is
-// sending), `audio()`, and the picture tests' handles.
+// Promise, resolved on the first frame drawn), `state()`, `drawn()` (the state of the last
+// frame drawn), `input` (what the client is sending), `audio()`, and the picture tests'
+// handles.
 import init, { Client, OnlineClient, load_track } from './pkg/web_client.js';
 import { Sound } from './audio.js';
 import { DEFAULT_PAD, PAD_LABELS, describe, learn, loadPad, savePad, snapshot, value } from './pad.js';
@@ -42,6 +43,7 @@ const ready = new Promise((ok, fail) => { resolveReady = ok; rejectReady = fail;
 ready.catch(() => {});
 
 const input = { steering: 0, throttle: 0, brake: 0, handbrake: 0, shift: 0 };
+let drawn = null;
 const sound = new Sound();
 addEventListener('keydown', () => sound.start());
 addEventListener('pointerdown', () => sound.start());
@@ -62,6 +64,9 @@ window.hempster = {
   sun: (x, y, z) => client?.set_sun(x, y, z),
   probe: () => (client?.probe ? JSON.parse(client.probe()) : null),
   audio: () => sound.state(),
+  // The state the last frame drew: the HUD's text and the sound were made from it, so a
+  // test compares them with this, not with `state()` (a later moment).
+  drawn: () => drawn,
   loseDevice: () => client?.lose_device(),
   // Online: drops the socket as a network would (for tests of the reconnection).
   dropSocket: () => dropSocket?.(),
@@ -323,6 +328,7 @@ async function startLocal({ track, car, ai, laps, autopilot }) {
       if (sizeCanvas(view)) client.resize(view.width, view.height);
       client.frame(now);
       const s = JSON.parse(client.state());
+      drawn = s;
       hud(s);
       banner('gpu-status', s.gpu_message);
       // A field cut to the track's grid is said at the start.
@@ -426,6 +432,7 @@ async function startOnline({ name, car, kind, arg, laps }) {
       client.frame(now);
       flush();
       const s = JSON.parse(client.state(now));
+      drawn = s;
       banner('gpu-status', s.gpu_message);
       remember(kind);
       onlineUi(s, shownPhase);
