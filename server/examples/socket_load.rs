@@ -1,5 +1,6 @@
 //! Load through real sockets for `cargo xtask bench`: the server in-process on a loopback
-//! port, its clients real WebSocket connections that decode and acknowledge every snapshot.
+//! port, its clients real WebSocket connections that decode and acknowledge every snapshot
+//! (sim-core's `NetClient`, as the page and `hempster bot` run it).
 //!
 //! 1. One room of `--cars` (16): a host and `cars - 1` `hempster bot` clients, autopilots
 //!    driving from the snapshots, in a process of their own as real clients would be (in
@@ -17,21 +18,14 @@
 //! Usage: `cargo run --release -p hempster --example socket_load -- [--cars 16]
 //! [--seconds 20] [--rooms 8] [--room-cars 8]`
 
-use futures_util::{SinkExt, StreamExt};
+use hempster::bot::{self, Clock, Socket};
 use hempster::catalog::Catalog;
 use hempster::metrics::Metrics;
 use hempster::{AppState, Limits};
-use sim_core::protocol::{
-    ClientMessage, PROTOCOL_VERSION, ServerMessage, decode_server, encode_client,
-};
-use sim_core::snapshot::{CLIENT_HISTORY, SnapshotHistory};
+use sim_core::client::{ClientStats, NetClient, Want};
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-use tokio_tungstenite::tungstenite::Message;
-
-type Ws =
-    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
 
 fn arg_str(name: &str) -> Option<String> {
     let args: Vec<String> = std::env::args().collect();
@@ -48,99 +42,75 @@ fn arg(name: &str, default: u32) -> u32 {
         .map_or(default, |v| v.parse().expect("a whole number"))
 }
 
-async fn send(ws: &mut Ws, m: &ClientMessage) {
-    ws.send(Message::Binary(encode_client(m).into()))
-        .await
-        .expect("the server is up");
+/// A host: creates a room of `cars` on the ring; its socket and client once the lobby
+/// gives the room's code.
+async fn host(addr: SocketAddr, cars: u8) -> (Socket, NetClient, Clock) {
+    let want = Want::Create {
+        track: "ring".into(),
+        laps: 20,
+        max_players: cars,
+    };
+    let (mut ws, mut client, clock) =
+        bot::connect(&format!("ws://{addr}/ws"), "Host", "p917", want)
+            .await
+            .expect("welcomed");
+    until(&mut ws, &mut client, clock, |c| c.room().is_some()).await;
+    (ws, client, clock)
 }
 
-async fn next(ws: &mut Ws) -> Option<(ServerMessage, usize)> {
-    loop {
-        match ws.next().await? {
-            Ok(Message::Binary(b)) => return Some((decode_server(&b).ok()?, b.len())),
-            Ok(_) => continue,
-            Err(_) => return None,
-        }
+/// Receives (and sends what the client answers) until `done`.
+async fn until(
+    ws: &mut Socket,
+    client: &mut NetClient,
+    clock: Clock,
+    done: impl Fn(&NetClient) -> bool,
+) {
+    while !done(client) {
+        assert!(
+            bot::receive(ws, client, clock)
+                .await
+                .expect("a frame the client reads"),
+            "the server closed"
+        );
+        bot::send(ws, client).await.expect("the server is up");
     }
 }
 
-/// A host: creates a room of `cars` on the ring and returns its socket and code.
-async fn host(addr: SocketAddr, cars: u8) -> (Ws, String) {
-    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws"))
-        .await
-        .expect("connects");
-    send(
-        &mut ws,
-        &ClientMessage::Hello {
-            version: PROTOCOL_VERSION,
-            name: "Host".into(),
-            session: None,
-        },
-    )
-    .await;
-    send(
-        &mut ws,
-        &ClientMessage::CreateRoom {
-            track: "ring".into(),
-            laps: 20,
-            max_players: cars,
-            car: "p917".into(),
-        },
-    )
-    .await;
-    loop {
-        if let Some((ServerMessage::Lobby { code, .. }, _)) = next(&mut ws).await {
-            return (ws, code);
-        }
-    }
-}
-
-/// What a host received while racing: (bytes, seconds, snapshots, snapshot bytes, deltas).
-async fn watch(mut ws: Ws, seconds: f64) -> (u64, f64, u64, u64, u64) {
-    let mut history = SnapshotHistory::new(CLIENT_HISTORY);
-    let mut grid = Vec::new();
-    let (mut bytes, mut snapshots, mut snapshot_bytes, mut deltas) = (0u64, 0u64, 0u64, 0u64);
-    let mut since: Option<Instant> = None;
-    while since.is_none_or(|t| t.elapsed().as_secs_f64() < seconds) {
-        let Some((message, size)) = next(&mut ws).await else {
+/// What a host received while racing, from the first snapshot on for `seconds`: (bytes,
+/// seconds, snapshots, snapshot bytes, deltas).
+async fn watch(
+    mut ws: Socket,
+    mut client: NetClient,
+    clock: Clock,
+    seconds: f64,
+) -> (u64, f64, u64, u64, u64) {
+    // Counted from the first snapshot: the countdown is racing traffic too.
+    let mut from: Option<(ClientStats, Instant)> = None;
+    while from.is_none_or(|(_, t)| t.elapsed().as_secs_f64() < seconds) {
+        if !bot::receive(&mut ws, &mut client, clock)
+            .await
+            .unwrap_or(false)
+        {
             break;
-        };
-        match message {
-            ServerMessage::Countdown { grid: g, .. } => grid = g,
-            ServerMessage::CarRemoved { id } => grid.retain(|&c| c != id),
-            ServerMessage::Snapshot {
-                seq,
-                tick,
-                baseline,
-                reference,
-                cars,
-                ..
-            } => {
-                let reference = glam::IVec3::from_array(reference);
-                if history
-                    .receive(seq, tick, baseline, reference, &cars, &grid)
-                    .is_some()
-                {
-                    send(&mut ws, &ClientMessage::Ack { snapshot: seq }).await;
-                }
-                // Count from the first snapshot: the countdown is racing traffic too.
-                if since.is_none() {
-                    since = Some(Instant::now());
-                    continue;
-                }
-                snapshots += 1;
-                snapshot_bytes += size as u64;
-                deltas += u64::from(baseline.is_some());
-            }
-            _ => {}
         }
-        if since.is_some() {
-            bytes += size as u64;
+        // The acknowledgements.
+        let _ = bot::send(&mut ws, &mut client).await;
+        if from.is_none() && client.stats().snapshots > 0 {
+            from = Some((client.stats(), Instant::now()));
         }
     }
-    let elapsed = since.map_or(0.0, |t| t.elapsed().as_secs_f64());
     let _ = ws.close(None).await;
-    (bytes, elapsed, snapshots, snapshot_bytes, deltas)
+    let Some((a, t)) = from else {
+        return (0, 0.0, 0, 0, 0);
+    };
+    let b = client.stats();
+    (
+        b.bytes - a.bytes,
+        t.elapsed().as_secs_f64(),
+        b.snapshots - a.snapshots,
+        b.snapshot_bytes - a.snapshot_bytes,
+        b.deltas - a.deltas,
+    )
 }
 
 fn percentiles(metrics: &Metrics) -> (f64, f64) {
@@ -250,7 +220,8 @@ async fn main() {
 
     // 1. One room, every car a real client.
     let (addr, metrics) = server().await;
-    let (mut ws, code) = host(addr, cars as u8).await;
+    let (mut ws, mut client, clock) = host(addr, cars as u8).await;
+    let code = client.room().expect("a room").to_string();
     // The bots: this program again, in bot mode.
     let mut bots = std::process::Command::new(std::env::current_exe().expect("this program"))
         .args(["--bots-for", &format!("ws://{addr}/ws"), "--room", &code])
@@ -259,17 +230,14 @@ async fn main() {
         .spawn()
         .expect("the bot process");
     // Start once every bot is in and ready.
-    loop {
-        if let Some((ServerMessage::Lobby { players, .. }, _)) = next(&mut ws).await
-            && players.len() == cars as usize
-            && players.iter().filter(|p| p.ready).count() == cars as usize - 1
-        {
-            break;
-        }
-    }
-    send(&mut ws, &ClientMessage::Start).await;
+    until(&mut ws, &mut client, clock, |c| {
+        c.players().len() == cars as usize
+            && c.players().iter().filter(|p| p.ready).count() == cars as usize - 1
+    })
+    .await;
+    client.start();
     metrics.tick_log.as_ref().unwrap().lock().unwrap().clear();
-    let seen = watch(ws, seconds).await;
+    let seen = watch(ws, client, clock, seconds).await;
     let _ = bots.wait();
     report("one_room_sockets", 1, cars, &metrics, &[seen]);
 
@@ -277,30 +245,22 @@ async fn main() {
     let (addr, metrics) = server().await;
     let mut hosts = Vec::new();
     for _ in 0..rooms {
-        let (mut ws, _) = host(addr, room_cars as u8).await;
-        send(
-            &mut ws,
-            &ClientMessage::SetBots {
-                count: room_cars as u8 - 1,
-            },
-        )
+        let (mut ws, mut client, clock) = host(addr, room_cars as u8).await;
+        client.set_bots(room_cars as u8 - 1);
+        until(&mut ws, &mut client, clock, |c| {
+            c.players().len() == room_cars as usize
+        })
         .await;
-        loop {
-            if let Some((ServerMessage::Lobby { players, .. }, _)) = next(&mut ws).await
-                && players.len() == room_cars as usize
-            {
-                break;
-            }
-        }
-        hosts.push(ws);
+        hosts.push((ws, client, clock));
     }
-    for ws in &mut hosts {
-        send(ws, &ClientMessage::Start).await;
+    for (ws, client, _) in &mut hosts {
+        client.start();
+        bot::send(ws, client).await.expect("the server is up");
     }
     metrics.tick_log.as_ref().unwrap().lock().unwrap().clear();
     let watchers: Vec<_> = hosts
         .into_iter()
-        .map(|ws| tokio::spawn(watch(ws, seconds.min(15.0))))
+        .map(|(ws, client, clock)| tokio::spawn(watch(ws, client, clock, seconds.min(15.0))))
         .collect();
     let mut seen = Vec::new();
     for w in watchers {

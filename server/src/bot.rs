@@ -1,40 +1,31 @@
 //! `hempster bot`: real WebSocket clients that join a room and drive with the autopilot,
 //! for load tests and demos. A bot sees only what any client sees: the lobby, the countdown
 //! and the snapshots, which it decodes against the baselines it acknowledged as a browser
-//! does. Its view of each car (position, heading, velocity, yaw rate) comes from the
-//! snapshot's quantized state; its inputs go out stamped a few ticks ahead of the newest
-//! snapshot, so they wait in the server's jitter buffer rather than arrive late.
+//! does: each bot is sim-core's [`NetClient`], as the page is, over a tokio-tungstenite
+//! socket ([`connect`], [`receive`], [`send`]; the load test uses them too). Its view of
+//! each car (position, heading, velocity, yaw rate) comes from the snapshot's quantized
+//! state; its inputs go out stamped the client's lead ahead of the server's clock, so they
+//! wait in the server's jitter buffer rather than arrive late. A bot predicts nothing.
 //!
 //! The bots join a room a person made ([`run`]), or make one themselves ([`host`]): the
 //! first bot creates it and hosts it, the others join its code, and the host starts the
 //! race once every bot is in the lobby and ready.
 
 use futures_util::{SinkExt, StreamExt};
-use glam::{IVec3, Vec3};
+use glam::Vec3;
 use sim_core::autopilot::{Autopilot, AutopilotTuning, CarLimits, CarView, Traffic, place_on};
 use sim_core::blueprint::builtin_car;
+use sim_core::client::{ClientPhase, NetClient, Told, Want};
+use sim_core::input::DriverInput;
 use sim_core::progress::DriveLine;
-use sim_core::protocol::{
-    ClientMessage, InputFrame, MAX_INPUTS_PER_MESSAGE, MAX_LAPS, MAX_PLAYERS, PROTOCOL_VERSION,
-    Refusal, ServerMessage, decode_server, encode_client,
-};
-use sim_core::snapshot::{CLIENT_HISTORY, CarSnapshot, SnapshotHistory};
-use sim_core::tick::Tick;
+use sim_core::protocol::{MAX_LAPS, MAX_PLAYERS, Refusal};
+use sim_core::snapshot::CarSnapshot;
 use sim_core::vehicle::Vehicle;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use tokio::sync::oneshot;
 use tokio::task::JoinSet;
 use tokio_tungstenite::tungstenite::Message;
-
-/// Inputs are first stamped this many ticks after the newest snapshot's (25 ms of lead);
-/// while the snapshots show them arriving too late the lead grows, up to [`MAX_LEAD`].
-pub const INPUT_LEAD: Tick = 3;
-pub const MAX_LEAD: Tick = 60;
-/// Each input message carries at least this many ticks (a snapshot comes every two), and
-/// always the ticks until the next snapshot is due and two more, so a room whose clock runs
-/// faster than real time (tests) never holds a stale input between a bot's messages.
-pub const INPUT_SPAN: usize = 4;
 
 #[derive(Clone, Debug)]
 pub struct BotConfig {
@@ -181,202 +172,173 @@ fn view_of(car: &CarSnapshot) -> CarView {
     }
 }
 
+/// What the autopilot of car `me` does, seeing every car in `client`'s newest snapshots
+/// (`None` before its own car is in one).
+fn drive(
+    client: &NetClient,
+    me: u32,
+    autopilot: &mut Autopilot,
+    line: &DriveLine,
+) -> Option<DriverInput> {
+    let mut mine = None;
+    let mut traffic = Vec::new();
+    for (id, _) in client.grid() {
+        let Some(snapshot) = client.latest(id) else {
+            continue;
+        };
+        let view = view_of(snapshot);
+        if id == me {
+            mine = Some(view);
+        } else {
+            let (s, lateral) = place_on(line, line.project(view.position), view.position);
+            traffic.push(Traffic {
+                s,
+                lateral,
+                speed: view.velocity.length(),
+            });
+        }
+    }
+    Some(autopilot.drive_in_traffic(&mine?, &traffic))
+}
+
 async fn bot(config: BotConfig, name: String, mut role: Role) -> Result<BotStats, String> {
     let deadline = config
         .seconds
         .map(|s| Instant::now() + Duration::from_secs_f64(s));
-    let mut ws = welcomed(&config.url, &name).await?;
-    let mut stats = BotStats::default();
-    let join = match &role {
-        Role::Guest => ClientMessage::JoinRoom {
-            code: config.room.clone(),
-            car: config.car.clone(),
-        },
-        Role::Host { room, expect, .. } => ClientMessage::CreateRoom {
+    let want = match &role {
+        Role::Guest => Want::Join(config.room.clone()),
+        Role::Host { room, expect, .. } => Want::Create {
             track: room.track.clone(),
             laps: room.laps,
             max_players: u8::try_from(*expect).unwrap_or(MAX_PLAYERS),
-            car: config.car.clone(),
         },
     };
-    send(&mut ws, &[join]).await?;
     let limits = car_limits(&config.car)?;
-    let mut you = None;
-    let mut track_name = String::new();
-    let mut ready_sent = false;
+    let (mut ws, mut client, clock) = connect(&config.url, &name, &config.car, want).await?;
     let mut pilot: Option<(Autopilot, DriveLine)> = None;
-    let mut grid: Vec<u32> = Vec::new();
-    let mut history = SnapshotHistory::new(CLIENT_HISTORY);
-    let mut lead = INPUT_LEAD;
-    let mut last_tick: Option<Tick> = None;
+    let mut decoded = 0;
     loop {
         let wait = deadline.map_or(Duration::from_secs(3600), |d| {
             d.saturating_duration_since(Instant::now())
         });
-        let frame = match tokio::time::timeout(wait, ws.next()).await {
-            Err(_) => break,
-            Ok(None) | Ok(Some(Err(_))) => break,
-            Ok(Some(Ok(frame))) => frame,
-        };
-        let Message::Binary(bytes) = frame else {
-            continue;
-        };
-        stats.bytes_received += bytes.len() as u64;
-        let replies = match decode_server(&bytes).map_err(|e| e.to_string())? {
-            ServerMessage::Refused(Refusal::Limit(why)) => {
-                return Err(format!("{name}: refused: {why}"));
+        match tokio::time::timeout(wait, receive(&mut ws, &mut client, clock)).await {
+            Err(_) | Ok(Ok(false)) => break,
+            Ok(Err(e)) => return Err(format!("{name}: {e}")),
+            Ok(Ok(true)) => {}
+        }
+        if let Some(Told::Refused(r)) = client.message()
+            && client.phase() == ClientPhase::Refused
+        {
+            return Err(format!("{name}: refused: {}", refused(r)));
+        }
+        if let Role::Host {
+            expect,
+            code: tell,
+            started,
+            ..
+        } = &mut role
+            && client.phase() == ClientPhase::Lobby
+            && let Some(code) = client.room()
+        {
+            if let Some(tell) = tell.take() {
+                let _ = tell.send(code.to_string());
             }
-            ServerMessage::Refused(r) => return Err(format!("{name}: refused: {r:?}")),
-            ServerMessage::Lobby {
-                code,
-                track,
-                players,
-                you: me,
-                ..
-            } => {
-                you = me;
-                track_name = track;
-                let mut replies = Vec::new();
-                if !ready_sent {
-                    ready_sent = true;
-                    replies.push(ClientMessage::Ready { ready: true });
-                }
-                if let Role::Host {
-                    expect,
-                    code: tell,
-                    started,
-                    ..
-                } = &mut role
-                {
-                    if let Some(tell) = tell.take() {
-                        let _ = tell.send(code);
-                    }
-                    let people = || players.iter().filter(|p| !p.bot);
-                    if !*started && people().count() >= *expect && people().all(|p| p.ready) {
-                        *started = true;
-                        replies.push(ClientMessage::Start);
-                    }
-                }
-                replies
+            // The host starts once the others are in and ready (a host is never "ready").
+            let people = || client.players().iter().filter(|p| !p.bot);
+            if !*started
+                && people().count() >= *expect
+                && people().filter(|p| !p.host).all(|p| p.ready)
+            {
+                *started = true;
+                client.start();
             }
-            ServerMessage::Countdown { grid: g, .. } => {
-                grid = g;
-                let line = load_line(&config.tracks, &track_name)?;
-                let autopilot = Autopilot::new(line.clone(), limits, AutopilotTuning::default());
-                pilot = Some((autopilot, line));
-                history.clear();
-                vec![]
+        }
+        if client.phase().in_race() && pilot.is_none() {
+            let track = client.track_name().unwrap_or_default().to_string();
+            let line = load_line(&config.tracks, &track)?;
+            let autopilot = Autopilot::new(line.clone(), limits, AutopilotTuning::default());
+            pilot = Some((autopilot, line));
+        }
+        // A new snapshot: the autopilot drives from it.
+        let stats = client.stats();
+        if stats.snapshots - stats.undecoded > decoded {
+            decoded = stats.snapshots - stats.undecoded;
+            if let (Some(me), Some((autopilot, line))) = (client.you(), pilot.as_mut())
+                && let Some(input) = drive(&client, me, autopilot, line)
+            {
+                client.step(clock.ms(), input);
             }
-            ServerMessage::Snapshot {
-                seq,
-                tick,
-                baseline,
-                reference,
-                cars,
-                last_input,
-            } => {
-                stats.snapshots += 1;
-                let gap = last_tick.map_or(2, |t| tick.saturating_sub(t));
-                last_tick = Some(tick);
-                // Our newest applied input should be about as new as the snapshot.
-                if stats.inputs_sent > 0 && last_input.is_none_or(|t| t + 4 < tick) {
-                    lead = (lead + 1).min(MAX_LEAD);
-                }
-                let reference = IVec3::from_array(reference);
-                let Some(decoded) = history.receive(seq, tick, baseline, reference, &cars, &grid)
-                else {
-                    // A baseline we no longer have: say nothing, the server goes absolute.
-                    stats.undecoded += 1;
-                    continue;
-                };
-                let mut replies = vec![ClientMessage::Ack { snapshot: seq }];
-                let (Some(me), Some((autopilot, line))) = (you, pilot.as_mut()) else {
-                    send(&mut ws, &replies).await?;
-                    continue;
-                };
-                let mut mine = None;
-                let mut traffic = Vec::with_capacity(grid.len());
-                for (car, snapshot) in &decoded.cars {
-                    let view = view_of(snapshot);
-                    if *car == me {
-                        mine = Some(view);
-                    } else {
-                        let (s, lateral) =
-                            place_on(line, line.project(view.position), view.position);
-                        traffic.push(Traffic {
-                            s,
-                            lateral,
-                            speed: view.velocity.length(),
-                        });
-                    }
-                }
-                if let Some(view) = mine {
-                    let input = autopilot.drive_in_traffic(&view, &traffic);
-                    stats.inputs_sent += 1;
-                    replies.push(ClientMessage::Inputs {
-                        first: tick + lead,
-                        frames: vec![
-                            InputFrame::from_input(input);
-                            (gap as usize + 2).clamp(INPUT_SPAN, MAX_INPUTS_PER_MESSAGE)
-                        ],
-                    });
-                }
-                replies
-            }
-            ServerMessage::CarRemoved { id } => {
-                grid.retain(|&c| c != id);
-                vec![]
-            }
-            ServerMessage::Finished { id, .. } if Some(id) == you => {
-                stats.finished = true;
-                vec![]
-            }
-            ServerMessage::Results(_) if deadline.is_none() => break,
-            _ => vec![],
-        };
-        send(&mut ws, &replies).await?;
+        }
+        send(&mut ws, &mut client).await?;
+        if client.phase() == ClientPhase::Results && deadline.is_none() {
+            break;
+        }
     }
     let _ = ws.close(None).await;
-    Ok(stats)
+    let stats = client.stats();
+    Ok(BotStats {
+        snapshots: stats.snapshots,
+        bytes_received: stats.bytes,
+        inputs_sent: stats.inputs_sent,
+        undecoded: stats.undecoded,
+        finished: client.you().and_then(|me| client.place(me)).is_some(),
+    })
 }
 
 /// Hellos refused for the server's rate limit on one address are tried again this many
 /// times: bots connect from one address, many at once.
 pub const HELLO_TRIES: u32 = 30;
 
-type Socket =
+/// A client's WebSocket to the server.
+pub type Socket =
     tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
 
-/// Connects and says hello; the socket once the server has welcomed it. A hello refused for
-/// a limit of the server (too many connections a second from this address) is tried again
-/// on a new connection after a while, up to [`HELLO_TRIES`] times.
-async fn welcomed(url: &str, name: &str) -> Result<Socket, String> {
-    let hello = ClientMessage::Hello {
-        version: PROTOCOL_VERSION,
-        name: name.to_string(),
-        session: None,
-    };
+/// The clock a [`NetClient`] over a socket reads: milliseconds since it connected.
+#[derive(Clone, Copy, Debug)]
+pub struct Clock(Instant);
+
+impl Clock {
+    pub fn ms(&self) -> f64 {
+        self.0.elapsed().as_secs_f64() * 1000.0
+    }
+}
+
+/// A [`NetClient`] named `name` driving `car` that wants `want`, connected to `url` and
+/// welcomed (its request for the room sent). A hello refused for a limit of the server
+/// (too many connections a second from this address) is tried again on a new connection
+/// after a while, up to [`HELLO_TRIES`] times.
+pub async fn connect(
+    url: &str,
+    name: &str,
+    car: &str,
+    want: Want,
+) -> Result<(Socket, NetClient, Clock), String> {
     let mut attempt = 0;
     loop {
         attempt += 1;
+        let mut client = NetClient::new(name, car, want.clone());
+        let clock = Clock(Instant::now());
         let (mut ws, _) = tokio_tungstenite::connect_async(url)
             .await
             .map_err(|e| format!("{name}: {url}: {e}"))?;
-        send(&mut ws, std::slice::from_ref(&hello)).await?;
+        send(&mut ws, &mut client).await?;
         let why = loop {
-            let frame = tokio::time::timeout(Duration::from_secs(10), ws.next())
-                .await
-                .map_err(|_| format!("{name}: no welcome within 10 s"))?;
-            let Some(Ok(frame)) = frame else {
+            let got = tokio::time::timeout(
+                Duration::from_secs(10),
+                receive(&mut ws, &mut client, clock),
+            )
+            .await
+            .map_err(|_| format!("{name}: no welcome within 10 s"))?;
+            if !got.map_err(|e| format!("{name}: {e}"))? {
                 return Err(format!("{name}: the server closed before its welcome"));
-            };
-            let Message::Binary(bytes) = frame else {
-                continue;
-            };
-            match decode_server(&bytes).map_err(|e| format!("{name}: {e}"))? {
-                ServerMessage::Welcome { .. } => return Ok(ws),
-                ServerMessage::Refused(Refusal::Limit(why)) => break why,
-                ServerMessage::Refused(r) => return Err(format!("{name}: refused: {r:?}")),
+            }
+            if client.session().is_some() {
+                send(&mut ws, &mut client).await?;
+                return Ok((ws, client, clock));
+            }
+            match client.message() {
+                Some(Told::Refused(Refusal::Limit(why))) => break why.clone(),
+                Some(Told::Refused(r)) => return Err(format!("{name}: refused: {}", refused(r))),
                 _ => {}
             }
         };
@@ -390,6 +352,43 @@ async fn welcomed(url: &str, name: &str) -> Result<Socket, String> {
     }
 }
 
+/// Waits for the server's next binary frame and gives it to `client`: false once the
+/// socket has closed.
+pub async fn receive(
+    ws: &mut Socket,
+    client: &mut NetClient,
+    clock: Clock,
+) -> Result<bool, String> {
+    loop {
+        match ws.next().await {
+            None | Some(Err(_)) => return Ok(false),
+            Some(Ok(Message::Binary(bytes))) => {
+                client.receive(&bytes, clock.ms())?;
+                return Ok(true);
+            }
+            Some(Ok(_)) => {}
+        }
+    }
+}
+
+/// Sends what `client` has queued.
+pub async fn send(ws: &mut Socket, client: &mut NetClient) -> Result<(), String> {
+    for frame in client.take_outgoing() {
+        ws.send(Message::Binary(frame.into()))
+            .await
+            .map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+/// A refusal as a bot's error says it.
+fn refused(r: &Refusal) -> String {
+    match r {
+        Refusal::Limit(why) => why.clone(),
+        other => format!("{other:?}"),
+    }
+}
+
 /// A random number in [0, 1) (std's per-process random hash keys: enough to spread bots).
 fn jitter() -> f64 {
     use std::hash::{BuildHasher, Hasher};
@@ -400,18 +399,6 @@ fn jitter() -> f64 {
             .map_or(0, |d| d.as_nanos() as u64),
     );
     (h.finish() >> 11) as f64 / (1u64 << 53) as f64
-}
-
-async fn send<S>(ws: &mut S, messages: &[ClientMessage]) -> Result<(), String>
-where
-    S: futures_util::Sink<Message, Error = tokio_tungstenite::tungstenite::Error> + Unpin,
-{
-    for m in messages {
-        ws.send(Message::Binary(encode_client(m).into()))
-            .await
-            .map_err(|e| e.to_string())?;
-    }
-    Ok(())
 }
 
 /// The autopilot's limits for a built-in car (from a car spawned in a scratch world).

@@ -37,6 +37,6 @@ pub mod world;
 pub mod world_space;
 
 pub use headless::{bench, scenario, telemetry};
-pub use net::{input_log, interpolation, prediction, protocol, snapshot};
+pub use net::{client, input_log, interpolation, prediction, protocol, snapshot};
 pub use race::{autopilot, progress};
 pub use vehicle::{aero, curve, drivetrain, engine, gearbox, suspension, tyre};

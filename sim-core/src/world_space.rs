@@ -51,6 +51,12 @@ impl WorldPosition {
     }
 }
 
+/// Where a body turned by `rotation` points, rad anticlockwise from +y, seen from above.
+pub fn heading(rotation: glam::Quat) -> f32 {
+    let f = rotation * glam::Vec3::Y;
+    libm::atan2f(-f.x, f.y)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -10,6 +10,8 @@ use sim_core::race::Phase;
 use sim_core::race::{Driver, Grid};
 use sim_core::tick::{TICK_HZ, Tick};
 use sim_core::track::Track;
+use sim_core::vehicle::knock;
+use sim_core::world_space::heading;
 
 /// Most autopilot opponents a local game takes (the grid has more slots; the browser's
 /// budget is the limit).
@@ -90,10 +92,6 @@ pub struct LocalGame {
     autopilot: bool,
     notice: Option<String>,
 }
-
-/// A change of velocity in one tick above this, m/s, is a knock: braking at 1.5 g changes
-/// it by 0.12 m/s a tick.
-pub const IMPACT_THRESHOLD: f32 = 0.5;
 
 impl LocalGame {
     /// The player starts from the back of the grid, behind `ai` autopilots that alternate
@@ -273,12 +271,6 @@ impl LocalGame {
     }
 }
 
-/// Where a body turned by `rotation` points, rad anticlockwise from +y, seen from above.
-pub fn heading(rotation: glam::Quat) -> f32 {
-    let f = rotation * glam::Vec3::Y;
-    libm::atan2f(-f.x, f.y)
-}
-
 /// How hard `vehicle`'s tyres slide, 0 (gripping) to 1 (a slip ratio or angle of 0.3 or
 /// more on some wheel on the ground): what the tyre squeal follows.
 pub fn slip(vehicle: &sim_core::vehicle::Vehicle) -> f32 {
@@ -290,12 +282,6 @@ pub fn slip(vehicle: &sim_core::vehicle::Vehicle) -> f32 {
         .map(|w| w.tyre.slip_ratio.abs().max(w.tyre.slip_angle.abs()) / 0.3)
         .fold(0.0f32, f32::max)
         .min(1.0)
-}
-
-/// The knock `impact` (m/s, fading) after a tick that changed a car's velocity by `dv`
-/// m/s: a change above [`IMPACT_THRESHOLD`] is a knock; the last one fades by a tenth a tick.
-pub fn knock(impact: f32, dv: f32) -> f32 {
-    (impact * 0.9).max(if dv > IMPACT_THRESHOLD { dv } else { 0.0 })
 }
 
 /// Most autopilot opponents a local game on `track` takes: [`MAX_AI`], and one grid slot

@@ -1,14 +1,15 @@
-//! The page's handle on an online game (`OnlineClient` in `app.js`): the [`Online`] state
-//! machine, which the page feeds the socket's frames and drains of the frames to send, and
+//! The page's handle on an online game (`OnlineClient` in `app.js`): sim-core's
+//! [`NetClient`], which the page feeds the socket's frames and drains of the frames to send, and
 //! the [`Display`] drawing its cars: the player's own predicted, the others interpolated.
 
 use crate::camera::Camera;
 use crate::display::Display;
 use crate::loading::LoadedTrack;
 use crate::mesh::car_model;
-use crate::online::{Online, Want};
+use crate::online::{OnlineState, wheels};
 use crate::render::CarPose;
 use sim_core::blueprint::builtin_car;
+use sim_core::client::{NetClient, Want};
 use sim_core::input::DriverInput;
 use sim_core::vehicle::Vehicle;
 use std::collections::BTreeMap;
@@ -16,7 +17,7 @@ use wasm_bindgen::prelude::*;
 
 #[wasm_bindgen]
 pub struct OnlineClient {
-    online: Online,
+    online: NetClient,
     display: Display,
     camera: Camera,
     input: DriverInput,
@@ -66,7 +67,7 @@ impl OnlineClient {
             .await
             .map_err(|e| JsError::new(&e))?;
         Ok(OnlineClient {
-            online: Online::with_session(&name, &car, want, session),
+            online: NetClient::with_session(&name, &car, want, session),
             display,
             camera: Camera::new(),
             input: DriverInput::default(),
@@ -186,7 +187,7 @@ impl OnlineClient {
                 model,
                 position,
                 rotation: pose.rotation,
-                wheels: self.online.wheels(*id, pose, vehicle, *spin),
+                wheels: wheels(&self.online, *id, pose, vehicle, *spin),
             });
         }
         if self.display.has_track() {
@@ -201,7 +202,8 @@ impl OnlineClient {
     /// corrections, worst_correction_m, results, fps, gpu, gpu_recoveries, gpu_status,
     /// gpu_message, camera}` (the picture's fields: [`Display::describe`]).
     pub fn state(&self, now_ms: f64) -> String {
-        let mut v = serde_json::to_value(self.online.state(now_ms)).expect("plain data");
+        let mut v =
+            serde_json::to_value(OnlineState::of(&self.online, now_ms)).expect("plain data");
         self.display.describe(&mut v);
         v["camera"] = serde_json::json!(self.camera.mode.name());
         v.to_string()

@@ -5,10 +5,11 @@
 use futures_util::{SinkExt, StreamExt};
 use hempster::catalog::Catalog;
 use hempster::{AppState, Limits};
+use sim_core::client::{NetClient, Want};
 use sim_core::input::DriverInput;
 use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
-use web_client::online::{Online, Want};
+use web_client::online::OnlineState;
 
 type Ws =
     tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
@@ -37,7 +38,7 @@ async fn server() -> std::net::SocketAddr {
 }
 
 /// Sends what the client queued and hands it what has arrived, for up to `wait`.
-async fn pump(ws: &mut Ws, client: &mut Online, t0: Instant, wait: Duration) {
+async fn pump(ws: &mut Ws, client: &mut NetClient, t0: Instant, wait: Duration) {
     for frame in client.take_outgoing() {
         ws.send(Message::Binary(frame.into())).await.unwrap();
     }
@@ -65,7 +66,7 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
     let addr = server().await;
     let t0 = Instant::now();
     let short = Duration::from_millis(20);
-    let mut host = Online::new(
+    let mut host = NetClient::new(
         "Ada",
         "p917",
         Want::Create {
@@ -75,18 +76,18 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
         },
     );
     let mut ws_a = connect(addr).await;
-    while host.state(0.0).room.is_none() {
+    while OnlineState::of(&host, 0.0).room.is_none() {
         pump(&mut ws_a, &mut host, t0, short).await;
     }
-    let code = host.state(0.0).room.unwrap();
-    assert!(host.state(0.0).host);
-    let mut bob = Online::new("<b>Bob</b>", "hatch", Want::Join(code.clone()));
+    let code = OnlineState::of(&host, 0.0).room.unwrap();
+    assert!(OnlineState::of(&host, 0.0).host);
+    let mut bob = NetClient::new("<b>Bob</b>", "hatch", Want::Join(code.clone()));
     let mut ws_b = connect(addr).await;
     // Bob is made ready by his client; the host sees both.
     loop {
         pump(&mut ws_a, &mut host, t0, short).await;
         pump(&mut ws_b, &mut bob, t0, short).await;
-        let s = host.state(0.0);
+        let s = OnlineState::of(&host, 0.0);
         if s.players.len() == 2 && s.players.iter().any(|p| p.name == "<b>Bob</b>" && p.ready) {
             break;
         }
@@ -108,7 +109,7 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
         bob.step(now, full);
         pump(&mut ws_a, &mut host, t0, Duration::from_millis(4)).await;
         pump(&mut ws_b, &mut bob, t0, Duration::from_millis(4)).await;
-        let (a, b) = (host.state(now), bob.state(now));
+        let (a, b) = (OnlineState::of(&host, now), OnlineState::of(&bob, now));
         // The countdown counts down from 3 s.
         assert!((0.0..=3.05).contains(&a.countdown_s), "{}", a.countdown_s);
         if start_positions.is_none() && a.cars.len() == 2 && b.cars.len() == 2 {
@@ -120,7 +121,7 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
         }
     }
     let now = t0.elapsed().as_secs_f64() * 1000.0;
-    let (a, b) = (host.state(now), bob.state(now));
+    let (a, b) = (OnlineState::of(&host, now), OnlineState::of(&bob, now));
     assert_eq!((a.phase, b.phase), ("racing", "racing"), "{a:?}");
     let (bob_start, ada_start) = start_positions.expect("both saw both cars");
     let moved = |p: [f64; 3], q: [f64; 3]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
@@ -174,9 +175,9 @@ async fn room(
     addr: std::net::SocketAddr,
     t0: Instant,
     names: &[&str],
-) -> (Vec<Online>, Vec<Ws>, String) {
+) -> (Vec<NetClient>, Vec<Ws>, String) {
     let short = Duration::from_millis(20);
-    let mut clients = vec![Online::new(
+    let mut clients = vec![NetClient::new(
         names[0],
         "p917",
         Want::Create {
@@ -186,19 +187,19 @@ async fn room(
         },
     )];
     let mut sockets = vec![connect(addr).await];
-    while clients[0].state(0.0).room.is_none() {
+    while OnlineState::of(&clients[0], 0.0).room.is_none() {
         pump(&mut sockets[0], &mut clients[0], t0, short).await;
     }
-    let code = clients[0].state(0.0).room.unwrap();
+    let code = OnlineState::of(&clients[0], 0.0).room.unwrap();
     for name in &names[1..] {
-        clients.push(Online::new(name, "p917", Want::Join(code.clone())));
+        clients.push(NetClient::new(name, "p917", Want::Join(code.clone())));
         sockets.push(connect(addr).await);
     }
     loop {
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, short).await;
         }
-        let s = clients[0].state(0.0);
+        let s = OnlineState::of(&clients[0], 0.0);
         if s.players.len() == names.len() && s.players.iter().all(|p| p.ready || p.host) {
             break;
         }
@@ -233,14 +234,17 @@ async fn push(predict_others: bool) -> [(u32, f64); 2] {
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, Duration::from_millis(3)).await;
         }
-        let s = clients[0].state(now);
+        let s = OnlineState::of(&clients[0], now);
         if s.phase == "racing" && s.tick > 360 + 4 * 120 {
             break;
         }
         assert!(t0.elapsed() < Duration::from_secs(30), "{s:?}");
     }
     let now = t0.elapsed().as_secs_f64() * 1000.0;
-    let (ada, bob) = (clients[0].state(now), clients[2].state(now));
+    let (ada, bob) = (
+        OnlineState::of(&clients[0], now),
+        OnlineState::of(&clients[2], now),
+    );
     // The push happened: Ada, who never touched a pedal, was shoved metres down the road.
     let ada_car = &bob.cars[0];
     let start = ring().start_slots[0].position;
@@ -282,7 +286,7 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
         ..Default::default()
     };
     // Both flat out until 2 s after Go.
-    let drive = |clients: &mut Vec<Online>, now: f64| {
+    let drive = |clients: &mut Vec<NetClient>, now: f64| {
         for c in clients.iter_mut() {
             c.step(now, full);
         }
@@ -293,19 +297,19 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, Duration::from_millis(3)).await;
         }
-        if clients[1].state(now).tick > 360 + 2 * 120 {
+        if OnlineState::of(&clients[1], now).tick > 360 + 2 * 120 {
             break;
         }
         assert!(t0.elapsed() < Duration::from_secs(20));
     }
     let now = t0.elapsed().as_secs_f64() * 1000.0;
-    let before = clients[1].state(now);
+    let before = OnlineState::of(&clients[1], now);
     let token = clients[1].session();
     assert!(token.is_some());
     // The reload: the page and its socket are gone; a new page with the tab's session.
     drop(sockets.pop());
     clients.pop();
-    let mut bob = Online::with_session("Bob", "p917", Want::Join(code), token);
+    let mut bob = NetClient::with_session("Bob", "p917", Want::Join(code), token);
     let mut ws = connect(addr).await;
     let mut resumed = None;
     let mut loaded = false;
@@ -326,7 +330,7 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
             bob.set_track(ring()).unwrap();
             loaded = true;
         }
-        let s = bob.state(now);
+        let s = OnlineState::of(&bob, now);
         if resumed.is_none() && s.phase == "racing" && s.predicted_tick > s.tick {
             resumed = Some(s.clone());
         }
@@ -337,14 +341,18 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
         }
     }
     let now = t0.elapsed().as_secs_f64() * 1000.0;
-    let resumed =
-        resumed.unwrap_or_else(|| panic!("Bob's page did not race again: {:?}", bob.state(now)));
-    let after = bob.state(now);
+    let resumed = resumed.unwrap_or_else(|| {
+        panic!(
+            "Bob's page did not race again: {:?}",
+            OnlineState::of(&bob, now)
+        )
+    });
+    let after = OnlineState::of(&bob, now);
     // The same car, taken from where the server had it (one resync), not from the grid.
     assert_eq!(after.you, before.you);
     assert_eq!(after.resyncs, 1);
     assert!(after.message.is_none(), "{:?}", after.message);
-    let me = |s: &web_client::online::OnlineState| s.cars[s.player.unwrap()].clone();
+    let me = |s: &OnlineState| s.cars[s.player.unwrap()].clone();
     let dist = |p: [f64; 3], q: [f64; 3]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
     assert!(
         dist(me(&resumed).position, me(&before).position) > 1.0,
@@ -358,7 +366,7 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
     );
     assert!(me(&after).speed_kmh > me(&before).speed_kmh);
     // Ada never lost him: still Bob, never "Car 1".
-    let ada = clients[0].state(now);
+    let ada = OnlineState::of(&clients[0], now);
     assert!(ada.cars.iter().any(|c| c.name == "Bob"), "{:?}", ada.cars);
     assert_eq!(ada.cars.len(), 2);
 }
@@ -474,7 +482,7 @@ async fn corrections_over_a_lossy_link(predict_others: bool) {
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, Duration::from_millis(3)).await;
         }
-        let s = clients[0].state(now);
+        let s = OnlineState::of(&clients[0], now);
         if s.phase == "racing" && go_at.is_none() {
             go_at = Some(now);
         }
@@ -486,7 +494,7 @@ async fn corrections_over_a_lossy_link(predict_others: bool) {
     let now = t0.elapsed().as_secs_f64() * 1000.0;
     let raced = (now - go_at.unwrap()) / 1000.0;
     for c in &clients {
-        let s = c.state(now);
+        let s = OnlineState::of(c, now);
         let me = &s.cars[s.player.unwrap()];
         println!(
             "{}: {:.0} corrections a minute, largest {:.3} m, {} resyncs, lead {} ticks, {:.0} s raced, {:.0} km/h at the end",

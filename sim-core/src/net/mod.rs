@@ -6,7 +6,9 @@
 //! - [`prediction`]: the client's own car, predicted and reconciled with the server.
 //! - [`interpolation`]: the buffers a client draws the other cars from.
 //! - [`input_log`]: a race's record of the inputs people applied, coded as changes.
+//! - [`client`]: the network client of the page, the bot and the load test, socket-free.
 
+pub mod client;
 pub mod input_log;
 pub mod interpolation;
 pub mod prediction;

@@ -602,3 +602,13 @@ fn differential_pairs(wheels: &[Wheel]) -> Vec<(usize, usize)> {
     }
     pairs
 }
+
+/// A change of velocity in one tick above this, m/s, is a knock: braking at 1.5 g changes
+/// it by 0.12 m/s a tick.
+pub const IMPACT_THRESHOLD: f32 = 0.5;
+
+/// The knock `impact` (m/s, fading) after a tick that changed a car's velocity by `dv`
+/// m/s: a change above [`IMPACT_THRESHOLD`] is a knock; the last one fades by a tenth a tick.
+pub fn knock(impact: f32, dv: f32) -> f32 {
+    (impact * 0.9).max(if dv > IMPACT_THRESHOLD { dv } else { 0.0 })
+}

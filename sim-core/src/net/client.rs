@@ -1,0 +1,1198 @@
+//! The network client: the protocol state machine that the browser's page, `hempster bot`
+//! and the load test each run against `hempster serve`, independent of the socket (the
+//! caller moves bytes both ways: [`NetClient::receive`] and [`NetClient::take_outgoing`]),
+//! so it is tested natively against a real server.
+//!
+//! It says hello, creates, joins or watches a room, marks a joining player ready, follows
+//! the lobby, the server's clock and the race (laps, places, ranks), and sends the inputs
+//! of [`NetClient::drive`] stamped [`NetClient::lead`] ticks ahead of its estimate of the
+//! server's clock, resending those not yet applied. Given the track
+//! ([`NetClient::set_track`]) it also predicts the player's own car with sim-core from
+//! those inputs, reconciles it with every snapshot ([`Prediction::reconcile_among`]) and
+//! eases the corrections out of the picture; every car's poses go into an interpolation
+//! buffer to draw the others [`INTERPOLATION_DELAY`] behind the newest snapshot. A client
+//! without the track (a bot) stamps and sends its inputs the same way, predicting nothing.
+//! What a person reads of it (the HUD, words for a refusal) is the page's.
+
+use crate::ids::EntityId;
+use crate::input::DriverInput;
+use crate::interpolation::InterpolationBuffer;
+use crate::prediction::{Correction, Other, Prediction};
+use crate::progress::{DriveLine, LapCounter};
+use crate::protocol::{
+    ClientMessage, InputFrame, LobbyPlayer, MAX_INPUTS_PER_MESSAGE, Notice, PROTOCOL_VERSION,
+    Refusal, ResultEntry, ServerMessage, decode_server, encode_client,
+};
+use crate::snapshot::{CLIENT_HISTORY, CarSnapshot, Pose, SnapshotHistory};
+use crate::tick::{TICK_HZ, Tick};
+use crate::track::Track;
+use crate::world::{Spawn, World};
+use crate::world_space::WorldPosition;
+use glam::{DVec3, IVec3};
+use std::collections::{BTreeMap, BTreeSet};
+
+/// Remote cars are drawn this far behind the newest snapshot, ticks (50 ms): three
+/// snapshots at 60 Hz, so one lost or late still leaves two to interpolate between.
+pub const INTERPOLATION_DELAY: f64 = 6.0;
+/// Inputs are first stamped this many ticks ahead of the server's clock (50 ms); while
+/// snapshots show them arriving late the lead grows, to [`MAX_LEAD`].
+pub const START_LEAD: Tick = 6;
+pub const MAX_LEAD: Tick = 40;
+/// Most ticks predicted in one call, a second's worth: a page drawing at 3 frames a second
+/// (three SwiftShader browsers on two cores) still keeps up; a tab coming back from the
+/// background does not step a minute at once (it re-syncs from the next snapshot).
+pub const MAX_STEPS: u32 = 120;
+/// Corrections of the player's own car up to this far are eased out of the picture, m;
+/// farther ones snap (easing a car across a wall would show it driving through it).
+pub const SMOOTH_LIMIT: f64 = 2.0;
+/// How fast an eased correction fades, 1/s: `exp(-SMOOTH_RATE * t)` of it is still drawn
+/// after `t` s (a tenth after 0.23 s). Raising it shows more of the jump; lowering it
+/// draws the car off its simulated place for longer.
+pub const SMOOTH_RATE: f64 = 10.0;
+/// Other cars this close to the player's own (m, between body origins, in the newest
+/// snapshot) share its prediction's world, so contact with them is predicted. The lead is
+/// at most a third of a second: at a closing speed of 100 m/s that is 33 m. Raising it
+/// costs a replay of the lead's ticks with more cars at every snapshot.
+pub const PREDICT_OTHERS_WITHIN: f64 = 40.0;
+
+/// Where the client is with the server.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ClientPhase {
+    /// Saying hello, or asking for its room.
+    Connecting,
+    Lobby,
+    Countdown,
+    Racing,
+    /// The race's results have come; the room is back in its lobby.
+    Results,
+    /// Refused, or the connection closed for good ([`NetClient::message`] says why).
+    Refused,
+}
+
+impl ClientPhase {
+    /// `connecting`, `lobby`, `countdown`, `racing`, `results` or `refused`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ClientPhase::Connecting => "connecting",
+            ClientPhase::Lobby => "lobby",
+            ClientPhase::Countdown => "countdown",
+            ClientPhase::Racing => "racing",
+            ClientPhase::Results => "results",
+            ClientPhase::Refused => "refused",
+        }
+    }
+
+    /// A race is on (counting down or racing).
+    pub fn in_race(self) -> bool {
+        matches!(self, ClientPhase::Countdown | ClientPhase::Racing)
+    }
+}
+
+/// What happened to the client, in the words of the protocol (the page puts them in words
+/// for a person: [`NetClient::message`] keeps the latest).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Told {
+    Refused(Refusal),
+    Notice(Notice),
+    /// The connection closed: the server's reason (empty: it went away).
+    Closed(String),
+}
+
+/// What the client has received, for a load test's and a bot's report.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ClientStats {
+    /// Frames received, and their bytes (WebSocket payloads).
+    pub frames: u64,
+    pub bytes: u64,
+    pub snapshots: u64,
+    /// Of those: their bytes, how many were deltas against a baseline, and how many named
+    /// a baseline this client no longer had (the server goes absolute after).
+    pub snapshot_bytes: u64,
+    pub deltas: u64,
+    pub undecoded: u64,
+    /// Input messages queued.
+    pub inputs_sent: u64,
+}
+
+/// What the player asked for.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Want {
+    Create {
+        track: String,
+        laps: u8,
+        max_players: u8,
+    },
+    Join(String),
+    Spectate(String),
+}
+
+/// A car's race so far, as this client follows it: its distance along the drive line from
+/// the snapshots (for the ranks), and its laps and place from the server's messages (which
+/// can come before its first snapshot: a client joining a running race hears them first).
+#[derive(Clone, Debug)]
+struct Progress {
+    /// From the car's first snapshot on.
+    counter: Option<LapCounter>,
+    /// The counter started after Go (a reload, a reconnection, a spectator coming late):
+    /// it never saw the start, so the distance is the server's laps and where on the line.
+    late: bool,
+    /// Tick its lap in progress started, and its best lap, ticks.
+    lap_started: Tick,
+    best: Option<Tick>,
+    finished: Option<u32>,
+}
+
+impl Progress {
+    fn new(go: Tick) -> Progress {
+        Progress {
+            counter: None,
+            late: false,
+            lap_started: go,
+            best: None,
+            finished: None,
+        }
+    }
+}
+
+pub struct NetClient {
+    name: String,
+    car: String,
+    want: Want,
+    phase: ClientPhase,
+    outgoing: Vec<Vec<u8>>,
+    message: Option<Told>,
+    room: Option<String>,
+    track_name: Option<String>,
+    players: Vec<LobbyPlayer>,
+    you: Option<u32>,
+    ready_sent: bool,
+    grid: Vec<u32>,
+    go: Tick,
+    history: SnapshotHistory,
+    buffers: BTreeMap<u32, InterpolationBuffer>,
+    latest: BTreeMap<u32, CarSnapshot>,
+    laps: BTreeMap<u32, u32>,
+    race_laps: u32,
+    line: Option<DriveLine>,
+    progress: BTreeMap<u32, Progress>,
+    /// The newest snapshot's tick and the page time it arrived, ms.
+    clock: Option<(Tick, f64)>,
+    track: Option<Track>,
+    /// The track alone, for where other cars' wheels stand.
+    ground: Option<World>,
+    world: Option<World>,
+    me: Option<EntityId>,
+    prediction: Prediction,
+    /// Inputs stamped but perhaps not yet applied: resent until a snapshot says so.
+    unacked: Vec<(Tick, InputFrame)>,
+    lead: Tick,
+    /// Not predicting: the tick after the newest input stamped.
+    stamped_to: Tick,
+    stats: ClientStats,
+    corrections: u32,
+    worst: f64,
+    resyncs: u32,
+    results: Vec<ResultEntry>,
+    /// Every car's name as the lobby last gave it: kept after its driver leaves, so the
+    /// results and the others' screens still say who drove it.
+    names: BTreeMap<u32, String>,
+    /// Cars the race rules warn that they drive the wrong way.
+    wrong_way: BTreeSet<u32>,
+    /// The session token from the welcome (the page keeps it to take the car back after a
+    /// reload or a dropped socket).
+    session: Option<u64>,
+    reconnecting: bool,
+    /// A race joined while running: the prediction waits for the server's car.
+    awaiting_sync: bool,
+    /// The tick the prediction last restarted from the server's car.
+    synced_at: Option<Tick>,
+    /// What the last corrections moved the player's car by, still being eased out of the
+    /// picture, m, as of page time `smoothed_at` ms.
+    smoothing: DVec3,
+    smoothed_at: f64,
+    /// The player's car's velocity after the last predicted tick, m/s, and its knock.
+    last_velocity: glam::Vec3,
+    impact: f32,
+    /// Other cars in the prediction's world: car id -> its entity there.
+    others: BTreeMap<u32, EntityId>,
+    predict_others: bool,
+    /// Blueprints of the cars spawned there, parsed once.
+    assemblies: BTreeMap<String, crate::blueprint::Assembly>,
+    /// Each car's acceleration along its heading between its last two snapshots, m/s².
+    accel: BTreeMap<u32, f32>,
+}
+
+impl NetClient {
+    /// A client named `name` driving `car` that wants `want`; its hello is queued.
+    pub fn new(name: &str, car: &str, want: Want) -> NetClient {
+        NetClient::with_session(name, car, want, None)
+    }
+
+    /// As [`NetClient::new`], with the session token of an earlier connection (a reload), to
+    /// take its car back.
+    pub fn with_session(name: &str, car: &str, want: Want, session: Option<u64>) -> NetClient {
+        let mut o = NetClient {
+            name: name.to_string(),
+            car: car.to_string(),
+            want,
+            phase: ClientPhase::Connecting,
+            outgoing: Vec::new(),
+            message: None,
+            room: None,
+            track_name: None,
+            players: Vec::new(),
+            you: None,
+            ready_sent: false,
+            grid: Vec::new(),
+            go: 0,
+            history: SnapshotHistory::new(CLIENT_HISTORY),
+            buffers: BTreeMap::new(),
+            latest: BTreeMap::new(),
+            laps: BTreeMap::new(),
+            race_laps: 0,
+            line: None,
+            progress: BTreeMap::new(),
+            clock: None,
+            track: None,
+            ground: None,
+            world: None,
+            me: None,
+            prediction: Prediction::default(),
+            unacked: Vec::new(),
+            lead: START_LEAD,
+            stamped_to: 0,
+            stats: ClientStats::default(),
+            corrections: 0,
+            worst: 0.0,
+            resyncs: 0,
+            results: Vec::new(),
+            names: BTreeMap::new(),
+            wrong_way: BTreeSet::new(),
+            session,
+            reconnecting: false,
+            awaiting_sync: false,
+            synced_at: None,
+            smoothing: DVec3::ZERO,
+            smoothed_at: 0.0,
+            last_velocity: glam::Vec3::ZERO,
+            impact: 0.0,
+            others: BTreeMap::new(),
+            predict_others: true,
+            assemblies: BTreeMap::new(),
+            accel: BTreeMap::new(),
+        };
+        o.hello();
+        o
+    }
+
+    fn hello(&mut self) {
+        let hello = ClientMessage::Hello {
+            version: PROTOCOL_VERSION,
+            name: self.name.clone(),
+            session: self.session,
+        };
+        self.send(&hello);
+    }
+
+    /// The session token the server gave (`None` before its welcome).
+    pub fn session(&self) -> Option<u64> {
+        self.session
+    }
+
+    /// The socket dropped: nothing more is sent until [`NetClient::reconnected`]; the race
+    /// shown holds where it was.
+    pub fn disconnected(&mut self) {
+        self.reconnecting = true;
+        self.outgoing.clear();
+        self.unacked.clear();
+    }
+
+    /// A new socket is open: hello again with the session token, then back into the room
+    /// (the server gives a parked car back to its driver).
+    pub fn reconnected(&mut self) {
+        self.outgoing.clear();
+        self.hello();
+    }
+
+    /// The room code this client is in, to come back to (the page puts it in its URL so
+    /// that a reload joins this room rather than hosting another).
+    pub fn room(&self) -> Option<&str> {
+        self.room.as_deref()
+    }
+
+    fn send(&mut self, m: &ClientMessage) {
+        self.outgoing.push(encode_client(m));
+    }
+
+    /// Frames to send, oldest first.
+    pub fn take_outgoing(&mut self) -> Vec<Vec<u8>> {
+        std::mem::take(&mut self.outgoing)
+    }
+
+    /// The track the room races on (the page fetches `/tracks/NAME.glb` once the lobby
+    /// names it); the prediction needs it from the countdown on.
+    pub fn set_track(&mut self, track: Track) -> Result<(), String> {
+        self.line = Some(DriveLine::new(track.drive_line.clone()));
+        // One step with no cars builds its query structures (rapier adds colliders to
+        // them as it steps): before that a ray finds nothing.
+        self.ground = World::on_track(&track).ok().map(|mut g| {
+            g.step();
+            g
+        });
+        self.track = Some(track);
+        self.prepare_prediction()
+    }
+
+    /// Makes the prediction's world once a race is on and this player's car id, its grid
+    /// slot and the track are all known (in whatever order they came). A race joined
+    /// after Go (a reload, a reconnection) has the car somewhere on the track, not on its
+    /// slot: the prediction waits for the server's car from the next snapshot.
+    fn prepare_prediction(&mut self) -> Result<(), String> {
+        if self.world.is_some()
+            || !matches!(self.phase, ClientPhase::Countdown | ClientPhase::Racing)
+        {
+            return Ok(());
+        }
+        let (Some(me), Some(track)) = (self.you, self.track.as_ref()) else {
+            return Ok(());
+        };
+        let Some(slot) = self
+            .grid
+            .iter()
+            .position(|&c| c == me)
+            .and_then(|k| track.start_slots.get(k))
+        else {
+            return Ok(());
+        };
+        let assembly = crate::blueprint::builtin_car(self.car_of(me).unwrap_or(&self.car))?;
+        let mut world = World::on_track(track)?;
+        let id = world.spawn(&assembly, Spawn::on_slot(slot, 0.0));
+        let now = self.clock.map_or(self.go, |(tick, _)| tick);
+        world.set_tick(now);
+        self.awaiting_sync = now > self.go;
+        self.world = Some(world);
+        self.me = Some(id);
+        Ok(())
+    }
+
+    pub fn track_name(&self) -> Option<&str> {
+        self.track_name.as_deref()
+    }
+
+    /// The host starts the race.
+    pub fn start(&mut self) {
+        self.send(&ClientMessage::Start);
+    }
+
+    /// The host asks for `count` of the server's autopilots in the room.
+    pub fn set_bots(&mut self, count: u8) {
+        self.send(&ClientMessage::SetBots { count });
+    }
+
+    /// This player's car id (`None` watching or before the lobby).
+    pub fn you(&self) -> Option<u32> {
+        self.you
+    }
+
+    /// Car `id`'s speed in the newest snapshot, m/s.
+    pub fn speed(&self, id: u32) -> Option<f32> {
+        self.latest.get(&id).map(|s| s.linvel().length())
+    }
+
+    pub fn lead(&self) -> Tick {
+        self.lead
+    }
+
+    /// The connection closed (the server went away, or closed it with `reason`).
+    pub fn closed(&mut self, reason: &str) {
+        self.message = Some(Told::Closed(reason.to_string()));
+        self.phase = ClientPhase::Refused;
+    }
+
+    /// Handles one frame from the server, received at page time `now_ms`.
+    pub fn receive(&mut self, bytes: &[u8], now_ms: f64) -> Result<(), String> {
+        let message = decode_server(bytes).map_err(|e| e.to_string())?;
+        self.stats.frames += 1;
+        self.stats.bytes += bytes.len() as u64;
+        if let ServerMessage::Snapshot { baseline, .. } = &message {
+            self.stats.snapshots += 1;
+            self.stats.snapshot_bytes += bytes.len() as u64;
+            self.stats.deltas += u64::from(baseline.is_some());
+        }
+        match message {
+            ServerMessage::Welcome { session, .. } => {
+                self.session = Some(session);
+                let back = self.reconnecting;
+                self.reconnecting = false;
+                let m = match (&self.want, self.room.clone()) {
+                    // Back after a dropped socket: the same room, the same car.
+                    (Want::Spectate(_), Some(code)) if back => ClientMessage::Spectate { code },
+                    (_, Some(code)) if back => ClientMessage::JoinRoom {
+                        code,
+                        car: self.car.clone(),
+                    },
+                    (want, _) => match want {
+                        Want::Create {
+                            track,
+                            laps,
+                            max_players,
+                        } => ClientMessage::CreateRoom {
+                            track: track.clone(),
+                            laps: *laps,
+                            max_players: *max_players,
+                            car: self.car.clone(),
+                        },
+                        Want::Join(code) => ClientMessage::JoinRoom {
+                            code: code.clone(),
+                            car: self.car.clone(),
+                        },
+                        Want::Spectate(code) => ClientMessage::Spectate { code: code.clone() },
+                    },
+                };
+                self.send(&m);
+            }
+            ServerMessage::Refused(r) => {
+                self.message = Some(Told::Refused(r));
+                if self.phase == ClientPhase::Connecting {
+                    self.phase = ClientPhase::Refused;
+                }
+            }
+            ServerMessage::Rooms(_) | ServerMessage::Pong { .. } => {}
+            ServerMessage::Notice(notice) => self.message = Some(Told::Notice(notice)),
+            ServerMessage::WrongWay { id, on } => {
+                if on {
+                    self.wrong_way.insert(id);
+                } else {
+                    self.wrong_way.remove(&id);
+                }
+            }
+            ServerMessage::Lobby {
+                code,
+                track,
+                players,
+                you,
+                laps,
+            } => {
+                self.race_laps = u32::from(laps);
+                self.room = Some(code);
+                self.track_name = Some(track);
+                for p in &players {
+                    self.names.insert(p.id, p.name.clone());
+                }
+                self.players = players;
+                self.you = you;
+                if !matches!(self.phase, ClientPhase::Countdown | ClientPhase::Racing) {
+                    self.phase = ClientPhase::Lobby;
+                }
+                // Back in a running race (the countdown came first): predict again.
+                self.prepare_prediction()?;
+                let host = self.is_host();
+                // Ready belongs to the lobby: a player back in a running race drives on.
+                if self.phase == ClientPhase::Lobby && you.is_some() && !host && !self.ready_sent {
+                    self.ready_sent = true;
+                    self.send(&ClientMessage::Ready { ready: true });
+                }
+            }
+            ServerMessage::Countdown { now, go, grid } => {
+                self.phase = ClientPhase::Countdown;
+                self.grid = grid;
+                self.go = go;
+                self.history.clear();
+                self.buffers.clear();
+                self.latest.clear();
+                self.laps.clear();
+                self.progress.clear();
+                self.results.clear();
+                self.unacked.clear();
+                self.stamped_to = 0;
+                self.wrong_way.clear();
+                self.prediction = Prediction::default();
+                self.clock = Some((now, now_ms));
+                self.world = None;
+                self.others.clear();
+                self.me = None;
+                self.smoothing = DVec3::ZERO;
+                self.prepare_prediction()?;
+            }
+            ServerMessage::Snapshot {
+                seq,
+                tick,
+                baseline,
+                reference,
+                last_input,
+                cars,
+            } => {
+                if self.phase == ClientPhase::Countdown && tick >= self.go {
+                    self.phase = ClientPhase::Racing;
+                }
+                let reference = IVec3::from_array(reference);
+                let Some(decoded) = self
+                    .history
+                    .receive(seq, tick, baseline, reference, &cars, &self.grid)
+                    .cloned()
+                else {
+                    // A baseline already forgotten: say nothing; the server goes absolute.
+                    self.stats.undecoded += 1;
+                    return Ok(());
+                };
+                // Acks belong to the race: one crossing the results would be out of turn.
+                if matches!(self.phase, ClientPhase::Countdown | ClientPhase::Racing) {
+                    self.send(&ClientMessage::Ack { snapshot: seq });
+                }
+                let since = self.clock.map(|(t, _)| t);
+                self.clock = Some((tick, now_ms));
+                for (id, car) in &decoded.cars {
+                    self.buffers.entry(*id).or_default().push(tick, car.pose());
+                    // Its acceleration along its heading since the last snapshot: what the
+                    // prediction guesses its pedals from.
+                    if let (Some(before), Some(t)) = (self.latest.get(id), since)
+                        && tick > t
+                    {
+                        let forward = car.rotation() * glam::Vec3::Y;
+                        let dv = (car.linvel() - before.linvel()).dot(forward);
+                        self.accel
+                            .insert(*id, dv * TICK_HZ as f32 / (tick - t) as f32);
+                    }
+                    self.latest.insert(*id, *car);
+                    if let Some(line) = &self.line {
+                        let at = car.position().to_world();
+                        let p = self
+                            .progress
+                            .entry(*id)
+                            .or_insert_with(|| Progress::new(self.go));
+                        if p.counter.is_none() {
+                            // A second after Go the field has left the grid: a counter
+                            // started now never sees the start line from behind.
+                            p.late = tick > self.go + Tick::from(TICK_HZ);
+                        }
+                        p.counter
+                            .get_or_insert_with(|| LapCounter::new(line, at))
+                            .update(line, at);
+                    }
+                }
+                // Inputs the server has applied need no resending; a late one means more lead.
+                if let Some(applied) = last_input {
+                    self.unacked.retain(|(t, _)| *t > applied);
+                }
+                let late = match last_input {
+                    Some(applied) => applied + 2 < tick,
+                    // None of ours applied yet, though some were for ticks the server has
+                    // stepped: every one came too late (a link slower than the lead).
+                    None => self.unacked.first().is_some_and(|(t, _)| *t + 2 < tick),
+                };
+                if late && self.phase != ClientPhase::Results {
+                    self.lead = (self.lead + 1).min(MAX_LEAD);
+                }
+                let Some(mine) = self.you else {
+                    return Ok(());
+                };
+                let Some(car) = decoded
+                    .cars
+                    .iter()
+                    .find(|(id, _)| *id == mine)
+                    .map(|(_, c)| *c)
+                else {
+                    return Ok(());
+                };
+                let others = self.others_near(&decoded.cars, mine, &car)?;
+                if let (Some(world), Some(me)) = (self.world.as_mut(), self.me) {
+                    if world.tick() > tick && !self.awaiting_sync {
+                        let before = world.world_position(me);
+                        if let Correction::Moved(d) = self
+                            .prediction
+                            .reconcile_among(world, me, reference, tick, &car, &others)
+                        {
+                            self.corrections += 1;
+                            self.worst = self.worst.max(d);
+                        }
+                        // Whatever moved the car (a correction, or the others' new places
+                        // replayed): drawn where it was, eased over to where it is now.
+                        let jump = match (before, world.world_position(me)) {
+                            (Some(a), Some(b)) => a - b,
+                            _ => DVec3::ZERO,
+                        };
+                        if jump != DVec3::ZERO {
+                            let eased =
+                                jump + smoothing_at(self.smoothing, self.smoothed_at, now_ms);
+                            self.smoothing = if eased.length() <= SMOOTH_LIMIT {
+                                eased
+                            } else {
+                                DVec3::ZERO
+                            };
+                            self.smoothed_at = now_ms;
+                        }
+                    } else if let Some(mut state) = world.car_state(me) {
+                        // Snapshots arriving together after a resync (no frame predicted in
+                        // between) each take the newer car; one resync all the same.
+                        if self.synced_at != Some(world.tick()) {
+                            self.resyncs += 1;
+                        }
+                        self.synced_at = Some(tick);
+                        self.awaiting_sync = false;
+                        self.smoothing = DVec3::ZERO;
+                        // The prediction fell behind the server (a stalled page): take the
+                        // server's cars and go on from its tick.
+                        car.apply_to(&mut state);
+                        world.set_car_state(me, &state);
+                        for other in &others {
+                            world.set_car_state(other.id, &other.state);
+                            world.set_input(other.id, other.input);
+                        }
+                        world.set_tick(tick);
+                        self.prediction = Prediction::default();
+                        self.unacked.clear();
+                    }
+                }
+            }
+            ServerMessage::Lap { id, lap, time, .. } => {
+                self.laps.insert(id, lap);
+                let p = self
+                    .progress
+                    .entry(id)
+                    .or_insert_with(|| Progress::new(self.go));
+                p.lap_started += time;
+                p.best = Some(p.best.map_or(time, |b| b.min(time)));
+            }
+            ServerMessage::Finished { id, place, .. } => {
+                self.progress
+                    .entry(id)
+                    .or_insert_with(|| Progress::new(self.go))
+                    .finished = Some(place);
+            }
+            ServerMessage::CarRemoved { id } => {
+                if let (Some(e), Some(world)) = (self.others.remove(&id), self.world.as_mut()) {
+                    world.remove_car(e);
+                }
+                self.grid.retain(|&c| c != id);
+                self.buffers.remove(&id);
+                self.latest.remove(&id);
+            }
+            ServerMessage::Results(results) => {
+                self.results = results;
+                self.phase = ClientPhase::Results;
+                self.world = None;
+                self.others.clear();
+                self.ready_sent = false;
+                self.wrong_way.clear();
+            }
+        }
+        Ok(())
+    }
+
+    /// The other cars within [`PREDICT_OTHERS_WITHIN`] of this player's car `own` in a
+    /// snapshot's `cars`, put into the prediction's world (spawned there the first time;
+    /// those gone farther are taken out), each with its server state and the input it is
+    /// driven on with: its steering as the snapshot has it, and pedals guessed from how it
+    /// has been speeding up or slowing down ([`guess_pedals`]).
+    fn others_near(
+        &mut self,
+        cars: &[(u32, CarSnapshot)],
+        mine: u32,
+        own: &CarSnapshot,
+    ) -> Result<Vec<Other>, String> {
+        let at = own.position().to_world();
+        let near: Vec<(u32, CarSnapshot, String)> = cars
+            .iter()
+            .filter(|(id, car)| {
+                self.predict_others
+                    && *id != mine
+                    && car.position().to_world().distance(at) <= PREDICT_OTHERS_WITHIN
+            })
+            .map(|(id, car)| (*id, *car, self.car_of(*id).unwrap_or("p917").to_string()))
+            .collect();
+        let Some(world) = self.world.as_mut() else {
+            return Ok(Vec::new());
+        };
+        let mut others = Vec::with_capacity(near.len());
+        for (id, car, blueprint) in near {
+            let entity = match self.others.get(&id) {
+                Some(&e) => e,
+                None => {
+                    if !self.assemblies.contains_key(&blueprint) {
+                        let assembly = crate::blueprint::builtin_car(&blueprint)?;
+                        self.assemblies.insert(blueprint.clone(), assembly);
+                    }
+                    let slot = crate::track::StartSlot {
+                        position: car.position().to_world(),
+                        heading: crate::world_space::heading(car.rotation()),
+                    };
+                    let e = world.spawn(&self.assemblies[&blueprint], Spawn::on_slot(&slot, 0.0));
+                    self.others.insert(id, e);
+                    e
+                }
+            };
+            let (Some(mut state), Some(vehicle)) = (world.car_state(entity), world.vehicle(entity))
+            else {
+                continue;
+            };
+            car.apply_to(&mut state);
+            let lock = vehicle
+                .wheels
+                .iter()
+                .map(|w| w.suspension.max_steer)
+                .fold(0.0f32, f32::max);
+            let steering = if lock > 0.0 {
+                (car.steer() / lock).clamp(-1.0, 1.0)
+            } else {
+                0.0
+            };
+            let (throttle, brake) = guess_pedals(self.accel.get(&id).copied().unwrap_or(0.0));
+            others.push(Other {
+                id: entity,
+                state,
+                input: DriverInput {
+                    steering,
+                    throttle,
+                    brake,
+                    ..DriverInput::default()
+                },
+            });
+        }
+        // Cars gone out of reach leave the world.
+        let kept: BTreeSet<EntityId> = others.iter().map(|o| o.id).collect();
+        self.others.retain(|_, e| {
+            let keep = kept.contains(e);
+            if !keep {
+                world.remove_car(*e);
+            }
+            keep
+        });
+        Ok(others)
+    }
+
+    /// Whether the prediction puts the other cars near this player's into its world (on by
+    /// default; off only to measure what it gives).
+    pub fn set_predict_others(&mut self, on: bool) {
+        self.predict_others = on;
+    }
+
+    /// The server's tick as estimated at page time `now_ms` (fractional).
+    pub fn server_tick(&self, now_ms: f64) -> f64 {
+        self.clock.map_or(0.0, |(tick, at)| {
+            tick as f64 + (now_ms - at).max(0.0) * f64::from(TICK_HZ) / 1000.0
+        })
+    }
+
+    /// Stamps `input` for every tick from the last one stamped up to [`NetClient::lead`]
+    /// ticks past the server's clock, predicting the player's car through them when the
+    /// client has the track, and queues them with any the server has not applied yet.
+    /// Returns whether `input` went with a tick: when none was due, its gear request is
+    /// still to send.
+    pub fn step(&mut self, now_ms: f64, input: DriverInput) -> bool {
+        if self.reconnecting || self.awaiting_sync || self.you.is_none() || !self.phase.in_race() {
+            return false;
+        }
+        let Some((server, _)) = self.clock else {
+            return false;
+        };
+        let target = self.server_tick(now_ms) as Tick + self.lead;
+        let frame = InputFrame::from_input(input);
+        // A gear request goes with one tick only.
+        let once = |k: u32| InputFrame {
+            shift: if k == 0 { frame.shift } else { 0 },
+            ..frame
+        };
+        let mut steps = 0;
+        if let (Some(world), Some(me)) = (self.world.as_mut(), self.me) {
+            while world.tick() < target && steps < MAX_STEPS {
+                let tick = world.tick();
+                let f = once(steps);
+                let applied = crate::race::start_gate(self.go, tick, f.to_input());
+                self.prediction.record(tick, applied);
+                world.set_input(me, applied);
+                world.step();
+                self.prediction.record_state(world, me);
+                let v = world.body_frame(me).map_or(glam::Vec3::ZERO, |f| f.linvel);
+                self.impact = crate::vehicle::knock(self.impact, (v - self.last_velocity).length());
+                self.last_velocity = v;
+                self.unacked.push((tick, f));
+                steps += 1;
+            }
+        } else {
+            // Nothing predicted (no track): the ticks after the newest stamped, or from the
+            // newest snapshot's on when those are gone by (the inputs kept contiguous).
+            let mut tick = match self.unacked.last() {
+                Some(&(t, _)) if t + 1 >= server => t + 1,
+                _ => {
+                    self.unacked.clear();
+                    self.stamped_to.max(server)
+                }
+            };
+            while tick < target && steps < MAX_STEPS {
+                self.unacked.push((tick, once(steps)));
+                tick += 1;
+                steps += 1;
+            }
+            self.stamped_to = tick;
+        }
+        // The newest inputs, as many as a message takes.
+        if steps > 0 {
+            let from = self.unacked.len().saturating_sub(MAX_INPUTS_PER_MESSAGE);
+            let batch = &self.unacked[from..];
+            // Contiguous from the first: gaps cannot happen (one entry a tick, in order).
+            let first = batch[0].0;
+            let frames = batch.iter().map(|(_, f)| *f).collect();
+            self.send(&ClientMessage::Inputs { first, frames });
+            self.stats.inputs_sent += 1;
+        }
+        steps > 0
+    }
+
+    /// Every car's pose to draw at page time `now_ms`: the player's own predicted, the
+    /// others interpolated [`INTERPOLATION_DELAY`] behind the server's clock.
+    pub fn poses(&self, now_ms: f64) -> Vec<(u32, Pose)> {
+        let at = self.server_tick(now_ms) - INTERPOLATION_DELAY;
+        self.grid
+            .iter()
+            .filter_map(|&id| {
+                if Some(id) == self.you
+                    && let (Some(world), Some(me)) = (self.world.as_ref(), self.me)
+                {
+                    let frame = world.body_frame(me)?;
+                    let eased = smoothing_at(self.smoothing, self.smoothed_at, now_ms);
+                    return Some((
+                        id,
+                        Pose {
+                            position: WorldPosition::from_world(world.world_position(me)? + eased),
+                            rotation: frame.rotation,
+                        },
+                    ));
+                }
+                Some((id, self.buffers.get(&id)?.sample(at)?))
+            })
+            .collect()
+    }
+
+    /// The prediction's world and this player's car in it (for a driver that reads it: an
+    /// autopilot, a test), once racing.
+    pub fn prediction(&self) -> Option<(&World, EntityId)> {
+        Some((self.world.as_ref()?, self.me?))
+    }
+
+    /// Car ids in grid order and their blueprints.
+    pub fn grid(&self) -> Vec<(u32, String)> {
+        self.grid
+            .iter()
+            .map(|&id| (id, self.car_of(id).unwrap_or("p917").to_string()))
+            .collect()
+    }
+
+    pub fn phase(&self) -> ClientPhase {
+        self.phase
+    }
+
+    /// The latest refusal, notice or close.
+    pub fn message(&self) -> Option<&Told> {
+        self.message.as_ref()
+    }
+
+    /// The socket is gone and the caller is opening another (the phase is where it was).
+    pub fn reconnecting(&self) -> bool {
+        self.reconnecting
+    }
+
+    /// The lobby's players as it last listed them.
+    pub fn players(&self) -> &[LobbyPlayer] {
+        &self.players
+    }
+
+    /// This player hosts the room.
+    pub fn is_host(&self) -> bool {
+        self.you
+            .is_some_and(|me| self.players.iter().any(|p| p.id == me && p.host))
+    }
+
+    /// The race's laps.
+    pub fn race_laps(&self) -> u32 {
+        self.race_laps
+    }
+
+    /// The tick of Go.
+    pub fn go(&self) -> Tick {
+        self.go
+    }
+
+    /// The tick the prediction has reached (0 predicting nothing).
+    pub fn predicted_tick(&self) -> Tick {
+        self.world.as_ref().map_or(0, World::tick)
+    }
+
+    /// Car `id` in the newest snapshot that had it.
+    pub fn latest(&self, id: u32) -> Option<&CarSnapshot> {
+        self.latest.get(&id)
+    }
+
+    /// Car `id`'s laps done, as the server announced them.
+    pub fn laps_done(&self, id: u32) -> u32 {
+        self.laps.get(&id).copied().unwrap_or(0)
+    }
+
+    /// The cars of the grid that a snapshot has shown, in race order (the leader first):
+    /// finishers by their place, then the rest by distance covered along the drive line
+    /// (a car never seen moving last).
+    pub fn race_order(&self) -> Vec<u32> {
+        let key = |id: u32| match self.progress.get(&id) {
+            Some(Progress {
+                finished: Some(place),
+                ..
+            }) => (0, f64::from(*place)),
+            Some(Progress {
+                counter: Some(counter),
+                late,
+                ..
+            }) => {
+                let distance = match (late, &self.line) {
+                    (true, Some(line)) => {
+                        f64::from(self.laps_done(id)) * line.length() + counter.projection().s
+                    }
+                    _ => counter.distance(),
+                };
+                (1, -distance)
+            }
+            _ => (2, 0.0),
+        };
+        let mut order: Vec<u32> = self
+            .grid
+            .iter()
+            .copied()
+            .filter(|id| self.latest.contains_key(id))
+            .collect();
+        order.sort_by(|a, b| {
+            key(*a)
+                .partial_cmp(&key(*b))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        order
+    }
+
+    /// Car `id`'s lap in progress at page time `now_ms`, s (0 before Go, and once it has
+    /// finished).
+    pub fn lap_time_s(&self, id: u32, now_ms: f64) -> f64 {
+        match (self.phase, self.progress.get(&id)) {
+            (ClientPhase::Racing, Some(p)) if p.finished.is_none() => {
+                ((self.server_tick(now_ms) - p.lap_started as f64) / f64::from(TICK_HZ)).max(0.0)
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// Car `id`'s best lap so far, ticks.
+    pub fn best_lap(&self, id: u32) -> Option<Tick> {
+        self.progress.get(&id).and_then(|p| p.best)
+    }
+
+    /// Car `id`'s place, once it has taken the flag.
+    pub fn place(&self, id: u32) -> Option<u32> {
+        self.progress.get(&id).and_then(|p| p.finished)
+    }
+
+    /// The race rules warn car `id` that it drives the wrong way.
+    pub fn wrong_way(&self, id: u32) -> bool {
+        self.wrong_way.contains(&id)
+    }
+
+    /// The classification of the last race.
+    pub fn results(&self) -> &[ResultEntry] {
+        &self.results
+    }
+
+    /// Snapshots that corrected the prediction, and the largest move, m.
+    pub fn corrections(&self) -> (u32, f64) {
+        (self.corrections, self.worst)
+    }
+
+    /// Times the prediction fell behind the server and started again from its car.
+    pub fn resyncs(&self) -> u32 {
+        self.resyncs
+    }
+
+    /// The player's car's latest knock, m/s, fading (from the prediction).
+    pub fn impact(&self) -> f32 {
+        self.impact
+    }
+
+    /// What the client has received and sent.
+    pub fn stats(&self) -> ClientStats {
+        self.stats
+    }
+
+    /// The track alone (no cars), to stand other cars' wheels on; once the track is set.
+    pub fn ground(&self) -> Option<&World> {
+        self.ground.as_ref()
+    }
+
+    /// Car `id`'s blueprint, as the lobby names it.
+    pub fn car_of(&self, id: u32) -> Option<&str> {
+        self.players
+            .iter()
+            .find(|p| p.id == id)
+            .map(|p| p.car.as_str())
+    }
+
+    /// Car `id`'s name: the one it raced under, even after its driver left.
+    pub fn name_of(&self, id: u32) -> String {
+        self.names
+            .get(&id)
+            .cloned()
+            .unwrap_or_else(|| format!("Car {id}"))
+    }
+}
+
+/// Another car's pedals (throttle, brake, 0..1) as guessed from its acceleration along its
+/// heading, m/s²: speeding up, flat out (a racing driver's foot is mostly down); slowing
+/// harder than drag and engine braking do (2 m/s²), braking in proportion, full at 12 m/s²
+/// (1.2 g); in between, a part throttle that holds its speed.
+pub fn guess_pedals(accel: f32) -> (f32, f32) {
+    if accel > 0.5 {
+        (1.0, 0.0)
+    } else if accel < -2.0 {
+        (0.0, (-accel / 12.0).min(1.0))
+    } else {
+        (0.3, 0.0)
+    }
+}
+
+/// What is left at page time `now_ms` of a correction offset `offset` eased from page time
+/// `at` ms on: it fades at [`SMOOTH_RATE`].
+fn smoothing_at(offset: DVec3, at: f64, now_ms: f64) -> DVec3 {
+    offset * (-SMOOTH_RATE * ((now_ms - at).max(0.0) / 1000.0)).exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::protocol::{ConnectionPhase, decode_client, encode_server};
+    use crate::snapshot::SnapshotCars;
+
+    fn give(c: &mut NetClient, m: ServerMessage, now_ms: f64) {
+        c.receive(&encode_server(&m).unwrap(), now_ms).unwrap();
+    }
+
+    /// The inputs messages `c` has queued: (first tick, frames).
+    fn inputs(c: &mut NetClient) -> Vec<(Tick, Vec<InputFrame>)> {
+        c.take_outgoing()
+            .iter()
+            .filter_map(
+                |f| match decode_client(f, ConnectionPhase::Racing).unwrap() {
+                    ClientMessage::Inputs { first, frames } => Some((first, frames)),
+                    _ => None,
+                },
+            )
+            .collect()
+    }
+
+    /// A client in room ABCDE, wanting `want` and given car `you`, counting down from
+    /// tick 0 to 360 with no track.
+    fn counting_down_as(want: Want, you: Option<u32>) -> NetClient {
+        let mut c = NetClient::new("Ada", "p917", want);
+        give(
+            &mut c,
+            ServerMessage::Lobby {
+                code: "ABCDE".into(),
+                track: "ring".into(),
+                laps: 1,
+                players: Vec::new(),
+                you,
+            },
+            0.0,
+        );
+        give(
+            &mut c,
+            ServerMessage::Countdown {
+                now: 0,
+                go: 360,
+                grid: vec![1, 2],
+            },
+            0.0,
+        );
+        c.take_outgoing();
+        c
+    }
+
+    /// Car 1 of [`counting_down_as`].
+    fn counting_down() -> NetClient {
+        counting_down_as(Want::Join("ABCDE".into()), Some(1))
+    }
+
+    /// The snapshot of tick `tick` with both cars on the ring's grid, the server having
+    /// applied car 1's inputs up to `last_input`.
+    fn snapshot(seq: u32, tick: Tick, last_input: Option<Tick>) -> ServerMessage {
+        let track = crate::track::builtin_track("ring").unwrap();
+        let assembly = crate::blueprint::builtin_car("p917").unwrap();
+        let mut world = World::on_track(&track).unwrap();
+        let cars = (0..2)
+            .map(|k| {
+                let e = world.spawn(&assembly, Spawn::on_slot(&track.start_slots[k], 0.0));
+                (
+                    k as u32 + 1,
+                    CarSnapshot::of(IVec3::ZERO, &world.car_state(e).unwrap()),
+                )
+            })
+            .collect();
+        ServerMessage::Snapshot {
+            seq,
+            tick,
+            baseline: None,
+            reference: [0; 3],
+            last_input,
+            cars: SnapshotCars { tick, cars }.encode(IVec3::ZERO, None),
+        }
+    }
+
+    #[test]
+    fn a_client_without_the_track_stamps_each_tick_once_a_lead_ahead_of_the_server() {
+        let mut c = counting_down();
+        let throttle = DriverInput {
+            throttle: 1.0,
+            shift: 1,
+            ..Default::default()
+        };
+        // At the server's tick 0: the lead's ticks, the gear request with the first only.
+        assert!(c.step(0.0, throttle));
+        let sent = inputs(&mut c);
+        assert_eq!(sent.len(), 1);
+        let (first, frames) = &sent[0];
+        assert_eq!((*first, frames.len()), (0, START_LEAD as usize));
+        assert_eq!(
+            frames.iter().map(|f| f.shift).collect::<Vec<_>>(),
+            [1, 0, 0, 0, 0, 0]
+        );
+        // The same moment again: no tick due, nothing sent.
+        assert!(!c.step(0.0, throttle));
+        assert!(inputs(&mut c).is_empty());
+        // 25 ms on the server is at tick 3: ticks 6 to 8 are new, sent with those not yet
+        // applied.
+        assert!(c.step(25.0, DriverInput::default()));
+        let (first, frames) = inputs(&mut c).remove(0);
+        assert_eq!((first, frames.len()), (0, 9));
+        // The server has applied up to tick 5: those are not sent again.
+        give(&mut c, snapshot(1, 4, Some(5)), 25.0);
+        assert!(c.step(35.0, DriverInput::default()));
+        let (first, frames) = inputs(&mut c).remove(0);
+        assert_eq!((first, frames.len()), (6, 5), "ticks 6 to 10");
+        assert_eq!(c.stats().inputs_sent, 3);
+    }
+
+    #[test]
+    fn a_client_whose_inputs_the_server_has_passed_stamps_from_its_clock_again() {
+        let mut c = counting_down();
+        assert!(c.step(0.0, DriverInput::default()));
+        inputs(&mut c);
+        // A stalled caller: the server is at tick 100 and has applied none of them.
+        give(&mut c, snapshot(1, 100, None), 1000.0);
+        assert!(c.step(1000.0, DriverInput::default()));
+        let (first, frames) = inputs(&mut c).remove(0);
+        assert_eq!(
+            first, 100,
+            "contiguous from the server's tick, the stale ones dropped"
+        );
+        assert_eq!(frames.len() as Tick, c.lead(), "{frames:?}");
+    }
+
+    #[test]
+    fn a_spectator_sends_no_inputs() {
+        let mut c = counting_down_as(Want::Spectate("ABCDE".into()), None);
+        assert!(!c.step(100.0, DriverInput::default()));
+        assert!(inputs(&mut c).is_empty());
+    }
+}
