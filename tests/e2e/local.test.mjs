@@ -143,6 +143,14 @@ test('the first race from the menu with its defaults starts on the circuit', asy
   await menu.goto(server.url);
   await menu.waitForFunction(() => document.querySelector('#track').options.length > 0);
   assert.equal(await menu.inputValue('#track'), 'ring');
+  // The fields keep to the limits the Rust side sets (the protocol's 24-character names
+  // and 50 laps, the local game's 15 opponents, 5-character room codes): a name typed
+  // longer stops at 24.
+  await menu.locator('#name').pressSequentially('x'.repeat(30));
+  assert.equal((await menu.inputValue('#name')).length, 24);
+  assert.equal(await menu.getAttribute('#laps', 'max'), '50');
+  assert.equal(await menu.getAttribute('#ai', 'max'), '15');
+  assert.equal(await menu.evaluate(() => document.getElementById('code').maxLength), 5);
   // The opponents' field takes what the chosen track's grid holds.
   await menu.selectOption('#track', 'long_road');
   assert.equal(await menu.inputValue('#ai'), '3');

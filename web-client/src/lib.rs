@@ -1,32 +1,31 @@
-//! The Hempster browser client: sim-core in WASM (a local race, and online the prediction
-//! of the player's own car), a wgpu renderer on WebGPU or WebGL2 (shadow, sky, forward,
-//! transparent and mipmap passes, glTF materials) behind a display that remakes it when the
-//! device is lost, and the page's handles on them (`client::Client` local,
-//! `online_client::OnlineClient` online, `loading::load_track`); the menus, HUD, input and
-//! audio are HTML, CSS and a thin script in `www/`. The game logic, the online state
-//! machine, the scenery read from glTF, meshes, cameras and the sun are plain Rust and
-//! tested natively (the online one against a real server); the renderer and the page glue
+//! The Hempster browser client: sim-core in WASM (a local race, and online sim-core's
+//! network client predicting the player's own car), a wgpu renderer on WebGPU or WebGL2
+//! behind a display that remakes it when the device is lost, and one page type over the
+//! game it plays; the menus, HUD, input and audio are HTML, CSS and ES modules in `www/`.
+//! What is played, the scenery read from glTF, meshes, cameras and the sun are plain Rust
+//! tested natively (the online game against a real server); the renderer and the page
 //! exist only in wasm32.
 //!
-//! It also exposes sim-core to JavaScript for the WASM determinism test (`run_scenario`)
-//! and the native-vs-WASM benchmark (`BenchFleet`).
+//! - [`playing`]: the local race ([`game`]), the online game's view of the network
+//!   client ([`online`]) and the one state both give the page ([`hud`]).
+//! - [`view`]: [`camera`], [`mesh`], [`scenery`], [`sun`] and the render passes
+//!   ([`render`]).
+//! - [`page`] (wasm32): `Page` over a game trait, its [`display`] and track [`loading`].
+//!
+//! It also exposes sim-core to JavaScript for the WASM determinism test (`run_scenario`),
+//! the native-vs-WASM benchmark (`BenchFleet`) and the page's limits (`limits`).
 
-pub mod camera;
 #[cfg(target_arch = "wasm32")]
-pub mod client;
+pub mod page;
+pub mod playing;
+pub mod view;
+
 #[cfg(target_arch = "wasm32")]
-pub mod display;
-pub mod game;
+pub use page::{display, loading};
+pub use playing::{game, hud, online};
 #[cfg(target_arch = "wasm32")]
-pub mod loading;
-pub mod mesh;
-pub mod online;
-#[cfg(target_arch = "wasm32")]
-pub mod online_client;
-#[cfg(target_arch = "wasm32")]
-pub mod render;
-pub mod scenery;
-pub mod sun;
+pub use view::render;
+pub use view::{camera, mesh, scenery, sun};
 
 use sim_core::bench::Fleet;
 use wasm_bindgen::prelude::*;
@@ -49,6 +48,21 @@ fn start() {
 #[wasm_bindgen]
 pub fn run_scenario(car: &str, scenario: &str, ticks: u32) -> Result<String, JsError> {
     sim_core::scenario::run_builtin_json(car, scenario, ticks).map_err(|e| JsError::new(&e))
+}
+
+/// The limits the page's forms and its address parameters keep to, as JSON: `{name_chars,
+/// laps: [lo, hi], opponents: [lo, hi], tick_hz, code_chars}`.
+#[wasm_bindgen]
+pub fn limits() -> String {
+    use sim_core::protocol::{MAX_LAPS, MAX_NAME_CHARS, ROOM_CODE_LEN};
+    serde_json::json!({
+        "name_chars": MAX_NAME_CHARS,
+        "laps": [1, MAX_LAPS],
+        "opponents": [0, game::MAX_AI],
+        "tick_hz": sim_core::tick::TICK_HZ,
+        "code_chars": ROOM_CODE_LEN,
+    })
+    .to_string()
 }
 
 /// A fleet of cars in one world, for timing the simulation tick from JavaScript.

@@ -9,7 +9,8 @@ use sim_core::client::{NetClient, Want};
 use sim_core::input::DriverInput;
 use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
-use web_client::online::OnlineState;
+use web_client::hud::HudState;
+use web_client::online::hud;
 
 type Ws =
     tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
@@ -76,18 +77,18 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
         },
     );
     let mut ws_a = connect(addr).await;
-    while OnlineState::of(&host, 0.0).room.is_none() {
+    while hud(&host, 0.0).room.is_none() {
         pump(&mut ws_a, &mut host, t0, short).await;
     }
-    let code = OnlineState::of(&host, 0.0).room.unwrap();
-    assert!(OnlineState::of(&host, 0.0).host);
+    let code = hud(&host, 0.0).room.unwrap();
+    assert!(hud(&host, 0.0).host);
     let mut bob = NetClient::new("<b>Bob</b>", "hatch", Want::Join(code.clone()));
     let mut ws_b = connect(addr).await;
     // Bob is made ready by his client; the host sees both.
     loop {
         pump(&mut ws_a, &mut host, t0, short).await;
         pump(&mut ws_b, &mut bob, t0, short).await;
-        let s = OnlineState::of(&host, 0.0);
+        let s = hud(&host, 0.0);
         if s.players.len() == 2 && s.players.iter().any(|p| p.name == "<b>Bob</b>" && p.ready) {
             break;
         }
@@ -109,7 +110,7 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
         bob.step(now, full);
         pump(&mut ws_a, &mut host, t0, Duration::from_millis(4)).await;
         pump(&mut ws_b, &mut bob, t0, Duration::from_millis(4)).await;
-        let (a, b) = (OnlineState::of(&host, now), OnlineState::of(&bob, now));
+        let (a, b) = (hud(&host, now), hud(&bob, now));
         // The countdown counts down from 3 s.
         assert!((0.0..=3.05).contains(&a.countdown_s), "{}", a.countdown_s);
         if start_positions.is_none() && a.cars.len() == 2 && b.cars.len() == 2 {
@@ -121,7 +122,7 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
         }
     }
     let now = t0.elapsed().as_secs_f64() * 1000.0;
-    let (a, b) = (OnlineState::of(&host, now), OnlineState::of(&bob, now));
+    let (a, b) = (hud(&host, now), hud(&bob, now));
     assert_eq!((a.phase, b.phase), ("racing", "racing"), "{a:?}");
     let (bob_start, ada_start) = start_positions.expect("both saw both cars");
     let moved = |p: [f64; 3], q: [f64; 3]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
@@ -187,10 +188,10 @@ async fn room(
         },
     )];
     let mut sockets = vec![connect(addr).await];
-    while OnlineState::of(&clients[0], 0.0).room.is_none() {
+    while hud(&clients[0], 0.0).room.is_none() {
         pump(&mut sockets[0], &mut clients[0], t0, short).await;
     }
-    let code = OnlineState::of(&clients[0], 0.0).room.unwrap();
+    let code = hud(&clients[0], 0.0).room.unwrap();
     for name in &names[1..] {
         clients.push(NetClient::new(name, "p917", Want::Join(code.clone())));
         sockets.push(connect(addr).await);
@@ -199,7 +200,7 @@ async fn room(
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, short).await;
         }
-        let s = OnlineState::of(&clients[0], 0.0);
+        let s = hud(&clients[0], 0.0);
         if s.players.len() == names.len() && s.players.iter().all(|p| p.ready || p.host) {
             break;
         }
@@ -234,17 +235,14 @@ async fn push(predict_others: bool) -> [(u32, f64); 2] {
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, Duration::from_millis(3)).await;
         }
-        let s = OnlineState::of(&clients[0], now);
+        let s = hud(&clients[0], now);
         if s.phase == "racing" && s.tick > 360 + 4 * 120 {
             break;
         }
         assert!(t0.elapsed() < Duration::from_secs(30), "{s:?}");
     }
     let now = t0.elapsed().as_secs_f64() * 1000.0;
-    let (ada, bob) = (
-        OnlineState::of(&clients[0], now),
-        OnlineState::of(&clients[2], now),
-    );
+    let (ada, bob) = (hud(&clients[0], now), hud(&clients[2], now));
     // The push happened: Ada, who never touched a pedal, was shoved metres down the road.
     let ada_car = &bob.cars[0];
     let start = ring().start_slots[0].position;
@@ -297,13 +295,13 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, Duration::from_millis(3)).await;
         }
-        if OnlineState::of(&clients[1], now).tick > 360 + 2 * 120 {
+        if hud(&clients[1], now).tick > 360 + 2 * 120 {
             break;
         }
         assert!(t0.elapsed() < Duration::from_secs(20));
     }
     let now = t0.elapsed().as_secs_f64() * 1000.0;
-    let before = OnlineState::of(&clients[1], now);
+    let before = hud(&clients[1], now);
     let token = clients[1].session();
     assert!(token.is_some());
     // The reload: the page and its socket are gone; a new page with the tab's session.
@@ -330,7 +328,7 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
             bob.set_track(ring()).unwrap();
             loaded = true;
         }
-        let s = OnlineState::of(&bob, now);
+        let s = hud(&bob, now);
         if resumed.is_none() && s.phase == "racing" && s.predicted_tick > s.tick {
             resumed = Some(s.clone());
         }
@@ -341,18 +339,14 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
         }
     }
     let now = t0.elapsed().as_secs_f64() * 1000.0;
-    let resumed = resumed.unwrap_or_else(|| {
-        panic!(
-            "Bob's page did not race again: {:?}",
-            OnlineState::of(&bob, now)
-        )
-    });
-    let after = OnlineState::of(&bob, now);
+    let resumed =
+        resumed.unwrap_or_else(|| panic!("Bob's page did not race again: {:?}", hud(&bob, now)));
+    let after = hud(&bob, now);
     // The same car, taken from where the server had it (one resync), not from the grid.
     assert_eq!(after.you, before.you);
     assert_eq!(after.resyncs, 1);
     assert!(after.message.is_none(), "{:?}", after.message);
-    let me = |s: &OnlineState| s.cars[s.player.unwrap()].clone();
+    let me = |s: &HudState| s.cars[s.player.unwrap()].clone();
     let dist = |p: [f64; 3], q: [f64; 3]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
     assert!(
         dist(me(&resumed).position, me(&before).position) > 1.0,
@@ -366,7 +360,7 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
     );
     assert!(me(&after).speed_kmh > me(&before).speed_kmh);
     // Ada never lost him: still Bob, never "Car 1".
-    let ada = OnlineState::of(&clients[0], now);
+    let ada = hud(&clients[0], now);
     assert!(ada.cars.iter().any(|c| c.name == "Bob"), "{:?}", ada.cars);
     assert_eq!(ada.cars.len(), 2);
 }
@@ -482,7 +476,7 @@ async fn corrections_over_a_lossy_link(predict_others: bool) {
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, Duration::from_millis(3)).await;
         }
-        let s = OnlineState::of(&clients[0], now);
+        let s = hud(&clients[0], now);
         if s.phase == "racing" && go_at.is_none() {
             go_at = Some(now);
         }
@@ -494,7 +488,7 @@ async fn corrections_over_a_lossy_link(predict_others: bool) {
     let now = t0.elapsed().as_secs_f64() * 1000.0;
     let raced = (now - go_at.unwrap()) / 1000.0;
     for c in &clients {
-        let s = OnlineState::of(c, now);
+        let s = hud(c, now);
         let me = &s.cars[s.player.unwrap()];
         println!(
             "{}: {:.0} corrections a minute, largest {:.3} m, {} resyncs, lead {} ticks, {:.0} s raced, {:.0} km/h at the end",

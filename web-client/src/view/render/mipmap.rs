@@ -33,7 +33,9 @@ impl MipmapPass {
         });
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("mipmap.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../../shaders/mipmap.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(
+                include_str!("../../../../shaders/mipmap.wgsl").into(),
+            ),
         });
         MipmapPass {
             layout,

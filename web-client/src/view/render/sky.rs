@@ -96,7 +96,7 @@ impl SkyPass {
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("sky.wgsl"),
             source: wgpu::ShaderSource::Wgsl(
-                with_common(include_str!("../../../shaders/sky.wgsl")).into(),
+                with_common(include_str!("../../../../shaders/sky.wgsl")).into(),
             ),
         });
         let pipeline = |label: &str,

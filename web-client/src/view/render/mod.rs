@@ -684,5 +684,9 @@ pub fn fullscreen_pipeline(
 
 /// WGSL of a pass with the shared header in front.
 pub fn with_common(pass: &str) -> String {
-    format!("{}\n{}", include_str!("../../../shaders/common.wgsl"), pass)
+    format!(
+        "{}\n{}",
+        include_str!("../../../../shaders/common.wgsl"),
+        pass
+    )
 }

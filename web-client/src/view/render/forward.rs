@@ -82,7 +82,7 @@ impl ForwardPass {
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("forward.wgsl"),
             source: wgpu::ShaderSource::Wgsl(
-                with_common(include_str!("../../../shaders/forward.wgsl")).into(),
+                with_common(include_str!("../../../../shaders/forward.wgsl")).into(),
             ),
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {

@@ -1,9 +1,9 @@
 //! A local game: the player's car and autopilot opponents racing on a track, simulated
 //! entirely in the browser with sim-core (the `?play=local` mode). Pure logic, so it is
-//! tested natively; the page steps it at 120 Hz and reads [`GameState`] for the HUD and for
-//! `window.hempster.state()`.
+//! tested natively; the page steps it at 120 Hz and reads its [`HudState`] for the HUD and
+//! for `window.hempster.state()`.
 
-use serde::Serialize;
+use crate::hud::{CarRow, HudState, ResultLine};
 use sim_core::blueprint::{Assembly, builtin_car};
 use sim_core::input::DriverInput;
 use sim_core::race::Phase;
@@ -16,68 +16,6 @@ use sim_core::world_space::heading;
 /// Most autopilot opponents a local game takes (the grid has more slots; the browser's
 /// budget is the limit).
 pub const MAX_AI: u32 = 15;
-
-/// One car as the HUD and the automation API see it.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct CarRow {
-    pub id: u32,
-    pub name: String,
-    pub speed_kmh: f32,
-    pub rpm: f32,
-    pub gear: i8,
-    /// Laps completed.
-    pub lap: u32,
-    /// Race position, 1 for the leader.
-    pub rank: u32,
-    /// World metres.
-    pub position: [f64; 3],
-    /// Where the car points, rad anticlockwise from +y (north), seen from above.
-    pub heading: f32,
-    /// How hard the tyres slide, 0 (gripping) to 1 (a slip ratio or angle of 0.3 or more on
-    /// some wheel on the ground): what the tyre squeal follows.
-    pub slip: f32,
-    /// The latest knock, m/s of velocity change in a tick beyond what the tyres and gravity
-    /// give, fading over a few ticks: what the impact sound follows.
-    pub impact: f32,
-}
-
-/// One line of the classification.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct ResultLine {
-    pub place: u32,
-    pub name: String,
-    pub finished: bool,
-    pub laps: u32,
-    pub total_s: Option<f64>,
-    pub best_lap_s: Option<f64>,
-}
-
-/// The whole game as `window.hempster.state()` returns it (plus `fps`, which the page adds).
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct GameState {
-    pub mode: &'static str,
-    pub tick: Tick,
-    /// `countdown`, `racing` or `over`.
-    pub phase: &'static str,
-    /// Seconds to Go during the countdown.
-    pub countdown_s: f64,
-    pub laps: u32,
-    /// Index of the player's car in `cars`.
-    pub player: usize,
-    /// The player's lap in progress and best lap, s.
-    pub lap_time_s: f64,
-    pub best_lap_s: Option<f64>,
-    pub cars: Vec<CarRow>,
-    /// The classification so far (final once `phase` is `over`).
-    pub results: Vec<ResultLine>,
-    /// The player's car is driving itself.
-    pub autopilot: bool,
-    /// The race rules warn the player's car that it drives the wrong way.
-    pub wrong_way: bool,
-    /// Something the page should tell the player about the race it got (a field clamped
-    /// to the track's grid).
-    pub notice: Option<String>,
-}
 
 /// The player's car and `ai` autopilots on `track`.
 pub struct LocalGame {
@@ -96,7 +34,7 @@ pub struct LocalGame {
 impl LocalGame {
     /// The player starts from the back of the grid, behind `ai` autopilots that alternate
     /// the two built-in cars. More autopilots than [`MAX_AI`] or than the track has grid
-    /// slots for are cut to fit, and [`GameState::notice`] says so.
+    /// slots for are cut to fit, and [`HudState::message`] says so.
     pub fn new(track: &Track, car: &str, ai: u32, laps: u32) -> Result<LocalGame, String> {
         let fits = max_opponents(track);
         let notice = (ai > fits).then(|| {
@@ -198,7 +136,8 @@ impl LocalGame {
         self.player
     }
 
-    pub fn state(&self) -> GameState {
+    /// What the HUD shows.
+    pub fn state(&self) -> HudState {
         let world = self.grid.world();
         let tick = world.tick();
         let standings = self.grid.race().standings();
@@ -220,10 +159,18 @@ impl LocalGame {
                     name: name.clone(),
                     speed_kmh: frame.linvel.length() * 3.6,
                     rpm: vehicle.rpm(),
-                    gear: vehicle.state.gearbox.gear,
+                    gear: i32::from(vehicle.state.gearbox.gear),
                     lap: standing.map_or(0, |s| s.laps),
                     rank: standing.map_or(0, |s| s.position),
                     position: world.world_position(id).expect("spawned").to_array(),
+                    // As a snapshot has it: the most steered wheel's angle.
+                    steer: vehicle
+                        .state
+                        .wheels
+                        .iter()
+                        .map(|w| w.steer)
+                        .max_by(|a, b| a.abs().total_cmp(&b.abs()))
+                        .unwrap_or(0.0),
                     heading: heading(frame.rotation),
                     slip: slip(vehicle),
                     impact,
@@ -253,20 +200,21 @@ impl LocalGame {
                 best_lap_s: r.best.map(seconds),
             })
             .collect();
-        GameState {
-            mode: "local",
+        HudState {
             tick,
-            phase,
+            predicted_tick: tick,
             countdown_s,
             laps: self.grid.race().rules().laps,
-            player: self.player,
+            player: Some(self.player),
+            you: Some(me.0),
             lap_time_s: seconds(tick.saturating_sub(self.go + done)),
             best_lap_s: mine.and_then(|r| r.best).map(seconds),
             cars,
             results,
             autopilot: self.autopilot,
             wrong_way: self.grid.cars()[self.player].wrong_way,
-            notice: self.notice.clone(),
+            message: self.notice.clone(),
+            ..HudState::empty("local", phase)
         }
     }
 }
@@ -308,7 +256,7 @@ mod tests {
     fn the_player_starts_last_and_drives_only_by_its_inputs() {
         let mut game = LocalGame::new(&ring(), "hatch", 3, 2).unwrap();
         let s = game.state();
-        assert_eq!((s.cars.len(), s.player, s.phase), (4, 3, "countdown"));
+        assert_eq!((s.cars.len(), s.player, s.phase), (4, Some(3), "countdown"));
         assert_eq!(s.cars[3].name, "You");
         assert!((s.countdown_s - 3.0).abs() < 0.01, "{}", s.countdown_s);
         // Through the countdown and 4 s past Go with no input: the autopilots leave, the
@@ -488,14 +436,14 @@ mod tests {
         let game = LocalGame::new(&road, "p917", 5, 1).unwrap();
         let s = game.state();
         assert_eq!(s.cars.len() as u32, slots);
-        let notice = s.notice.expect("the cut is said");
+        let notice = s.message.expect("the cut is said");
         assert!(
             notice.contains(&format!("racing {}, not 5", slots - 1)),
             "{notice}"
         );
         // Within the grid: no notice.
         let game = LocalGame::new(&ring(), "p917", 5, 1).unwrap();
-        assert_eq!(game.state().notice, None);
+        assert_eq!(game.state().message, None);
     }
 
     #[test]

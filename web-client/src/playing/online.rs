@@ -1,163 +1,99 @@
-//! The online game as the page shows it: [`OnlineState`], what the HUD and
+//! The online game as the page shows it: the [`HudState`] that the HUD and
 //! `window.hempster.state()` read of sim-core's [`NetClient`] (which follows the room and
 //! the race and predicts the player's car), the other cars' wheels as the snapshots and the
 //! ground put them, and a refusal or notice in a player's words.
 
-use crate::game::ResultLine;
+use crate::hud::{CarRow, HudState, ResultLine};
 use crate::mesh::{WheelPose, wheel_pose, wheel_poses};
-use serde::Serialize;
 use sim_core::client::{ClientPhase, NetClient, Told};
-use sim_core::protocol::{LobbyPlayer, Notice, Refusal};
+use sim_core::protocol::{Notice, Refusal};
 use sim_core::snapshot::{CarSnapshot, Pose};
 use sim_core::tick::{TICK_HZ, Tick};
 use sim_core::vehicle::Vehicle;
 use sim_core::world_space::heading;
 use std::collections::BTreeMap;
 
-/// One car as the HUD and `window.hempster.state()` show it online.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct OnlineCar {
-    pub id: u32,
-    pub name: String,
-    pub speed_kmh: f32,
-    pub rpm: f32,
-    pub gear: i32,
-    pub lap: u32,
-    /// Place in the race now (1: leading): finishers by their place, then by distance
-    /// covered along the drive line.
-    pub rank: u32,
-    pub position: [f64; 3],
-    /// Front wheels' steering angle, rad, positive left (from the snapshots).
-    pub steer: f32,
-    /// Where it points, rad anticlockwise from +y, seen from above.
-    pub heading: f32,
-    /// The player's own car: how hard its tyres slide (0..1) and its latest knock (m/s,
-    /// fading), from the prediction, as the local game reports them (0 for the others).
-    pub slip: f32,
-    pub impact: f32,
-}
-
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct OnlineState {
-    pub mode: &'static str,
-    /// `connecting`, `lobby`, `countdown`, `racing`, `results` or `refused`.
-    pub phase: &'static str,
-    /// The socket is gone and the page is opening another (the phase is where it was).
-    pub reconnecting: bool,
-    pub room: Option<String>,
-    pub track: Option<String>,
-    pub players: Vec<LobbyPlayer>,
-    /// This player's car id (`None` watching).
-    pub you: Option<u32>,
-    pub host: bool,
-    /// The server's tick as estimated now, and the tick the prediction has reached.
-    pub tick: Tick,
-    pub predicted_tick: Tick,
-    /// Seconds to Go while counting down (0 after).
-    pub countdown_s: f64,
-    /// The race's laps, and the followed car's (this player's, or a spectator's first
-    /// car's) index in `cars`, its lap in progress and its best lap, s.
-    pub laps: u32,
-    pub player: Option<usize>,
-    pub lap_time_s: f64,
-    pub best_lap_s: Option<f64>,
-    pub cars: Vec<OnlineCar>,
-    /// The latest refusal or problem, for the page to show.
-    pub message: Option<String>,
-    /// Snapshots that corrected the prediction, and the largest move, m.
-    pub corrections: u32,
-    pub worst_correction_m: f64,
-    /// Times the prediction fell behind the server and started again from its car.
-    pub resyncs: u32,
-    /// The race rules warn the followed car that it drives the wrong way.
-    pub wrong_way: bool,
-    /// The classification, with the names the cars raced under.
-    pub results: Vec<ResultLine>,
-}
-
-impl OnlineState {
-    /// What `client` shows at page time `now_ms`.
-    pub fn of(client: &NetClient, now_ms: f64) -> OnlineState {
-        let poses: BTreeMap<u32, Pose> = client.poses(now_ms).into_iter().collect();
-        let order = client.race_order();
-        let own = client
-            .prediction()
-            .and_then(|(world, me)| world.vehicle(me));
-        let cars: Vec<OnlineCar> = client
-            .grid()
-            .into_iter()
-            .filter_map(|(id, _)| {
-                let snap = client.latest(id)?;
-                let pose = poses.get(&id).copied().unwrap_or_else(|| snap.pose());
-                let mine = (Some(id) == client.you()).then_some(own).flatten();
-                Some(OnlineCar {
-                    id,
-                    name: client.name_of(id),
-                    speed_kmh: snap.linvel().length() * 3.6,
-                    rpm: snap.rpm(),
-                    gear: snap.gear,
-                    lap: client.laps_done(id),
-                    rank: order
-                        .iter()
-                        .position(|&c| c == id)
-                        .map_or(0, |k| k as u32 + 1),
-                    position: pose.position.to_world().to_array(),
-                    steer: snap.steer(),
-                    heading: heading(pose.rotation),
-                    slip: mine.map_or(0.0, crate::game::slip),
-                    impact: if mine.is_some() { client.impact() } else { 0.0 },
-                })
+/// What `client` shows at page time `now_ms`.
+pub fn hud(client: &NetClient, now_ms: f64) -> HudState {
+    let poses: BTreeMap<u32, Pose> = client.poses(now_ms).into_iter().collect();
+    let order = client.race_order();
+    let own = client
+        .prediction()
+        .and_then(|(world, me)| world.vehicle(me));
+    let cars: Vec<CarRow> = client
+        .grid()
+        .into_iter()
+        .filter_map(|(id, _)| {
+            let snap = client.latest(id)?;
+            let pose = poses.get(&id).copied().unwrap_or_else(|| snap.pose());
+            let mine = (Some(id) == client.you()).then_some(own).flatten();
+            Some(CarRow {
+                id,
+                name: client.name_of(id),
+                speed_kmh: snap.linvel().length() * 3.6,
+                rpm: snap.rpm(),
+                gear: snap.gear,
+                lap: client.laps_done(id),
+                rank: order
+                    .iter()
+                    .position(|&c| c == id)
+                    .map_or(0, |k| k as u32 + 1),
+                position: pose.position.to_world().to_array(),
+                steer: snap.steer(),
+                heading: heading(pose.rotation),
+                slip: mine.map_or(0.0, crate::game::slip),
+                impact: if mine.is_some() { client.impact() } else { 0.0 },
             })
-            .collect();
-        let player = client
-            .you()
-            .and_then(|me| cars.iter().position(|c| c.id == me))
-            .or((!cars.is_empty() && client.you().is_none()).then_some(0));
-        let followed = player.map(|k| cars[k].id);
-        let seconds = |t: Tick| t as f64 / f64::from(TICK_HZ);
-        let results = client
-            .results()
-            .iter()
-            .map(|r| ResultLine {
-                place: r.place,
-                name: client.name_of(r.id),
-                finished: r.finished,
-                laps: r.laps,
-                total_s: r.total.map(seconds),
-                best_lap_s: r.best.map(seconds),
-            })
-            .collect();
-        let phase = client.phase();
-        let server_tick = client.server_tick(now_ms);
-        let (corrections, worst_correction_m) = client.corrections();
-        OnlineState {
-            mode: "online",
-            phase: phase.as_str(),
-            reconnecting: client.reconnecting(),
-            room: client.room().map(str::to_string),
-            track: client.track_name().map(str::to_string),
-            players: client.players().to_vec(),
-            you: client.you(),
-            host: client.is_host(),
-            tick: server_tick as Tick,
-            predicted_tick: client.predicted_tick(),
-            countdown_s: if phase == ClientPhase::Countdown {
-                ((client.go() as f64 - server_tick) / f64::from(TICK_HZ)).max(0.0)
-            } else {
-                0.0
-            },
-            laps: client.race_laps(),
-            player,
-            lap_time_s: followed.map_or(0.0, |id| client.lap_time_s(id, now_ms)),
-            best_lap_s: followed.and_then(|id| client.best_lap(id)).map(seconds),
-            cars,
-            message: client.message().map(told_text),
-            corrections,
-            worst_correction_m,
-            resyncs: client.resyncs(),
-            wrong_way: followed.is_some_and(|id| client.wrong_way(id)),
-            results,
-        }
+        })
+        .collect();
+    let player = client
+        .you()
+        .and_then(|me| cars.iter().position(|c| c.id == me))
+        .or((!cars.is_empty() && client.you().is_none()).then_some(0));
+    let followed = player.map(|k| cars[k].id);
+    let seconds = |t: Tick| t as f64 / f64::from(TICK_HZ);
+    let results = client
+        .results()
+        .iter()
+        .map(|r| ResultLine {
+            place: r.place,
+            name: client.name_of(r.id),
+            finished: r.finished,
+            laps: r.laps,
+            total_s: r.total.map(seconds),
+            best_lap_s: r.best.map(seconds),
+        })
+        .collect();
+    let phase = client.phase();
+    let server_tick = client.server_tick(now_ms);
+    let (corrections, worst_correction_m) = client.corrections();
+    HudState {
+        phase: phase.as_str(),
+        reconnecting: client.reconnecting(),
+        room: client.room().map(str::to_string),
+        track: client.track_name().map(str::to_string),
+        players: client.players().to_vec(),
+        you: client.you(),
+        host: client.is_host(),
+        tick: server_tick as Tick,
+        predicted_tick: client.predicted_tick(),
+        countdown_s: if phase == ClientPhase::Countdown {
+            ((client.go() as f64 - server_tick) / f64::from(TICK_HZ)).max(0.0)
+        } else {
+            0.0
+        },
+        laps: client.race_laps(),
+        player,
+        lap_time_s: followed.map_or(0.0, |id| client.lap_time_s(id, now_ms)),
+        best_lap_s: followed.and_then(|id| client.best_lap(id)).map(seconds),
+        cars,
+        message: client.message().map(told_text),
+        corrections,
+        worst_correction_m,
+        resyncs: client.resyncs(),
+        wrong_way: followed.is_some_and(|id| client.wrong_way(id)),
+        results,
+        ..HudState::empty("online", "")
     }
 }
 
@@ -249,7 +185,7 @@ mod tests {
     use sim_core::client::Want;
     use sim_core::input::DriverInput;
     use sim_core::protocol::{
-        ClientMessage, PROTOCOL_VERSION, ResultEntry, ServerMessage, encode_server,
+        ClientMessage, LobbyPlayer, PROTOCOL_VERSION, ResultEntry, ServerMessage, encode_server,
     };
     use sim_core::snapshot::SnapshotCars;
     use sim_core::track::Track;
@@ -369,7 +305,7 @@ mod tests {
         );
         give(&mut o, standing(&track, &[1, 2], 1, 100), 0.0);
         // On the grid: the pole sitter (Ada, slot 0) leads; no lap time before Go.
-        let s = OnlineState::of(&o, 0.0);
+        let s = hud(&o, 0.0);
         assert_eq!((s.laps, s.player), (2, Some(0)));
         assert_eq!(s.cars.iter().map(|c| c.rank).collect::<Vec<_>>(), [1, 2]);
         assert_eq!((s.lap_time_s, s.best_lap_s), (0.0, None));
@@ -386,7 +322,7 @@ mod tests {
             0.0,
         );
         give(&mut o, standing(&track, &[1, 2], 2, 7560), 1000.0);
-        let s = OnlineState::of(&o, 1000.0);
+        let s = hud(&o, 1000.0);
         assert_eq!(s.phase, "racing");
         assert_eq!(s.best_lap_s, Some(50.0));
         assert!((s.lap_time_s - 10.0).abs() < 1e-9, "{}", s.lap_time_s);
@@ -401,7 +337,7 @@ mod tests {
             },
             1000.0,
         );
-        let s = OnlineState::of(&o, 1000.0);
+        let s = hud(&o, 1000.0);
         assert_eq!(s.cars.iter().map(|c| c.rank).collect::<Vec<_>>(), [2, 1]);
     }
 
@@ -489,7 +425,7 @@ mod tests {
         // The server has Ada's car 0.5 m to the side of where she predicted it, at tick 3.
         let off = DVec3::new(0.5, 0.0, 0.0);
         give(&mut o, standing_off(&track, &[1, 2], 1, 3, off), 0.0);
-        let s = OnlineState::of(&o, 0.0);
+        let s = hud(&o, 0.0);
         assert_eq!(s.corrections, 1);
         assert!(
             (s.worst_correction_m - 0.5).abs() < 0.05,
@@ -533,11 +469,7 @@ mod tests {
         let mut o = on_the_grid(&track);
         give(&mut o, lobby(&[(1, "Ada")], Some(1)), 0.0);
         give(&mut o, standing(&track, &[1, 2], 1, 100), 0.0);
-        let names: Vec<String> = OnlineState::of(&o, 0.0)
-            .cars
-            .iter()
-            .map(|c| c.name.clone())
-            .collect();
+        let names: Vec<String> = hud(&o, 0.0).cars.iter().map(|c| c.name.clone()).collect();
         assert_eq!(names, ["Ada", "Bob"]);
         let entry = |id, place| ResultEntry {
             id,
@@ -552,7 +484,7 @@ mod tests {
             ServerMessage::Results(vec![entry(2, 1), entry(1, 2)]),
             0.0,
         );
-        let s = OnlineState::of(&o, 0.0);
+        let s = hud(&o, 0.0);
         let results: Vec<(&str, u32)> = s
             .results
             .iter()
@@ -589,14 +521,11 @@ mod tests {
         let mut o = on_the_grid(&track);
         give(&mut o, standing(&track, &[1, 2], 1, 400), 0.0);
         give(&mut o, ServerMessage::WrongWay { id: 2, on: true }, 0.0);
-        assert!(
-            !OnlineState::of(&o, 0.0).wrong_way,
-            "Bob's warning is Bob's"
-        );
+        assert!(!hud(&o, 0.0).wrong_way, "Bob's warning is Bob's");
         give(&mut o, ServerMessage::WrongWay { id: 1, on: true }, 0.0);
-        assert!(OnlineState::of(&o, 0.0).wrong_way);
+        assert!(hud(&o, 0.0).wrong_way);
         give(&mut o, ServerMessage::WrongWay { id: 1, on: false }, 0.0);
-        assert!(!OnlineState::of(&o, 0.0).wrong_way);
+        assert!(!hud(&o, 0.0).wrong_way);
     }
 
     #[test]
@@ -657,7 +586,7 @@ mod tests {
         assert!(!o.step(0.0, DriverInput::default()));
         let off = DVec3::new(0.0, 30.0, 0.0);
         give(&mut o, standing_off(&track, &[1, 2], 1, 2001, off), 0.0);
-        let s = OnlineState::of(&o, 0.0);
+        let s = hud(&o, 0.0);
         assert_eq!((s.phase, s.resyncs, s.corrections), ("racing", 1, 0));
         // The lap heard before any snapshot counts: best 10 s, the second lap from 1560.
         assert_eq!(s.best_lap_s, Some(10.0));
@@ -683,7 +612,7 @@ mod tests {
         give(&mut o, welcome(99), 0.0);
         o.take_outgoing();
         o.disconnected();
-        assert!(OnlineState::of(&o, 0.0).reconnecting);
+        assert!(hud(&o, 0.0).reconnecting);
         assert!(
             !o.step(100.0, DriverInput::default()),
             "nothing to send into a closed socket"
@@ -697,7 +626,7 @@ mod tests {
             }]
         ));
         give(&mut o, welcome(99), 0.0);
-        assert!(!OnlineState::of(&o, 0.0).reconnecting);
+        assert!(!hud(&o, 0.0).reconnecting);
         assert_eq!(
             sent(&mut o),
             [ClientMessage::JoinRoom {

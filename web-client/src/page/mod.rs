@@ -1,0 +1,363 @@
+//! The page: one [`Page`] (`Page` in `app.js`) over whatever [`Game`] it plays (a local race,
+//! an online room; a replay next). The page owns what every game has: the [`Display`]
+//! (the renderer, remade after a lost device), the camera, the player's controls (a gear
+//! request held until a tick takes it) and the frame clock; a game says how it runs on,
+//! what to draw and what the HUD shows ([`HudState`]).
+//!
+//! - [`display`]: the canvas and the renderer behind it.
+//! - [`loading`]: a track's `.glb` read into the simulation's track and the scenery.
+//! - [`local`], [`online`]: the two games.
+
+pub mod display;
+pub mod loading;
+pub mod local;
+pub mod online;
+
+use crate::camera::Camera;
+use crate::hud::HudState;
+use crate::loading::LoadedTrack;
+use crate::render::CarPose;
+use display::Display;
+use glam::{DVec3, Quat};
+use local::LocalPlay;
+use online::OnlinePlay;
+use sim_core::input::DriverInput;
+use wasm_bindgen::prelude::*;
+
+/// Longest stretch of time one frame may catch up, s: a tab in the background does not
+/// come back to a minute of ticks at once.
+pub const MAX_FRAME: f64 = 0.25;
+
+/// What a frame draws: the cars, and where the car the camera follows is.
+pub struct Scene {
+    pub cars: Vec<CarPose>,
+    pub followed: Option<(DVec3, Quat)>,
+}
+
+/// What the page plays.
+pub trait Game {
+    /// Runs on to page time `now_ms`, `dt` s after the last frame, the player driving with
+    /// `input`. True when a tick took `input` (its gear request is spent).
+    fn advance(&mut self, now_ms: f64, dt: f64, input: DriverInput) -> bool;
+    /// The cars to draw at `now_ms` (models made in `display` as they are first needed),
+    /// their wheels turned on by `dt` s.
+    fn scene(&mut self, display: &mut Display, now_ms: f64, dt: f64) -> Result<Scene, String>;
+    /// What the HUD shows at `now_ms`.
+    fn hud(&self, now_ms: f64) -> HudState;
+}
+
+// Boxed: each holds a whole simulation world.
+enum Playing {
+    Local(Box<LocalPlay>),
+    Online(Box<OnlinePlay>),
+}
+
+#[wasm_bindgen]
+pub struct Page {
+    playing: Playing,
+    display: Display,
+    camera: Camera,
+    input: DriverInput,
+    /// Page time of the last frame, ms.
+    last_ms: Option<f64>,
+}
+
+#[wasm_bindgen]
+impl Page {
+    /// A local race on `track` (from [`crate::loading::load_track`]): the player in `car`
+    /// behind `ai` autopilots, `laps` laps, drawn on `canvas` through `gpu` (`auto`,
+    /// `webgpu` or `webgl2`).
+    pub async fn local(
+        canvas: web_sys::HtmlCanvasElement,
+        gpu: String,
+        track: LoadedTrack,
+        car: String,
+        ai: u32,
+        laps: u32,
+    ) -> Result<Page, JsError> {
+        let mut display = Display::new(canvas, &gpu).await.map_err(js)?;
+        let play = LocalPlay::new(&mut display, track, &car, ai, laps).map_err(js)?;
+        let mut page = Page::over(Playing::Local(Box::new(play)), display);
+        // The camera starts behind the player's car, not swinging in from the origin.
+        let scene = game(&mut page.playing)
+            .scene(&mut page.display, 0.0, 0.0)
+            .map_err(js)?;
+        if let Some((position, rotation)) = scene.followed {
+            page.camera.follow(position, rotation, 1.0);
+        }
+        Ok(page)
+    }
+
+    /// An online game: `kind` is `create` (then `arg` is the track and `laps` its laps),
+    /// `join` or `spectate` (then `arg` is the room code). `session` is the token of this
+    /// tab's earlier connection (as 16 hex digits, or empty), to take its car back after a
+    /// reload.
+    #[allow(clippy::too_many_arguments)]
+    pub async fn online(
+        canvas: web_sys::HtmlCanvasElement,
+        gpu: String,
+        name: String,
+        car: String,
+        kind: String,
+        arg: String,
+        laps: u8,
+        session: String,
+    ) -> Result<Page, JsError> {
+        let game = OnlinePlay::new(&name, &car, &kind, &arg, laps, &session).map_err(js)?;
+        let display = Display::new(canvas, &gpu).await.map_err(js)?;
+        Ok(Page::over(Playing::Online(Box::new(game)), display))
+    }
+
+    /// One animation frame at page time `now_ms`: the game runs on, then a picture.
+    pub fn frame(&mut self, now_ms: f64) -> Result<(), JsError> {
+        let dt = self
+            .last_ms
+            .map_or(0.0, |t| ((now_ms - t) / 1000.0).clamp(0.0, MAX_FRAME));
+        self.last_ms = Some(now_ms);
+        let input = self.input;
+        // The gear request is an event: it stays until a tick has taken it.
+        if game(&mut self.playing).advance(now_ms, dt, input) {
+            self.input.shift = 0;
+        }
+        let scene = game(&mut self.playing)
+            .scene(&mut self.display, now_ms, dt)
+            .map_err(js)?;
+        if let Some((position, rotation)) = scene.followed {
+            self.camera.follow(position, rotation, dt);
+        }
+        if self.display.has_track() {
+            // Never an error: without a picture (a lost GPU) the game goes on.
+            self.display.draw(&self.camera, &scene.cars, dt);
+        }
+        Ok(())
+    }
+
+    /// The game as JSON: its [`HudState`] and the picture's fields
+    /// ([`Display::describe`]), the camera and the controls.
+    pub fn state(&self, now_ms: f64) -> String {
+        let hud = match &self.playing {
+            Playing::Local(g) => g.hud(now_ms),
+            Playing::Online(g) => g.hud(now_ms),
+        };
+        let mut v = serde_json::to_value(hud).expect("plain data");
+        self.display.describe(&mut v);
+        v["camera"] = serde_json::json!(self.camera.mode.name());
+        v["input"] = serde_json::json!({
+            "steering": self.input.steering, "throttle": self.input.throttle,
+            "brake": self.input.brake, "handbrake": self.input.handbrake,
+        });
+        v.to_string()
+    }
+
+    /// The controls from now on (steering -1..1, positive left; pedals 0..1; `shift` -1, 0
+    /// or +1 applies once, kept until a tick takes it).
+    pub fn set_input(
+        &mut self,
+        steering: f32,
+        throttle: f32,
+        brake: f32,
+        handbrake: f32,
+        shift: i8,
+    ) {
+        let shift = if self.input.shift != 0 {
+            self.input.shift
+        } else {
+            shift
+        };
+        self.input = DriverInput {
+            steering,
+            throttle,
+            brake,
+            handbrake,
+            shift,
+        }
+        .sanitized();
+    }
+
+    /// The next camera (chase, cockpit, free); its name.
+    pub fn cycle_camera(&mut self) -> String {
+        self.camera.cycle().name().to_string()
+    }
+
+    /// Moves the free camera (m) and turns it (rad).
+    pub fn fly(&mut self, ahead: f64, right: f64, up: f64, yaw: f32, pitch: f32) {
+        self.camera.fly(ahead, right, up, yaw, pitch);
+    }
+
+    pub fn resize(&mut self, width: u32, height: u32) {
+        self.display.resize(width, height);
+    }
+
+    /// Takes the GPU device away, as a driver reset would (for tests of the recovery).
+    pub fn lose_device(&mut self) {
+        self.display.lose_device();
+    }
+
+    /// Puts the sun in direction (`x`, `y`, `z`) (towards it, world axes, z up).
+    pub fn set_sun(&mut self, x: f32, y: f32, z: f32) {
+        self.display.set_sun(x, y, z);
+    }
+
+    /// Puts the sun where it stands at `hours` (local solar time, 12 is noon).
+    pub fn set_time_of_day(&mut self, hours: f64) {
+        self.display.set_time_of_day(hours);
+    }
+
+    /// Sun shadows on or off.
+    pub fn set_shadows(&mut self, on: bool) {
+        self.display.set_shadows(on);
+    }
+
+    // The local game's own.
+
+    /// Hands the player's car to an autopilot (`on`) or back.
+    pub fn set_autopilot(&mut self, on: bool) -> Result<(), JsError> {
+        self.local_game()?.set_autopilot(on);
+        Ok(())
+    }
+
+    /// Holds the simulation still (or lets it go on); the picture keeps being drawn.
+    pub fn pause(&mut self, paused: bool) -> Result<(), JsError> {
+        self.local_game()?.pause(paused);
+        Ok(())
+    }
+
+    /// Where on the canvas (fractions of its width and height from the top left) three
+    /// points of the player's surroundings are: `shadow`, on the ground just beyond the
+    /// car's footprint away from the sun (inside its shadow), `lit`, on the ground 1.5 m
+    /// beside the car on the sun's side, and `car`, the body's centre. JSON.
+    pub fn probe(&mut self) -> Result<String, JsError> {
+        let sun = self.display.sun();
+        let view_proj = self.camera.view_proj(self.display.aspect());
+        let camera = &self.camera;
+        let Playing::Local(game) = &self.playing else {
+            return Err(js("only a local game has a probe".to_string()));
+        };
+        Ok(game.probe(sun, |p| {
+            let q = view_proj.project_point3(camera.relative(p));
+            [f64::from(q.x + 1.0) / 2.0, f64::from(1.0 - q.y) / 2.0]
+        }))
+    }
+
+    // The online game's own.
+
+    /// A frame from the server, received at page time `now_ms`.
+    pub fn receive(&mut self, bytes: &[u8], now_ms: f64) -> Result<(), JsError> {
+        self.online_game()?
+            .client
+            .receive(bytes, now_ms)
+            .map_err(js)
+    }
+
+    /// The frames to send now, oldest first.
+    pub fn take_outgoing(&mut self) -> Result<Vec<js_sys::Uint8Array>, JsError> {
+        Ok(self
+            .online_game()?
+            .client
+            .take_outgoing()
+            .iter()
+            .map(|f| js_sys::Uint8Array::from(f.as_slice()))
+            .collect())
+    }
+
+    /// The session token (16 hex digits; empty before the welcome), for the page to keep
+    /// for this tab.
+    pub fn session(&mut self) -> Result<String, JsError> {
+        Ok(self
+            .online_game()?
+            .client
+            .session()
+            .map_or_else(String::new, |t| format!("{t:016x}")))
+    }
+
+    /// The room code (empty before a room), for the page's address.
+    pub fn room(&mut self) -> Result<String, JsError> {
+        Ok(self
+            .online_game()?
+            .client
+            .room()
+            .unwrap_or_default()
+            .to_string())
+    }
+
+    /// The socket dropped; the page is opening another.
+    pub fn disconnected(&mut self) -> Result<(), JsError> {
+        self.online_game()?.client.disconnected();
+        Ok(())
+    }
+
+    /// The new socket is open: hello again and back into the room.
+    pub fn reconnected(&mut self) -> Result<(), JsError> {
+        self.online_game()?.client.reconnected();
+        Ok(())
+    }
+
+    /// The connection closed for good (with the server's `reason`, or none).
+    pub fn closed(&mut self, reason: String) -> Result<(), JsError> {
+        self.online_game()?.client.closed(&reason);
+        Ok(())
+    }
+
+    /// The host starts the race.
+    pub fn start(&mut self) -> Result<(), JsError> {
+        self.online_game()?.client.start();
+        Ok(())
+    }
+
+    /// The track the lobby names, until it is set; the page then fetches it and calls
+    /// [`Page::set_track`].
+    pub fn wanted_track(&mut self) -> Option<String> {
+        let has = self.display.has_track();
+        let Playing::Online(game) = &self.playing else {
+            return None;
+        };
+        (!has)
+            .then(|| game.client.track_name().map(str::to_string))
+            .flatten()
+    }
+
+    /// The lobby's track, from [`crate::loading::load_track`].
+    pub fn set_track(&mut self, track: LoadedTrack) -> Result<(), JsError> {
+        let Playing::Online(game) = &mut self.playing else {
+            return Err(js("a local game has its track".to_string()));
+        };
+        game.set_track(&mut self.display, track).map_err(js)
+    }
+}
+
+impl Page {
+    fn over(playing: Playing, display: Display) -> Page {
+        Page {
+            playing,
+            display,
+            camera: Camera::new(),
+            input: DriverInput::default(),
+            last_ms: None,
+        }
+    }
+
+    fn local_game(&mut self) -> Result<&mut LocalPlay, JsError> {
+        match &mut self.playing {
+            Playing::Local(g) => Ok(g),
+            Playing::Online(_) => Err(js("not a local game".to_string())),
+        }
+    }
+
+    fn online_game(&mut self) -> Result<&mut OnlinePlay, JsError> {
+        match &mut self.playing {
+            Playing::Online(g) => Ok(g),
+            Playing::Local(_) => Err(js("not an online game".to_string())),
+        }
+    }
+}
+
+fn game(playing: &mut Playing) -> &mut dyn Game {
+    match playing {
+        Playing::Local(g) => g.as_mut(),
+        Playing::Online(g) => g.as_mut(),
+    }
+}
+
+fn js(e: String) -> JsError {
+    JsError::new(&e)
+}

@@ -1,0 +1,143 @@
+//! The online game as the page plays it: sim-core's [`NetClient`], which the page feeds the
+//! socket's frames and drains of the frames to send, its cars drawn as it has them: the
+//! player's own predicted, the others interpolated.
+
+use super::display::Display;
+use super::{Game, Scene};
+use crate::hud::HudState;
+use crate::loading::LoadedTrack;
+use crate::mesh::car_model;
+use crate::online::{hud, wheels};
+use crate::render::CarPose;
+use sim_core::blueprint::builtin_car;
+use sim_core::client::{NetClient, Want};
+use sim_core::input::DriverInput;
+use sim_core::vehicle::Vehicle;
+use std::collections::BTreeMap;
+
+/// Players a room hosted from the page takes.
+pub const ROOM_PLAYERS: u8 = 16;
+
+pub struct OnlinePlay {
+    pub client: NetClient,
+    /// Renderer model per blueprint and paint.
+    models: BTreeMap<String, usize>,
+    /// Each blueprint's vehicle (its wheels' geometry), made once.
+    vehicles: BTreeMap<String, Vehicle>,
+    spins: BTreeMap<u32, f32>,
+}
+
+impl OnlinePlay {
+    /// `kind` is `create` (then `arg` is the track and `laps` its laps), `join` or
+    /// `spectate` (then `arg` is the room code); `session` the token of an earlier
+    /// connection, 16 hex digits or empty.
+    pub fn new(
+        name: &str,
+        car: &str,
+        kind: &str,
+        arg: &str,
+        laps: u8,
+        session: &str,
+    ) -> Result<OnlinePlay, String> {
+        let session = u64::from_str_radix(session, 16).ok();
+        let want = match kind {
+            "create" => Want::Create {
+                track: arg.to_string(),
+                laps,
+                max_players: ROOM_PLAYERS,
+            },
+            "join" => Want::Join(arg.to_uppercase()),
+            "spectate" => Want::Spectate(arg.to_uppercase()),
+            other => return Err(format!("no such way to play online: {other}")),
+        };
+        Ok(OnlinePlay {
+            client: NetClient::with_session(name, car, want, session),
+            models: BTreeMap::new(),
+            vehicles: BTreeMap::new(),
+            spins: BTreeMap::new(),
+        })
+    }
+
+    /// The lobby's track, from [`crate::loading::load_track`].
+    pub fn set_track(&mut self, display: &mut Display, track: LoadedTrack) -> Result<(), String> {
+        if Some(track.name.as_str()) != self.client.track_name() {
+            return Err(format!(
+                "the room races on {:?}, not {}",
+                self.client.track_name(),
+                track.name
+            ));
+        }
+        display.set_track(track.scenery, track.pictures);
+        self.client.set_track(track.track)
+    }
+
+    /// The renderer's model of `blueprint` in `paint` (made once, from its vehicle, which
+    /// is kept in `vehicles`).
+    fn model(
+        &mut self,
+        display: &mut Display,
+        blueprint: &str,
+        paint: [f32; 3],
+    ) -> Result<usize, String> {
+        let key = format!("{blueprint}/{paint:?}");
+        if let Some(m) = self.models.get(&key) {
+            return Ok(*m);
+        }
+        if !self.vehicles.contains_key(blueprint) {
+            let assembly = builtin_car(blueprint)?;
+            self.vehicles
+                .insert(blueprint.to_string(), Vehicle::of_assembly(&assembly));
+        }
+        let model = display.add_car(car_model(&self.vehicles[blueprint], paint));
+        self.models.insert(key, model);
+        Ok(model)
+    }
+}
+
+impl Game for OnlinePlay {
+    fn advance(&mut self, now_ms: f64, _dt: f64, input: DriverInput) -> bool {
+        self.client.step(now_ms, input)
+    }
+
+    fn scene(&mut self, display: &mut Display, now_ms: f64, dt: f64) -> Result<Scene, String> {
+        let poses = self.client.poses(now_ms);
+        let grid = self.client.grid();
+        let you = self.client.you();
+        let follow = you.or_else(|| grid.first().map(|(id, _)| *id));
+        let mut cars = Vec::with_capacity(poses.len());
+        let mut followed = None;
+        for (id, pose) in &poses {
+            let blueprint = grid
+                .iter()
+                .find(|(c, _)| c == id)
+                .map_or("p917", |(_, b)| b.as_str());
+            let paint = if Some(*id) == you {
+                [0.8, 0.08, 0.05]
+            } else {
+                [0.1, 0.25, 0.7]
+            };
+            let model = self.model(display, blueprint, paint)?;
+            let vehicle = &self.vehicles[blueprint];
+            let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);
+            let spin = self.spins.entry(*id).or_insert(0.0);
+            // Rolling: the wheels turn with the car's speed.
+            let speed = self.client.speed(*id).unwrap_or(0.0);
+            *spin = (*spin + speed / radius * dt as f32).rem_euclid(std::f32::consts::TAU);
+            let position = pose.position.to_world();
+            if Some(*id) == follow {
+                followed = Some((position, pose.rotation));
+            }
+            cars.push(CarPose {
+                model,
+                position,
+                rotation: pose.rotation,
+                wheels: wheels(&self.client, *id, pose, vehicle, *spin),
+            });
+        }
+        Ok(Scene { cars, followed })
+    }
+
+    fn hud(&self, now_ms: f64) -> HudState {
+        hud(&self.client, now_ms)
+    }
+}

@@ -1,0 +1,125 @@
+//! [`HudState`]: the one contract between a game and the page. The HUD, the lobby, the
+//! results and `window.hempster.state()` read it, whatever is played (a local race, an
+//! online room); fields that one kind of game has no use for hold their empty value.
+
+use serde::Serialize;
+use sim_core::protocol::LobbyPlayer;
+use sim_core::tick::Tick;
+
+/// One car as the HUD and the automation API see it.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct CarRow {
+    pub id: u32,
+    pub name: String,
+    pub speed_kmh: f32,
+    pub rpm: f32,
+    pub gear: i32,
+    /// Laps completed.
+    pub lap: u32,
+    /// Race position, 1 for the leader (0: not yet placed).
+    pub rank: u32,
+    /// World metres.
+    pub position: [f64; 3],
+    /// The steered wheels' angle, rad, positive left.
+    pub steer: f32,
+    /// Where the car points, rad anticlockwise from +y (north), seen from above.
+    pub heading: f32,
+    /// How hard the tyres slide, 0 (gripping) to 1 (a slip ratio or angle of 0.3 or more on
+    /// some wheel on the ground): what the tyre squeal follows. Online, the player's own
+    /// car only (0 for the others).
+    pub slip: f32,
+    /// The latest knock, m/s of velocity change in a tick beyond what the tyres and gravity
+    /// give, fading over a few ticks: what the impact sound follows (online, the player's
+    /// own car only).
+    pub impact: f32,
+}
+
+/// One line of the classification, with the name the car raced under.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ResultLine {
+    pub place: u32,
+    pub name: String,
+    pub finished: bool,
+    pub laps: u32,
+    pub total_s: Option<f64>,
+    pub best_lap_s: Option<f64>,
+}
+
+/// What a game shows (the page adds the picture's fields: `fps`, `gpu`, ...).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct HudState {
+    /// `local` or `online`.
+    pub mode: &'static str,
+    /// Local: `countdown`, `racing` or `over`. Online: `connecting`, `lobby`, `countdown`,
+    /// `racing`, `results` or `refused`.
+    pub phase: &'static str,
+    /// The race's tick (online: the server's, as estimated now), and the tick the player's
+    /// car has been simulated to (online: predicted ahead; local: the same).
+    pub tick: Tick,
+    pub predicted_tick: Tick,
+    /// Seconds to Go while counting down (0 after).
+    pub countdown_s: f64,
+    /// The race's laps.
+    pub laps: u32,
+    /// The followed car's index in `cars` (the player's, or a spectator's first car's).
+    pub player: Option<usize>,
+    /// The player's car id (`None` watching).
+    pub you: Option<u32>,
+    /// The followed car's lap in progress and its best lap, s.
+    pub lap_time_s: f64,
+    pub best_lap_s: Option<f64>,
+    pub cars: Vec<CarRow>,
+    /// The classification (local: so far, final once `phase` is `over`).
+    pub results: Vec<ResultLine>,
+    /// The player's car is driving itself (local).
+    pub autopilot: bool,
+    /// The race rules warn the followed car that it drives the wrong way.
+    pub wrong_way: bool,
+    /// Something to tell the player: the field cut to the track's grid (local), the latest
+    /// refusal, notice or close (online).
+    pub message: Option<String>,
+    /// The track raced on.
+    pub track: Option<String>,
+    /// Online: the room's code and lobby, whether this player hosts it, and whether the
+    /// socket is being opened again (the phase is where it was).
+    pub room: Option<String>,
+    pub players: Vec<LobbyPlayer>,
+    pub host: bool,
+    pub reconnecting: bool,
+    /// Online: snapshots that corrected the prediction, the largest move, m, and the times
+    /// the prediction fell behind the server and started again from its car.
+    pub corrections: u32,
+    pub worst_correction_m: f64,
+    pub resyncs: u32,
+}
+
+impl HudState {
+    /// A state of `mode` with nothing in it (the games fill in what they have).
+    pub fn empty(mode: &'static str, phase: &'static str) -> HudState {
+        HudState {
+            mode,
+            phase,
+            tick: 0,
+            predicted_tick: 0,
+            countdown_s: 0.0,
+            laps: 0,
+            player: None,
+            you: None,
+            lap_time_s: 0.0,
+            best_lap_s: None,
+            cars: Vec::new(),
+            results: Vec::new(),
+            autopilot: false,
+            wrong_way: false,
+            message: None,
+            track: None,
+            room: None,
+            players: Vec::new(),
+            host: false,
+            reconnecting: false,
+            corrections: 0,
+            worst_correction_m: 0.0,
+            resyncs: 0,
+        }
+    }
+}

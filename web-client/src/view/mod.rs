@@ -1,0 +1,9 @@
+//! What the picture is made of: the [`camera`], car [`mesh`]es, the [`scenery`] read from a
+//! track's glTF, the [`sun`], and the wgpu passes that draw them ([`render`], WASM only).
+
+pub mod camera;
+pub mod mesh;
+#[cfg(target_arch = "wasm32")]
+pub mod render;
+pub mod scenery;
+pub mod sun;

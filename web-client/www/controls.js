@@ -1,0 +1,63 @@
+// The player's controls, from the keyboard and any gamepad: `input` is what goes to the
+// game each frame (`shift` is a press: the page clears it once handed over, and the game
+// keeps it until a tick takes it).
+import { gamepads, keys, padMap } from './settings.js';
+import { value } from './pad.js';
+
+export const input = { steering: 0, throttle: 0, brake: 0, handbrake: 0, shift: 0 };
+const held = new Set();
+const padGears = new Map();
+const pressed = (action) => keys[action].some((k) => held.has(k));
+
+// The keys of the race: gears and the camera on the press; `page()` is the page playing
+// (none in the menu), `actions` what the page does for the camera, the autopilot and the
+// menu.
+export function listenKeys(page, actions) {
+  addEventListener('keydown', (e) => {
+    if (!page()) return;
+    held.add(e.code);
+    if (keys.up.includes(e.code) && !e.repeat) input.shift = 1;
+    if (keys.down.includes(e.code) && !e.repeat) input.shift = -1;
+    if (keys.camera.includes(e.code) && !e.repeat) page().cycle_camera();
+    if (keys.autopilot.includes(e.code) && !e.repeat) actions.autopilot();
+    if (keys.menu.includes(e.code)) location.search = '';
+    if (Object.values(keys).flat().includes(e.code)) e.preventDefault();
+  });
+  addEventListener('keyup', (e) => held.delete(e.code));
+}
+
+function flyCamera(page, dt) {
+  const speed = 20 * dt;
+  const ahead = (pressed('flyAhead') ? speed : 0) - (pressed('flyBack') ? speed : 0);
+  const up = (pressed('flyUp') ? speed : 0) - (pressed('flyDown') ? speed : 0);
+  const yaw = ((pressed('flyLeft') ? 1 : 0) - (pressed('flyRight') ? 1 : 0)) * 1.2 * dt;
+  if (ahead || up || yaw) page.fly(ahead, 0, up, yaw, 0);
+}
+
+// Reads the controls for a frame `dt` s long and hands them to `page`. Keyboard steering
+// moves towards full lock at 2.5/s and back faster, like a hand on a wheel; a gamepad's
+// axis is taken as it is.
+export function drive(page, dt) {
+  flyCamera(page, dt);
+  const want = (pressed('left') ? 1 : 0) - (pressed('right') ? 1 : 0);
+  const rate = want === 0 ? 5 : 2.5;
+  input.steering += Math.max(-rate * dt, Math.min(rate * dt, want - input.steering));
+  input.throttle = pressed('throttle') ? 1 : 0;
+  input.brake = pressed('brake') ? 1 : 0;
+  input.handbrake = pressed('handbrake') ? 1 : 0;
+  for (const pad of gamepads()) {
+    const steer = value(pad, padMap.steer);
+    if (steer !== 0) input.steering = steer;
+    input.throttle = Math.max(input.throttle, value(pad, padMap.throttle));
+    input.brake = Math.max(input.brake, value(pad, padMap.brake));
+    if (value(pad, padMap.handbrake) > 0.5) input.handbrake = 1;
+    // Gears on the press, not while held.
+    const was = padGears.get(pad.index) || {};
+    const now = { up: value(pad, padMap.up) > 0.5, down: value(pad, padMap.down) > 0.5 };
+    if (now.up && !was.up) input.shift = 1;
+    if (now.down && !was.down) input.shift = -1;
+    padGears.set(pad.index, now);
+  }
+  page.set_input(input.steering, input.throttle, input.brake, input.handbrake, input.shift);
+  input.shift = 0;
+}

@@ -1,0 +1,83 @@
+// The one loop over a `Page` (web-client/src/page/mod.rs), whatever it plays: each
+// animation frame the controls go in, the game runs on and draws, and the page shows its
+// state (`present`): the HUD over the race, the lobby, the results, and the sound.
+import { $, banner, hud, lobby, results, show } from './ui.js';
+import { drive, input } from './controls.js';
+import { sizeCanvas } from './settings.js';
+
+// Runs `page`. `hooks`: `before(now)` (awaited first in each frame: the online game loads
+// its track there), `after()` (the socket's flush), `stopped()` (true: the loop ends),
+// `frame(s)` (each frame's state, once shown; false ends the loop), `first(s)` (the first
+// frame past connecting), `fail(message)`; `sound` plays the followed car.
+export function run(page, sound, hooks) {
+  let last = performance.now();
+  let first = true;
+  const frame = async (now) => {
+    if (hooks.stopped?.()) return;
+    try {
+      const dt = Math.min((now - last) / 1000, 0.25);
+      last = now;
+      await hooks.before?.(now);
+      drive(page, dt);
+      // The one in the page: the display swaps in a fresh canvas to fall back to WebGL2.
+      const view = $('view');
+      if (sizeCanvas(view)) page.resize(view.width, view.height);
+      page.frame(now);
+      hooks.after?.();
+      const s = JSON.parse(page.state(now));
+      banner('gpu-status', s.gpu_message);
+      present(s, sound);
+      if (hooks.frame?.(s) === false) return;
+      if (first && s.phase !== 'connecting') { first = false; hooks.first?.(s); }
+    } catch (e) {
+      hooks.fail(String(e.message || e));
+      return;
+    }
+    requestAnimationFrame(frame);
+  };
+  requestAnimationFrame(frame);
+}
+
+// Results stay up (online, the room is already back in its lobby) until dismissed.
+let resultsDismissed = false;
+
+// Shows state `s` of either game.
+function present(s, sound) {
+  if (s.phase === 'countdown') resultsDismissed = false;
+  if (s.phase === 'over') {
+    // A local race holds still behind its results, and is quiet.
+    sound.hush(true);
+    if ($('results').hidden) results(s.results, 'The race is over.', { 'results-again': () => location.reload() });
+    return;
+  }
+  if (s.results.length && !resultsDismissed && (s.phase === 'lobby' || s.phase === 'results')) {
+    sound.hush(true);
+    if ($('results').hidden) {
+      results(s.results, 'The room is back in its lobby for the next race.',
+        { 'results-back': () => { resultsDismissed = true; } });
+    }
+    return;
+  }
+  if (s.phase === 'lobby') {
+    sound.hush(true);
+    lobby(s);
+  } else if (s.phase === 'countdown' || s.phase === 'racing') {
+    show(null);
+    $('hud').hidden = false;
+    // A field cut to the track's grid is said at the start.
+    banner('hud-notice', s.mode === 'local' && s.message && (s.phase === 'countdown' || (s.cars[s.player].lap === 0 && s.lap_time_s < 10)) ? s.message : '');
+    // The followed car: this player's, or a spectator's first.
+    if (s.player != null) {
+      hud(s);
+      listen(s, s.cars[s.player], s.autopilot || s.you == null ? 0.5 : input.throttle, sound);
+    }
+  }
+}
+
+// Sound for the followed car `me` (its `throttle` as given or guessed) and every other car
+// of `s` heard from it, by distance and direction.
+function listen(s, me, throttle, sound) {
+  sound.hush(false);
+  sound.update(me.rpm, throttle, me.slip ?? 0, me.impact ?? 0);
+  sound.others({ position: me.position, heading: me.heading ?? 0 }, s.cars.filter((c) => c !== me));
+}

@@ -1,0 +1,148 @@
+// The settings kept in localStorage: the display (graphics API, shadows, resolution) and
+// the controls (keys, and the gamepad's mapping), with the menu's panels that change them.
+import { $ } from './ui.js';
+import { DEFAULT_PAD, PAD_LABELS, describe, learn, loadPad, savePad, snapshot } from './pad.js';
+
+const params = new URLSearchParams(location.search);
+
+// Display settings: the graphics API, shadows, and the resolution as a fraction of the
+// window's pixels.
+const DEFAULT_DISPLAY = { gpu: 'auto', shadows: true, scale: 1 };
+export const display = (() => {
+  try {
+    const d = { ...DEFAULT_DISPLAY, ...JSON.parse(localStorage.getItem('hempster.display') || '{}') };
+    return {
+      gpu: ['auto', 'webgpu', 'webgl2'].includes(d.gpu) ? d.gpu : 'auto',
+      shadows: d.shadows !== false,
+      scale: [1, 0.75, 0.5].includes(d.scale) ? d.scale : 1,
+    };
+  } catch { return { ...DEFAULT_DISPLAY }; }
+})();
+// `gpu=webgl2` draws with WebGL2 even where WebGPU is there (`auto`: WebGPU if it gives an adapter).
+export const gpu = params.get('gpu') || display.gpu;
+// `time=HH:MM`, local solar time: where the sun stands (16:00 when left out).
+export const timeOfDay = (() => {
+  const m = /^(\d{1,2}):(\d{2})$/.exec(params.get('time') || '');
+  return m ? Math.min(24, Number(m[1]) + Number(m[2]) / 60) : 16;
+})();
+
+// Keys: action -> key codes.
+const DEFAULT_KEYS = {
+  throttle: ['ArrowUp', 'KeyW'], brake: ['ArrowDown', 'KeyS'],
+  left: ['ArrowLeft', 'KeyA'], right: ['ArrowRight', 'KeyD'],
+  handbrake: ['Space'], down: ['KeyQ'], up: ['KeyE'], camera: ['KeyC'], menu: ['Escape'],
+  autopilot: ['KeyP'],
+  // The free camera: I / K ahead and back, J / L turn, U / O down and up.
+  flyAhead: ['KeyI'], flyBack: ['KeyK'], flyLeft: ['KeyJ'], flyRight: ['KeyL'], flyUp: ['KeyO'], flyDown: ['KeyU'],
+};
+export const keys = structuredClone(DEFAULT_KEYS);
+try {
+  const saved = JSON.parse(localStorage.getItem('hempster.keys') || '{}');
+  for (const [action, codes] of Object.entries(saved)) {
+    if (action in keys && Array.isArray(codes) && codes.every((c) => typeof c === 'string')) keys[action] = codes;
+  }
+} catch { /* unreadable settings: the defaults */ }
+
+const LABELS = {
+  throttle: 'Throttle', brake: 'Brake', left: 'Steer left', right: 'Steer right', handbrake: 'Handbrake',
+  down: 'Gear down', up: 'Gear up', camera: 'Camera', autopilot: 'Autopilot drives (local game)', flyAhead: 'Free camera ahead', flyBack: 'Free camera back',
+  flyLeft: 'Free camera left', flyRight: 'Free camera right', flyUp: 'Free camera up', flyDown: 'Free camera down',
+};
+
+// The pads' mapping, and the action being learnt (with every control's reading when it
+// started).
+export const padMap = loadPad();
+let learning = null;
+export const gamepads = () => [...(navigator.getGamepads ? navigator.getGamepads() : [])].filter((p) => p && p.connected);
+function showPad() {
+  const rows = Object.entries(PAD_LABELS).map(([action, label]) => {
+    const b = document.createElement('button');
+    b.id = `pad-${action}`;
+    b.textContent = learning?.action === action ? `${label}: move it now…` : `${label}: ${describe(padMap[action])}`;
+    b.onclick = () => {
+      learning = { action, rest: snapshot(gamepads()) };
+      showPad();
+      const watch = () => {
+        if (!learning || learning.action !== action) return;
+        const found = learn(action, learning.rest, gamepads());
+        if (found) {
+          padMap[action] = found;
+          savePad(padMap);
+          learning = null;
+          showPad();
+        } else {
+          requestAnimationFrame(watch);
+        }
+      };
+      requestAnimationFrame(watch);
+    };
+    return b;
+  });
+  $('pad-bindings').replaceChildren(...rows);
+}
+addEventListener('keydown', (e) => {
+  if (learning && e.code === 'Escape') { learning = null; showPad(); }
+});
+
+// The key being remapped: the next key pressed is its new one (Esc keeps the old).
+let remapping = null;
+function showBindings() {
+  const rows = Object.entries(LABELS).map(([action, label]) => {
+    const b = document.createElement('button');
+    b.id = `bind-${action}`;
+    b.textContent = remapping === action ? `${label}: press a key…` : `${label}: ${keys[action].join(', ')}`;
+    b.onclick = () => { remapping = action; showBindings(); };
+    return b;
+  });
+  $('bindings').replaceChildren(...rows);
+}
+addEventListener('keydown', (e) => {
+  if (!remapping) return;
+  e.preventDefault();
+  e.stopImmediatePropagation();
+  if (e.code !== 'Escape') {
+    keys[remapping] = [e.code];
+    localStorage.setItem('hempster.keys', JSON.stringify(keys));
+  }
+  remapping = null;
+  showBindings();
+}, true);
+
+// The menu's settings panels.
+export function settingsPanels() {
+  showBindings();
+  showPad();
+  $('pad-reset').onclick = () => {
+    Object.assign(padMap, structuredClone(DEFAULT_PAD));
+    localStorage.removeItem('hempster.pad');
+    learning = null;
+    showPad();
+  };
+  $('keys-reset').onclick = () => {
+    Object.assign(keys, structuredClone(DEFAULT_KEYS));
+    localStorage.removeItem('hempster.keys');
+    showBindings();
+  };
+  $('display-gpu').value = display.gpu;
+  $('display-shadows').checked = display.shadows;
+  $('display-scale').value = String(display.scale);
+  const saveDisplay = () => {
+    display.gpu = $('display-gpu').value;
+    display.shadows = $('display-shadows').checked;
+    display.scale = Number($('display-scale').value);
+    localStorage.setItem('hempster.display', JSON.stringify(display));
+  };
+  for (const id of ['display-gpu', 'display-shadows', 'display-scale']) $(id).onchange = saveDisplay;
+}
+
+// The canvas's pixels: the window's (up to twice its CSS size on dense screens) times the
+// resolution setting. True when they changed.
+export function sizeCanvas(canvas) {
+  const scale = Math.min(devicePixelRatio || 1, 2) * display.scale;
+  const w = Math.max(1, Math.floor(canvas.clientWidth * scale));
+  const h = Math.max(1, Math.floor(canvas.clientHeight * scale));
+  if (w === canvas.width && h === canvas.height) return false;
+  canvas.width = w;
+  canvas.height = h;
+  return true;
+}
