@@ -4,7 +4,7 @@
 //! - [`scenario`]: idle, acceleration, braking, skidpad, step steer, scripted inputs, laps
 //!   and whole races.
 //! - [`telemetry`]: one car's per-tick figures, as the CLI writes them to CSV.
-//! - [`bench`]: a fleet of cars on flat ground, the cost-per-tick workload.
+//! - [`bench`](mod@bench): a fleet of cars on flat ground, the cost-per-tick workload.
 
 pub mod bench;
 pub mod scenario;

@@ -5,7 +5,7 @@
 //!
 //! It says hello, creates, joins or watches a room, marks a joining player ready, follows
 //! the lobby, the server's clock and the race (laps, places, ranks), and sends the inputs
-//! of [`NetClient::drive`] stamped [`NetClient::lead`] ticks ahead of its estimate of the
+//! of [`NetClient::step`] stamped [`NetClient::lead`] ticks ahead of its estimate of the
 //! server's clock, resending those not yet applied. Given the track
 //! ([`NetClient::set_track`]) it also predicts the player's own car with sim-core from
 //! those inputs, reconciles it with every snapshot ([`Prediction::reconcile_among`]) and
