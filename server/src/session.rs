@@ -10,7 +10,7 @@ use glam::IVec3;
 use sim_core::blueprint::builtin_car;
 use sim_core::ids::EntityId;
 use sim_core::input_log::InputLog;
-use sim_core::protocol::{InputFrame, ResultEntry, ServerMessage};
+use sim_core::protocol::{InputFrame, ResultRow, ServerMessage};
 use sim_core::race::{Driver, Grid, Phase, RaceEvent};
 use sim_core::snapshot::{CarSnapshot, SnapshotCars};
 use sim_core::tick::Tick;
@@ -187,13 +187,6 @@ impl Session {
         out
     }
 
-    pub fn results(&self) -> Vec<ResultEntry> {
-        self.lap_results()
-            .into_iter()
-            .map(|(entry, _)| entry)
-            .collect()
-    }
-
     /// Car ids in grid order (the order of the poses in a snapshot).
     pub fn grid(&self) -> Vec<u32> {
         self.seats.iter().map(|s| s.car).collect()
@@ -226,23 +219,15 @@ impl Session {
         self.grid.car(self.driven_by(client)?)?.applied()
     }
 
-    /// [`Session::results`] with every car's lap times, ticks.
-    pub fn lap_results(&self) -> Vec<(ResultEntry, Vec<Tick>)> {
+    /// The classification, cars by their ids.
+    pub fn results(&self) -> Vec<ResultRow<u32>> {
         self.grid
             .race()
             .results()
             .into_iter()
             .filter_map(|r| {
                 let &(_, car) = self.ids.iter().find(|(id, _)| *id == r.car)?;
-                let entry = ResultEntry {
-                    id: car,
-                    place: r.place,
-                    finished: r.finished,
-                    laps: r.laps,
-                    total: r.total,
-                    best: r.best,
-                };
-                Some((entry, r.lap_times))
+                Some(r.map_car(|_| car))
             })
             .collect()
     }

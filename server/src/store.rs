@@ -4,6 +4,7 @@
 
 use rusqlite::{Connection, params};
 use serde::Serialize;
+use sim_core::race::ResultRow;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 
@@ -21,6 +22,24 @@ pub struct ResultRecord {
     pub total_ticks: Option<u64>,
     pub best_lap_ticks: Option<u64>,
     pub lap_ticks: Vec<u64>,
+}
+
+impl ResultRecord {
+    /// Row `r` of a race's results as it is stored, with the name and blueprint the car
+    /// raced under.
+    pub fn of(r: ResultRow<u32>, name: String, blueprint: String) -> ResultRecord {
+        ResultRecord {
+            car: r.car,
+            name,
+            blueprint,
+            place: r.place,
+            finished: r.finished,
+            laps: r.laps,
+            total_ticks: r.total,
+            best_lap_ticks: r.best,
+            lap_ticks: r.lap_times,
+        }
+    }
 }
 
 /// A race as it is stored.

@@ -421,7 +421,7 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
     assert_eq!(laps, [2]);
     assert_eq!(finished, [(2, 1)]);
     assert_eq!(results.len(), 3);
-    assert!(results[0].id == 2 && results[0].finished && results[0].laps == 1);
+    assert!(results[0].car == 2 && results[0].finished && results[0].laps == 1);
     assert!(results[1..].iter().all(|r| !r.finished));
     // Then the room is a lobby again, for Cy alone (and the bot).
     let (_, players, you) = lobby(&mut cy).await;

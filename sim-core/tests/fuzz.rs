@@ -13,7 +13,7 @@ use proptest::sample::Index;
 use proptest::test_runner::FileFailurePersistence;
 use sim_core::protocol::{
     ClientMessage, ConnectionPhase, InputFrame, LobbyPlayer, MAX_CLIENT_FRAME,
-    MAX_INPUTS_PER_MESSAGE, MAX_NAME_CHARS, Notice, PROTOCOL_VERSION, Refusal, ResultEntry,
+    MAX_INPUTS_PER_MESSAGE, MAX_NAME_CHARS, Notice, PROTOCOL_VERSION, Refusal, ResultRow,
     RoomSummary, ServerMessage, decode_client, decode_server, encode_client, encode_server,
 };
 use sim_core::snapshot::{BitWriter, CarSnapshot, MAX_BASELINE_AGE, SnapshotCars, SnapshotHistory};
@@ -604,13 +604,14 @@ fn server_corpus() -> Vec<ServerMessage> {
         },
         ServerMessage::WrongWay { id: 2, on: true },
         ServerMessage::CarRemoved { id: 2 },
-        ServerMessage::Results(vec![ResultEntry {
-            id: 0,
+        ServerMessage::Results(vec![ResultRow {
+            car: 0,
             place: 1,
             finished: true,
             laps: 3,
             total: Some(26_000),
             best: None,
+            lap_times: vec![9_000, 8_600, 8_400],
         }]),
         ServerMessage::Pong { nonce: 9, tick: 77 },
         ServerMessage::Notice(Notice::Renamed {

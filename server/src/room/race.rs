@@ -125,22 +125,12 @@ impl Room {
                     .map_or(0, |d| d.as_secs() as i64),
                 results: running
                     .session
-                    .lap_results()
+                    .results()
                     .into_iter()
-                    .map(|(r, lap_ticks)| {
+                    .map(|r| {
                         let (name, blueprint) =
-                            running.grid.get(&r.id).cloned().unwrap_or_default();
-                        ResultRecord {
-                            car: r.id,
-                            name,
-                            blueprint,
-                            place: r.place,
-                            finished: r.finished,
-                            laps: r.laps,
-                            total_ticks: r.total,
-                            best_lap_ticks: r.best,
-                            lap_ticks,
-                        }
+                            running.grid.get(&r.car).cloned().unwrap_or_default();
+                        ResultRecord::of(r, name, blueprint)
                     })
                     .collect(),
             };
@@ -252,11 +242,11 @@ impl Room {
             go: running.session.go(),
             grid: running.session.grid(),
         }];
-        for (entry, laps) in running.session.lap_results() {
+        for entry in running.session.results() {
             let mut best: Option<Tick> = None;
-            for (k, &time) in laps.iter().enumerate() {
+            for (k, &time) in entry.lap_times.iter().enumerate() {
                 messages.push(ServerMessage::Lap {
-                    id: entry.id,
+                    id: entry.car,
                     lap: k as u32 + 1,
                     time,
                     best: best.is_none_or(|b| time < b),
@@ -265,7 +255,7 @@ impl Room {
             }
             if let (true, Some(total)) = (entry.finished, entry.total) {
                 messages.push(ServerMessage::Finished {
-                    id: entry.id,
+                    id: entry.car,
                     place: entry.place,
                     total,
                 });

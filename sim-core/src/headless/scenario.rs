@@ -600,7 +600,7 @@ impl Run {
         let Some(lap) = &self.lap else {
             return json!({});
         };
-        let seconds = |t: Tick| crate::tick::seconds(t);
+        let seconds = crate::tick::seconds;
         let times: Vec<f64> = std::iter::once(0)
             .chain(lap.lap_ends.iter().copied())
             .collect::<Vec<_>>()

@@ -21,7 +21,7 @@ use crate::prediction::{Correction, Other, Prediction};
 use crate::progress::{DriveLine, LapCounter};
 use crate::protocol::{
     ClientMessage, InputFrame, LobbyPlayer, MAX_INPUTS_PER_MESSAGE, Notice, PROTOCOL_VERSION,
-    Refusal, ResultEntry, ServerMessage, decode_server, encode_client,
+    Refusal, ResultRow, ServerMessage, decode_server, encode_client,
 };
 use crate::snapshot::{CLIENT_HISTORY, CarSnapshot, Pose, SnapshotHistory};
 use crate::tick::{TICK_HZ, Tick};
@@ -192,7 +192,7 @@ pub struct NetClient {
     corrections: u32,
     worst: f64,
     resyncs: u32,
-    results: Vec<ResultEntry>,
+    results: Vec<ResultRow<u32>>,
     /// Every car's name as the lobby last gave it: kept after its driver leaves, so the
     /// results and the others' screens still say who drove it.
     names: BTreeMap<u32, String>,
@@ -992,7 +992,7 @@ impl NetClient {
     }
 
     /// The classification of the last race.
-    pub fn results(&self) -> &[ResultEntry] {
+    pub fn results(&self) -> &[ResultRow<u32>] {
         &self.results
     }
 

@@ -13,11 +13,12 @@
 //! of range, and the server applies exactly what the client predicted with.
 
 use crate::input::DriverInput;
+pub use crate::race::ResultRow;
 use crate::tick::Tick;
 use serde::{Deserialize, Serialize};
 
 /// Bumped on every incompatible change to either enum.
-pub const PROTOCOL_VERSION: u16 = 3;
+pub const PROTOCOL_VERSION: u16 = 4;
 /// Largest frame a client may send, bytes: a hello or a full input batch fits many times.
 pub const MAX_CLIENT_FRAME: usize = 1024;
 /// Largest frame the server sends, bytes (a 64-car snapshot or a long room list).
@@ -191,17 +192,6 @@ pub struct LobbyPlayer {
     pub bot: bool,
 }
 
-/// One row of a race's results, times in ticks.
-#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct ResultEntry {
-    pub id: u32,
-    pub place: u32,
-    pub finished: bool,
-    pub laps: u32,
-    pub total: Option<Tick>,
-    pub best: Option<Tick>,
-}
-
 /// What the server sends.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum ServerMessage {
@@ -266,7 +256,8 @@ pub enum ServerMessage {
     CarRemoved {
         id: u32,
     },
-    Results(Vec<ResultEntry>),
+    /// The race's classification, cars by their ids, with every lap's time.
+    Results(Vec<ResultRow<u32>>),
     Pong {
         nonce: u32,
         tick: Tick,
@@ -1059,13 +1050,14 @@ mod tests {
                 last_input: Some(398),
                 cars: vec![1, 2, 3],
             },
-            ServerMessage::Results(vec![ResultEntry {
-                id: 0,
+            ServerMessage::Results(vec![ResultRow {
+                car: 0,
                 place: 1,
                 finished: true,
                 laps: 3,
                 total: Some(26_000),
                 best: Some(8_700),
+                lap_times: vec![8_900, 8_700, 8_400],
             }]),
         ];
         for msg in msgs {

@@ -230,10 +230,12 @@ pub struct Standing {
     pub finished: bool,
 }
 
-/// One car's line in the classification.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ResultRow {
-    pub car: EntityId,
+/// One car's line in the classification: the one shape of a result, in ticks. `Id` names
+/// the car: its entity in the world here, the room's car id on the wire
+/// ([`crate::protocol::ServerMessage::Results`]) and in the server's store.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ResultRow<Id = EntityId> {
+    pub car: Id,
     /// 1 for the winner.
     pub place: u32,
     /// Took the chequered flag.
@@ -245,6 +247,21 @@ pub struct ResultRow {
     pub best: Option<Tick>,
     /// Every completed lap in order, ticks.
     pub lap_times: Vec<Tick>,
+}
+
+impl<Id> ResultRow<Id> {
+    /// The same row, its car named by `f`.
+    pub fn map_car<J>(self, f: impl FnOnce(Id) -> J) -> ResultRow<J> {
+        ResultRow {
+            car: f(self.car),
+            place: self.place,
+            finished: self.finished,
+            laps: self.laps,
+            total: self.total,
+            best: self.best,
+            lap_times: self.lap_times,
+        }
+    }
 }
 
 #[derive(Clone, Debug)]

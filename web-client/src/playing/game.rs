@@ -8,7 +8,7 @@ use sim_core::blueprint::{Assembly, builtin_car};
 use sim_core::input::DriverInput;
 use sim_core::race::Phase;
 use sim_core::race::{Driver, Grid};
-use sim_core::tick::{TICK_HZ, Tick};
+use sim_core::tick::Tick;
 use sim_core::track::Track;
 use sim_core::vehicle::knock;
 use sim_core::world_space::heading;
@@ -142,7 +142,7 @@ impl LocalGame {
         let tick = world.tick();
         let standings = self.grid.race().standings();
         let results = self.grid.race().results();
-        let seconds = |t: Tick| t as f64 / f64::from(TICK_HZ);
+        let seconds = sim_core::tick::seconds;
         let cars = self
             .grid
             .cars()
@@ -188,16 +188,12 @@ impl LocalGame {
         let grid = self.grid.cars();
         let results = results
             .iter()
-            .map(|r| ResultLine {
-                place: r.place,
-                name: grid
+            .map(|r| {
+                let name = grid
                     .iter()
                     .position(|c| c.id == r.car)
-                    .map_or_else(String::new, |k| self.names[k].clone()),
-                finished: r.finished,
-                laps: r.laps,
-                total_s: r.total.map(seconds),
-                best_lap_s: r.best.map(seconds),
+                    .map_or_else(String::new, |k| self.names[k].clone());
+                ResultLine::of(r, name)
             })
             .collect();
         HudState {
@@ -242,6 +238,7 @@ pub fn max_opponents(track: &Track) -> u32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sim_core::tick::TICK_HZ;
 
     /// A shipped track.
     fn track(name: &str) -> Track {

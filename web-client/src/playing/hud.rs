@@ -4,6 +4,7 @@
 
 use serde::Serialize;
 use sim_core::protocol::LobbyPlayer;
+use sim_core::race::ResultRow;
 use sim_core::tick::Tick;
 
 /// One car as the HUD and the automation API see it.
@@ -43,6 +44,21 @@ pub struct ResultLine {
     pub laps: u32,
     pub total_s: Option<f64>,
     pub best_lap_s: Option<f64>,
+}
+
+impl ResultLine {
+    /// Row `r` of the results, the car named `name`.
+    pub fn of<Id>(r: &ResultRow<Id>, name: String) -> ResultLine {
+        let seconds = sim_core::tick::seconds;
+        ResultLine {
+            place: r.place,
+            name,
+            finished: r.finished,
+            laps: r.laps,
+            total_s: r.total.map(seconds),
+            best_lap_s: r.best.map(seconds),
+        }
+    }
 }
 
 /// What a game shows (the page adds the picture's fields: `fps`, `gpu`, ...).

@@ -51,18 +51,11 @@ pub fn hud(client: &NetClient, now_ms: f64) -> HudState {
         .and_then(|me| cars.iter().position(|c| c.id == me))
         .or((!cars.is_empty() && client.you().is_none()).then_some(0));
     let followed = player.map(|k| cars[k].id);
-    let seconds = |t: Tick| t as f64 / f64::from(TICK_HZ);
+    let seconds = sim_core::tick::seconds;
     let results = client
         .results()
         .iter()
-        .map(|r| ResultLine {
-            place: r.place,
-            name: client.name_of(r.id),
-            finished: r.finished,
-            laps: r.laps,
-            total_s: r.total.map(seconds),
-            best_lap_s: r.best.map(seconds),
-        })
+        .map(|r| ResultLine::of(r, client.name_of(r.car)))
         .collect();
     let phase = client.phase();
     let server_tick = client.server_tick(now_ms);
@@ -185,7 +178,7 @@ mod tests {
     use sim_core::client::Want;
     use sim_core::input::DriverInput;
     use sim_core::protocol::{
-        ClientMessage, LobbyPlayer, PROTOCOL_VERSION, ResultEntry, ServerMessage, encode_server,
+        ClientMessage, LobbyPlayer, PROTOCOL_VERSION, ResultRow, ServerMessage, encode_server,
     };
     use sim_core::snapshot::SnapshotCars;
     use sim_core::track::Track;
@@ -471,13 +464,14 @@ mod tests {
         give(&mut o, standing(&track, &[1, 2], 1, 100), 0.0);
         let names: Vec<String> = hud(&o, 0.0).cars.iter().map(|c| c.name.clone()).collect();
         assert_eq!(names, ["Ada", "Bob"]);
-        let entry = |id, place| ResultEntry {
-            id,
+        let entry = |car, place| ResultRow {
+            car,
             place,
             finished: true,
             laps: 1,
             total: Some(6000 + u64::from(place)),
             best: Some(6000 + u64::from(place)),
+            lap_times: vec![6000 + u64::from(place)],
         };
         give(
             &mut o,
