@@ -266,7 +266,7 @@ async fn bot(config: BotConfig, name: String, mut role: Role) -> Result<BotStats
             if let (Some(me), Some((autopilot, line))) = (client.you(), pilot.as_mut())
                 && let Some(input) = drive(&client, me, autopilot, line)
             {
-                client.step(clock.ms(), input);
+                client.step(clock.ms(), &mut { input });
             }
         }
         send(&mut ws, &mut client).await?;

@@ -234,7 +234,7 @@ impl Session {
 
     /// The input the car of `client` applied last (for tests and the netcode harness).
     pub fn held_input(&self, client: u32) -> Option<InputFrame> {
-        Some(self.grid.car(self.driven_by(client)?)?.held())
+        Some(self.grid.held(self.driven_by(client)?))
     }
 }
 

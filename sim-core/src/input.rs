@@ -32,6 +32,14 @@ impl DriverInput {
             shift: self.shift.signum(),
         }
     }
+
+    /// The controls for one tick. The gear request is an event: the first tick to run
+    /// takes it (it is cleared here), while the pedals and the steering stay held.
+    pub fn take_tick(&mut self) -> DriverInput {
+        let now = *self;
+        self.shift = 0;
+        now
+    }
 }
 
 #[cfg(test)]

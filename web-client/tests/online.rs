@@ -99,15 +99,15 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
     bob.set_track(ring()).unwrap();
     host.start();
     // The countdown (3 s) and 4 s of racing, both flat out, at about 120 Hz of page frames.
-    let full = DriverInput {
+    let mut full = DriverInput {
         throttle: 1.0,
         ..Default::default()
     };
     let mut start_positions = None;
     while t0.elapsed() < Duration::from_secs(30) {
         let now = t0.elapsed().as_secs_f64() * 1000.0;
-        host.step(now, full);
-        bob.step(now, full);
+        host.step(now, &mut full);
+        bob.step(now, &mut full);
         pump(&mut ws_a, &mut host, t0, Duration::from_millis(4)).await;
         pump(&mut ws_b, &mut bob, t0, Duration::from_millis(4)).await;
         let (a, b) = (hud(&host, now), hud(&bob, now));
@@ -230,7 +230,7 @@ async fn push(predict_others: bool) -> [(u32, f64); 2] {
     loop {
         let now = t0.elapsed().as_secs_f64() * 1000.0;
         for (k, c) in clients.iter_mut().enumerate() {
-            c.step(now, if k == 2 { full } else { DriverInput::default() });
+            c.step(now, &mut if k == 2 { full } else { DriverInput::default() });
         }
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, Duration::from_millis(3)).await;
@@ -286,7 +286,7 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
     // Both flat out until 2 s after Go.
     let drive = |clients: &mut Vec<NetClient>, now: f64| {
         for c in clients.iter_mut() {
-            c.step(now, full);
+            c.step(now, &mut { full });
         }
     };
     loop {
@@ -313,8 +313,8 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
     let mut loaded = false;
     while t0.elapsed() < Duration::from_secs(30) {
         let now = t0.elapsed().as_secs_f64() * 1000.0;
-        clients[0].step(now, full);
-        bob.step(now, full);
+        clients[0].step(now, &mut { full });
+        bob.step(now, &mut { full });
         pump(
             &mut sockets[0],
             &mut clients[0],
@@ -471,7 +471,7 @@ async fn corrections_over_a_lossy_link(predict_others: bool) {
                 }
                 None => DriverInput::default(),
             };
-            c.step(now, input);
+            c.step(now, &mut { input });
         }
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, Duration::from_millis(3)).await;

@@ -776,9 +776,9 @@ impl NetClient {
     /// Stamps `input` for every tick from the last one stamped up to [`NetClient::lead`]
     /// ticks past the server's clock, predicting the player's car through them when the
     /// client has the track, and queues them with any the server has not applied yet.
-    /// Returns whether `input` went with a tick: when none was due, its gear request is
-    /// still to send.
-    pub fn step(&mut self, now_ms: f64, input: DriverInput) -> bool {
+    /// The first tick stamped takes `input`'s gear request ([`DriverInput::take_tick`]):
+    /// when none was due, it is still there for the next call. Returns whether any was.
+    pub fn step(&mut self, now_ms: f64, input: &mut DriverInput) -> bool {
         if self.reconnecting || self.awaiting_sync || self.you.is_none() || !self.phase.in_race() {
             return false;
         }
@@ -786,17 +786,11 @@ impl NetClient {
             return false;
         };
         let target = self.server_tick(now_ms) as Tick + self.lead;
-        let frame = InputFrame::from_input(input);
-        // A gear request goes with one tick only.
-        let once = |k: u32| InputFrame {
-            shift: if k == 0 { frame.shift } else { 0 },
-            ..frame
-        };
         let mut steps = 0;
         if let (Some(world), Some(me)) = (self.world.as_mut(), self.me) {
             while world.tick() < target && steps < MAX_STEPS {
                 let tick = world.tick();
-                let f = once(steps);
+                let f = InputFrame::from_input(input.take_tick());
                 let applied = crate::race::start_gate(self.go, tick, f.to_input());
                 self.prediction.record(tick, applied);
                 world.set_input(me, applied);
@@ -819,7 +813,8 @@ impl NetClient {
                 }
             };
             while tick < target && steps < MAX_STEPS {
-                self.unacked.push((tick, once(steps)));
+                self.unacked
+                    .push((tick, InputFrame::from_input(input.take_tick())));
                 tick += 1;
                 steps += 1;
             }
@@ -1142,13 +1137,14 @@ mod tests {
     #[test]
     fn a_client_without_the_track_stamps_each_tick_once_a_lead_ahead_of_the_server() {
         let mut c = counting_down();
-        let throttle = DriverInput {
+        let mut throttle = DriverInput {
             throttle: 1.0,
             shift: 1,
             ..Default::default()
         };
         // At the server's tick 0: the lead's ticks, the gear request with the first only.
-        assert!(c.step(0.0, throttle));
+        assert!(c.step(0.0, &mut throttle));
+        assert_eq!(throttle.shift, 0, "taken");
         let sent = inputs(&mut c);
         assert_eq!(sent.len(), 1);
         let (first, frames) = &sent[0];
@@ -1158,16 +1154,16 @@ mod tests {
             [1, 0, 0, 0, 0, 0]
         );
         // The same moment again: no tick due, nothing sent.
-        assert!(!c.step(0.0, throttle));
+        assert!(!c.step(0.0, &mut throttle));
         assert!(inputs(&mut c).is_empty());
         // 25 ms on the server is at tick 3: ticks 6 to 8 are new, sent with those not yet
         // applied.
-        assert!(c.step(25.0, DriverInput::default()));
+        assert!(c.step(25.0, &mut DriverInput::default()));
         let (first, frames) = inputs(&mut c).remove(0);
         assert_eq!((first, frames.len()), (0, 9));
         // The server has applied up to tick 5: those are not sent again.
         give(&mut c, snapshot(1, 4, Some(5)), 25.0);
-        assert!(c.step(35.0, DriverInput::default()));
+        assert!(c.step(35.0, &mut DriverInput::default()));
         let (first, frames) = inputs(&mut c).remove(0);
         assert_eq!((first, frames.len()), (6, 5), "ticks 6 to 10");
         assert_eq!(c.stats().inputs_sent, 3);
@@ -1176,11 +1172,11 @@ mod tests {
     #[test]
     fn a_client_whose_inputs_the_server_has_passed_stamps_from_its_clock_again() {
         let mut c = counting_down();
-        assert!(c.step(0.0, DriverInput::default()));
+        assert!(c.step(0.0, &mut DriverInput::default()));
         inputs(&mut c);
         // A stalled caller: the server is at tick 100 and has applied none of them.
         give(&mut c, snapshot(1, 100, None), 1000.0);
-        assert!(c.step(1000.0, DriverInput::default()));
+        assert!(c.step(1000.0, &mut DriverInput::default()));
         let (first, frames) = inputs(&mut c).remove(0);
         assert_eq!(
             first, 100,
@@ -1192,7 +1188,7 @@ mod tests {
     #[test]
     fn a_spectator_sends_no_inputs() {
         let mut c = counting_down_as(Want::Spectate("ABCDE".into()), None);
-        assert!(!c.step(100.0, DriverInput::default()));
+        assert!(!c.step(100.0, &mut DriverInput::default()));
         assert!(inputs(&mut c).is_empty());
     }
 }

@@ -104,6 +104,14 @@ impl InputLog {
         track.records += 1;
     }
 
+    /// The frame in force for `car`: the last one recorded (a default frame before any).
+    pub fn held(&self, car: u32) -> InputFrame {
+        self.cars
+            .iter()
+            .find(|t| t.car == car)
+            .map_or_else(InputFrame::default, |t| t.held)
+    }
+
     /// The frames recorded, ordered by tick and, within a tick, by the order the cars were
     /// first recorded: (tick, car, frame).
     pub fn frames(&self) -> Vec<(Tick, u32, InputFrame)> {

@@ -55,18 +55,11 @@ pub struct GridCar {
     last: Projection,
     /// Scheduled inputs by tick, at most [`MAX_AHEAD`] ahead.
     pending: BTreeMap<Tick, InputFrame>,
-    /// The scheduled input in force.
-    held: InputFrame,
     /// The newest tick whose own scheduled input was applied.
     applied: Option<Tick>,
 }
 
 impl GridCar {
-    /// The scheduled input in force (the last one applied).
-    pub fn held(&self) -> InputFrame {
-        self.held
-    }
-
     /// The newest tick whose own scheduled input was applied.
     pub fn applied(&self) -> Option<Tick> {
         self.applied
@@ -120,7 +113,6 @@ impl Grid {
                 pilot: Autopilot::for_car(&world, id, line.clone(), AutopilotTuning::default()),
                 last: line.project(slot.position),
                 pending: BTreeMap::new(),
-                held: InputFrame::default(),
                 applied: None,
             });
         }
@@ -164,6 +156,11 @@ impl Grid {
 
     pub fn car(&self, id: EntityId) -> Option<&GridCar> {
         self.cars.iter().find(|c| c.id == id)
+    }
+
+    /// The scheduled input in force for car `id` (the last one applied).
+    pub fn held(&self, id: EntityId) -> InputFrame {
+        self.log.held(id.0)
     }
 
     /// The scheduled inputs applied so far.
@@ -239,11 +236,7 @@ impl Grid {
                 Driver::Autopilot | Driver::Parked { .. } => {
                     c.pilot.drive_in_traffic(view, &self.traffic)
                 }
-                Driver::Controls(controls) => {
-                    let input = *controls;
-                    controls.shift = 0;
-                    input
-                }
+                Driver::Controls(controls) => controls.take_tick(),
                 Driver::Scheduled => {
                     // Stale entries cannot remain: they were dropped on arrival or are
                     // consumed here in order.
@@ -253,14 +246,14 @@ impl Grid {
                         }
                         c.pending.pop_first();
                     }
-                    // A gear request counts on its own tick only, not while held.
+                    // The frame in force is the log's last (the log keeps it once).
                     let fresh = c.pending.remove(&tick);
                     if let Some(frame) = fresh {
-                        c.held = frame;
                         c.applied = Some(tick);
                         self.log.push(tick, c.id.0, frame);
                     }
-                    let input = c.held.to_input();
+                    let input = self.log.held(c.id.0).to_input();
+                    // A gear request counts on its own tick only, not while held.
                     DriverInput {
                         shift: if fresh.is_some() { input.shift } else { 0 },
                         ..input
@@ -395,7 +388,7 @@ mod tests {
         assert_eq!(g.schedule(me, 1 + MAX_AHEAD, &[frame; 2]), 1);
         assert_eq!(g.schedule(bot, 1, &[frame]), 0);
         g.step();
-        assert_eq!(g.car(me).unwrap().held(), frame);
+        assert_eq!(g.held(me), frame);
         assert_eq!(g.car(me).unwrap().applied(), Some(1));
         assert_eq!(g.input_log().len(), 1);
     }

@@ -122,19 +122,13 @@ impl LocalPlay {
 }
 
 impl Game for LocalPlay {
-    fn advance(&mut self, _now_ms: f64, dt: f64, input: DriverInput) -> bool {
+    fn advance(&mut self, _now_ms: f64, dt: f64, input: &mut DriverInput) {
         let tick = 1.0 / f64::from(TICK_HZ);
         self.owed = if self.paused { 0.0 } else { self.owed + dt };
-        let mut input = input;
-        let mut took = false;
         while self.owed >= tick {
-            self.game.step(input);
-            // The gear request goes with the first tick only.
-            input.shift = 0;
-            took = true;
+            self.game.step(input.take_tick());
             self.owed -= tick;
         }
-        took
     }
 
     fn scene(&mut self, _display: &mut Display, _now_ms: f64, _dt: f64) -> Result<Scene, String> {

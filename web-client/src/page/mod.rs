@@ -37,8 +37,8 @@ pub struct Scene {
 /// What the page plays.
 pub trait Game {
     /// Runs on to page time `now_ms`, `dt` s after the last frame, the player driving with
-    /// `input`. True when a tick took `input` (its gear request is spent).
-    fn advance(&mut self, now_ms: f64, dt: f64, input: DriverInput) -> bool;
+    /// `input`; the first tick run takes its gear request ([`DriverInput::take_tick`]).
+    fn advance(&mut self, now_ms: f64, dt: f64, input: &mut DriverInput);
     /// The cars to draw at `now_ms` (models made in `display` as they are first needed),
     /// their wheels turned on by `dt` s.
     fn scene(&mut self, display: &mut Display, now_ms: f64, dt: f64) -> Result<Scene, String>;
@@ -114,11 +114,8 @@ impl Page {
             .last_ms
             .map_or(0.0, |t| ((now_ms - t) / 1000.0).clamp(0.0, MAX_FRAME));
         self.last_ms = Some(now_ms);
-        let input = self.input;
         // The gear request is an event: it stays until a tick has taken it.
-        if game(&mut self.playing).advance(now_ms, dt, input) {
-            self.input.shift = 0;
-        }
+        game(&mut self.playing).advance(now_ms, dt, &mut self.input);
         let scene = game(&mut self.playing)
             .scene(&mut self.display, now_ms, dt)
             .map_err(js)?;

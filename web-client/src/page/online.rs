@@ -95,8 +95,8 @@ impl OnlinePlay {
 }
 
 impl Game for OnlinePlay {
-    fn advance(&mut self, now_ms: f64, _dt: f64, input: DriverInput) -> bool {
-        self.client.step(now_ms, input)
+    fn advance(&mut self, now_ms: f64, _dt: f64, input: &mut DriverInput) {
+        self.client.step(now_ms, input);
     }
 
     fn scene(&mut self, display: &mut Display, now_ms: f64, dt: f64) -> Result<Scene, String> {

@@ -260,15 +260,20 @@ mod tests {
             },
             0.0,
         );
-        let shift = DriverInput {
+        let mut shift = DriverInput {
             shift: 1,
             ..Default::default()
         };
-        // The first frame predicts up to the lead; a second at the same moment has none.
-        assert!(o.step(0.0, shift));
-        assert!(!o.step(0.0, shift));
-        // 10 ms on, a tick is due again.
-        assert!(o.step(10.0, shift));
+        // The first frame predicts up to the lead, and its first tick takes the request.
+        assert!(o.step(0.0, &mut shift));
+        assert_eq!(shift.shift, 0);
+        // Another request at the same moment: no tick is due, so it is kept.
+        shift.shift = 1;
+        assert!(!o.step(0.0, &mut shift));
+        assert_eq!(shift.shift, 1);
+        // 10 ms on, a tick is due again and takes it.
+        assert!(o.step(10.0, &mut shift));
+        assert_eq!(shift.shift, 0);
     }
 
     #[test]
@@ -413,7 +418,7 @@ mod tests {
         // drawn that far off its place for good.
         let track = ring();
         let mut o = on_the_grid(&track);
-        assert!(o.step(0.0, DriverInput::default()));
+        assert!(o.step(0.0, &mut DriverInput::default()));
         let before = drawn(&o, 0.0);
         // The server has Ada's car 0.5 m to the side of where she predicted it, at tick 3.
         let off = DVec3::new(0.5, 0.0, 0.0);
@@ -443,7 +448,7 @@ mod tests {
     fn a_correction_too_far_to_ease_snaps() {
         let track = ring();
         let mut o = on_the_grid(&track);
-        assert!(o.step(0.0, DriverInput::default()));
+        assert!(o.step(0.0, &mut DriverInput::default()));
         give(
             &mut o,
             standing_off(&track, &[1, 2], 1, 3, DVec3::new(3.0, 0.0, 0.0)),
@@ -504,7 +509,7 @@ mod tests {
         give(&mut o, standing(&track, &[1, 2], 2, 101), 0.0);
         assert!(sent(&mut o).is_empty());
         assert!(
-            !o.step(10.0, DriverInput::default()),
+            !o.step(10.0, &mut DriverInput::default()),
             "no inputs after the race"
         );
     }
@@ -577,7 +582,7 @@ mod tests {
         );
         o.set_track(track.clone()).unwrap();
         // No prediction from the grid slot: it waits for the server's car.
-        assert!(!o.step(0.0, DriverInput::default()));
+        assert!(!o.step(0.0, &mut DriverInput::default()));
         let off = DVec3::new(0.0, 30.0, 0.0);
         give(&mut o, standing_off(&track, &[1, 2], 1, 2001, off), 0.0);
         let s = hud(&o, 0.0);
@@ -596,7 +601,7 @@ mod tests {
             "{:?}",
             drawn(&o, 0.0)
         );
-        assert!(o.step(10.0, DriverInput::default()));
+        assert!(o.step(10.0, &mut DriverInput::default()));
     }
 
     #[test]
@@ -608,7 +613,7 @@ mod tests {
         o.disconnected();
         assert!(hud(&o, 0.0).reconnecting);
         assert!(
-            !o.step(100.0, DriverInput::default()),
+            !o.step(100.0, &mut DriverInput::default()),
             "nothing to send into a closed socket"
         );
         o.reconnected();
@@ -637,13 +642,13 @@ mod tests {
         // while the prediction drove (318 corrections a minute, 0 km/h, over 50 ms each way).
         let track = ring();
         let mut o = on_the_grid(&track);
-        assert!(o.step(0.0, DriverInput::default()));
+        assert!(o.step(0.0, &mut DriverInput::default()));
         let first = o.lead();
         // The server is 20 ticks on and has applied nothing of ours; the prediction starts
         // again from there, and still nothing arrives in time.
         give(&mut o, standing(&track, &[1, 2], 1, 20), 0.0);
         assert_eq!(o.lead(), first + 1);
-        assert!(o.step(0.0, DriverInput::default()));
+        assert!(o.step(0.0, &mut DriverInput::default()));
         give(&mut o, standing(&track, &[1, 2], 2, 30), 0.0);
         assert_eq!(o.lead(), first + 2, "one more a late snapshot");
     }
