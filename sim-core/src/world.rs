@@ -16,9 +16,11 @@ use crate::tyre::TyreTuning;
 use crate::vehicle::{BodyFrame, GroundHit, MAX_WHEELS, Vehicle};
 use crate::world_space::{CELL_SIZE, WorldPosition};
 use glam::{DVec3, IVec3, Quat, Vec3};
+use rapier3d::parry::bounding_volume::BoundingVolume;
 use rapier3d::prelude::{
-    CoefficientCombineRule, ColliderBuilder, ColliderHandle, MassProperties, PhysicsWorld, Pose,
-    QueryFilter, Ray, RigidBody, RigidBodyBuilder, RigidBodyHandle, TriMeshFlags,
+    Aabb, CoefficientCombineRule, Collider, ColliderBuilder, ColliderHandle, MassProperties,
+    PhysicsWorld, Pose, QueryFilter, QueryPipeline, Ray, RayIntersection, RigidBody,
+    RigidBodyBuilder, RigidBodyHandle, TriMeshFlags,
 };
 use std::collections::BTreeMap;
 
@@ -55,6 +57,17 @@ const COMBINE_RULE: CoefficientCombineRule = CoefficientCombineRule::Min;
 /// 300 km/h (0.7 m) and some. Two cars closing at 40 m/s meet 0.33 m apart from one tick to
 /// the next; with contacts found only once they touch, they sank 13 cm into each other.
 const SOFT_CCD_PREDICTION: f32 = 1.0;
+
+/// How many fixed colliders about a car's wheels are cast against one by one; with more, its
+/// wheel rays go through the broad phase ([`cast_wheel_ray`]).
+const NEAR_COLLIDERS: usize = 16;
+
+/// Margin of the box round a car's wheel rays, m: far more than rounding.
+const WHEEL_BOX_MARGIN: f32 = 0.01;
+
+/// Two hits along a wheel ray closer than this, or one this close to the end of its reach,
+/// are left to the broad phase's own cast, m ([`cast_wheel_ray`]).
+const WHEEL_TIE: f32 = 1e-4;
 
 /// Where a spawned car starts.
 #[derive(Clone, Copy, Debug)]
@@ -485,12 +498,24 @@ impl World {
             let rb = &self.physics.bodies[car.body];
             let frame = frame_of(rb);
             // Wheels stand on the fixed world only: never on another car (or their own).
-            let filter = QueryFilter::exclude_dynamic();
-            for (slot, (origin, dir, reach)) in hits.iter_mut().zip(car.vehicle.wheel_rays(frame)) {
-                *slot = self
-                    .physics
-                    .cast_ray_and_get_normal(&Ray::new(origin, dir), reach, true, filter)
-                    .map(|(collider, hit)| {
+            let pipeline = self
+                .physics
+                .query_pipeline_with_filter(QueryFilter::exclude_dynamic());
+            let mut rays = [(Vec3::ZERO, Vec3::ZERO, 0.0); MAX_WHEELS];
+            let mut bounds = Aabb::new_invalid();
+            for (slot, ray) in rays.iter_mut().zip(car.vehicle.wheel_rays(frame)) {
+                let (origin, dir, reach) = ray;
+                bounds.take_point(origin);
+                bounds.take_point(origin + dir * reach);
+                *slot = ray;
+            }
+            // One broad-phase query for the car instead of one walk of its tree a wheel.
+            let near = near_colliders(&pipeline, bounds.loosened(WHEEL_BOX_MARGIN));
+            let near = near.as_ref().map(|near| &near[..]);
+            let wheels = car.vehicle.wheels.len();
+            for (slot, &(origin, dir, reach)) in hits.iter_mut().zip(&rays[..wheels]) {
+                *slot = cast_wheel_ray(&pipeline, near, &Ray::new(origin, dir), reach).map(
+                    |(collider, hit)| {
                         let surface = self
                             .surfaces
                             .get(self.physics.colliders[collider].user_data as usize);
@@ -507,7 +532,8 @@ impl World {
                             rolling: surface.rolling,
                             road: surface.road,
                         }
-                    });
+                    },
+                );
             }
             let impulse = car
                 .vehicle
@@ -604,6 +630,68 @@ pub struct CarState {
     pub angvel: Vec3,
     pub vehicle: crate::vehicle::VehicleState,
     pub input: DriverInput,
+}
+
+/// The colliders `pipeline` holds whose boxes meet `bounds`; None when there are more than
+/// [`NEAR_COLLIDERS`].
+fn near_colliders<'a>(
+    pipeline: &'a QueryPipeline<'a>,
+    bounds: Aabb,
+) -> Option<[Option<(ColliderHandle, &'a Collider)>; NEAR_COLLIDERS]> {
+    let mut found = pipeline.intersect_aabb_conservative(bounds).fuse();
+    let near = std::array::from_fn(|_| found.next());
+    found.next().is_none().then_some(near)
+}
+
+/// What wheel ray `ray` hits of the fixed world within `reach`, exactly as the broad phase's
+/// cast (`pipeline`) reports it: the nearest hit among `near`, the colliders whose boxes
+/// meet the car's rays (None: too many, the broad phase is asked), each cast against as the
+/// broad phase casts against it. Which of two (nearly) tied hits it reports, or whether a
+/// hit at the very end of the reach counts, depends on how it walks its tree: then it is
+/// asked.
+fn cast_wheel_ray(
+    pipeline: &QueryPipeline,
+    near: Option<&[Option<(ColliderHandle, &Collider)>]>,
+    ray: &Ray,
+    reach: f32,
+) -> Option<(ColliderHandle, RayIntersection)> {
+    let Some(near) = near else {
+        return pipeline.cast_ray_and_get_normal(ray, reach, true);
+    };
+    let mut best: Option<(ColliderHandle, RayIntersection)> = None;
+    let mut runner_up = f32::INFINITY;
+    let mut doubtful = false;
+    for &(handle, collider) in near.iter().flatten() {
+        let Some(hit) =
+            collider
+                .shape()
+                .cast_ray_and_get_normal(collider.position(), ray, reach, true)
+        else {
+            continue;
+        };
+        doubtful |= !hit.time_of_impact.is_finite();
+        match &best {
+            Some((_, b)) if b.time_of_impact <= hit.time_of_impact => {
+                runner_up = runner_up.min(hit.time_of_impact);
+            }
+            _ => {
+                if let Some((_, b)) = &best {
+                    runner_up = runner_up.min(b.time_of_impact);
+                }
+                best = Some((handle, hit));
+            }
+        }
+    }
+    match best {
+        Some((_, b))
+            if doubtful
+                || runner_up - b.time_of_impact < WHEEL_TIE
+                || reach - b.time_of_impact < WHEEL_TIE =>
+        {
+            pipeline.cast_ray_and_get_normal(ray, reach, true)
+        }
+        best => best,
+    }
 }
 
 /// The chassis as the vehicle model sees it.

@@ -11,7 +11,7 @@
 
 use crate::ids::EntityId;
 use crate::input::DriverInput;
-use crate::progress::{DriveLine, Projection};
+use crate::progress::{DriveLine, NearProjection, Projection};
 use crate::vehicle::Vehicle;
 use crate::world::{GRAVITY, World};
 use glam::{DVec3, Vec3};
@@ -164,11 +164,9 @@ pub struct Traffic {
 }
 
 impl Traffic {
-    /// A car as the others see it: `last`, its previous projection on `line`, moves on to
-    /// where `view` is.
-    pub fn of(line: &DriveLine, last: &mut Projection, view: &CarView) -> Traffic {
-        *last = line.project_near(view.position, *last);
-        let (s, lateral) = place_on(line, *last, view.position);
+    /// A car as the others see it, `view` projecting onto `line` at `projection`.
+    pub fn at(line: &DriveLine, projection: Projection, view: &CarView) -> Traffic {
+        let (s, lateral) = place_on(line, projection, view.position);
         Traffic {
             s,
             lateral,
@@ -332,9 +330,20 @@ impl Autopilot {
     /// back to the line when the road beside it is clear, and keeps a time gap to the car
     /// ahead in its lane.
     pub fn drive_in_traffic(&mut self, car: &CarView, traffic: &[Traffic]) -> DriverInput {
+        self.drive_known(car, traffic, None)
+    }
+
+    /// [`Autopilot::drive_in_traffic`], taking the car's projection onto the line from
+    /// `near` when it answers the same search ([`DriveLine::project_near_known`]).
+    pub fn drive_known(
+        &mut self,
+        car: &CarView,
+        traffic: &[Traffic],
+        near: Option<&NearProjection>,
+    ) -> DriverInput {
         let first = self.last.is_none();
         let projection = match self.last {
-            Some(last) => self.line.project_near(car.position, last),
+            Some(last) => self.line.project_near_known(car.position, last, near),
             None => self.line.project(car.position),
         };
         self.last = Some(projection);
@@ -355,32 +364,37 @@ impl Autopilot {
         };
         let others = traffic.iter().filter(|o| along(o).abs() > 0.5);
         let in_lane = |o: &Traffic, lane: f32| (o.lateral - lane).abs() < t.lane_width;
-        // The car ahead in the lane being driven to; or a standing car still in the way of
-        // where this car actually is (pulling out from behind it, the lane clears it before
-        // the car does).
-        let leader = others
-            .clone()
-            .filter(|o| {
-                let in_the_way = o.speed < 1.0 && (o.lateral - lateral).abs() < CAR_WIDTH;
-                (in_lane(o, self.lane) || in_the_way) && along(o) > 0.0 && along(o) < 150.0
-            })
-            .min_by(|a, b| along(a).total_cmp(&along(b)));
-        let plan_here = self.planned_speed(s);
-        let held_up = leader.filter(|o| along(o) < 50.0 && o.speed < plan_here - 1.5);
         // A car alongside in the strip between this lane and the line (and a lane beyond
         // either) blocks the drift back to the line.
         let (lo, hi) = (
             self.lane.min(0.0) - t.lane_width,
             self.lane.max(0.0) + t.lane_width,
         );
-        let beside = others
-            .clone()
-            .any(|o| along(o).abs() < 10.0 && (lo..hi).contains(&o.lateral));
+        // One pass over the others, each one's distance along the line worked out once: the
+        // leader is the nearest car ahead in the lane being driven to, or a standing car
+        // still in the way of where this car actually is (pulling out from behind it, the
+        // lane clears it before the car does); the first of equals, as `min_by` takes it.
+        let mut leader: Option<(f64, &Traffic)> = None;
+        let mut beside = false;
+        let sighted = traffic.iter().map(|o| (along(o), o));
+        for (ahead, o) in sighted.filter(|(ahead, _)| ahead.abs() > 0.5) {
+            let in_the_way = o.speed < 1.0 && (o.lateral - lateral).abs() < CAR_WIDTH;
+            if (in_lane(o, self.lane) || in_the_way)
+                && ahead > 0.0
+                && ahead < 150.0
+                && leader.is_none_or(|(nearest, _)| ahead.total_cmp(&nearest).is_lt())
+            {
+                leader = Some((ahead, o));
+            }
+            beside |= ahead.abs() < 10.0 && (lo..hi).contains(&o.lateral);
+        }
+        let plan_here = self.planned_speed(s);
+        let held_up = leader.filter(|&(ahead, o)| ahead < 50.0 && o.speed < plan_here - 1.5);
         if self.stopping {
             self.lane_target = t.max_lane;
-        } else if let Some(slow) = held_up
-            .filter(|o| (o.speed < 1.0 && v < t.crawl_speed) || self.straight_ahead(s, t.pass_room))
-        {
+        } else if let Some((_, slow)) = held_up.filter(|&(_, o)| {
+            (o.speed < 1.0 && v < t.crawl_speed) || self.straight_ahead(s, t.pass_room)
+        }) {
             // Pull out beside it, on the nearer side that is clear from 10 m behind to 40 m
             // ahead and on the road.
             let mut sides = [slow.lateral + t.lane_change, slow.lateral - t.lane_change];
@@ -404,8 +418,7 @@ impl Autopilot {
             t.lane_speed
         } * crate::tick::TICK_DT;
         self.lane += (self.lane_target - self.lane).clamp(-rate, rate);
-        let follow = leader.map(|o| {
-            let ahead = along(o);
+        let follow = leader.map(|(ahead, o)| {
             // Close to the gap at 1 m/s per metre of shortfall, never faster than 3 m/s over.
             let gap = ahead as f32 - 6.0;
             let want = t.following_time * v;

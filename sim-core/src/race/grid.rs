@@ -12,7 +12,7 @@ use crate::blueprint::Assembly;
 use crate::ids::EntityId;
 use crate::input::DriverInput;
 use crate::input_log::InputLog;
-use crate::progress::{DriveLine, Projection};
+use crate::progress::{DriveLine, NearProjection, Projection};
 use crate::protocol::InputFrame;
 use crate::race::{CarObservation, Race, RaceEvent, RaceRules};
 use crate::tick::Tick;
@@ -53,6 +53,9 @@ pub struct GridCar {
     pilot: Autopilot,
     /// Its last projection on the drive line, for the others' view of it.
     last: Projection,
+    /// Its projection from `last` after the world's last step, for the race rules and for
+    /// its next tick (None once it is reset).
+    ahead: Option<NearProjection>,
     /// Scheduled inputs by tick, at most [`MAX_AHEAD`] ahead.
     pending: BTreeMap<Tick, InputFrame>,
     /// The newest tick whose own scheduled input was applied.
@@ -86,6 +89,8 @@ pub struct Grid {
     log: InputLog,
     views: Vec<CarView>,
     traffic: Vec<Traffic>,
+    /// Each car's projection this tick, for its autopilot.
+    near: Vec<NearProjection>,
 }
 
 impl Grid {
@@ -112,6 +117,7 @@ impl Grid {
                 wrong_way: false,
                 pilot: Autopilot::for_car(&world, id, line.clone(), AutopilotTuning::default()),
                 last: line.project(slot.position),
+                ahead: None,
                 pending: BTreeMap::new(),
                 applied: None,
             });
@@ -129,6 +135,7 @@ impl Grid {
         Ok(Grid {
             views: Vec::with_capacity(cars.len()),
             traffic: Vec::with_capacity(cars.len()),
+            near: Vec::with_capacity(cars.len()),
             world,
             line,
             race,
@@ -225,16 +232,24 @@ impl Grid {
         let tick = self.world.tick();
         self.views.clear();
         self.traffic.clear();
+        self.near.clear();
+        // Each car is projected onto the line once a tick, after the world steps (`ahead`),
+        // and that one projection serves the race rules, the others' traffic and its own
+        // autopilot: each would have searched from the same segment for the same point.
         for c in &mut self.cars {
             let view = CarView::of(&self.world, c.id).expect("spawned");
-            self.traffic
-                .push(Traffic::of(&self.line, &mut c.last, &view));
+            let near = self
+                .line
+                .near(view.position, c.last, c.ahead.take().as_ref());
+            c.last = near.found;
+            self.traffic.push(Traffic::at(&self.line, c.last, &view));
             self.views.push(view);
+            self.near.push(near);
         }
-        for (c, view) in self.cars.iter_mut().zip(&self.views) {
+        for ((c, view), near) in self.cars.iter_mut().zip(&self.views).zip(&self.near) {
             let input = match &mut c.driver {
                 Driver::Autopilot | Driver::Parked { .. } => {
-                    c.pilot.drive_in_traffic(view, &self.traffic)
+                    c.pilot.drive_known(view, &self.traffic, Some(near))
                 }
                 Driver::Controls(controls) => controls.take_tick(),
                 Driver::Scheduled => {
@@ -266,8 +281,15 @@ impl Grid {
         let now = self.world.tick();
         let mut observations: Vec<CarObservation> = self
             .cars
-            .iter()
-            .map(|c| observe(&self.world, c.id, c.driver == Driver::Autopilot).expect("spawned"))
+            .iter_mut()
+            .map(|c| {
+                let mut o =
+                    observe(&self.world, c.id, c.driver == Driver::Autopilot).expect("spawned");
+                let ahead = self.line.near(o.position, c.last, None);
+                c.ahead = Some(ahead);
+                o.near = Some(ahead);
+                o
+            })
             .collect();
         let mut stepped = Stepped::default();
         // Parked cars whose time is up leave the world and the grid.
@@ -293,6 +315,7 @@ impl Grid {
                     if let Some(c) = self.cars.iter_mut().find(|c| c.id == car) {
                         c.resets += 1;
                         c.last = self.line.project(position);
+                        c.ahead = None;
                     }
                 }
                 RaceEvent::WrongWay { car, on } => {
@@ -319,6 +342,7 @@ pub fn observe(world: &World, id: EntityId, autopilot: bool) -> Option<CarObserv
         up: (frame.rotation * Vec3::Z).as_dvec3(),
         trying: autopilot || world.vehicle(id)?.input.throttle > 0.05,
         grounded: world.grounded(id)?,
+        near: None,
     })
 }
 

@@ -24,7 +24,29 @@ pub struct DriveLine {
     knots: Vec<DVec3>,
     /// Arc length at each knot, from knot 0.
     start: Vec<f64>,
+    /// Segment `i`, from knot `i` to the next, worked out once: every projection and every
+    /// point looked up would otherwise compute the same values again, to the bit.
+    segments: Vec<Segment>,
     length: f64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+struct Segment {
+    /// From its first knot to the next.
+    ab: DVec3,
+    length_squared: f64,
+    length: f64,
+    /// `ab` normalized (zero for a segment of no length).
+    direction: DVec3,
+}
+
+/// The best segment so far of a search for the nearest point of the line.
+struct Nearest {
+    segment: usize,
+    /// Where along the segment, 0 to 1.
+    t: f64,
+    squared: f64,
+    distance: f64,
 }
 
 /// Where a point projects onto the line.
@@ -38,19 +60,41 @@ pub struct Projection {
     pub distance: f64,
 }
 
+/// What [`DriveLine::project_near`] found for point `p` searching from segment `from`. The
+/// search reads nothing else of the last projection, so whoever follows the same point from
+/// the same segment finds the same: the race loop works out each car's once a tick and
+/// hands it to the car's autopilot and to the race rules
+/// ([`DriveLine::project_near_known`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NearProjection {
+    pub p: DVec3,
+    pub from: usize,
+    pub found: Projection,
+}
+
 impl DriveLine {
     /// `knots` of a closed line (at least 3, no two consecutive equal).
     pub fn new(knots: Vec<DVec3>) -> Self {
         assert!(knots.len() >= 3, "a closed drive line needs 3 knots");
         let mut start = Vec::with_capacity(knots.len());
+        let mut segments = Vec::with_capacity(knots.len());
         let mut s = 0.0;
         for i in 0..knots.len() {
+            let ab = knots[(i + 1) % knots.len()] - knots[i];
+            let segment = Segment {
+                ab,
+                length_squared: ab.length_squared(),
+                length: ab.length(),
+                direction: ab.normalize_or_zero(),
+            };
             start.push(s);
-            s += knots[i].distance(knots[(i + 1) % knots.len()]);
+            s += segment.length;
+            segments.push(segment);
         }
         DriveLine {
             knots,
             start,
+            segments,
             length: s,
         }
     }
@@ -75,65 +119,132 @@ impl DriveLine {
         // The last knot whose arc length is at most s.
         let i = self.start.partition_point(|&k| k <= s).saturating_sub(1);
         let (a, b) = (self.knots[i], self.knots[(i + 1) % self.knots.len()]);
-        let len = a.distance(b).max(1e-12);
+        let segment = &self.segments[i];
+        let len = segment.length.max(1e-12);
         (
             a.lerp(b, ((s - self.start[i]) / len).clamp(0.0, 1.0)),
-            self.direction(i),
+            segment.direction,
         )
     }
 
     /// Unit direction of segment `i`.
     pub fn direction(&self, i: usize) -> DVec3 {
-        (self.knots[(i + 1) % self.knots.len()] - self.knots[i]).normalize_or_zero()
+        self.segments[i].direction
     }
 
-    fn project_on(&self, i: usize, p: DVec3) -> Projection {
-        let (a, b) = (self.knots[i], self.knots[(i + 1) % self.knots.len()]);
-        let ab = b - a;
-        let t = ((p - a).dot(ab) / ab.length_squared().max(1e-12)).clamp(0.0, 1.0);
-        let q = a + ab * t;
-        Projection {
-            s: (self.start[i] + t * ab.length()) % self.length,
+    /// Segment `i`'s point nearest `p`.
+    fn nearest_on(&self, i: usize, p: DVec3) -> Nearest {
+        let (t, q) = self.foot(i, p);
+        Nearest {
             segment: i,
+            t,
+            squared: p.distance_squared(q),
             distance: p.distance(q),
         }
     }
 
-    /// Nearest point of the whole line.
+    /// Where along segment `i` (0 to 1) the point nearest `p` lies, and that point.
+    fn foot(&self, i: usize, p: DVec3) -> (f64, DVec3) {
+        let (a, segment) = (self.knots[i], &self.segments[i]);
+        let t = ((p - a).dot(segment.ab) / segment.length_squared.max(1e-12)).clamp(0.0, 1.0);
+        (t, a + segment.ab * t)
+    }
+
+    /// Makes segment `i` the `best` when `closer(its distance, the best's)`. The square root
+    /// is taken only when the squared distance is smaller: it rises with its argument, so a
+    /// segment no nearer squared cannot be nearer.
+    fn offer(&self, best: &mut Nearest, i: usize, p: DVec3, closer: impl Fn(f64, f64) -> bool) {
+        let (t, q) = self.foot(i, p);
+        let squared = p.distance_squared(q);
+        if squared >= best.squared {
+            return;
+        }
+        let distance = p.distance(q);
+        if closer(distance, best.distance) {
+            *best = Nearest {
+                segment: i,
+                t,
+                squared,
+                distance,
+            };
+        }
+    }
+
+    fn projection(&self, nearest: Nearest) -> Projection {
+        let i = nearest.segment;
+        Projection {
+            s: (self.start[i] + nearest.t * self.segments[i].length) % self.length,
+            segment: i,
+            distance: nearest.distance,
+        }
+    }
+
+    /// Nearest point of the whole line (the first segment of the nearest, in order).
     pub fn project(&self, p: DVec3) -> Projection {
-        (0..self.knots.len())
-            .map(|i| self.project_on(i, p))
-            .min_by(|a, b| a.distance.total_cmp(&b.distance))
-            .expect("at least 3 segments")
+        let mut best = self.nearest_on(0, p);
+        for i in 1..self.knots.len() {
+            self.offer(&mut best, i, p, |d, best| d.total_cmp(&best).is_lt());
+        }
+        self.projection(best)
     }
 
     /// Nearest point near `last`, falling back to the whole line when the car is far from
-    /// that stretch.
+    /// that stretch. Reads only `last.segment`.
     pub fn project_near(&self, p: DVec3, last: Projection) -> Projection {
         let n = self.knots.len();
-        let mut best = self.project_on(last.segment, p);
+        let mut best = self.nearest_on(last.segment, p);
         // Walk both ways from the last segment until WINDOW metres are covered (always at
         // least the neighbours).
         for dir in [1isize, -1] {
             let mut covered = 0.0;
             for step in 1..n as isize {
                 let k = (last.segment as isize + dir * step).rem_euclid(n as isize) as usize;
-                let cand = self.project_on(k, p);
-                if cand.distance < best.distance {
-                    best = cand;
-                }
-                covered += self.knots[k].distance(self.knots[(k + 1) % n]);
+                self.offer(&mut best, k, p, |d, best| d < best);
+                covered += self.segments[k].length;
                 if covered > WINDOW {
                     break;
                 }
             }
         }
         if best.distance <= LOST {
-            best
+            self.projection(best)
         } else {
             self.project(p)
         }
     }
+
+    /// [`DriveLine::project_near`] of `p` from `last`, taken from `known` when that is the
+    /// same search: the same point, bit for bit, from the same segment.
+    pub fn project_near_known(
+        &self,
+        p: DVec3,
+        last: Projection,
+        known: Option<&NearProjection>,
+    ) -> Projection {
+        match known {
+            Some(k) if k.from == last.segment && same_point(k.p, p) => k.found,
+            _ => self.project_near(p, last),
+        }
+    }
+
+    /// [`DriveLine::project_near_known`], kept with the search it answers.
+    pub fn near(
+        &self,
+        p: DVec3,
+        last: Projection,
+        known: Option<&NearProjection>,
+    ) -> NearProjection {
+        NearProjection {
+            p,
+            from: last.segment,
+            found: self.project_near_known(p, last, known),
+        }
+    }
+}
+
+/// Equal to the bit (not `==`, which takes -0 for 0).
+fn same_point(a: DVec3, b: DVec3) -> bool {
+    a.to_array().map(f64::to_bits) == b.to_array().map(f64::to_bits)
 }
 
 /// One car's progress.
@@ -169,7 +280,18 @@ impl LapCounter {
 
     /// Feeds the car's position; returns true when this completed a lap.
     pub fn update(&mut self, line: &DriveLine, p: DVec3) -> bool {
-        self.last = line.project_near(p, self.last);
+        self.update_known(line, p, None)
+    }
+
+    /// [`LapCounter::update`], taking the projection from `known` when it answers the same
+    /// search ([`DriveLine::project_near_known`]).
+    pub fn update_known(
+        &mut self,
+        line: &DriveLine,
+        p: DVec3,
+        known: Option<&NearProjection>,
+    ) -> bool {
+        self.last = line.project_near_known(p, self.last, known);
         let sector = self.sector_of(self.last.s);
         if sector != self.next {
             return false;

@@ -43,7 +43,7 @@ use glam::{DVec2, DVec3};
 
 use crate::ids::EntityId;
 use crate::input::DriverInput;
-use crate::progress::{DriveLine, LapCounter, Projection};
+use crate::progress::{DriveLine, LapCounter, NearProjection, Projection};
 use crate::tick::{TICK_HZ, Tick};
 
 /// Ticks per second, as a tick count.
@@ -153,6 +153,10 @@ pub struct CarObservation {
     /// within reach ([`crate::world::World::grounded`]): false only while the car is off
     /// every surface, falling off the world.
     pub grounded: bool,
+    /// Where `position` projects onto the line, when the caller has followed the car there
+    /// already: taken instead of searching again when it was found from where the rules
+    /// last saw the car ([`DriveLine::project_near_known`]).
+    pub near: Option<NearProjection>,
 }
 
 /// [`Race::gate`] for a race whose Go is at tick `go`, without a [`Race`]: what a predicting
@@ -425,7 +429,11 @@ impl Race {
         let mut crossed = Vec::new();
         for (i, car) in self.cars.iter_mut().enumerate() {
             let Some(obs) = seen(car.id) else { continue };
-            if car.finish.is_some() || !car.counter.update(&self.line, obs.position) {
+            if car.finish.is_some()
+                || !car
+                    .counter
+                    .update_known(&self.line, obs.position, obs.near.as_ref())
+            {
                 continue;
             }
             let time = tick - car.lap_start;
@@ -580,8 +588,9 @@ impl Race {
     ) {
         let rules = self.rules;
         let projection = self.cars[i].counter.projection();
-        let direction = self.line.point_at(projection.s).1;
-        let off_the_world = self.off_the_world(i, tick, obs, projection);
+        let on_line = self.line.point_at(projection.s);
+        let direction = on_line.1;
+        let off_the_world = self.off_the_world(i, tick, obs, on_line.0);
         let car = &mut self.cars[i];
 
         let stuck = held(
@@ -643,14 +652,17 @@ impl Race {
     ) {
         let car = &self.cars[i];
         let last = car.after_flag.unwrap_or_else(|| car.counter.projection());
-        let projection = self.line.project_near(obs.position, last);
+        let projection = self
+            .line
+            .project_near_known(obs.position, last, obs.near.as_ref());
         self.cars[i].after_flag = Some(projection);
-        if self.off_the_world(i, tick, obs, projection) {
+        let on_line = self.line.point_at(projection.s).0;
+        if self.off_the_world(i, tick, obs, on_line) {
             self.reset(i, projection.s, occupied, events);
         }
     }
 
-    /// Whether car `i`, projecting onto the line at `projection`, has left the world: fallen
+    /// Whether car `i`, projecting onto the line at `on_line`, has left the world: fallen
     /// `fall_depth` below the line, off every surface for `airborne_time`, or
     /// `bounds_margin` outside the track's box. Counts the airborne time.
     fn off_the_world(
@@ -658,10 +670,9 @@ impl Race {
         i: usize,
         tick: Tick,
         obs: &CarObservation,
-        projection: Projection,
+        on_line: DVec3,
     ) -> bool {
         let rules = self.rules;
-        let on_line = self.line.point_at(projection.s).0;
         let fallen = obs.position.z < on_line.z - rules.fall_depth;
         let airborne = held(&mut self.cars[i].airborne_since, !obs.grounded, tick)
             .is_some_and(|t| t >= rules.airborne_time);
@@ -795,6 +806,7 @@ mod tests {
                 up: self.up,
                 trying: self.trying,
                 grounded: self.grounded,
+                near: None,
             }
         }
 

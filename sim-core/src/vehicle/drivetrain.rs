@@ -58,17 +58,47 @@ impl Differential {
             DifferentialBlueprint::Locked => Differential::Locked,
         }
     }
+}
 
-    /// Torque the differential can pass from one side to the other, N·m, with `input`
-    /// N·m coming in from the gearbox. `None`: unlimited (locked).
-    fn locking_torque(&self, input: f32) -> Option<f32> {
-        match *self {
-            Differential::Open => Some(0.0),
+/// A differential's locking law as the spin solver's passes read it, with the limited-slip
+/// constants as plain numbers (zero for the other kinds). Read from the enum inside the
+/// loop, the law was evaluated whatever the kind (the optimizer's speculation), on an open
+/// differential's undefined payload: as a subnormal, that sent every pass through
+/// microcode, a third of a race tick.
+#[derive(Clone, Copy)]
+struct Locking {
+    preload: f32,
+    lock_ratio: f32,
+    open: bool,
+    locked: bool,
+}
+
+impl Locking {
+    fn of(differential: Differential) -> Self {
+        let (preload, lock_ratio) = match differential {
             Differential::LimitedSlip {
                 preload,
                 lock_ratio,
-            } => Some(preload + lock_ratio * input.abs()),
-            Differential::Locked => None,
+            } => (preload, lock_ratio),
+            Differential::Open | Differential::Locked => (0.0, 0.0),
+        };
+        Locking {
+            preload,
+            lock_ratio,
+            open: differential == Differential::Open,
+            locked: differential == Differential::Locked,
+        }
+    }
+
+    /// Torque the differential can pass from one side to the other, N·m, with `input`
+    /// N·m coming in from the gearbox. `None`: unlimited (locked).
+    fn torque(&self, input: f32) -> Option<f32> {
+        if self.locked {
+            None
+        } else if self.open {
+            Some(0.0)
+        } else {
+            Some(self.preload + self.lock_ratio * input.abs())
         }
     }
 }
@@ -116,6 +146,7 @@ pub fn solve_spin(
     for w in wheels.iter_mut() {
         w.omega += h * w.torque / w.inertia;
     }
+    let locking = Locking::of(differential);
     let clutch_on = ratio != 0.0 && clutch_capacity > 0.0;
     let inv_mass_clutch = 1.0 / engine_inertia
         + ratio
@@ -142,9 +173,7 @@ pub fn solve_spin(
         }
         let input = (clutch_impulse / h * ratio).abs();
         for (k, &(a, b)) in pairs.iter().enumerate().take(diff_impulse.len()) {
-            let limit = differential
-                .locking_torque(input)
-                .map_or(f32::INFINITY, |t| h * t);
+            let limit = locking.torque(input).map_or(f32::INFINITY, |t| h * t);
             if limit == 0.0 {
                 continue;
             }
