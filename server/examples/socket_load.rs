@@ -58,21 +58,24 @@ async fn host(addr: SocketAddr, cars: u8) -> (Socket, NetClient, Clock) {
     (ws, client, clock)
 }
 
-/// Receives (and sends what the client answers) until `done`.
+/// Sends what the client has queued and receives (answering) until `done`.
 async fn until(
     ws: &mut Socket,
     client: &mut NetClient,
     clock: Clock,
     done: impl Fn(&NetClient) -> bool,
 ) {
-    while !done(client) {
+    loop {
+        bot::send(ws, client).await.expect("the server is up");
+        if done(client) {
+            return;
+        }
         assert!(
             bot::receive(ws, client, clock)
                 .await
                 .expect("a frame the client reads"),
             "the server closed"
         );
-        bot::send(ws, client).await.expect("the server is up");
     }
 }
 
@@ -87,14 +90,14 @@ async fn watch(
     // Counted from the first snapshot: the countdown is racing traffic too.
     let mut from: Option<(ClientStats, Instant)> = None;
     while from.is_none_or(|(_, t)| t.elapsed().as_secs_f64() < seconds) {
+        // What is queued (the start, the acknowledgements) before waiting for more.
+        let _ = bot::send(&mut ws, &mut client).await;
         if !bot::receive(&mut ws, &mut client, clock)
             .await
             .unwrap_or(false)
         {
             break;
         }
-        // The acknowledgements.
-        let _ = bot::send(&mut ws, &mut client).await;
         if from.is_none() && client.stats().snapshots > 0 {
             from = Some((client.stats(), Instant::now()));
         }
@@ -179,7 +182,11 @@ async fn server() -> (SocketAddr, Arc<Metrics>) {
     catalog.add_builtin_cars();
     let mut state = AppState::new(
         catalog,
-        Limits::default(),
+        // Every room's host connects from this one address.
+        Limits {
+            rooms_per_address: usize::MAX,
+            ..Limits::default()
+        },
         hempster::store::Store::in_memory().expect("a database"),
     );
     state.metrics = Arc::new(Metrics::recording());
