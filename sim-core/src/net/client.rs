@@ -348,9 +348,7 @@ impl NetClient {
     /// after Go (a reload, a reconnection) has the car somewhere on the track, not on its
     /// slot: the prediction waits for the server's car from the next snapshot.
     fn prepare_prediction(&mut self) -> Result<(), String> {
-        if self.world.is_some()
-            || !matches!(self.phase, ClientPhase::Countdown | ClientPhase::Racing)
-        {
+        if self.world.is_some() || !self.phase.in_race() {
             return Ok(());
         }
         let (Some(me), Some(track)) = (self.you, self.track.as_ref()) else {
@@ -481,7 +479,7 @@ impl NetClient {
                 }
                 self.players = players;
                 self.you = you;
-                if !matches!(self.phase, ClientPhase::Countdown | ClientPhase::Racing) {
+                if !self.phase.in_race() {
                     self.phase = ClientPhase::Lobby;
                 }
                 // Back in a running race (the countdown came first): predict again.
@@ -536,7 +534,7 @@ impl NetClient {
                     return Ok(());
                 };
                 // Acks belong to the race: one crossing the results would be out of turn.
-                if matches!(self.phase, ClientPhase::Countdown | ClientPhase::Racing) {
+                if self.phase.in_race() {
                     self.send(&ClientMessage::Ack { snapshot: seq });
                 }
                 let since = self.clock.map(|(t, _)| t);
