@@ -3,7 +3,7 @@
 // screen with the autopilot driving the player's car.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, state, waitFor, waitFrames, waitTicks } from './harness.mjs';
+import { startServer, launch, state, waitFor, waitFrames, waitTicks, waitDrawnTick } from './harness.mjs';
 
 let server, browser;
 
@@ -154,14 +154,18 @@ test('the HUD clock runs through a lap, the best lap shows after it, and the rac
   await waitFor(page, 'the start', (s) => s.phase === 'racing', 60000);
   const seconds = (text) => { const [m, s] = text.split(':'); return Number(m) * 60 + Number(s); };
   await waitTicks(page, 120);
-  // Two seconds of race time later the clock shows about two more: no more than the ticks
-  // that passed between the readings, and a frame's lag.
-  const from = (await state(page)).tick;
-  const t1 = seconds(await page.textContent('#lap-time'));
-  await waitTicks(page, 240);
-  const t2 = seconds(await page.textContent('#lap-time'));
-  const span = ((await state(page)).tick - from) / 120;
-  assert.ok(t2 - t1 > 1.5 && t2 - t1 < span + 0.5, `clock ${t1} then ${t2} over ${span} s`);
+  // Two seconds of race time later the clock shows two more: what the ticks between the two
+  // frames took. Read from the frames drawn, which lag the live state on a slow page.
+  const shown = async () => {
+    const { text, s } = await page.evaluate(() => ({ text: document.getElementById('lap-time').textContent, s: window.hempster.drawn() }));
+    return { clock: seconds(text), tick: s.tick };
+  };
+  const c1 = await shown();
+  await waitDrawnTick(page, c1.tick + 240);
+  const c2 = await shown();
+  const span = (c2.tick - c1.tick) / 120;
+  assert.ok(c2.clock - c1.clock > 1.5 && Math.abs(c2.clock - c1.clock - span) < 1 / 120 + 0.002,
+    `clock ${c1.clock} then ${c2.clock} over ${span} s`);
   assert.equal(await page.textContent('#best-lap'), '-');
   const lapped = await waitFor(page, 'the first lap done', (s) => s.best_lap_s != null, 240000);
   const best = await page.textContent('#best-lap');

@@ -131,11 +131,15 @@ export function spread(png, fx, fy) {
 /** `window.hempster.state()` of `page`. */
 export const state = (page) => page.evaluate(() => window.hempster.state());
 
-/** Polls `page`'s state until `check` holds; fails saying `what` after `ms`. */
-export async function waitFor(page, what, check, ms = 30000) {
+/** `window.hempster.drawn()` of `page`: the state the last frame drawn showed. */
+export const drawn = (page) => page.evaluate(() => window.hempster.drawn());
+
+/** Polls `page`'s state (or what `read` reads of it) until `check` holds; fails saying
+ * `what` after `ms`. */
+export async function waitFor(page, what, check, ms = 30000, read = state) {
   const until = Date.now() + ms;
   for (;;) {
-    const s = await state(page);
+    const s = await read(page);
     if (check(s)) return s;
     if (Date.now() > until) throw new Error(`${what}: not within ${ms} ms; last ${JSON.stringify(s).slice(0, 600)}`);
     await page.waitForTimeout(150);
@@ -147,6 +151,12 @@ export async function waitFor(page, what, check, ms = 30000) {
 export async function waitTicks(page, ticks, ms = 120000) {
   const from = (await state(page)).tick;
   return waitFor(page, `${ticks} ticks after ${from}`, (s) => s.tick >= from + ticks, ms);
+}
+
+/** Waits until a frame `page` drew showed tick `tick` or later: the state a frame was drawn
+ * from lags the live one by a frame or more on a slow page. */
+export async function waitDrawnTick(page, tick, ms = 120000) {
+  return waitFor(page, `a frame drawn at tick ${tick}`, (s) => s.tick >= tick, ms, drawn);
 }
 
 /** Waits until `page` has drawn `frames` more frames (`gpu_frames`): a picture set up now is

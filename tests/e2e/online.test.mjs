@@ -3,7 +3,7 @@
 // server that goes away get clear messages.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, state, waitFor, waitTicks } from './harness.mjs';
+import { startServer, launch, state, waitFor, waitDrawnTick } from './harness.mjs';
 
 
 let server;
@@ -82,8 +82,10 @@ test('two pages race in one room and a third watches both cars move', async () =
   };
   // Two seconds of race time on, it shows what the ticks between the two frames took
   // (the tick is whole, the clock to the millisecond: within a tick and the rounding).
+  // Wait on the frames drawn, not the live state: a slow page's last frame can lag it by
+  // half a second (regression: the clock test failed when it did).
   const c1 = await shown();
-  await waitTicks(ada, 240);
+  await waitDrawnTick(ada, c1.tick + 240);
   const c2 = await shown();
   const span = (c2.tick - c1.tick) / 120;
   assert.ok(c2.clock - c1.clock > 1.5 && Math.abs(c2.clock - c1.clock - span) < 1 / 120 + 0.002,
