@@ -17,10 +17,11 @@ use crate::vehicle::{BodyFrame, GroundHit, MAX_WHEELS, Vehicle};
 use crate::world_space::{CELL_SIZE, WorldPosition};
 use glam::{DVec3, IVec3, Quat, Vec3};
 use rapier3d::parry::bounding_volume::BoundingVolume;
+use rapier3d::parry::query::RayCast;
 use rapier3d::prelude::{
     Aabb, CoefficientCombineRule, Collider, ColliderBuilder, ColliderHandle, MassProperties,
     PhysicsWorld, Pose, QueryFilter, QueryPipeline, Ray, RayIntersection, RigidBody,
-    RigidBodyBuilder, RigidBodyHandle, TriMeshFlags,
+    RigidBodyBuilder, RigidBodyHandle, TriMeshFlags, Triangle,
 };
 use std::collections::BTreeMap;
 
@@ -109,6 +110,8 @@ pub struct World {
     statics: Vec<RigidBodyHandle>,
     surfaces: Vec<Surface>,
     tuning: TyreTuning,
+    /// The triangles near one car's wheels ([`NearShapes`]), kept to spare an allocation a car.
+    near_triangles: Vec<u32>,
 }
 
 impl World {
@@ -128,6 +131,7 @@ impl World {
             ground: None,
             statics: Vec::new(),
             surfaces: Vec::new(),
+            near_triangles: Vec::new(),
             tuning: TyreTuning::default(),
         }
     }
@@ -509,13 +513,16 @@ impl World {
                 bounds.take_point(origin + dir * reach);
                 *slot = ray;
             }
-            // One broad-phase query for the car instead of one walk of its tree a wheel.
-            let near = near_colliders(&pipeline, bounds.loosened(WHEEL_BOX_MARGIN));
-            let near = near.as_ref().map(|near| &near[..]);
+            // One broad-phase query for the car instead of one walk of its tree a wheel, and
+            // one walk of each near trimesh's tree for its triangles.
+            let bounds = bounds.loosened(WHEEL_BOX_MARGIN);
+            let near = near_colliders(&pipeline, bounds)
+                .map(|near| NearShapes::of(near, &bounds, &mut self.near_triangles));
             let wheels = car.vehicle.wheels.len();
             for (slot, &(origin, dir, reach)) in hits.iter_mut().zip(&rays[..wheels]) {
-                *slot = cast_wheel_ray(&pipeline, near, &Ray::new(origin, dir), reach).map(
-                    |(collider, hit)| {
+                let ray = Ray::new(origin, dir);
+                *slot =
+                    cast_wheel_ray(&pipeline, near.as_ref(), &ray, reach).map(|(collider, hit)| {
                         let surface = self
                             .surfaces
                             .get(self.physics.colliders[collider].user_data as usize);
@@ -532,8 +539,7 @@ impl World {
                             rolling: surface.rolling,
                             road: surface.road,
                         }
-                    },
-                );
+                    });
             }
             let impulse = car
                 .vehicle
@@ -643,15 +649,48 @@ fn near_colliders<'a>(
     found.next().is_none().then_some(near)
 }
 
+/// The fixed colliders about one car's wheels ([`near_colliders`]), each trimesh with the
+/// triangles whose boxes meet the box round the car's rays: a wheel ray is cast against those
+/// few instead of walking the trimesh's tree again for every wheel.
+struct NearShapes<'a> {
+    colliders: [Option<(ColliderHandle, &'a Collider)>; NEAR_COLLIDERS],
+    /// For each collider that is a trimesh, its triangles' range in `triangles`.
+    ranges: [Option<std::ops::Range<usize>>; NEAR_COLLIDERS],
+    triangles: &'a [u32],
+}
+
+impl<'a> NearShapes<'a> {
+    fn of(
+        colliders: [Option<(ColliderHandle, &'a Collider)>; NEAR_COLLIDERS],
+        bounds: &Aabb,
+        triangles: &'a mut Vec<u32>,
+    ) -> Self {
+        triangles.clear();
+        let ranges = std::array::from_fn(|i| {
+            let (_, collider) = colliders[i]?;
+            let mesh = collider.shape().as_trimesh()?;
+            let local = bounds.transform_by(&collider.position().inverse());
+            let start = triangles.len();
+            triangles.extend(mesh.bvh().intersect_aabb(&local));
+            Some(start..triangles.len())
+        });
+        NearShapes {
+            colliders,
+            ranges,
+            triangles,
+        }
+    }
+}
+
 /// What wheel ray `ray` hits of the fixed world within `reach`, exactly as the broad phase's
-/// cast (`pipeline`) reports it: the nearest hit among `near`, the colliders whose boxes
-/// meet the car's rays (None: too many, the broad phase is asked), each cast against as the
-/// broad phase casts against it. Which of two (nearly) tied hits it reports, or whether a
-/// hit at the very end of the reach counts, depends on how it walks its tree: then it is
-/// asked.
+/// cast (`pipeline`) reports it: the nearest hit among `near`'s shapes (None: too many
+/// colliders, the broad phase is asked), each cast against as the broad phase casts against
+/// it, a trimesh triangle by triangle. Which of two (nearly) tied hits it reports, whether a
+/// hit at the very end of the reach counts, or whether a trimesh's tree finds a triangle hit
+/// at the edge of the triangle's box, depends on how it walks its trees: then it is asked.
 fn cast_wheel_ray(
     pipeline: &QueryPipeline,
-    near: Option<&[Option<(ColliderHandle, &Collider)>]>,
+    near: Option<&NearShapes>,
     ray: &Ray,
     reach: f32,
 ) -> Option<(ColliderHandle, RayIntersection)> {
@@ -661,14 +700,9 @@ fn cast_wheel_ray(
     let mut best: Option<(ColliderHandle, RayIntersection)> = None;
     let mut runner_up = f32::INFINITY;
     let mut doubtful = false;
-    for &(handle, collider) in near.iter().flatten() {
-        let Some(hit) =
-            collider
-                .shape()
-                .cast_ray_and_get_normal(collider.position(), ray, reach, true)
-        else {
-            continue;
-        };
+    // Whether the nearest hit so far lies at its triangle's box edge: only its doubt counts.
+    let mut at_edge = false;
+    let mut offer = |handle: ColliderHandle, hit: RayIntersection, edge: bool| {
         doubtful |= !hit.time_of_impact.is_finite();
         match &best {
             Some((_, b)) if b.time_of_impact <= hit.time_of_impact => {
@@ -679,12 +713,42 @@ fn cast_wheel_ray(
                     runner_up = runner_up.min(b.time_of_impact);
                 }
                 best = Some((handle, hit));
+                at_edge = edge;
+            }
+        }
+    };
+    for (slot, range) in near.colliders.iter().zip(&near.ranges) {
+        let Some((handle, collider)) = *slot else {
+            continue;
+        };
+        let pose = collider.position();
+        match (range, collider.shape().as_trimesh()) {
+            (Some(range), Some(mesh)) => {
+                // As the trimesh's own cast: the ray into its frame, each triangle's hit
+                // back out.
+                let local = ray.inverse_transform_by(pose);
+                for &i in &near.triangles[range.clone()] {
+                    let triangle = mesh.triangle(i);
+                    if let Some(hit) = triangle.cast_local_ray_and_get_normal(&local, reach, true) {
+                        let edge = at_box_edge(&triangle, local.point_at(hit.time_of_impact));
+                        offer(handle, hit.transform_by(pose), edge);
+                    }
+                }
+            }
+            _ => {
+                if let Some(hit) = collider
+                    .shape()
+                    .cast_ray_and_get_normal(pose, ray, reach, true)
+                {
+                    offer(handle, hit, false);
+                }
             }
         }
     }
     match best {
         Some((_, b))
             if doubtful
+                || at_edge
                 || runner_up - b.time_of_impact < WHEEL_TIE
                 || reach - b.time_of_impact < WHEEL_TIE =>
         {
@@ -692,6 +756,16 @@ fn cast_wheel_ray(
         }
         best => best,
     }
+}
+
+/// Whether `point` (on `triangle`) lies within [`WHEEL_TIE`] of its box's faces on more than
+/// one axis. A ray meets the box of the triangle it hits on one face at the hit; near a second
+/// face, rounding may let a tree's box test miss what the triangle's own test hits.
+fn at_box_edge(triangle: &Triangle, point: Vec3) -> bool {
+    let lo = triangle.a.min(triangle.b).min(triangle.c);
+    let hi = triangle.a.max(triangle.b).max(triangle.c);
+    let gap = (point - lo).abs().min((hi - point).abs());
+    gap.cmplt(Vec3::splat(WHEEL_TIE)).bitmask().count_ones() > 1
 }
 
 /// The chassis as the vehicle model sees it.
@@ -702,5 +776,79 @@ fn frame_of(rb: &RigidBody) -> BodyFrame {
         linvel: rb.linvel(),
         angvel: rb.angvel(),
         com: rb.center_of_mass(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::track::builtin_track;
+
+    /// Wheel-like rays over every shipped track, in clusters of four as a car casts them:
+    /// the near shapes' cast triangle by triangle answers exactly what the broad phase's
+    /// own cast answers (collider, distance and normal), tie or not.
+    #[test]
+    fn wheel_rays_cast_triangle_by_triangle_hit_what_the_broad_phase_hits() {
+        for name in ["ring", "long_road", "proving_ground"] {
+            let track = builtin_track(name).unwrap();
+            let mut world = World::new(IVec3::ZERO);
+            world.add_track(&track).unwrap();
+            // The broad phase takes the colliders in on a step.
+            world.step();
+            let pipeline = world
+                .physics
+                .query_pipeline_with_filter(QueryFilter::exclude_dynamic());
+            let mut scratch = Vec::new();
+            let (mut rays, mut hits) = (0, 0);
+            let line = &track.drive_line;
+            for (k, &knot) in line.iter().enumerate() {
+                let next = line[(k + 1) % line.len()];
+                for f in [0.0, 0.37, 0.71] {
+                    let at = knot.lerp(next, f);
+                    for lateral in [-7.0, -3.3, 0.0, 2.9, 6.1] {
+                        let centre = WorldPosition::from_world(at + DVec3::new(0.0, lateral, 0.0))
+                            .relative_to(world.origin);
+                        // Four wheels 1.5 m by 1.3 m about the centre, 0.6 m up, tilted as a
+                        // car rolls and pitches.
+                        let cluster: Vec<(Vec3, Vec3, f32)> =
+                            [(1.5, 0.8), (1.5, -0.8), (-1.3, 0.8), (-1.3, -0.8)]
+                                .iter()
+                                .map(|&(x, y)| {
+                                    let origin = centre + Vec3::new(x, y, 0.6);
+                                    let dir = Vec3::new(0.03 * y, -0.02 * x, -1.0).normalize();
+                                    (origin, dir, 1.2)
+                                })
+                                .collect();
+                        let mut bounds = Aabb::new_invalid();
+                        for &(o, d, r) in &cluster {
+                            bounds.take_point(o);
+                            bounds.take_point(o + d * r);
+                        }
+                        let bounds = bounds.loosened(WHEEL_BOX_MARGIN);
+                        let near = near_colliders(&pipeline, bounds)
+                            .map(|near| NearShapes::of(near, &bounds, &mut scratch));
+                        for &(o, d, r) in &cluster {
+                            let ray = Ray::new(o, d);
+                            let ours = cast_wheel_ray(&pipeline, near.as_ref(), &ray, r);
+                            let theirs = pipeline.cast_ray_and_get_normal(&ray, r, true);
+                            let key = |h: Option<(ColliderHandle, RayIntersection)>| {
+                                h.map(|(c, i)| {
+                                    (
+                                        c,
+                                        i.time_of_impact.to_bits(),
+                                        i.normal.to_array().map(f32::to_bits),
+                                    )
+                                })
+                            };
+                            assert_eq!(key(ours), key(theirs), "{name}: ray from {o} along {d}");
+                            rays += 1;
+                            hits += usize::from(theirs.is_some());
+                        }
+                    }
+                }
+            }
+            // The rays stand over the road and its verges: nearly all of them land.
+            assert!(hits * 10 > rays * 8, "{name}: {hits} of {rays} rays hit");
+        }
     }
 }
