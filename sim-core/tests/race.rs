@@ -95,6 +95,25 @@ fn a_sixteen_car_race_is_deterministic() {
     }
 }
 
+/// The race loop's refactorings change no behaviour: eight cars on the ring for 50 s end in
+/// the state they have ended in since before the race loops became one (`hempster sim
+/// --scenario race --track ring --cars 8 --laps 1 --car blueprints/CarAssembly1.xml --car
+/// blueprints/Hatch.xml --ticks 6000` prints it). A change that means to change the physics
+/// records the new digest here and says so.
+#[test]
+fn an_eight_car_race_on_the_ring_ends_in_its_recorded_state() {
+    let assemblies = cars();
+    let refs: Vec<&Assembly> = assemblies.iter().collect();
+    let config = RaceConfig {
+        cars: 8,
+        laps: 1,
+        max_ticks: Some(6000),
+    };
+    let out = run_race(&refs, &ring(), &config).expect("a race");
+    assert_eq!(out["ticks"], 6000, "{out}");
+    assert_eq!(out["state_digest"], "7444553fbde9b3a0");
+}
+
 /// A 917 on the autopilot and a hatch parked (so the race goes on after the 917's flag) on
 /// the shipped proving ground, one lap, stepped as `HeadlessRace` and the server step a
 /// race: the rules see every car after each step, and their resets are applied at once.

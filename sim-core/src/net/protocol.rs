@@ -579,58 +579,8 @@ mod tests {
         }
     }
 
-    #[test]
-    fn every_client_message_round_trips_in_its_phase() {
-        let cases = [
-            (hello("Ada"), ConnectionPhase::Connected),
-            (ClientMessage::ListRooms, ConnectionPhase::Lobby),
-            (
-                ClientMessage::CreateRoom {
-                    track: "ring".into(),
-                    laps: 3,
-                    max_players: 16,
-                    car: "p917".into(),
-                },
-                ConnectionPhase::Lobby,
-            ),
-            (
-                ClientMessage::JoinRoom {
-                    code: "K7M2Q".into(),
-                    car: "hatch".into(),
-                },
-                ConnectionPhase::Lobby,
-            ),
-            (
-                ClientMessage::Spectate {
-                    code: "K7M2Q".into(),
-                },
-                ConnectionPhase::Lobby,
-            ),
-            (
-                ClientMessage::Ready { ready: true },
-                ConnectionPhase::Player,
-            ),
-            (ClientMessage::Start, ConnectionPhase::Player),
-            (ClientMessage::SetBots { count: 3 }, ConnectionPhase::Player),
-            (
-                ClientMessage::Inputs {
-                    first: 1_000_000,
-                    frames: vec![InputFrame::default(); 3],
-                },
-                ConnectionPhase::Racing,
-            ),
-            (
-                ClientMessage::Ack { snapshot: 77 },
-                ConnectionPhase::Spectator,
-            ),
-            (ClientMessage::Leave, ConnectionPhase::Player),
-            (ClientMessage::Ping { nonce: 9 }, ConnectionPhase::Lobby),
-        ];
-        for (msg, phase) in cases {
-            let bytes = encode_client(&msg);
-            assert_eq!(decode_client(&bytes, phase), Ok(msg));
-        }
-    }
+    // Every message round-trips in its phase, and every prefix of one is refused: the
+    // corpus in `tests/fuzz.rs` holds every variant with several values of each field.
 
     #[test]
     fn an_input_batch_is_small_on_the_wire() {
@@ -710,19 +660,6 @@ mod tests {
                     Err(ProtocolError::Malformed(_))
                 ),
                 "{garbage:?}"
-            );
-        }
-        // Every truncation of a valid frame fails cleanly too.
-        let bytes = encode_client(&ClientMessage::CreateRoom {
-            track: "ring".into(),
-            laps: 3,
-            max_players: 8,
-            car: "p917".into(),
-        });
-        for n in 0..bytes.len() {
-            assert!(
-                decode_client(&bytes[..n], ConnectionPhase::Lobby).is_err(),
-                "{n}"
             );
         }
     }
