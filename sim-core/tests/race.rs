@@ -3,16 +3,13 @@
 
 use glam::{DVec2, DVec3};
 use serde_json::Value;
-use sim_core::autopilot::{Autopilot, AutopilotTuning, CarView};
 use sim_core::blueprint::{Assembly, builtin_source, load_assembly};
 use sim_core::ids::EntityId;
 use sim_core::input::DriverInput;
-use sim_core::progress::DriveLine;
-use sim_core::race::observe;
-use sim_core::race::{Phase, Race, RaceEvent, RaceRules};
+use sim_core::race::{Driver, Grid, Phase, RaceEvent};
 use sim_core::scenario::{RaceConfig, run_race};
 use sim_core::tick::{TICK_HZ, Tick};
-use sim_core::track::{StartSlot, glb};
+use sim_core::track::StartSlot;
 use sim_core::world::{Spawn, World};
 use sim_core::world_space::WorldPosition;
 
@@ -114,16 +111,11 @@ fn an_eight_car_race_on_the_ring_ends_in_its_recorded_state() {
     assert_eq!(out["state_digest"], "7444553fbde9b3a0");
 }
 
-/// A 917 on the autopilot and a hatch parked (so the race goes on after the 917's flag) on
-/// the shipped proving ground, one lap, stepped as `HeadlessRace` and the server step a
-/// race: the rules see every car after each step, and their resets are applied at once.
+/// A 917 on the autopilot and a hatch standing still (so the race goes on after the 917's
+/// flag) on the shipped proving ground, one lap, on the race loop every race runs on.
 struct PadRace {
-    world: World,
-    race: Race,
-    pilot: Autopilot,
+    grid: Grid,
     ids: [EntityId; 2],
-    /// The 917's controls when set, instead of its autopilot's.
-    manual: Option<DriverInput>,
     /// The 917's resets: (tick, where it was put).
     resets: Vec<(Tick, DVec3)>,
     finished: Option<Tick>,
@@ -133,76 +125,50 @@ struct PadRace {
 
 impl PadRace {
     fn new() -> PadRace {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../assets/tracks/proving_ground.glb"
-        );
-        let bytes = std::fs::read(path).expect("the shipped proving ground");
-        let pad = glb::read("proving_ground", &bytes)
-            .expect("a valid track")
-            .0;
-        let mut world = World::on_track(&pad).unwrap();
+        let pad = sim_core::track::builtin_track("proving_ground").unwrap();
         let cars = self::cars();
-        let ids = [0, 1].map(|k| world.spawn(&cars[k], Spawn::on_slot(&pad.start_slots[k], 0.0)));
         // The hatch waits inside the skidpad circle, 30 m from the line: on its grid slot,
         // 240 m away, it would count as lost and be put on the line in the 917's way.
-        let inside = Spawn {
-            position: WorldPosition::from_world(DVec3::new(0.0, 110.0, 0.0)),
+        let inside = StartSlot {
+            position: DVec3::new(0.0, 110.0, 0.0),
             heading: 0.0,
-            speed: 0.0,
         };
-        world.reset_car(ids[1], inside);
-        let line = DriveLine::new(pad.drive_line.clone());
-        let pilot = Autopilot::for_car(&world, ids[0], line.clone(), AutopilotTuning::default());
-        let grid: Vec<_> = ids
-            .iter()
-            .map(|&id| (id, world.world_position(id).unwrap()))
-            .collect();
-        let rules = RaceRules {
-            laps: 1,
-            ..RaceRules::default()
-        };
-        let (min, max) = pad.bounds().unwrap();
-        let race = Race::new(line, rules, world.tick(), &grid).with_bounds(min, max);
+        let entries = [
+            (&cars[0], Driver::Autopilot, pad.start_slots[0]),
+            (&cars[1], Driver::Controls(DriverInput::default()), inside),
+        ];
+        let grid = Grid::placed(&pad, 1, &entries).unwrap();
+        let ids = [0, 1].map(|k| grid.cars()[k].id);
         PadRace {
-            world,
-            race,
-            pilot,
+            grid,
             ids,
-            manual: None,
             resets: Vec::new(),
             finished: None,
-            bounds: (min, max),
+            bounds: pad.bounds().unwrap(),
         }
     }
 
+    fn world(&self) -> &World {
+        self.grid.world()
+    }
+
+    /// The 917 driven by these controls from now on, or by its autopilot again.
+    fn drive(&mut self, manual: Option<DriverInput>) {
+        let driver = manual.map_or(Driver::Autopilot, Driver::Controls);
+        self.grid.set_driver(self.ids[0], driver);
+    }
+
     fn step(&mut self) {
-        let tick = self.world.tick();
-        let view = CarView::of(&self.world, self.ids[0]).unwrap();
-        let input = self.manual.unwrap_or_else(|| self.pilot.drive(&view));
-        self.world
-            .set_input(self.ids[0], self.race.gate(tick, input));
-        let parked = self.race.gate(tick, DriverInput::default());
-        self.world.set_input(self.ids[1], parked);
-        self.world.step();
-        let seen = [
-            observe(&self.world, self.ids[0], self.manual.is_none()).unwrap(),
-            observe(&self.world, self.ids[1], false).unwrap(),
-        ];
-        for event in self.race.update(self.world.tick(), &seen) {
+        let stepped = self.grid.step();
+        let now = self.grid.tick();
+        for event in stepped.events {
             match event {
-                RaceEvent::Reset {
-                    car,
-                    position,
-                    heading,
-                } => {
-                    self.world
-                        .reset_car(car, Spawn::on_slot(&StartSlot { position, heading }, 0.0));
+                RaceEvent::Reset { car, position, .. } => {
                     assert_eq!(car, self.ids[0], "only the 917 leaves the world");
-                    self.resets.push((self.world.tick(), position));
+                    self.resets.push((now, position));
                 }
                 RaceEvent::Finished { car, .. } if car == self.ids[0] => {
-                    self.finished = Some(self.world.tick());
+                    self.finished = Some(now);
                 }
                 _ => {}
             }
@@ -217,18 +183,22 @@ fn a_finished_car_that_falls_off_the_world_is_put_back_on_the_line() {
     while run.finished.is_none() {
         run.step();
         assert!(
-            run.world.tick() < 90 * hz,
+            run.grid.tick() < 90 * hz,
             "the 917 has not finished in 90 s"
         );
     }
-    assert_eq!(run.race.phase(), Phase::Racing, "the hatch is still out");
-    let result = run.race.results()[0].clone();
+    assert_eq!(
+        run.grid.race().phase(),
+        Phase::Racing,
+        "the hatch is still out"
+    );
+    let result = run.grid.race().results()[0].clone();
     assert!(result.finished && result.car == run.ids[0], "{result:?}");
     // Its grid slot is 240 m from the skidpad circle: it is put on the line as lost on its
     // way there.
     println!(
         "finished after {} ticks, reset {:?} on the way",
-        run.world.tick(),
+        run.grid.tick(),
         run.resets
     );
     run.resets.clear();
@@ -242,24 +212,24 @@ fn a_finished_car_that_falls_off_the_world_is_put_back_on_the_line() {
         heading: -std::f32::consts::FRAC_PI_2,
         speed: 20.0,
     };
-    run.world.reset_car(run.ids[0], off);
-    run.manual = Some(DriverInput {
+    run.grid.place(run.ids[0], off);
+    run.drive(Some(DriverInput {
         throttle: 0.3,
         ..DriverInput::default()
-    });
-    let placed = run.world.tick();
+    }));
+    let placed = run.grid.tick();
     let (mut left_edge, mut sink, mut fastest) = (None, 0.0f32, 0.0f32);
     while run.resets.is_empty() {
         run.step();
-        let p = run.world.world_position(run.ids[0]).unwrap();
-        let v = run.world.body_frame(run.ids[0]).unwrap().linvel;
+        let p = run.world().world_position(run.ids[0]).unwrap();
+        let v = run.world().body_frame(run.ids[0]).unwrap().linvel;
         if p.x > edge && left_edge.is_none() {
-            left_edge = Some(run.world.tick());
+            left_edge = Some(run.grid.tick());
         }
         if run.resets.is_empty() {
             (sink, fastest) = (sink.max(-v.z), fastest.max(v.length()));
         }
-        assert!(run.world.tick() < placed + 5 * hz, "not put back in 5 s");
+        assert!(run.grid.tick() < placed + 5 * hz, "not put back in 5 s");
     }
     let (reset_at, position) = run.resets[0];
     let left_edge = left_edge.unwrap_or_else(|| panic!("reset before the edge, at {reset_at}"));
@@ -279,17 +249,17 @@ fn a_finished_car_that_falls_off_the_world_is_put_back_on_the_line() {
     // 10 s on the autopilot with no other reset, and its result stands.
     let from_centre = |p: DVec3| (p.truncate() - DVec2::new(0.0, 100.0)).length();
     assert!((from_centre(position) - 40.0).abs() < 0.5, "{position}");
-    run.manual = None;
+    run.drive(None);
     for _ in 0..10 * hz {
         run.step();
-        let v = run.world.body_frame(run.ids[0]).unwrap().linvel;
+        let v = run.world().body_frame(run.ids[0]).unwrap().linvel;
         assert!(v.length() < 40.0, "{} m/s", v.length());
     }
-    let p = run.world.world_position(run.ids[0]).unwrap();
+    let p = run.world().world_position(run.ids[0]).unwrap();
     assert!(
         (from_centre(p) - 40.0).abs() < 10.0 && p.z.abs() < 1.0,
         "{p}"
     );
     assert_eq!(run.resets.len(), 1, "put back once only: {:?}", run.resets);
-    assert_eq!(run.race.results()[0], result);
+    assert_eq!(run.grid.race().results()[0], result);
 }

@@ -104,10 +104,26 @@ impl Grid {
                 track.start_slots.len()
             ));
         }
+        let placed: Vec<_> = entries
+            .iter()
+            .zip(&track.start_slots)
+            .map(|(&(assembly, driver), &slot)| (assembly, driver, slot))
+            .collect();
+        Grid::placed(track, laps, &placed)
+    }
+
+    /// As [`Grid::new`], each car standing where its own slot says instead of on the track's
+    /// grid (a scene set up for a test or an experiment). The race counts each car's progress
+    /// from there.
+    pub fn placed(
+        track: &Track,
+        laps: u32,
+        entries: &[(&Assembly, Driver, StartSlot)],
+    ) -> Result<Grid, String> {
         let mut world = World::on_track(track)?;
         let line = DriveLine::new(track.drive_line.clone());
         let mut cars = Vec::with_capacity(entries.len());
-        for (&(assembly, driver), slot) in entries.iter().zip(&track.start_slots) {
+        for &(assembly, driver, ref slot) in entries {
             let id = world.spawn(assembly, Spawn::on_slot(slot, 0.0));
             cars.push(GridCar {
                 id,
@@ -173,6 +189,19 @@ impl Grid {
     /// The scheduled inputs applied so far.
     pub fn input_log(&self) -> &InputLog {
         &self.log
+    }
+
+    /// Puts car `id` at `spawn` at once, as the race rules put a car back on the track, but
+    /// unasked: the rules are not told (a test driving a car off the world, an experiment's
+    /// scene). Returns false for a car not in the race.
+    pub fn place(&mut self, id: EntityId, spawn: Spawn) -> bool {
+        let Some(c) = self.cars.iter_mut().find(|c| c.id == id) else {
+            return false;
+        };
+        self.world.reset_car(id, spawn);
+        c.last = self.line.project(spawn.position.to_world());
+        c.ahead = None;
+        true
     }
 
     /// Hands car `id` to `driver` from the next tick on.
