@@ -5,10 +5,24 @@
 //! for no more than the budget, every room runs at full speed. Past it the budget is shared
 //! max-min fairly: a room asking for less than an equal share gets all it asks, and the rooms
 //! asking for more split what is left, so a 64-car room runs slow rather than slowing a
-//! 2-car room beside it. A room's [`TickStats`] keep its tick durations for `/api/rooms`.
+//! 2-car room beside it. A racing room's [`Pace`] keeps its clock at the share it is given
+//! and its cost estimate; its [`TickStats`] keep its tick durations for `/api/rooms`.
 
+use sim_core::tick::Tick;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// Ticks at the start of a race left out of its cost (the world's first steps build its
+/// acceleration structures).
+const WARM_UP_TICKS: u32 = 10;
+
+/// Weight of the newest tick in a room's cost estimate: raising it follows changes in the
+/// race faster, and lets single slow ticks (a collision pile-up) swing the room's share.
+const COST_SMOOTHING: f64 = 0.1;
+
+/// How often a room logs that it overruns its ticks or its share of the CPU.
+const LOG_EVERY: Duration = Duration::from_secs(10);
 
 /// Width of a [`TickStats`] bucket, s.
 const BUCKET: f64 = 10e-6;
@@ -120,6 +134,80 @@ impl Budget {
     }
 }
 
+/// A racing room's clock as the budget lets it run: the tick its race should have reached,
+/// a tick's recent cost (what it asks of the [`Budget`]), the ticks held back, and when it
+/// last said it runs slow.
+#[derive(Clone, Debug)]
+pub struct Pace {
+    /// The tick the clock has reached (fractional).
+    clock: f64,
+    /// When the clock was last advanced.
+    woke: Instant,
+    /// A tick's recent cost, s (a moving average).
+    cost: f64,
+    /// Ticks stepped in this race.
+    stepped: u32,
+    /// Ticks held back by the budget, not yet counted.
+    deferred: f64,
+    /// When an overrun or a slowdown was last logged.
+    logged: Option<Instant>,
+}
+
+impl Pace {
+    /// A clock at `tick` from `now`.
+    pub fn new(tick: Tick, now: Instant) -> Self {
+        Pace {
+            clock: tick as f64,
+            woke: now,
+            cost: 0.0,
+            stepped: 0,
+            deferred: 0.0,
+            logged: None,
+        }
+    }
+
+    /// What the room asks of the budget at `rate` ticks a second, CPU-seconds a second.
+    pub fn asks(&self, rate: f64) -> f64 {
+        self.cost * rate
+    }
+
+    /// Moves the clock on to `now` at `rate` ticks a second, `share` of them run and the rest
+    /// held back. Returns the tick now due and the whole ticks held back since last asked.
+    pub fn advance(&mut self, now: Instant, rate: f64, share: f64) -> (Tick, u64) {
+        let wanted = now.duration_since(self.woke).as_secs_f64() * rate;
+        self.woke = now;
+        self.clock += wanted * share;
+        self.deferred += wanted * (1.0 - share);
+        let whole = self.deferred.floor();
+        self.deferred -= whole;
+        (self.clock as Tick, whole as u64)
+    }
+
+    /// A tick took `seconds`: into the cost estimate, once the warm-up is over.
+    pub fn stepped(&mut self, seconds: f64) {
+        self.stepped += 1;
+        if self.stepped > WARM_UP_TICKS {
+            self.cost = if self.cost == 0.0 {
+                seconds
+            } else {
+                (1.0 - COST_SMOOTHING) * self.cost + COST_SMOOTHING * seconds
+            };
+        }
+    }
+
+    /// Whether a warning that the room runs slow may go out at `now` (one every
+    /// [`LOG_EVERY`]); when it may, it counts as said.
+    pub fn may_warn(&mut self, now: Instant) -> bool {
+        let may = self
+            .logged
+            .is_none_or(|t| now.duration_since(t) > LOG_EVERY);
+        if may {
+            self.logged = Some(now);
+        }
+        may
+    }
+}
+
 /// Max-min fair share of `capacity` for `code` among `asks`, as a fraction of its ask.
 fn allowance(capacity: f64, asks: &HashMap<String, f64>, code: &str) -> f64 {
     let mine = asks.get(code).copied().unwrap_or(0.0);
@@ -164,6 +252,46 @@ mod tests {
         b.leave("heavy2");
         // 0.9 for the one heavy room left.
         assert!((b.ask("heavy1", 2.0) - 0.45).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_room_given_a_quarter_share_runs_a_quarter_of_its_ticks_and_counts_the_rest() {
+        let start = Instant::now();
+        let mut pace = Pace::new(1000, start);
+        // One second at 120 ticks a second, a quarter of them run: 30 due, 90 held back.
+        assert_eq!(
+            pace.advance(start + Duration::from_secs(1), 120.0, 0.25),
+            (1030, 90)
+        );
+        // Half a second more at full speed: 60 more, none held back.
+        assert_eq!(
+            pace.advance(start + Duration::from_millis(1500), 120.0, 1.0),
+            (1090, 0)
+        );
+    }
+
+    #[test]
+    fn a_rooms_cost_leaves_out_the_warm_up_and_follows_its_ticks() {
+        let mut pace = Pace::new(0, Instant::now());
+        // The world's first ticks build its structures: slow, and left out.
+        for _ in 0..WARM_UP_TICKS {
+            pace.stepped(0.1);
+        }
+        assert_eq!(pace.asks(120.0), 0.0);
+        pace.stepped(0.001);
+        assert!((pace.asks(120.0) - 0.12).abs() < 1e-12);
+        // A tick twice as long moves the estimate a tenth of the way.
+        pace.stepped(0.002);
+        assert!((pace.asks(120.0) - 120.0 * 0.0011).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_slow_room_warns_once_every_ten_seconds() {
+        let start = Instant::now();
+        let mut pace = Pace::new(0, start);
+        assert!(pace.may_warn(start));
+        assert!(!pace.may_warn(start + Duration::from_secs(9)));
+        assert!(pace.may_warn(start + Duration::from_secs(11)));
     }
 
     #[test]

@@ -14,7 +14,7 @@
 //! - `race`: starting a race, its clock and snapshots, catching up, storing results.
 //! - `outbox`: a connection's outbox and why it was closed.
 
-use crate::budget::{Budget, TickStats};
+use crate::budget::{Budget, Pace, TickStats};
 use crate::session::{Entry, Session};
 use crate::store::{RaceRecord, ResultRecord, Store};
 use sim_core::protocol::InputFrame;
@@ -197,33 +197,12 @@ struct Room {
 /// messages a second, not one each.
 pub const LOBBY_PERIOD: Duration = Duration::from_millis(250);
 
-/// Ticks at the start of a race left out of its cost (the world's first steps build its
-/// acceleration structures).
-const WARM_UP_TICKS: u32 = 10;
-
-/// Weight of the newest tick in a room's cost estimate: raising it follows changes in the
-/// race faster, and lets single slow ticks (a collision pile-up) swing the room's share.
-const COST_SMOOTHING: f64 = 0.1;
-
-/// How often a room logs that it overruns its ticks or its share of the CPU.
-const LOG_EVERY: Duration = Duration::from_secs(10);
-
 /// A race being stepped on the room's clock.
 struct Running {
     session: Session,
-    /// The tick the room's clock has reached (fractional): it runs at the room's rate times
-    /// the share of the CPU the budget allows it.
-    clock: f64,
-    /// When the clock was last advanced.
-    woke: Instant,
-    /// A tick's recent cost, s (a moving average): what the room asks of the budget.
-    cost: f64,
-    /// Ticks stepped in this race.
-    stepped: u32,
-    /// Ticks held back by the budget, not yet counted in the metrics.
-    deferred: f64,
-    /// When an overrun or a slowdown was last logged.
-    logged: Option<Instant>,
+    /// The room's clock: it runs at the room's rate times the share of the CPU the budget
+    /// allows it.
+    pace: Pace,
     /// Car id to (driver's name, blueprint) as the grid formed: drivers may leave.
     grid: BTreeMap<u32, (String, String)>,
     /// When the next snapshot is due.
@@ -237,7 +216,7 @@ const SNAPSHOT_PERIOD: Duration = Duration::from_micros(16_667);
 
 /// Most ticks stepped in one wake-up when the room has fallen behind its clock (100 ms of
 /// play): past that it runs slow rather than spiral.
-const MAX_CATCH_UP: u32 = 12;
+const MAX_CATCH_UP: usize = 12;
 
 impl Room {
     async fn run(mut self, mut commands: mpsc::Receiver<RoomCommand>) {

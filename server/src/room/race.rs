@@ -20,57 +20,39 @@ impl Room {
         let share = self
             .rooms
             .budget
-            .ask(&self.summary.code, running.cost * rate);
-        let wanted = now.duration_since(running.woke).as_secs_f64() * rate;
-        running.woke = now;
-        running.clock += wanted * share;
-        running.deferred += wanted * (1.0 - share);
-        if running.deferred >= 1.0 {
-            let whole = running.deferred.floor();
-            self.config.metrics.ticks_deferred.inc_by(whole as u64);
-            running.deferred -= whole;
-        }
-        let due = running.clock as Tick;
+            .ask(&self.summary.code, running.pace.asks(rate));
+        let (due, deferred) = running.pace.advance(now, rate, share);
+        self.config.metrics.ticks_deferred.inc_by(deferred);
         let mut messages = Vec::new();
-        let mut steps = 0;
         let mut durations = Vec::new();
-        while running.session.tick() < due && steps < MAX_CATCH_UP && !running.session.is_over() {
+        while running.session.tick() < due
+            && durations.len() < MAX_CATCH_UP
+            && !running.session.is_over()
+        {
             let t0 = Instant::now();
             messages.extend(running.session.step());
             let d = t0.elapsed().as_secs_f64();
-            // The first ticks pay for building the world's acceleration structures: they
-            // say nothing of what the race costs to run.
-            running.stepped += 1;
-            if running.stepped > WARM_UP_TICKS {
-                running.cost = if running.cost == 0.0 {
-                    d
-                } else {
-                    (1.0 - COST_SMOOTHING) * running.cost + COST_SMOOTHING * d
-                };
-            }
+            running.pace.stepped(d);
             durations.push(d);
-            steps += 1;
         }
         let period = 1.0 / rate;
-        let overran = durations.iter().filter(|&&d| d > period).count();
-        if (overran > 0 || share < 1.0) && running.logged.is_none_or(|t| t.elapsed() > LOG_EVERY) {
-            running.logged = Some(now);
+        let slowest = durations.iter().copied().fold(0.0, f64::max);
+        if (slowest > period || share < 1.0) && running.pace.may_warn(now) {
             let cars = running.grid.len();
+            let code = &self.summary.code;
             if share < 1.0 {
                 eprintln!(
-                    "warning: room {}: {cars} cars ask for {:.2} CPU-s a second, more than \
+                    "warning: room {code}: {cars} cars ask for {:.2} CPU-s a second, more than \
                      their share of the {:.2} budget: running at {:.0} % speed",
-                    self.summary.code,
-                    running.cost * rate,
+                    running.pace.asks(rate),
                     self.rooms.budget.capacity(),
                     share * 100.0
                 );
             } else {
                 eprintln!(
-                    "warning: room {}: a tick of {cars} cars took {:.1} ms, over its {:.1} ms \
+                    "warning: room {code}: a tick of {cars} cars took {:.1} ms, over its {:.1} ms \
                      period",
-                    self.summary.code,
-                    durations.iter().copied().fold(0.0, f64::max) * 1e3,
+                    slowest * 1e3,
                     period * 1e3
                 );
             }
@@ -82,7 +64,7 @@ impl Room {
             }
         }
         let due = Instant::now() >= running.next_snapshot;
-        if steps > 0 && due && !over {
+        if !durations.is_empty() && due && !over {
             let t0 = Instant::now();
             // On a fixed schedule, not a period after the last one: the room wakes once a
             // tick, and waiting a whole period from a late wake-up would send at 40 Hz.
@@ -97,11 +79,18 @@ impl Room {
                 *last += t0.elapsed().as_secs_f64();
             }
         }
+        self.record_ticks(&durations, period);
+        over
+    }
+
+    /// Ticks that took `durations` (s), each `period` long at most to keep up: into the
+    /// metrics and the room's stats.
+    fn record_ticks(&self, durations: &[f64], period: f64) {
         let mut stats = self.stats.lock().expect("the room's race stats");
         if let Some(running) = &self.race {
             stats.input_log_bytes = running.session.input_log().coded_bytes();
         }
-        for d in durations {
+        for &d in durations {
             self.config.metrics.tick(d);
             stats.ticks.record(d);
             if d > period {
@@ -109,7 +98,6 @@ impl Room {
                 self.config.metrics.tick_overruns.inc();
             }
         }
-        over
     }
 
     /// Stores the race (one transaction, off the room's thread) and goes back to the lobby,
@@ -211,13 +199,8 @@ impl Room {
             .collect();
         *self.stats.lock().expect("the room's race stats") = RaceStats::default();
         self.race = Some(Running {
-            clock: session.tick() as f64,
+            pace: Pace::new(session.tick(), Instant::now()),
             session,
-            woke: Instant::now(),
-            cost: 0.0,
-            stepped: 0,
-            deferred: 0.0,
-            logged: None,
             grid,
             next_snapshot: Instant::now(),
             history: SnapshotHistory::new(SERVER_HISTORY),
