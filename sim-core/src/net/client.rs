@@ -1054,83 +1054,7 @@ fn smoothing_at(offset: DVec3, at: f64, now_ms: f64) -> DVec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::protocol::{ConnectionPhase, decode_client, encode_server};
-    use crate::snapshot::SnapshotCars;
-
-    fn give(c: &mut NetClient, m: ServerMessage, now_ms: f64) {
-        c.receive(&encode_server(&m).unwrap(), now_ms).unwrap();
-    }
-
-    /// The inputs messages `c` has queued: (first tick, frames).
-    fn inputs(c: &mut NetClient) -> Vec<(Tick, Vec<InputFrame>)> {
-        c.take_outgoing()
-            .iter()
-            .filter_map(
-                |f| match decode_client(f, ConnectionPhase::Racing).unwrap() {
-                    ClientMessage::Inputs { first, frames } => Some((first, frames)),
-                    _ => None,
-                },
-            )
-            .collect()
-    }
-
-    /// A client in room ABCDE, wanting `want` and given car `you`, counting down from
-    /// tick 0 to 360 with no track.
-    fn counting_down_as(want: Want, you: Option<u32>) -> NetClient {
-        let mut c = NetClient::new("Ada", "p917", want);
-        give(
-            &mut c,
-            ServerMessage::Lobby {
-                code: "ABCDE".into(),
-                track: "ring".into(),
-                laps: 1,
-                players: Vec::new(),
-                you,
-            },
-            0.0,
-        );
-        give(
-            &mut c,
-            ServerMessage::Countdown {
-                now: 0,
-                go: 360,
-                grid: vec![1, 2],
-            },
-            0.0,
-        );
-        c.take_outgoing();
-        c
-    }
-
-    /// Car 1 of [`counting_down_as`].
-    fn counting_down() -> NetClient {
-        counting_down_as(Want::Join("ABCDE".into()), Some(1))
-    }
-
-    /// The snapshot of tick `tick` with both cars on the ring's grid, the server having
-    /// applied car 1's inputs up to `last_input`.
-    fn snapshot(seq: u32, tick: Tick, last_input: Option<Tick>) -> ServerMessage {
-        let track = crate::track::builtin_track("ring").unwrap();
-        let assembly = crate::blueprint::builtin_car("p917").unwrap();
-        let mut world = World::on_track(&track).unwrap();
-        let cars = (0..2)
-            .map(|k| {
-                let e = world.spawn(&assembly, Spawn::on_slot(&track.start_slots[k], 0.0));
-                (
-                    k as u32 + 1,
-                    CarSnapshot::of(IVec3::ZERO, &world.car_state(e).unwrap()),
-                )
-            })
-            .collect();
-        ServerMessage::Snapshot {
-            seq,
-            tick,
-            baseline: None,
-            reference: [0; 3],
-            last_input,
-            cars: SnapshotCars { tick, cars }.encode(IVec3::ZERO, None),
-        }
-    }
+    use crate::net::fixtures::*;
 
     #[test]
     fn a_client_without_the_track_stamps_each_tick_once_a_lead_ahead_of_the_server() {
@@ -1160,7 +1084,7 @@ mod tests {
         let (first, frames) = inputs(&mut c).remove(0);
         assert_eq!((first, frames.len()), (0, 9));
         // The server has applied up to tick 5: those are not sent again.
-        give(&mut c, snapshot(1, 4, Some(5)), 25.0);
+        give(&mut c, standing(1, 4, Some(5)), 25.0);
         assert!(c.step(35.0, &mut DriverInput::default()));
         let (first, frames) = inputs(&mut c).remove(0);
         assert_eq!((first, frames.len()), (6, 5), "ticks 6 to 10");
@@ -1173,7 +1097,7 @@ mod tests {
         assert!(c.step(0.0, &mut DriverInput::default()));
         inputs(&mut c);
         // A stalled caller: the server is at tick 100 and has applied none of them.
-        give(&mut c, snapshot(1, 100, None), 1000.0);
+        give(&mut c, standing(1, 100, None), 1000.0);
         assert!(c.step(1000.0, &mut DriverInput::default()));
         let (first, frames) = inputs(&mut c).remove(0);
         assert_eq!(
@@ -1185,8 +1109,241 @@ mod tests {
 
     #[test]
     fn a_spectator_sends_no_inputs() {
-        let mut c = counting_down_as(Want::Spectate("ABCDE".into()), None);
+        let mut c = counting_down_as(Want::Spectate("ABCDE".into()), None, 1, None);
         assert!(!c.step(100.0, &mut DriverInput::default()));
         assert!(inputs(&mut c).is_empty());
+    }
+
+    #[test]
+    fn a_step_with_no_tick_due_says_its_input_is_still_to_send() {
+        // Regression: a frame that predicted no tick dropped its gear request (the page
+        // cleared it after every frame; at 144 Hz about one frame in six has no tick).
+        let mut o = on_the_grid(&ring());
+        let mut shift = DriverInput {
+            shift: 1,
+            ..Default::default()
+        };
+        // The first frame predicts up to the lead, and its first tick takes the request.
+        assert!(o.step(0.0, &mut shift));
+        assert_eq!(shift.shift, 0);
+        // Another request at the same moment: no tick is due, so it is kept.
+        shift.shift = 1;
+        assert!(!o.step(0.0, &mut shift));
+        assert_eq!(shift.shift, 1);
+        // 10 ms on, a tick is due again and takes it.
+        assert!(o.step(10.0, &mut shift));
+        assert_eq!(shift.shift, 0);
+    }
+
+    #[test]
+    fn a_correction_is_eased_out_of_the_picture_at_its_rate() {
+        // Regression: the smoothing never decayed, so a car corrected by a few decimetres was
+        // drawn that far off its place for good.
+        let mut o = on_the_grid(&ring());
+        assert!(o.step(0.0, &mut DriverInput::default()));
+        let before = drawn(&o, 0.0);
+        // The server has Ada's car 0.5 m to the side of where she predicted it, at tick 3.
+        let off = DVec3::new(0.5, 0.0, 0.0);
+        give(&mut o, standing_off(1, 3, None, off), 0.0);
+        let (corrections, worst) = o.corrections();
+        assert_eq!(corrections, 1);
+        assert!((worst - 0.5).abs() < 0.05, "{worst}");
+        // Drawn where it was at first, then eased over: after t s, exp(-10 t) of the jump is
+        // left: 37 % at 0.1 s, under 1 % at 0.5 s.
+        assert!((drawn(&o, 0.0) - before).length() < 0.01);
+        let (world, me) = o.prediction().unwrap();
+        let simulated = world.world_position(me).unwrap();
+        let left = |t_ms: f64| (drawn(&o, t_ms) - simulated).length();
+        assert!(
+            (left(100.0) - 0.5 * (-1.0f64).exp()).abs() < 0.02,
+            "{}",
+            left(100.0)
+        );
+        assert!(left(500.0) < 0.005, "{}", left(500.0));
+    }
+
+    #[test]
+    fn a_correction_too_far_to_ease_snaps() {
+        let mut o = on_the_grid(&ring());
+        assert!(o.step(0.0, &mut DriverInput::default()));
+        give(
+            &mut o,
+            standing_off(1, 3, None, DVec3::new(3.0, 0.0, 0.0)),
+            0.0,
+        );
+        let (world, me) = o.prediction().unwrap();
+        let simulated = world.world_position(me).unwrap();
+        assert!((drawn(&o, 0.0) - simulated).length() < 1e-9);
+    }
+
+    #[test]
+    fn names_stay_with_the_cars_after_their_drivers_leave() {
+        // Regression: once Bob left, his car was "Car 2" on the others' screens and in the
+        // results.
+        let mut o = on_the_grid(&ring());
+        give(&mut o, lobby(1, &[(1, "Ada")], Some(1)), 0.0);
+        give(&mut o, standing(1, 100, None), 0.0);
+        let names: Vec<String> = o.grid().iter().map(|(id, _)| o.name_of(*id)).collect();
+        assert_eq!(names, ["Ada", "Bob"]);
+        let entry = |car, place| ResultRow {
+            car,
+            place,
+            finished: true,
+            laps: 1,
+            total: Some(6000 + u64::from(place)),
+            best: Some(6000 + u64::from(place)),
+            lap_times: vec![6000 + u64::from(place)],
+        };
+        give(
+            &mut o,
+            ServerMessage::Results(vec![entry(2, 1), entry(1, 2)]),
+            0.0,
+        );
+        let results: Vec<(String, u32)> = o
+            .results()
+            .iter()
+            .map(|r| (o.name_of(r.car), r.place))
+            .collect();
+        assert_eq!(results, [("Bob".into(), 1), ("Ada".into(), 2)]);
+        assert_eq!(o.results()[0].total, Some(6001));
+    }
+
+    #[test]
+    fn a_snapshot_crossing_the_results_is_not_acknowledged() {
+        // Regression: "Ack is not allowed while Player" after going back to the lobby: the
+        // client acked a snapshot that arrived after the results.
+        let mut o = on_the_grid(&ring());
+        give(&mut o, standing(1, 100, None), 0.0);
+        assert!(
+            sent(&mut o)
+                .iter()
+                .any(|m| matches!(m, ClientMessage::Ack { snapshot: 1 }))
+        );
+        give(&mut o, ServerMessage::Results(Vec::new()), 0.0);
+        give(&mut o, standing(2, 101, None), 0.0);
+        assert!(sent(&mut o).is_empty());
+        assert!(
+            !o.step(10.0, &mut DriverInput::default()),
+            "no inputs after the race"
+        );
+    }
+
+    #[test]
+    fn a_player_back_in_a_running_race_takes_the_servers_car_and_is_not_made_ready() {
+        // Regression: a reload mid-race sent Ready ("Ready is not allowed while Racing") and
+        // drove a new car from the grid.
+        let track = ring();
+        let mut o = NetClient::with_session("Ada", "p917", Want::Join("ABCDE".into()), Some(77));
+        assert!(matches!(
+            sent(&mut o).as_slice(),
+            [ClientMessage::Hello {
+                session: Some(77),
+                ..
+            }]
+        ));
+        give(&mut o, welcome(77), 0.0);
+        assert!(matches!(
+            sent(&mut o).as_slice(),
+            [ClientMessage::JoinRoom { .. }]
+        ));
+        // The server catches it up first (the race went at 360; it is at 2000), then the
+        // lobby; the track arrives after.
+        give(
+            &mut o,
+            ServerMessage::Countdown {
+                now: 2000,
+                go: 360,
+                grid: vec![1, 2],
+            },
+            0.0,
+        );
+        // Her first lap took 1200 ticks (10 s): heard before any snapshot.
+        give(
+            &mut o,
+            ServerMessage::Lap {
+                id: 1,
+                lap: 1,
+                time: 1200,
+                best: true,
+            },
+            0.0,
+        );
+        give(&mut o, lobby(1, &[(1, "Ada"), (2, "Bob")], Some(1)), 0.0);
+        assert!(
+            sent(&mut o)
+                .iter()
+                .all(|m| !matches!(m, ClientMessage::Ready { .. }))
+        );
+        o.set_track(track.clone()).unwrap();
+        // No prediction from the grid slot: it waits for the server's car.
+        assert!(!o.step(0.0, &mut DriverInput::default()));
+        let off = DVec3::new(0.0, 30.0, 0.0);
+        give(&mut o, standing_off(1, 2001, None, off), 0.0);
+        assert_eq!(
+            (o.phase(), o.resyncs(), o.corrections().0),
+            (ClientPhase::Racing, 1, 0)
+        );
+        // The lap heard before any snapshot counts: best 10 s, the second lap from 1560.
+        assert_eq!(o.best_lap(1).map(crate::tick::seconds), Some(10.0));
+        let lap_time_s = o.lap_time_s(1, 0.0);
+        assert!(
+            (lap_time_s - (2001.0 - 1560.0) / 120.0).abs() < 1e-9,
+            "{lap_time_s}"
+        );
+        assert_eq!(o.laps_done(1), 1);
+        let slot = track.start_slots[0].position;
+        assert!(
+            (drawn(&o, 0.0) - (slot + off)).length() < 0.5,
+            "{:?}",
+            drawn(&o, 0.0)
+        );
+        assert!(o.step(10.0, &mut DriverInput::default()));
+    }
+
+    #[test]
+    fn a_dropped_socket_rejoins_the_same_room_with_the_session() {
+        let mut o = on_the_grid(&ring());
+        give(&mut o, welcome(99), 0.0);
+        o.take_outgoing();
+        o.disconnected();
+        assert!(o.reconnecting());
+        assert!(
+            !o.step(100.0, &mut DriverInput::default()),
+            "nothing to send into a closed socket"
+        );
+        o.reconnected();
+        assert!(matches!(
+            sent(&mut o).as_slice(),
+            [ClientMessage::Hello {
+                session: Some(99),
+                ..
+            }]
+        ));
+        give(&mut o, welcome(99), 0.0);
+        assert!(!o.reconnecting());
+        assert_eq!(
+            sent(&mut o),
+            [ClientMessage::JoinRoom {
+                code: "ABCDE".into(),
+                car: "p917".into()
+            }]
+        );
+    }
+
+    #[test]
+    fn inputs_that_never_arrive_in_time_grow_the_lead() {
+        // Regression: over a link slower than the first lead no input was ever applied, the
+        // snapshots said `last_input: None`, and the lead stayed put: the server's car stood
+        // while the prediction drove (318 corrections a minute, 0 km/h, over 50 ms each way).
+        let mut o = on_the_grid(&ring());
+        assert!(o.step(0.0, &mut DriverInput::default()));
+        let first = o.lead();
+        // The server is 20 ticks on and has applied nothing of ours; the prediction starts
+        // again from there, and still nothing arrives in time.
+        give(&mut o, standing(1, 20, None), 0.0);
+        assert_eq!(o.lead(), first + 1);
+        assert!(o.step(0.0, &mut DriverInput::default()));
+        give(&mut o, standing(2, 30, None), 0.0);
+        assert_eq!(o.lead(), first + 2, "one more a late snapshot");
     }
 }

@@ -7,8 +7,12 @@
 //! - [`interpolation`]: the buffers a client draws the other cars from.
 //! - [`input_log`]: a race's record of the inputs people applied, coded as changes.
 //! - [`client`]: the network client of the page, the bot and the load test, socket-free.
+//! - `fixtures`: a client in a room and the server's messages to give it, for tests (its
+//!   own, and with the `fixtures` feature other crates').
 
 pub mod client;
+#[cfg(any(test, feature = "fixtures"))]
+pub mod fixtures;
 pub mod input_log;
 pub mod interpolation;
 pub mod prediction;
