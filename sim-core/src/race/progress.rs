@@ -8,6 +8,7 @@
 //! goes back and drives the sectors it skipped.
 
 use glam::DVec3;
+use std::sync::Arc;
 
 /// Shortest sector, m. Longer than any corner cut a car can make while staying close to the
 /// line; much shorter than a lap.
@@ -18,15 +19,16 @@ const LOST: f64 = 30.0;
 /// How far along the line either side of the last projection the local search looks, m.
 const WINDOW: f64 = 60.0;
 
-/// A closed polyline with arc length.
+/// A closed polyline with arc length. Its clones share one copy of it: every car's autopilot
+/// holds the line (a room of 16 held 16 copies of some 100 bytes a knot).
 #[derive(Clone, Debug, PartialEq)]
 pub struct DriveLine {
-    knots: Vec<DVec3>,
+    knots: Arc<[DVec3]>,
     /// Arc length at each knot, from knot 0.
-    start: Vec<f64>,
+    start: Arc<[f64]>,
     /// Segment `i`, from knot `i` to the next, worked out once: every projection and every
     /// point looked up would otherwise compute the same values again, to the bit.
-    segments: Vec<Segment>,
+    segments: Arc<[Segment]>,
     length: f64,
 }
 
@@ -92,9 +94,9 @@ impl DriveLine {
             segments.push(segment);
         }
         DriveLine {
-            knots,
-            start,
-            segments,
+            knots: knots.into(),
+            start: start.into(),
+            segments: segments.into(),
             length: s,
         }
     }
@@ -377,6 +379,17 @@ mod tests {
             s if s < 1000.0 => DVec3::new(1000.0 - s, 200.0, 0.0),
             s => DVec3::new(0.0, 1200.0 - s, 0.0),
         }
+    }
+
+    #[test]
+    fn clones_of_a_drive_line_share_one_copy_of_it() {
+        // Regression: every car's autopilot held its own copy; a server room of 16 people
+        // held 16, about 1.4 MiB a room on the ring.
+        let line = rectangle();
+        let copy = line.clone();
+        assert!(std::ptr::eq(line.knots(), copy.knots()));
+        assert!(Arc::ptr_eq(&line.segments, &copy.segments));
+        assert_eq!(copy.length(), 1200.0);
     }
 
     #[test]
