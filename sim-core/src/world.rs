@@ -727,8 +727,18 @@ fn cast_wheel_ray(
                 // As the trimesh's own cast: the ray into its frame, each triangle's hit
                 // back out.
                 let local = ray.inverse_transform_by(pose);
+                // The car's box holds every wheel's triangles: this wheel's own box rules
+                // out most of them before the exact test.
+                let end = local.point_at(reach);
+                let lo = local.origin.min(end) - Vec3::splat(WHEEL_BOX_MARGIN);
+                let hi = local.origin.max(end) + Vec3::splat(WHEEL_BOX_MARGIN);
                 for &i in &near.triangles[range.clone()] {
                     let triangle = mesh.triangle(i);
+                    let t_lo = triangle.a.min(triangle.b).min(triangle.c);
+                    let t_hi = triangle.a.max(triangle.b).max(triangle.c);
+                    if t_lo.cmpgt(hi).any() || t_hi.cmplt(lo).any() {
+                        continue;
+                    }
                     if let Some(hit) = triangle.cast_local_ray_and_get_normal(&local, reach, true) {
                         let edge = at_box_edge(&triangle, local.point_at(hit.time_of_impact));
                         offer(handle, hit.transform_by(pose), edge);
