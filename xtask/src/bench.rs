@@ -31,6 +31,11 @@ struct RaceTiming {
     median_us_per_tick: f64,
     p99_us_per_tick: f64,
     us_per_car_tick: f64,
+    /// The same ticks' physics alone: a bare world on the ring given the race's inputs.
+    world_median_us_per_tick: f64,
+    world_p99_us_per_tick: f64,
+    /// Whether the bare world ended in the race's state (false if a rule reset a car).
+    same_state: bool,
 }
 
 /// Room sizes for the server table.
@@ -179,17 +184,34 @@ pub fn run(ws: &Workspace) -> Result<()> {
         printed = capture(&mut ws.cargo(&race))?;
         Ok(())
     })?;
-    println!("\nrace tick on the ring, 30 s of racing after the start (native release build)");
     println!(
-        "{:>5} {:>17} {:>14} {:>19}",
-        "cars", "median µs/tick", "p99 µs/tick", "median µs/car/tick"
+        "\nrace tick on the ring, 30 s of racing after the start (native release build), and \
+         the same ticks' physics alone (a bare world on the ring given the race's inputs)"
+    );
+    println!(
+        "{:>5} {:>17} {:>14} {:>19} {:>18} {:>15} {:>11} {:>11}",
+        "cars",
+        "median µs/tick",
+        "p99 µs/tick",
+        "median µs/car/tick",
+        "physics median µs",
+        "physics p99 µs",
+        "race/phys",
+        "same state"
     );
     for line in printed.lines().filter(|l| !l.trim().is_empty()) {
         let t: RaceTiming =
             serde_json::from_str(line).with_context(|| format!("race_timing printed {line:?}"))?;
         println!(
-            "{:>5} {:>17.2} {:>14.2} {:>19.3}",
-            t.cars, t.median_us_per_tick, t.p99_us_per_tick, t.us_per_car_tick
+            "{:>5} {:>17.2} {:>14.2} {:>19.3} {:>18.2} {:>15.2} {:>10.2}x {:>11}",
+            t.cars,
+            t.median_us_per_tick,
+            t.p99_us_per_tick,
+            t.us_per_car_tick,
+            t.world_median_us_per_tick,
+            t.world_p99_us_per_tick,
+            t.median_us_per_tick / t.world_median_us_per_tick,
+            if t.same_state { "yes" } else { "NO" }
         );
     }
 
