@@ -12,7 +12,8 @@
 //!
 //! Prints one JSON line per size: `{"cars","median_us_per_tick","p99_us_per_tick",
 //! "us_per_car_tick","world_median_us_per_tick","world_p99_us_per_tick","same_state",
-//! "digest"}`; `same_state` says whether the bare world ended in the race's state.
+//! "resets","digest"}`; `same_state` says whether the bare world ended in the race's state
+//! (it cannot once the rules have reset a car: `resets`).
 
 use sim_core::blueprint::{Assembly, builtin_source, load_assembly};
 use sim_core::ids::EntityId;
@@ -88,6 +89,8 @@ fn main() {
             }
         }
         let same = bare.state_digest() == race.world().state_digest();
+        // A rule's reset moves a car in the race and not in the bare world.
+        let resets: u32 = race.grid().cars().iter().map(|c| c.resets).sum();
         let quantiles = |v: &mut Vec<f64>| {
             v.sort_by(f64::total_cmp);
             (v[v.len() / 2], v[v.len() * 99 / 100])
@@ -95,7 +98,7 @@ fn main() {
         let (median, p99) = quantiles(&mut us);
         let (world_median, world_p99) = quantiles(&mut world_us);
         println!(
-            "{{\"cars\":{n},\"median_us_per_tick\":{median:.2},\"p99_us_per_tick\":{p99:.2},\"us_per_car_tick\":{:.2},\"world_median_us_per_tick\":{world_median:.2},\"world_p99_us_per_tick\":{world_p99:.2},\"same_state\":{same},\"digest\":\"{:016x}\"}}",
+            "{{\"cars\":{n},\"median_us_per_tick\":{median:.2},\"p99_us_per_tick\":{p99:.2},\"us_per_car_tick\":{:.2},\"world_median_us_per_tick\":{world_median:.2},\"world_p99_us_per_tick\":{world_p99:.2},\"same_state\":{same},\"resets\":{resets},\"digest\":\"{:016x}\"}}",
             median / f64::from(n),
             race.world().state_digest()
         );

@@ -34,8 +34,10 @@ struct RaceTiming {
     /// The same ticks' physics alone: a bare world on the ring given the race's inputs.
     world_median_us_per_tick: f64,
     world_p99_us_per_tick: f64,
-    /// Whether the bare world ended in the race's state (false if a rule reset a car).
+    /// Whether the bare world ended in the race's state (false once a rule reset a car).
     same_state: bool,
+    /// The rules' resets in the race: the bare world goes its own way from the first.
+    resets: u32,
 }
 
 /// Room sizes for the server table.
@@ -203,7 +205,7 @@ pub fn run(ws: &Workspace) -> Result<()> {
         let t: RaceTiming =
             serde_json::from_str(line).with_context(|| format!("race_timing printed {line:?}"))?;
         println!(
-            "{:>5} {:>17.2} {:>14.2} {:>19.3} {:>18.2} {:>15.2} {:>10.2}x {:>11}",
+            "{:>5} {:>17.2} {:>14.2} {:>19.3} {:>18.2} {:>15.2} {:>10.2}x {:>11}{}",
             t.cars,
             t.median_us_per_tick,
             t.p99_us_per_tick,
@@ -211,7 +213,12 @@ pub fn run(ws: &Workspace) -> Result<()> {
             t.world_median_us_per_tick,
             t.world_p99_us_per_tick,
             t.median_us_per_tick / t.world_median_us_per_tick,
-            if t.same_state { "yes" } else { "NO" }
+            if t.same_state { "yes" } else { "no" },
+            if t.resets > 0 {
+                format!(" (the race reset cars {} times)", t.resets)
+            } else {
+                String::new()
+            }
         );
     }
 
