@@ -21,7 +21,7 @@ use rapier3d::parry::query::RayCast;
 use rapier3d::prelude::{
     Aabb, CoefficientCombineRule, Collider, ColliderBuilder, ColliderHandle, MassProperties,
     PhysicsWorld, Pose, QueryFilter, QueryPipeline, Ray, RayIntersection, RigidBody,
-    RigidBodyBuilder, RigidBodyHandle, TriMeshFlags, Triangle,
+    RigidBodyBuilder, RigidBodyHandle, TriMesh, TriMeshFlags,
 };
 use std::collections::BTreeMap;
 
@@ -654,8 +654,8 @@ fn near_colliders<'a>(
 /// few instead of walking the trimesh's tree again for every wheel.
 struct NearShapes<'a> {
     colliders: [Option<(ColliderHandle, &'a Collider)>; NEAR_COLLIDERS],
-    /// For each collider that is a trimesh, its triangles' range in `triangles`.
-    ranges: [Option<std::ops::Range<usize>>; NEAR_COLLIDERS],
+    /// For each collider that is a trimesh, the mesh and its triangles' range in `triangles`.
+    meshes: [Option<(&'a TriMesh, std::ops::Range<usize>)>; NEAR_COLLIDERS],
     triangles: &'a [u32],
 }
 
@@ -666,17 +666,17 @@ impl<'a> NearShapes<'a> {
         triangles: &'a mut Vec<u32>,
     ) -> Self {
         triangles.clear();
-        let ranges = std::array::from_fn(|i| {
+        let meshes = std::array::from_fn(|i| {
             let (_, collider) = colliders[i]?;
             let mesh = collider.shape().as_trimesh()?;
             let local = bounds.transform_by(&collider.position().inverse());
             let start = triangles.len();
             triangles.extend(mesh.bvh().intersect_aabb(&local));
-            Some(start..triangles.len())
+            Some((mesh, start..triangles.len()))
         });
         NearShapes {
             colliders,
-            ranges,
+            meshes,
             triangles,
         }
     }
@@ -717,13 +717,13 @@ fn cast_wheel_ray(
             }
         }
     };
-    for (slot, range) in near.colliders.iter().zip(&near.ranges) {
+    for (slot, mesh) in near.colliders.iter().zip(&near.meshes) {
         let Some((handle, collider)) = *slot else {
             continue;
         };
         let pose = collider.position();
-        match (range, collider.shape().as_trimesh()) {
-            (Some(range), Some(mesh)) => {
+        match mesh {
+            Some((mesh, range)) => {
                 // As the trimesh's own cast: the ray into its frame, each triangle's hit
                 // back out.
                 let local = ray.inverse_transform_by(pose);
@@ -740,12 +740,12 @@ fn cast_wheel_ray(
                         continue;
                     }
                     if let Some(hit) = triangle.cast_local_ray_and_get_normal(&local, reach, true) {
-                        let edge = at_box_edge(&triangle, local.point_at(hit.time_of_impact));
+                        let edge = at_box_edge(t_lo, t_hi, local.point_at(hit.time_of_impact));
                         offer(handle, hit.transform_by(pose), edge);
                     }
                 }
             }
-            _ => {
+            None => {
                 if let Some(hit) = collider
                     .shape()
                     .cast_ray_and_get_normal(pose, ray, reach, true)
@@ -768,12 +768,11 @@ fn cast_wheel_ray(
     }
 }
 
-/// Whether `point` (on `triangle`) lies within [`WHEEL_TIE`] of its box's faces on more than
-/// one axis. A ray meets the box of the triangle it hits on one face at the hit; near a second
-/// face, rounding may let a tree's box test miss what the triangle's own test hits.
-fn at_box_edge(triangle: &Triangle, point: Vec3) -> bool {
-    let lo = triangle.a.min(triangle.b).min(triangle.c);
-    let hi = triangle.a.max(triangle.b).max(triangle.c);
+/// Whether `point` (on a triangle whose box spans `lo` to `hi`) lies within [`WHEEL_TIE`] of
+/// the box's faces on more than one axis. A ray meets the box of the triangle it hits on one
+/// face at the hit; near a second face, rounding may let a tree's box test miss what the
+/// triangle's own test hits.
+fn at_box_edge(lo: Vec3, hi: Vec3, point: Vec3) -> bool {
     let gap = (point - lo).abs().min((hi - point).abs());
     gap.cmplt(Vec3::splat(WHEEL_TIE)).bitmask().count_ones() > 1
 }

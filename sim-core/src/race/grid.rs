@@ -195,13 +195,17 @@ impl Grid {
     /// unasked: the rules are not told (a test driving a car off the world, an experiment's
     /// scene). Returns false for a car not in the race.
     pub fn place(&mut self, id: EntityId, spawn: Spawn) -> bool {
-        let Some(c) = self.cars.iter_mut().find(|c| c.id == id) else {
-            return false;
-        };
+        self.car(id).is_some() && self.put(id, spawn, spawn.position.to_world()).is_some()
+    }
+
+    /// Puts car `id` at `spawn` in the world, and its place on the line where `at` projects
+    /// (the rules' resets and [`Grid::place`] alike). None for a car not in the race.
+    fn put(&mut self, id: EntityId, spawn: Spawn, at: glam::DVec3) -> Option<&mut GridCar> {
         self.world.reset_car(id, spawn);
-        c.last = self.line.project(spawn.position.to_world());
+        let c = self.cars.iter_mut().find(|c| c.id == id)?;
+        c.last = self.line.project(at);
         c.ahead = None;
-        true
+        Some(c)
     }
 
     /// Hands car `id` to `driver` from the next tick on.
@@ -339,12 +343,9 @@ impl Grid {
                     position,
                     heading,
                 } => {
-                    self.world
-                        .reset_car(car, Spawn::on_slot(&StartSlot { position, heading }, 0.0));
-                    if let Some(c) = self.cars.iter_mut().find(|c| c.id == car) {
+                    let spawn = Spawn::on_slot(&StartSlot { position, heading }, 0.0);
+                    if let Some(c) = self.put(car, spawn, position) {
                         c.resets += 1;
-                        c.last = self.line.project(position);
-                        c.ahead = None;
                     }
                 }
                 RaceEvent::WrongWay { car, on } => {
