@@ -17,6 +17,7 @@
 //!   positions, [`digest`] its state digest.
 //! - [`race`]: the race rules, progress along the drive line and the autopilot.
 //! - [`net`]: the protocol, snapshots, prediction, interpolation and the input log.
+//! - [`replay`]: races recorded, raced again, verified and sought through.
 //! - [`headless`]: scenarios, telemetry and the benchmark workload.
 //!
 //! Each part's modules are also re-exported here (`sim_core::tyre` is
@@ -30,6 +31,7 @@ pub mod ids;
 pub mod input;
 pub mod net;
 pub mod race;
+pub mod replay;
 pub mod tick;
 pub mod track;
 pub mod vehicle;
@@ -37,6 +39,11 @@ pub mod world;
 pub mod world_space;
 
 pub use headless::{bench, scenario, telemetry};
+
+/// The simulation's version: raised by every change that makes a race run differently (a
+/// recorded digest in the tests changes). A replay raced by another version is refused
+/// rather than shown diverging.
+pub const SIM_VERSION: u32 = 1;
 pub use net::{client, input_log, interpolation, prediction, protocol, snapshot};
 pub use race::{autopilot, progress};
 pub use vehicle::{aero, curve, drivetrain, engine, gearbox, suspension, tyre};

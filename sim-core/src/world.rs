@@ -92,6 +92,7 @@ impl Spawn {
     }
 }
 
+#[derive(Clone)]
 struct Car {
     vehicle: Vehicle,
     body: RigidBodyHandle,
@@ -112,6 +113,46 @@ pub struct World {
     tuning: TyreTuning,
     /// The triangles near one car's wheels ([`NearShapes`]), kept to spare an allocation a car.
     near_triangles: Vec<u32>,
+}
+
+/// A copy that steps on exactly as the original would, to the bit: every set of rapier's
+/// (bodies, colliders, contacts with their warm-start impulses, islands, the broad phase's
+/// tree) is copied. Only the pipelines are made anew, as they hold no state between steps
+/// (rapier's own snapshot leaves them out for that reason). The track's shapes are shared,
+/// not copied, so a copy costs about what the cars and their contacts do (a replay's
+/// checkpoints for seeking).
+impl Clone for World {
+    fn clone(&self) -> Self {
+        let p = &self.physics;
+        let physics = PhysicsWorld {
+            gravity: p.gravity,
+            integration_parameters: p.integration_parameters,
+            physics_pipeline: Default::default(),
+            collision_pipeline: Default::default(),
+            islands: p.islands.clone(),
+            broad_phase: p.broad_phase.clone(),
+            narrow_phase: p.narrow_phase.clone(),
+            bodies: p.bodies.clone(),
+            colliders: p.colliders.clone(),
+            impulse_joints: p.impulse_joints.clone(),
+            multibody_joints: p.multibody_joints.clone(),
+            soft_bodies: p.soft_bodies.clone(),
+            ccd_solver: p.ccd_solver.clone(),
+        };
+        World {
+            physics,
+            tick: self.tick,
+            origin: self.origin,
+            gravity: self.gravity,
+            cars: self.cars.clone(),
+            ids: self.ids.clone(),
+            ground: self.ground,
+            statics: self.statics.clone(),
+            surfaces: self.surfaces.clone(),
+            tuning: self.tuning,
+            near_triangles: Vec::new(),
+        }
+    }
 }
 
 impl World {

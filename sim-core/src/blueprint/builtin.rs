@@ -45,6 +45,15 @@ pub fn builtin_source() -> MemorySource {
     source
 }
 
+/// The short name of the built-in car whose assembly is called `assembly` (`CarAssembly1`
+/// is `p917`): its assembly file is named after it.
+pub fn builtin_car_name(assembly: &str) -> Option<&'static str> {
+    BUILTIN_CARS
+        .iter()
+        .find(|(_, path)| path.strip_suffix(".xml") == Some(assembly))
+        .map(|(name, _)| *name)
+}
+
 /// The built-in car called `name` (`p917`, `hatch`), loaded from [`builtin_source`].
 pub fn builtin_car(name: &str) -> Result<Assembly, String> {
     let path = BUILTIN_CARS

@@ -26,7 +26,7 @@ mod xml;
 #[cfg(test)]
 mod tests;
 
-pub use builtin::{BUILTIN_CARS, builtin_car, builtin_source};
+pub use builtin::{BUILTIN_CARS, builtin_car, builtin_car_name, builtin_source};
 pub use diagnostic::{Diagnostic, Severity};
 pub use model::*;
 pub use source::{BlueprintSource, FsSource, MemorySource};

@@ -20,6 +20,18 @@ pub struct Assembly {
     pub wheels: Vec<WheelAssembly>,
 }
 
+impl Assembly {
+    /// A digest of everything loaded for this car (its assembly, car and wheel files as
+    /// parsed, so layout and comments in the files do not count): two cars with the same
+    /// digest drive the same. Every float is hashed by its exact value (Rust prints the
+    /// shortest text that reads back to the same bits).
+    pub fn digest(&self) -> u64 {
+        let mut d = crate::digest::Digest::default();
+        d.bytes(format!("{self:?}").as_bytes());
+        d.finish()
+    }
+}
+
 /// One `<Wheels><Wheel name file mount>` of an assembly.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WheelAssembly {

@@ -118,32 +118,9 @@ impl InputLog {
         let mut all: Vec<(Tick, usize, u32, InputFrame)> =
             Vec::with_capacity(self.cars.iter().map(|t| t.records).sum());
         for (k, track) in self.cars.iter().enumerate() {
-            let mut next = self.start;
-            let mut held = InputFrame::default();
-            let mut bytes = track.bytes.iter().copied();
-            while let Some(head) = bytes.next() {
-                let mut gap = u64::from(head & GAP_ESCAPE);
-                if gap == u64::from(GAP_ESCAPE) {
-                    gap += read_varint(&mut bytes);
-                }
-                let mut field = |bit: u8, value: &mut u8| {
-                    if head & bit != 0 {
-                        *value = bytes.next().unwrap_or(*value);
-                    }
-                };
-                let mut steering = held.steering as u8;
-                let mut shift = held.shift as u8;
-                field(STEERING, &mut steering);
-                field(THROTTLE, &mut held.throttle);
-                field(BRAKE, &mut held.brake);
-                field(HANDBRAKE, &mut held.handbrake);
-                field(SHIFT, &mut shift);
-                held.steering = steering as i8;
-                held.shift = shift as i8;
-                let tick = next + gap;
-                all.push((tick, k, track.car, held));
-                next = tick + 1;
-            }
+            // The log wrote these bytes itself: they decode.
+            let frames = decode(self.start, &track.bytes).unwrap_or_default();
+            all.extend(frames.into_iter().map(|(t, f)| (t, k, track.car, f)));
         }
         all.sort_by_key(|&(tick, k, _, _)| (tick, k));
         all.into_iter()
@@ -164,6 +141,80 @@ impl InputLog {
     pub fn coded_bytes(&self) -> usize {
         self.cars.iter().map(|t| t.bytes.len()).sum()
     }
+
+    /// The first tick a record may have.
+    pub fn start(&self) -> Tick {
+        self.start
+    }
+
+    /// Each car's coded records, in the order the cars were first recorded: what a replay
+    /// file keeps.
+    pub fn coded(&self) -> impl Iterator<Item = (u32, &[u8])> {
+        self.cars.iter().map(|t| (t.car, t.bytes.as_slice()))
+    }
+
+    /// The log whose [`InputLog::coded`] records are `cars`, from tick `start` (read back
+    /// from a file). Bytes that do not decode whole (a record cut short, a tick past the
+    /// clock's range) or a car twice are an error naming the car.
+    pub fn from_coded(start: Tick, cars: &[(u32, Vec<u8>)]) -> Result<InputLog, String> {
+        let mut log = InputLog::new(start);
+        for (car, bytes) in cars {
+            if log.cars.iter().any(|t| t.car == *car) {
+                return Err(format!("car {car}'s inputs appear twice"));
+            }
+            let frames = decode(start, bytes).map_err(|e| format!("car {car}'s inputs: {e}"))?;
+            let (next, held) = frames
+                .last()
+                .map_or((start, InputFrame::default()), |&(t, f)| (t + 1, f));
+            log.cars.push(Track {
+                car: *car,
+                next,
+                held,
+                records: frames.len(),
+                bytes: bytes.clone(),
+            });
+        }
+        Ok(log)
+    }
+}
+
+/// One car's coded records as (tick, frame), the first tick a record may have being `start`.
+fn decode(start: Tick, coded: &[u8]) -> Result<Vec<(Tick, InputFrame)>, String> {
+    let mut out = Vec::new();
+    let mut next = start;
+    let mut held = InputFrame::default();
+    let mut bytes = coded.iter().copied();
+    let cut = |n: usize| format!("record {} is cut short", n + 1);
+    while let Some(head) = bytes.next() {
+        let mut gap = u64::from(head & GAP_ESCAPE);
+        if gap == u64::from(GAP_ESCAPE) {
+            gap = read_varint(&mut bytes)
+                .ok_or_else(|| cut(out.len()))?
+                .saturating_add(gap);
+        }
+        let mut field = |bit: u8, value: &mut u8| {
+            if head & bit != 0 {
+                *value = bytes.next().ok_or_else(|| cut(out.len()))?;
+            }
+            Ok::<(), String>(())
+        };
+        let mut steering = held.steering as u8;
+        let mut shift = held.shift as u8;
+        field(STEERING, &mut steering)?;
+        field(THROTTLE, &mut held.throttle)?;
+        field(BRAKE, &mut held.brake)?;
+        field(HANDBRAKE, &mut held.handbrake)?;
+        field(SHIFT, &mut shift)?;
+        held.steering = steering as i8;
+        held.shift = shift as i8;
+        let tick = next
+            .checked_add(gap)
+            .filter(|t| *t < Tick::MAX)
+            .ok_or_else(|| format!("record {} is past the clock's range", out.len() + 1))?;
+        out.push((tick, held));
+        next = tick + 1;
+    }
+    Ok(out)
 }
 
 fn write_varint(out: &mut Vec<u8>, mut v: u64) {
@@ -174,17 +225,23 @@ fn write_varint(out: &mut Vec<u8>, mut v: u64) {
     out.push(v as u8);
 }
 
-/// The log writes its own bytes, so they are well formed; a short read gives what it has.
-fn read_varint(bytes: &mut impl Iterator<Item = u8>) -> u64 {
+/// None when the bytes end first; a value past 64 bits saturates.
+fn read_varint(bytes: &mut impl Iterator<Item = u8>) -> Option<u64> {
     let mut v = 0u64;
-    for shift in (0..64).step_by(7) {
-        let Some(b) = bytes.next() else { break };
-        v |= u64::from(b & 0x7f) << shift;
-        if b & 0x80 == 0 {
-            break;
+    let mut shift = 0u32;
+    loop {
+        let b = bytes.next()?;
+        let bits = u64::from(b & 0x7f);
+        if shift >= 64 || (shift > 57 && bits >> (64 - shift) != 0) {
+            v = u64::MAX;
+        } else {
+            v |= bits << shift;
         }
+        if b & 0x80 == 0 {
+            return Some(v);
+        }
+        shift = shift.saturating_add(7);
     }
-    v
 }
 
 #[cfg(test)]
@@ -250,6 +307,36 @@ mod tests {
         assert_eq!(log.len(), 60 * 60);
         // Every record but the first (which also sets the throttle) is a head and a byte.
         assert_eq!(log.coded_bytes(), 2 * 60 * 60 + 1);
+    }
+
+    #[test]
+    fn a_log_read_back_from_its_coded_records_is_the_same_log() {
+        let mut log = InputLog::new(3);
+        log.push(3, 9, steer(1));
+        log.push(400, 9, steer(-7));
+        log.push(5, 2, steer(4));
+        let coded: Vec<(u32, Vec<u8>)> = log.coded().map(|(c, b)| (c, b.to_vec())).collect();
+        let back = InputLog::from_coded(3, &coded).unwrap();
+        assert_eq!(back, log);
+        // A record cut short, or a gap past the clock, is refused and the car named.
+        let mut cut = coded.clone();
+        cut[0].1.pop();
+        assert_eq!(
+            InputLog::from_coded(3, &cut).unwrap_err(),
+            "car 9's inputs: record 2 is cut short"
+        );
+        let far = vec![(
+            1,
+            vec![
+                GAP_ESCAPE, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x01,
+            ],
+        )];
+        assert_eq!(
+            InputLog::from_coded(0, &far).unwrap_err(),
+            "car 1's inputs: record 1 is past the clock's range"
+        );
+        let twice = vec![(1, vec![]), (1, vec![])];
+        assert!(InputLog::from_coded(0, &twice).is_err());
     }
 
     #[test]

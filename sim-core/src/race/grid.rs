@@ -19,6 +19,7 @@ use crate::tick::Tick;
 use crate::track::{StartSlot, Track};
 use crate::world::{Spawn, World};
 use glam::Vec3;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// Furthest ahead of the race's clock a scheduled input may be, ticks (one second).
@@ -41,6 +42,7 @@ pub enum Driver {
 }
 
 /// One car on the grid.
+#[derive(Clone)]
 pub struct GridCar {
     pub id: EntityId,
     /// The name of its blueprint.
@@ -69,6 +71,88 @@ impl GridCar {
     }
 }
 
+/// Who drives a car, as a replay has it: a person's inputs, from a socket or from this
+/// machine's controls alike, are in the input log.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum DriverKind {
+    Autopilot,
+    Person,
+    /// Parked until the tick, by [`Grid::set_driver`] (not [`Grid::park`], which also pulls
+    /// it over).
+    Parked {
+        until: Tick,
+    },
+}
+
+impl DriverKind {
+    fn of(driver: Driver) -> DriverKind {
+        match driver {
+            Driver::Autopilot => DriverKind::Autopilot,
+            Driver::Controls(_) | Driver::Scheduled => DriverKind::Person,
+            Driver::Parked { until } => DriverKind::Parked { until },
+        }
+    }
+
+    /// The driver a re-simulation gives the car: a person's inputs come from the log.
+    pub fn driver(self) -> Driver {
+        match self {
+            DriverKind::Autopilot => Driver::Autopilot,
+            DriverKind::Person => Driver::Scheduled,
+            DriverKind::Parked { until } => Driver::Parked { until },
+        }
+    }
+}
+
+/// Something done to a car between two ticks other than its inputs, which a re-simulation
+/// must do again at the same tick.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum CarChange {
+    /// [`Grid::set_driver`] to a driver of another kind.
+    Driver(DriverKind),
+    /// [`Grid::park`].
+    Park { until: Tick },
+    /// [`Grid::reclaim`].
+    Reclaim,
+    /// [`Grid::place`]: the spawn's cell, its point in the cell (m), heading (rad) and
+    /// speed (m/s).
+    Place {
+        cell: [i32; 3],
+        local: [f32; 3],
+        heading: f32,
+        speed: f32,
+    },
+}
+
+impl CarChange {
+    fn place(spawn: Spawn) -> CarChange {
+        CarChange::Place {
+            cell: spawn.position.cell.to_array(),
+            local: spawn.position.local.to_array(),
+            heading: spawn.heading,
+            speed: spawn.speed,
+        }
+    }
+}
+
+/// A [`CarChange`] to car `car` (its entity id) before tick `tick` was stepped.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Change {
+    pub tick: Tick,
+    pub car: u32,
+    pub change: CarChange,
+}
+
+/// A car as the grid was set up with it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Entrant {
+    pub id: EntityId,
+    /// Its blueprint's name and [`Assembly::digest`].
+    pub blueprint: String,
+    pub blueprint_digest: u64,
+    pub slot: StartSlot,
+    pub driver: DriverKind,
+}
+
 /// What a tick did besides moving the cars, in order.
 #[derive(Debug, Default)]
 pub struct Stepped {
@@ -79,14 +163,20 @@ pub struct Stepped {
 }
 
 /// A race on a track: the world, the rules and every car with its driver.
+///
+/// A clone steps on exactly as the original would (a replay's checkpoints).
+#[derive(Clone)]
 pub struct Grid {
     world: World,
     line: DriveLine,
     race: Race,
     cars: Vec<GridCar>,
-    /// Every scheduled input applied, change-coded: replayed as a schedule into a grid built
-    /// the same way, it gives the same race to the bit.
+    /// Every person's input applied (scheduled, or this machine's controls quantized as a
+    /// frame), change-coded: replayed as a schedule into a grid built the same way, with
+    /// `changes` made again at their ticks, it gives the same race to the bit.
     log: InputLog,
+    changes: Vec<Change>,
+    entrants: Vec<Entrant>,
     views: Vec<CarView>,
     traffic: Vec<Traffic>,
     /// Each car's projection this tick, for its autopilot.
@@ -120,11 +210,32 @@ impl Grid {
         laps: u32,
         entries: &[(&Assembly, Driver, StartSlot)],
     ) -> Result<Grid, String> {
+        let rules = RaceRules {
+            laps: laps.max(1),
+            ..RaceRules::default()
+        };
+        Grid::with_rules(track, rules, entries)
+    }
+
+    /// As [`Grid::placed`], under `rules` (a replay's race, an experiment's).
+    pub fn with_rules(
+        track: &Track,
+        rules: RaceRules,
+        entries: &[(&Assembly, Driver, StartSlot)],
+    ) -> Result<Grid, String> {
         let mut world = World::on_track(track)?;
         let line = DriveLine::new(track.drive_line.clone());
         let mut cars = Vec::with_capacity(entries.len());
+        let mut entrants = Vec::with_capacity(entries.len());
         for &(assembly, driver, ref slot) in entries {
             let id = world.spawn(assembly, Spawn::on_slot(slot, 0.0));
+            entrants.push(Entrant {
+                id,
+                blueprint: assembly.name.clone(),
+                blueprint_digest: assembly.digest(),
+                slot: *slot,
+                driver: DriverKind::of(driver),
+            });
             cars.push(GridCar {
                 id,
                 blueprint: assembly.name.clone(),
@@ -143,8 +254,8 @@ impl Grid {
             .map(|c| (c.id, world.world_position(c.id).expect("spawned")))
             .collect();
         let rules = RaceRules {
-            laps: laps.max(1),
-            ..RaceRules::default()
+            laps: rules.laps.max(1),
+            ..rules
         };
         let race = Race::new(line.clone(), rules, world.tick(), &grid).within(track);
         let log = InputLog::new(world.tick());
@@ -157,6 +268,8 @@ impl Grid {
             race,
             cars,
             log,
+            changes: Vec::new(),
+            entrants,
         })
     }
 
@@ -186,16 +299,38 @@ impl Grid {
         self.log.held(id.0)
     }
 
-    /// The scheduled inputs applied so far.
+    /// The people's inputs applied so far.
     pub fn input_log(&self) -> &InputLog {
         &self.log
+    }
+
+    /// The changes made to cars between ticks so far, in order.
+    pub fn changes(&self) -> &[Change] {
+        &self.changes
+    }
+
+    /// The cars as the grid was set up, in grid order (those that left included).
+    pub fn entrants(&self) -> &[Entrant] {
+        &self.entrants
+    }
+
+    fn note(&mut self, id: EntityId, change: CarChange) {
+        self.changes.push(Change {
+            tick: self.world.tick(),
+            car: id.0,
+            change,
+        });
     }
 
     /// Puts car `id` at `spawn` at once, as the race rules put a car back on the track, but
     /// unasked: the rules are not told (a test driving a car off the world, an experiment's
     /// scene). Returns false for a car not in the race.
     pub fn place(&mut self, id: EntityId, spawn: Spawn) -> bool {
-        self.car(id).is_some() && self.put(id, spawn, spawn.position.to_world()).is_some()
+        if self.car(id).is_none() {
+            return false;
+        }
+        self.note(id, CarChange::place(spawn));
+        self.put(id, spawn, spawn.position.to_world()).is_some()
     }
 
     /// Puts car `id` at `spawn` in the world, and its place on the line where `at` projects
@@ -210,8 +345,14 @@ impl Grid {
 
     /// Hands car `id` to `driver` from the next tick on.
     pub fn set_driver(&mut self, id: EntityId, driver: Driver) {
-        if let Some(c) = self.cars.iter_mut().find(|c| c.id == id) {
-            c.driver = driver;
+        let Some(c) = self.cars.iter_mut().find(|c| c.id == id) else {
+            return;
+        };
+        let kind = DriverKind::of(driver);
+        let changed = DriverKind::of(c.driver) != kind;
+        c.driver = driver;
+        if changed {
+            self.note(id, CarChange::Driver(kind));
         }
     }
 
@@ -244,6 +385,7 @@ impl Grid {
             car.driver = Driver::Parked { until };
             car.pending.clear();
             car.pilot.pull_over(true);
+            self.note(id, CarChange::Park { until });
         }
     }
 
@@ -254,6 +396,7 @@ impl Grid {
             Some(car) if matches!(car.driver, Driver::Parked { .. }) => {
                 car.driver = Driver::Scheduled;
                 car.pilot.pull_over(false);
+                self.note(id, CarChange::Reclaim);
                 true
             }
             _ => false,
@@ -284,7 +427,13 @@ impl Grid {
                 Driver::Autopilot | Driver::Parked { .. } => {
                     c.pilot.drive_known(view, &self.traffic, Some(near))
                 }
-                Driver::Controls(controls) => controls.take_tick(),
+                // Quantized as a frame from a socket is, and logged the same way: a local
+                // race replays as a network one does.
+                Driver::Controls(controls) => {
+                    let frame = InputFrame::from_input(controls.take_tick());
+                    self.log.push(tick, c.id.0, frame);
+                    frame.to_input()
+                }
                 Driver::Scheduled => {
                     // Stale entries cannot remain: they were dropped on arrival or are
                     // consumed here in order.

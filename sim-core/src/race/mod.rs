@@ -12,5 +12,7 @@ pub mod grid;
 pub mod progress;
 mod rules;
 
-pub use grid::{Driver, Grid, GridCar, MAX_AHEAD, Stepped, observe};
+pub use grid::{
+    CarChange, Change, Driver, DriverKind, Entrant, Grid, GridCar, MAX_AHEAD, Stepped, observe,
+};
 pub use rules::*;

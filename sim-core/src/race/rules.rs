@@ -55,7 +55,7 @@ const MAX_BACK_OFFS: usize = 8;
 const SECTOR_MARGIN: f64 = 0.01;
 
 /// The rules of one race.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RaceRules {
     /// Laps to win. Raising it makes the race longer.
     pub laps: u32,

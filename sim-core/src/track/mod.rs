@@ -189,6 +189,13 @@ pub(crate) fn surface_mesh(
     }
 }
 
+/// The digest of a track file's bytes: a replay names the exact track it was raced on by it.
+pub fn file_digest(bytes: &[u8]) -> u64 {
+    let mut d = crate::digest::Digest::default();
+    d.bytes(bytes);
+    d.finish()
+}
+
 /// glTF (y-up) to world (z-up, +y north).
 pub fn from_gltf(p: [f32; 3]) -> DVec3 {
     DVec3::new(p[0] as f64, -(p[2] as f64), p[1] as f64)
