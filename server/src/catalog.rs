@@ -122,6 +122,14 @@ impl Catalog {
         self.track_data.insert(name, Arc::new(track));
     }
 
+    /// Track `name` and its file's digest ([`sim_core::track::file_digest`]): a replay of
+    /// it names it by both.
+    pub fn track_with_digest(&self, name: &str) -> Option<(Arc<Track>, u64)> {
+        let track = self.track_data.get(name)?;
+        let file = self.track_files.get(name)?;
+        Some((track.clone(), sim_core::track::file_digest(file)))
+    }
+
     pub fn track(&self, name: &str) -> Option<&TrackInfo> {
         self.tracks.iter().find(|t| t.name == name)
     }

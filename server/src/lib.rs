@@ -16,6 +16,7 @@
 //! - [`listener`]: the accept loop; [`web`]: the web client's files.
 //! - [`state`]: what every handler shares, and the operator's limits.
 //! - [`store`]: results in SQLite; [`catalog`]: tracks and cars; [`metrics`]: `/metrics`.
+//! - [`replays`]: replays checked against this server's tracks and cars, and written whole.
 //! - [`bot`]: autopilot clients over real sockets; [`discovery`]: LAN neighbours (mDNS).
 
 pub mod bot;
@@ -24,6 +25,7 @@ pub mod catalog;
 pub mod discovery;
 pub mod listener;
 pub mod metrics;
+pub mod replays;
 pub mod room;
 pub mod session;
 pub mod sessions;

@@ -1,10 +1,13 @@
 //! `hempster`: the Hempster command line: the multiplayer server (`serve`), validation of
-//! blueprints and tracks (`check`) and headless scenarios and races (`sim`).
+//! blueprints and tracks (`check`), headless scenarios and races (`sim`) and replays
+//! (`replay`).
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use glam::DVec3;
+use hempster::catalog::Catalog;
 use sim_core::blueprint::{FsSource, Severity, check_file, load_assembly};
+use sim_core::replay::Replay;
 use sim_core::scenario::{self, Config, Scenario, parse_script};
 use sim_core::telemetry::Telemetry;
 use std::io::Write;
@@ -36,6 +39,55 @@ enum Command {
     Serve(ServeArgs),
     /// Join a room with autopilot clients (load tests, demos); prints their traffic as JSON.
     Bot(BotArgs),
+    /// Check, describe or take telemetry from a recorded race (.hrp).
+    #[command(subcommand)]
+    Replay(ReplayCommand),
+}
+
+#[derive(Subcommand)]
+enum ReplayCommand {
+    /// Race the replay again from its inputs and check every keyframe's digest and the
+    /// results: exit 0 only when all match, else 1 naming the first tick that differs.
+    Verify {
+        file: PathBuf,
+        #[command(flatten)]
+        tracks: TracksArg,
+    },
+    /// Print a JSON summary: track, cars, laps, duration, size and results.
+    Info { file: PathBuf },
+    /// Write one car's per-tick telemetry, from racing the replay again (the columns of
+    /// `sim --csv`).
+    Csv {
+        file: PathBuf,
+        /// The car's place on the grid, 1 for the first.
+        #[arg(long)]
+        car: usize,
+        /// Write to this file instead of standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        tracks: TracksArg,
+    },
+}
+
+#[derive(clap::Args)]
+struct TracksArg {
+    /// The track the replay was raced on, when it is not found by its name (as `sim
+    /// --track` finds one: a file, assets/tracks/NAME.glb, or a built-in track).
+    #[arg(long)]
+    track: Option<PathBuf>,
+}
+
+impl hempster::replays::Tracks for TracksArg {
+    fn find(&self, name: &str) -> Result<(std::sync::Arc<sim_core::track::Track>, u64), String> {
+        let given = self
+            .track
+            .as_ref()
+            .map(|p| p.to_string_lossy().into_owned());
+        let (track, digest) =
+            load_track(given.as_deref().unwrap_or(name)).map_err(|e| format!("{e:#}"))?;
+        Ok((std::sync::Arc::new(track), digest))
+    }
 }
 
 #[derive(clap::Args)]
@@ -175,6 +227,9 @@ struct SimArgs {
     /// Write per-tick telemetry to this CSV file.
     #[arg(long)]
     csv: Option<PathBuf>,
+    /// Record the race (the race scenario) to this replay file (.hrp).
+    #[arg(long)]
+    record: Option<PathBuf>,
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
@@ -211,6 +266,7 @@ fn main() -> ExitCode {
         Command::Sim(args) => sim(args).map(|()| true),
         Command::Serve(args) => serve(args).map(|()| true),
         Command::Bot(args) => bots(args).map(|()| true),
+        Command::Replay(command) => replay(command),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,
@@ -222,14 +278,12 @@ fn main() -> ExitCode {
     }
 }
 
-fn serve(args: ServeArgs) -> Result<()> {
-    let folder = args
-        .tracks
-        .clone()
-        .or_else(|| Some(PathBuf::from("assets/tracks")).filter(|d| d.is_dir()));
+/// The tracks in `folder`, else in `assets/tracks` when there is one, else the binary's.
+fn catalog(folder: Option<PathBuf>) -> Result<Catalog> {
+    let folder = folder.or_else(|| Some(PathBuf::from("assets/tracks")).filter(|d| d.is_dir()));
     let catalog = match &folder {
-        Some(dir) => hempster::catalog::Catalog::load(dir),
-        None => hempster::catalog::Catalog::builtin(),
+        Some(dir) => Catalog::load(dir),
+        None => Catalog::builtin(),
     };
     if catalog.tracks.is_empty() {
         bail!(
@@ -237,6 +291,11 @@ fn serve(args: ServeArgs) -> Result<()> {
             folder.map_or("the binary".into(), |d| d.display().to_string())
         );
     }
+    Ok(catalog)
+}
+
+fn serve(args: ServeArgs) -> Result<()> {
+    let catalog = catalog(args.tracks.clone())?;
     if !(args.hellos_per_second.is_finite() && args.hellos_per_second > 0.0) {
         bail!("--hellos-per-second must be a positive number");
     }
@@ -438,27 +497,39 @@ fn check_track(file: &std::path::Path) -> usize {
     }
 }
 
-/// A track by file name, or by name from `assets/tracks/`; it must pass `check`.
-fn load_track(name: &str) -> Result<sim_core::track::Track> {
+/// A track by file name, by name from `assets/tracks/`, or by name among the tracks built
+/// into the binary, and its file's digest; it must pass `check`.
+fn load_track(name: &str) -> Result<(sim_core::track::Track, u64)> {
     let candidates = [
         PathBuf::from(name),
         PathBuf::from(format!("assets/tracks/{name}.glb")),
     ];
-    let path = candidates.iter().find(|p| p.is_file()).with_context(|| {
-        format!(
-            "no track `{name}` (looked for {} and {})",
-            candidates[0].display(),
-            candidates[1].display()
-        )
-    })?;
-    let shown = path.display().to_string();
-    let bytes = std::fs::read(path).with_context(|| format!("reading {shown}"))?;
+    let (shown, bytes) = match candidates.iter().find(|p| p.is_file()) {
+        Some(path) => {
+            let shown = path.display().to_string();
+            let bytes = std::fs::read(path).with_context(|| format!("reading {shown}"))?;
+            (shown, bytes)
+        }
+        None => {
+            let (_, bytes) = sim_core::track::BUILTIN_TRACKS
+                .iter()
+                .find(|(n, _)| *n == name)
+                .with_context(|| {
+                    format!(
+                        "no track `{name}` (looked for {} and {}, and among the built-in tracks)",
+                        candidates[0].display(),
+                        candidates[1].display()
+                    )
+                })?;
+            (name.to_string(), bytes.to_vec())
+        }
+    };
     let (track, _) = sim_core::track::glb::read(&shown, &bytes).map_err(anyhow::Error::msg)?;
     let problems = sim_core::track::check::check(&track);
     if !problems.is_empty() {
         bail!("{shown} is not raceable:\n  {}", problems.join("\n  "));
     }
-    Ok(track)
+    Ok((track, sim_core::track::file_digest(&bytes)))
 }
 
 /// Loads a car blueprint, printing its warnings; every error is printed before failing.
@@ -490,16 +561,34 @@ fn sim(args: SimArgs) -> Result<()> {
         let Some(track) = args.track.as_deref() else {
             bail!("the race scenario needs --track NAME");
         };
-        let track = load_track(track)?;
+        let name = std::path::Path::new(track)
+            .file_stem()
+            .map_or_else(|| track.to_string(), |s| s.to_string_lossy().into_owned());
+        let (track, digest) = load_track(track)?;
         let config = scenario::RaceConfig {
             cars: args.cars,
             laps: args.laps,
             max_ticks: args.ticks.map(u64::from),
         };
         let refs: Vec<_> = cars.iter().collect();
-        let report = scenario::run_race(&refs, &track, &config).map_err(anyhow::Error::msg)?;
-        println!("{report}");
+        let mut race =
+            scenario::HeadlessRace::new(&refs, &track, &config).map_err(anyhow::Error::msg)?;
+        if args.record.is_some() {
+            let track = sim_core::replay::TrackRef { name, digest };
+            race.record(track, unix_now());
+        }
+        while !race.is_over() {
+            race.step();
+        }
+        if let (Some(file), Some(replay)) = (&args.record, race.replay()) {
+            hempster::replays::write_atomically(file, &replay.encode())
+                .with_context(|| format!("writing {}", file.display()))?;
+        }
+        println!("{}", race.report());
         return Ok(());
+    }
+    if args.record.is_some() {
+        bail!("--record records a race: use it with --scenario race");
     }
     if cars.len() > 1 {
         bail!("only the race scenario takes more than one --car");
@@ -524,7 +613,12 @@ fn sim(args: SimArgs) -> Result<()> {
     {
         bail!("--speed must be >= 0 and --radius > 5 m");
     }
-    let track = args.track.as_deref().map(load_track).transpose()?;
+    let track = args
+        .track
+        .as_deref()
+        .map(load_track)
+        .transpose()?
+        .map(|(t, _)| t);
     if track.is_some() && args.offset.is_some() {
         bail!("--offset moves the flat ground; a track stays where it was built");
     }
@@ -571,4 +665,65 @@ fn sim(args: SimArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+fn unix_now() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs())
+}
+
+/// Reads a replay file, its errors naming it.
+fn read_replay(file: &std::path::Path) -> Result<(Replay, usize)> {
+    let bytes = std::fs::read(file).with_context(|| format!("reading {}", file.display()))?;
+    let replay = Replay::decode(&bytes).with_context(|| file.display().to_string())?;
+    Ok((replay, bytes.len()))
+}
+
+fn replay(command: ReplayCommand) -> Result<bool> {
+    match command {
+        ReplayCommand::Info { file } => {
+            let (replay, bytes) = read_replay(&file)?;
+            println!("{}", replay.summary(bytes));
+            Ok(true)
+        }
+        ReplayCommand::Verify { file, tracks } => {
+            let (replay, _) = read_replay(&file)?;
+            match hempster::replays::verify(&tracks, &replay) {
+                Ok(v) => {
+                    println!(
+                        "{}: verified: {} ticks ({:.1} s) raced again, {} keyframes and the results match",
+                        file.display(),
+                        v.ticks,
+                        sim_core::tick::seconds(v.ticks),
+                        v.keyframes
+                    );
+                    Ok(true)
+                }
+                Err(e) => {
+                    eprintln!("{}: {e}", file.display());
+                    Ok(false)
+                }
+            }
+        }
+        ReplayCommand::Csv {
+            file,
+            car,
+            out,
+            tracks,
+        } => {
+            let (replay, _) = read_replay(&file)?;
+            let mut w: Box<dyn Write> = match &out {
+                Some(path) => Box::new(std::io::BufWriter::new(
+                    std::fs::File::create(path)
+                        .with_context(|| format!("creating {}", path.display()))?,
+                )),
+                None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
+            };
+            hempster::replays::write_csv(&tracks, replay, car, &mut *w)
+                .with_context(|| file.display().to_string())?;
+            w.flush()?;
+            Ok(true)
+        }
+    }
 }

@@ -1,4 +1,4 @@
-//! The `hempster` command line as a user runs it: `check` and `sim`.
+//! The `hempster` command line as a user runs it: `check`, `sim` and `replay`.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -9,6 +9,17 @@ fn hempster(args: &[&str]) -> Output {
         .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
         .output()
         .expect("hempster runs")
+}
+
+/// Runs `hempster ARGS`, which must succeed.
+fn hempster_ok(args: &[&str]) -> Output {
+    let out = hempster(args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
 }
 
 /// Runs `hempster sim ARGS --json`, which must succeed, and parses its summary.
@@ -429,4 +440,84 @@ fn sim_race_and_lap_refuse_what_they_cannot_run() {
     assert!(err.contains("17 cars for 16 grid slots"), "{err}");
     let err = run(&["--car", "blueprints/Hatch.xml", "--scenario", "accel"]);
     assert!(err.contains("only the race scenario"), "{err}");
+}
+
+#[test]
+fn a_race_recorded_by_sim_verifies_describes_itself_and_gives_telemetry() {
+    let file = scratch("race.hrp");
+    let f = file.to_str().unwrap();
+    let report = sim_json(&[
+        "--car",
+        "blueprints/CarAssembly1.xml",
+        "--car",
+        "blueprints/Hatch.xml",
+        "--scenario",
+        "race",
+        "--track",
+        "ring",
+        "--cars",
+        "4",
+        "--ticks",
+        "1500",
+        "--record",
+        f,
+    ]);
+    let info = hempster_ok(&["replay", "info", f]);
+    let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert_eq!(info["track"], "ring");
+    assert_eq!(info["ticks"], 1500);
+    assert_eq!(info["duration_s"], 12.5);
+    assert_eq!(info["cars"].as_array().unwrap().len(), 4);
+    assert_eq!(info["cars"][1]["blueprint"], "hatch");
+    assert_eq!(info["bytes"], std::fs::metadata(&file).unwrap().len());
+    // The end's digest is the race's.
+    assert_eq!(info["end_digest"], report["state_digest"]);
+
+    let verify = hempster_ok(&["replay", "verify", f]);
+    let said = String::from_utf8_lossy(&verify.stdout);
+    assert!(said.contains("verified: 1500 ticks (12.5 s)"), "{said}");
+
+    // A row a tick for the car second on the grid, from the first tick to the last.
+    let csv = scratch("car2.csv");
+    hempster_ok(&[
+        "replay",
+        "csv",
+        f,
+        "--car",
+        "2",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<&str> = text.lines().collect();
+    assert_eq!(rows.len(), 1 + 1500);
+    assert!(rows[0].starts_with("time_s,x_m,"), "{}", rows[0]);
+    assert!(rows[1500].starts_with("12.500000,"), "{}", rows[1500]);
+    let out = hempster(&["replay", "csv", f, "--car", "5"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no car 5 on the grid (it has 1 to 4)"));
+
+    // Edited (a keyframe's digest) and cut short: refused, exit 1, saying where and why.
+    let bytes = std::fs::read(&file).unwrap();
+    let mut replay = sim_core::replay::Replay::decode(&bytes).unwrap();
+    replay.keyframes[2].digest ^= 1;
+    let tick = replay.keyframes[2].tick;
+    let edited = scratch("edited.hrp");
+    std::fs::write(&edited, replay.encode()).unwrap();
+    let out = hempster(&["replay", "verify", edited.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(&format!(
+            "first differs at tick {tick} (tick {} still matched)",
+            tick - 600
+        )),
+        "{err}"
+    );
+    let cut = scratch("cut.hrp");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let out = hempster(&["replay", "verify", cut.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("the replay is cut short"), "{err}");
 }

@@ -15,6 +15,7 @@ use crate::ids::EntityId;
 use crate::input::DriverInput;
 use crate::progress::{DriveLine, LapCounter};
 use crate::race::{Driver, Grid, Phase, Race};
+use crate::replay::{Recorder, Replay, TrackRef};
 use crate::telemetry::Telemetry;
 use crate::tick::{TICK_DT, TICK_HZ, Tick};
 use crate::track::Track;
@@ -692,6 +693,7 @@ pub struct RaceConfig {
 pub struct HeadlessRace {
     grid: Grid,
     max_ticks: Tick,
+    recorder: Option<Recorder>,
 }
 
 impl HeadlessRace {
@@ -712,7 +714,25 @@ impl HeadlessRace {
         let max_ticks = config.max_ticks.unwrap_or(
             rules.countdown + rules.finish_timeout + rules.laps as u64 * 600 * TICK_HZ as u64,
         );
-        Ok(HeadlessRace { grid, max_ticks })
+        Ok(HeadlessRace {
+            grid,
+            max_ticks,
+            recorder: None,
+        })
+    }
+
+    /// Records the race from now on (call before the first step) on `track`: its drivers
+    /// are named `Autopilot 1`, `Autopilot 2`, ... in grid order.
+    pub fn record(&mut self, track: TrackRef, recorded_at: u64) {
+        let names = (1..=self.grid.cars().len())
+            .map(|k| format!("Autopilot {k}"))
+            .collect();
+        self.recorder = Some(Recorder::new(&self.grid, track, names, recorded_at));
+    }
+
+    /// The replay of the race so far, when it is recorded.
+    pub fn replay(&self) -> Option<Replay> {
+        Some(self.recorder.as_ref()?.replay(&self.grid))
     }
 
     pub fn grid(&self) -> &Grid {
@@ -734,6 +754,9 @@ impl HeadlessRace {
 
     pub fn step(&mut self) {
         self.grid.step();
+        if let Some(r) = &mut self.recorder {
+            r.stepped(&self.grid);
+        }
     }
 
     /// The results so far as JSON: finishing order with total and best-lap times, resets,

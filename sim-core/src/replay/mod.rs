@@ -6,10 +6,12 @@
 //! - [`file`]: the `.hrp` file, [`Replay`] and its errors.
 //! - [`recorder`]: recording a [`crate::race::Grid`] as it races.
 //! - [`player`]: racing a replay again ([`Replayer`], with exact seeking) and [`verify`].
+//! - [`summary`]: what a replay holds, as JSON.
 
 pub mod file;
 pub mod player;
 pub mod recorder;
+pub mod summary;
 
 pub use file::*;
 pub use player::{Replayer, Verified, builtin_cars, verify};
