@@ -35,9 +35,15 @@ fn main() {
                 car: k,
                 blueprint: if k % 2 == 0 { "p917" } else { "hatch" }.into(),
                 person: None,
+                name: format!("Autopilot {}", k + 1),
             })
             .collect();
-        let mut session = Session::new(&ring, 3, &entries).expect("a session");
+        // The room records its race as it goes: the digest is the file's in a room.
+        let file = sim_core::replay::TrackRef {
+            name: "ring".into(),
+            digest: 0,
+        };
+        let mut session = Session::new(&ring, file, 3, &entries).expect("a session");
         while session.tick() < WARMUP_TICKS {
             session.step();
         }

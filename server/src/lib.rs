@@ -16,7 +16,8 @@
 //! - [`listener`]: the accept loop; [`web`]: the web client's files.
 //! - [`state`]: what every handler shares, and the operator's limits.
 //! - [`store`]: results in SQLite; [`catalog`]: tracks and cars; [`metrics`]: `/metrics`.
-//! - [`replays`]: replays checked against this server's tracks and cars, and written whole.
+//! - [`replays`]: every race's replay kept, listed, downloaded, uploaded and verified, and the
+//!   leaderboard of verified laps.
 //! - [`bot`]: autopilot clients over real sockets; [`discovery`]: LAN neighbours (mDNS).
 
 pub mod bot;
@@ -55,6 +56,7 @@ pub fn app(state: AppState) -> Router {
         .route("/api/results", get(results))
         .route("/api/servers", get(servers))
         .route("/tracks/{file}", get(track_file))
+        .merge(replays::api::routes())
         .fallback(web::serve)
         .with_state(state)
 }

@@ -139,9 +139,16 @@ struct ServeArgs {
     /// else the shipped tracks compiled into the binary).
     #[arg(long)]
     tracks: Option<PathBuf>,
-    /// Folder of the results database (`hempster.sqlite`), created if missing.
+    /// Folder of the results database (`hempster.sqlite`) and of every race's replay
+    /// (`replays/`), created if missing.
     #[arg(long, default_value = "hempster-data")]
     data_dir: PathBuf,
+    /// Most replays kept; past it the oldest are removed.
+    #[arg(long, default_value_t = hempster::replays::Retention::default().max_count)]
+    max_replays: usize,
+    /// Most megabytes of replays kept; past it the oldest are removed.
+    #[arg(long, default_value_t = hempster::replays::Retention::default().max_bytes >> 20)]
+    max_replay_mb: u64,
     /// Most rooms open at once.
     #[arg(long, default_value_t = 32)]
     max_rooms: usize,
@@ -321,6 +328,11 @@ fn serve(args: ServeArgs) -> Result<()> {
         )
     })?;
     let mut state = hempster::AppState::new(catalog, limits, store);
+    let retention = hempster::replays::Retention {
+        max_count: args.max_replays,
+        max_bytes: args.max_replay_mb.saturating_mul(1 << 20),
+    };
+    state.keep_replays(args.data_dir.join("replays"), retention)?;
     state.web = hempster::web::WebFiles::new(Some(args.web.clone()));
     let tracks = state
         .catalog

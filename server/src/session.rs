@@ -12,6 +12,7 @@ use sim_core::ids::EntityId;
 use sim_core::input_log::InputLog;
 use sim_core::protocol::{InputFrame, ResultRow, ServerMessage};
 use sim_core::race::{Driver, Grid, Phase, RaceEvent};
+use sim_core::replay::{Recorder, Replay, TrackRef};
 use sim_core::snapshot::{CarSnapshot, SnapshotCars};
 use sim_core::tick::Tick;
 use sim_core::track::Track;
@@ -29,6 +30,8 @@ pub struct Entry {
     pub blueprint: String,
     /// The client who drives it; `None`: the autopilot.
     pub person: Option<u32>,
+    /// Its driver's name, as the lobby shows it (for the replay).
+    pub name: String,
 }
 
 /// A car of the grid, as the room knows it.
@@ -42,14 +45,22 @@ struct Seat {
 
 pub struct Session {
     grid: Grid,
+    /// Every race is recorded, whoever drives.
+    recorder: Recorder,
     seats: Vec<Seat>,
     /// Every entry's entity and car id, removed cars included (for the results).
     ids: Vec<(EntityId, u32)>,
 }
 
 impl Session {
-    /// The grid in `entries` order on `track`'s slots, the countdown starting now.
-    pub fn new(track: &Track, laps: u32, entries: &[Entry]) -> Result<Session, String> {
+    /// The grid in `entries` order on `track`'s slots (its file named by `file`), the
+    /// countdown starting now.
+    pub fn new(
+        track: &Track,
+        file: TrackRef,
+        laps: u32,
+        entries: &[Entry],
+    ) -> Result<Session, String> {
         let assemblies = entries
             .iter()
             .map(|e| builtin_car(&e.blueprint))
@@ -76,7 +87,17 @@ impl Session {
             })
             .collect();
         let ids = seats.iter().map(|s| (s.id, s.car)).collect();
-        Ok(Session { grid, seats, ids })
+        let names = entries.iter().map(|e| e.name.clone()).collect();
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        let recorder = Recorder::new(&grid, file, names, now);
+        Ok(Session {
+            grid,
+            recorder,
+            seats,
+            ids,
+        })
     }
 
     pub fn tick(&self) -> Tick {
@@ -152,6 +173,7 @@ impl Session {
     /// One 120 Hz tick; returns what everyone should hear about it.
     pub fn step(&mut self) -> Vec<ServerMessage> {
         let stepped = self.grid.step();
+        self.recorder.stepped(&self.grid);
         let mut out = Vec::new();
         for id in stepped.removed {
             if let Some(k) = self.seats.iter().position(|s| s.id == id) {
@@ -214,6 +236,11 @@ impl Session {
         )
     }
 
+    /// The race as far as it has run, as a replay.
+    pub fn replay(&self) -> Replay {
+        self.recorder.replay(&self.grid)
+    }
+
     /// The newest tick of `client`'s own inputs that has been applied.
     pub fn last_input(&self, client: u32) -> Option<Tick> {
         self.grid.car(self.driven_by(client)?)?.applied()
@@ -251,7 +278,69 @@ mod tests {
             car,
             blueprint: "hatch".into(),
             person: Some(client),
+            name: format!("Player {client}"),
         }
+    }
+
+    fn bot(car: u32) -> Entry {
+        Entry {
+            car,
+            blueprint: "p917".into(),
+            person: None,
+            name: "Autopilot 1".into(),
+        }
+    }
+
+    fn ring_digest() -> u64 {
+        let (_, bytes) = sim_core::track::BUILTIN_TRACKS
+            .iter()
+            .find(|(n, _)| *n == "ring")
+            .unwrap();
+        sim_core::track::file_digest(bytes)
+    }
+
+    fn new(entries: &[Entry]) -> Session {
+        let file = TrackRef {
+            name: "ring".into(),
+            digest: ring_digest(),
+        };
+        Session::new(&ring(), file, 1, entries).unwrap()
+    }
+
+    #[test]
+    fn a_rooms_race_replays_to_the_bit_with_a_person_who_left_and_came_back() {
+        let mut s = new(&[person(0, 1), bot(1), person(2, 3)]);
+        for t in 0..2400u64 {
+            if t % 3 == 0 {
+                let steering = ((t / 90) % 5) as i8 * 20 - 40;
+                let frames = [InputFrame {
+                    steering,
+                    throttle: 230,
+                    ..Default::default()
+                }; 3];
+                s.push_inputs(1, t, &frames);
+                s.push_inputs(3, t, &frames);
+            }
+            if t == 900 {
+                s.park(1);
+            }
+            if t == 1300 {
+                assert_eq!(s.reclaim(1), Some(0));
+            }
+            if t == 1000 {
+                s.park(3);
+            }
+            s.step();
+        }
+        let replay = s.replay();
+        assert_eq!(replay.cars[0].name, "Player 1");
+        assert_eq!(replay.changes.len(), 3, "{:?}", replay.changes);
+        assert_eq!(replay.keyframes.last().unwrap().digest, s.state_digest());
+        let bytes = replay.encode();
+        let back = sim_core::replay::Replay::decode(&bytes).unwrap();
+        let cars = sim_core::replay::builtin_cars(&back).unwrap();
+        let verified = sim_core::replay::verify(&back, &ring(), ring_digest(), &cars).unwrap();
+        assert_eq!(verified.ticks, 2400);
     }
 
     fn frame(throttle: u8) -> InputFrame {
@@ -263,7 +352,7 @@ mod tests {
 
     #[test]
     fn each_input_applies_on_its_tick_and_a_gap_holds_the_last() {
-        let mut s = Session::new(&ring(), 1, &[person(0, 7)]).unwrap();
+        let mut s = new(&[person(0, 7)]);
         // Ticks 0..3 arrive, tick 3 is lost, tick 4 arrives.
         assert_eq!(s.push_inputs(7, 0, &[frame(10), frame(20), frame(30)]), 3);
         assert_eq!(s.push_inputs(7, 4, &[frame(50)]), 1);
@@ -281,16 +370,9 @@ mod tests {
 
     #[test]
     fn an_input_log_replayed_gives_the_same_state_digest() {
-        let entries = [
-            person(0, 1),
-            Entry {
-                car: 1,
-                blueprint: "p917".into(),
-                person: None,
-            },
-        ];
+        let entries = [person(0, 1), bot(1)];
         // Live: inputs arrive in batches, some late (dropped), some ticks without any.
-        let mut live = Session::new(&ring(), 1, &entries).unwrap();
+        let mut live = new(&entries);
         for t in 0..1500u64 {
             if t % 5 == 0 {
                 let steer = ((t / 100) % 3) as i8 * 40 - 40;
@@ -310,7 +392,7 @@ mod tests {
             live.step();
         }
         // Replay: each logged frame on its tick, nothing else.
-        let mut replay = Session::new(&ring(), 1, &entries).unwrap();
+        let mut replay = new(&entries);
         let frames = live.input_log().frames();
         let mut log = frames.iter().peekable();
         for t in 0..1500u64 {
@@ -343,19 +425,7 @@ mod tests {
     #[test]
     fn the_same_inputs_give_the_same_race() {
         let run = || {
-            let mut s = Session::new(
-                &ring(),
-                1,
-                &[
-                    person(0, 1),
-                    Entry {
-                        car: 1,
-                        blueprint: "p917".into(),
-                        person: None,
-                    },
-                ],
-            )
-            .unwrap();
+            let mut s = new(&[person(0, 1), bot(1)]);
             for t in 0..1200 {
                 if t % 4 == 0 {
                     let throttle = if t < 600 { 255 } else { 0 };

@@ -327,13 +327,20 @@ impl Connection {
                 let max_players = max_players
                     .min(self.state.limits.max_players)
                     .min(slots.min(u8::MAX as usize) as u8);
+                let (track_data, track_digest) = self
+                    .state
+                    .catalog
+                    .track_with_digest(&track)
+                    .unwrap_or_else(|| (self.state.catalog.track_data[&track].clone(), 0));
                 let config = RoomConfig {
-                    track: self.state.catalog.track_data[&track].clone(),
+                    track: track_data,
+                    track_digest,
                     track_name: track,
                     laps,
                     max_players,
                     time_scale: self.state.limits.time_scale,
                     store: self.state.store.clone(),
+                    archive: self.state.archive.clone(),
                     metrics: self.state.metrics.clone(),
                     max_spectators: self.state.limits.max_spectators,
                 };

@@ -69,6 +69,8 @@ pub struct AppState {
     pub metrics: Arc<Metrics>,
     pub limits: Limits,
     pub store: Store,
+    /// Every race's replay, indexed in the store (none kept unless [`AppState::keep_replays`]).
+    pub archive: crate::replays::Archive,
     /// Session tokens handed out, and the hellos each address sent: a client that
     /// reconnects with its token is that client again (and gets its parked car back).
     pub sessions: sessions::Sessions,
@@ -90,6 +92,7 @@ impl AppState {
             rooms: Rooms::default(),
             metrics: Arc::new(Metrics::default()),
             limits,
+            archive: crate::replays::Archive::none(store.clone()),
             store,
             sessions: sessions::Sessions::default(),
             gate: listener::Gate::default(),
@@ -98,6 +101,16 @@ impl AppState {
             web: web::WebFiles::new(None),
             gzip: web::GzipCache::default(),
         }
+    }
+
+    /// Keeps every race's replay in `dir` (see [`crate::replays::Archive`]).
+    pub fn keep_replays(
+        &mut self,
+        dir: std::path::PathBuf,
+        retention: crate::replays::Retention,
+    ) -> anyhow::Result<()> {
+        self.archive = crate::replays::Archive::open(dir, self.store.clone(), retention)?;
+        Ok(())
     }
 
     /// 120 Hz ticks since the server started.

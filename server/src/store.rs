@@ -62,6 +62,100 @@ pub struct BestLap {
     pub lap_ticks: u64,
 }
 
+/// A replay file as the index lists it.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ReplayRecord {
+    /// 0 until it is indexed.
+    pub id: i64,
+    /// Its file's name in the replay folder.
+    pub file: String,
+    /// The room that raced it; empty for an upload.
+    pub room: String,
+    /// `server` (raced here) or `upload` (raced elsewhere, verified here).
+    pub source: String,
+    pub track: String,
+    pub laps: u32,
+    /// Seconds since the Unix epoch when it was recorded.
+    pub recorded_at: i64,
+    pub duration_ticks: u64,
+    pub bytes: u64,
+    pub cars: Vec<ReplayCarRecord>,
+}
+
+/// One car of an indexed replay.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ReplayCarRecord {
+    /// 1 for the first on the grid.
+    pub grid: u32,
+    pub name: String,
+    /// Built-in car name.
+    pub blueprint: String,
+    /// `person` or `autopilot`, at the start.
+    pub driver: String,
+    pub place: Option<u32>,
+    pub finished: bool,
+    pub best_lap_ticks: Option<u64>,
+}
+
+impl ReplayRecord {
+    /// The index's row for `replay`, kept as `file` of `bytes` bytes.
+    pub fn of(
+        replay: &sim_core::replay::Replay,
+        file: String,
+        room: &str,
+        source: &str,
+        bytes: u64,
+    ) -> Self {
+        use sim_core::race::DriverKind;
+        let cars = replay
+            .cars
+            .iter()
+            .enumerate()
+            .map(|(k, c)| {
+                let result = replay.results.iter().find(|r| r.car == k as u32);
+                ReplayCarRecord {
+                    grid: k as u32 + 1,
+                    name: c.name.clone(),
+                    blueprint: c.blueprint.clone(),
+                    driver: match c.driver {
+                        DriverKind::Person => "person",
+                        _ => "autopilot",
+                    }
+                    .into(),
+                    place: result.map(|r| r.place),
+                    finished: result.is_some_and(|r| r.finished),
+                    best_lap_ticks: result.and_then(|r| r.best),
+                }
+            })
+            .collect();
+        ReplayRecord {
+            id: 0,
+            file,
+            room: room.into(),
+            source: source.into(),
+            track: replay.track.name.clone(),
+            laps: replay.rules.laps,
+            recorded_at: replay.recorded_at as i64,
+            duration_ticks: replay.end() - replay.start,
+            bytes,
+            cars,
+        }
+    }
+}
+
+/// A best lap of the leaderboard: in a verified replay (every replay indexed is).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LeaderboardRow {
+    pub track: String,
+    pub blueprint: String,
+    pub name: String,
+    pub lap_ticks: u64,
+    pub replay: i64,
+    /// The car's place on that replay's grid, 1 for the first.
+    pub grid: u32,
+    pub recorded_at: i64,
+}
+
 #[derive(Clone)]
 pub struct Store {
     db: Arc<Mutex<Connection>>,
@@ -97,6 +191,29 @@ CREATE TABLE IF NOT EXISTS results (
     best_lap_ticks INTEGER,
     PRIMARY KEY (race, car)
 );
+CREATE TABLE IF NOT EXISTS replays (
+    id INTEGER PRIMARY KEY,
+    file TEXT NOT NULL UNIQUE,
+    room TEXT NOT NULL,
+    source TEXT NOT NULL,
+    track TEXT NOT NULL,
+    laps INTEGER NOT NULL,
+    recorded_at INTEGER NOT NULL,
+    duration_ticks INTEGER NOT NULL,
+    bytes INTEGER NOT NULL
+);
+CREATE TABLE IF NOT EXISTS replay_cars (
+    replay INTEGER NOT NULL REFERENCES replays(id),
+    grid INTEGER NOT NULL,
+    name TEXT NOT NULL,
+    blueprint TEXT NOT NULL,
+    driver TEXT NOT NULL,
+    place INTEGER,
+    finished INTEGER NOT NULL,
+    best_lap_ticks INTEGER,
+    PRIMARY KEY (replay, grid)
+);
+CREATE INDEX IF NOT EXISTS replay_laps ON replay_cars (blueprint, best_lap_ticks);
 CREATE TABLE IF NOT EXISTS laps (
     race INTEGER NOT NULL REFERENCES races(id),
     car INTEGER NOT NULL,
@@ -198,6 +315,187 @@ impl Store {
         }
         tx.commit()?;
         Ok(id)
+    }
+
+    /// Indexes a replay file (one transaction); returns its id.
+    pub fn add_replay(&self, r: &ReplayRecord) -> rusqlite::Result<i64> {
+        let mut db = self.db.lock().expect("the database");
+        let tx = db.transaction()?;
+        tx.execute(
+            "INSERT INTO replays (file, room, source, track, laps, recorded_at, duration_ticks, \
+             bytes) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+            params![
+                r.file,
+                r.room,
+                r.source,
+                r.track,
+                r.laps,
+                r.recorded_at,
+                r.duration_ticks as i64,
+                r.bytes as i64
+            ],
+        )?;
+        let id = tx.last_insert_rowid();
+        for c in &r.cars {
+            tx.execute(
+                "INSERT INTO replay_cars (replay, grid, name, blueprint, driver, place, finished, \
+                 best_lap_ticks) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+                params![
+                    id,
+                    c.grid,
+                    c.name,
+                    c.blueprint,
+                    c.driver,
+                    c.place,
+                    c.finished,
+                    c.best_lap_ticks.map(|t| t as i64)
+                ],
+            )?;
+        }
+        tx.commit()?;
+        Ok(id)
+    }
+
+    /// The newest `limit` replays, newest first (`track`: only those raced there).
+    pub fn replays(
+        &self,
+        limit: usize,
+        track: Option<&str>,
+    ) -> rusqlite::Result<Vec<ReplayRecord>> {
+        let db = self.db.lock().expect("the database");
+        let mut heads = db.prepare(
+            "SELECT id, file, room, source, track, laps, recorded_at, duration_ticks, bytes \
+             FROM replays WHERE ?2 IS NULL OR track = ?2 ORDER BY id DESC LIMIT ?1",
+        )?;
+        let mut records: Vec<ReplayRecord> = heads
+            .query_map(params![limit as i64, track], |row| {
+                Ok(ReplayRecord {
+                    id: row.get(0)?,
+                    file: row.get(1)?,
+                    room: row.get(2)?,
+                    source: row.get(3)?,
+                    track: row.get(4)?,
+                    laps: row.get(5)?,
+                    recorded_at: row.get(6)?,
+                    duration_ticks: row.get::<_, i64>(7)? as u64,
+                    bytes: row.get::<_, i64>(8)? as u64,
+                    cars: Vec::new(),
+                })
+            })?
+            .collect::<Result<_, _>>()?;
+        let mut cars = db.prepare(
+            "SELECT grid, name, blueprint, driver, place, finished, best_lap_ticks \
+             FROM replay_cars WHERE replay = ?1 ORDER BY grid",
+        )?;
+        for r in &mut records {
+            r.cars = cars
+                .query_map(params![r.id], |row| {
+                    Ok(ReplayCarRecord {
+                        grid: row.get(0)?,
+                        name: row.get(1)?,
+                        blueprint: row.get(2)?,
+                        driver: row.get(3)?,
+                        place: row.get(4)?,
+                        finished: row.get(5)?,
+                        best_lap_ticks: row.get::<_, Option<i64>>(6)?.map(|t| t as u64),
+                    })
+                })?
+                .collect::<Result<_, _>>()?;
+        }
+        Ok(records)
+    }
+
+    /// The file of replay `id`.
+    pub fn replay_file(&self, id: i64) -> rusqlite::Result<Option<String>> {
+        let db = self.db.lock().expect("the database");
+        let mut q = db.prepare("SELECT file FROM replays WHERE id = ?1")?;
+        let mut rows = q.query_map(params![id], |row| row.get(0))?;
+        rows.next().transpose()
+    }
+
+    /// Every indexed replay's id and file.
+    pub fn replay_files(&self) -> rusqlite::Result<Vec<(i64, String)>> {
+        let db = self.db.lock().expect("the database");
+        let mut q = db.prepare("SELECT id, file FROM replays ORDER BY id")?;
+        q.query_map([], |row| Ok((row.get(0)?, row.get(1)?)))?
+            .collect()
+    }
+
+    /// Takes replay `id` out of the index.
+    pub fn remove_replay(&self, id: i64) -> rusqlite::Result<()> {
+        let mut db = self.db.lock().expect("the database");
+        let tx = db.transaction()?;
+        tx.execute("DELETE FROM replay_cars WHERE replay = ?1", params![id])?;
+        tx.execute("DELETE FROM replays WHERE id = ?1", params![id])?;
+        tx.commit()
+    }
+
+    /// The oldest replays past the newest `count` or past `bytes` in all, oldest first:
+    /// what retention removes.
+    pub fn replays_beyond(&self, count: usize, bytes: u64) -> rusqlite::Result<Vec<(i64, String)>> {
+        let db = self.db.lock().expect("the database");
+        let mut q = db.prepare("SELECT id, file, bytes FROM replays ORDER BY id DESC")?;
+        let all: Vec<(i64, String, i64)> = q
+            .query_map([], |row| Ok((row.get(0)?, row.get(1)?, row.get(2)?)))?
+            .collect::<Result<_, _>>()?;
+        let mut kept = 0u64;
+        let mut beyond = Vec::new();
+        for (k, (id, file, size)) in all.into_iter().enumerate() {
+            kept = kept.saturating_add(size as u64);
+            if k >= count || kept > bytes {
+                beyond.push((id, file));
+            }
+        }
+        beyond.reverse();
+        Ok(beyond)
+    }
+
+    /// The quickest `limit` laps on `track` in `blueprint`, one per driver name, from the
+    /// indexed (verified) replays.
+    pub fn leaderboard(
+        &self,
+        track: &str,
+        blueprint: &str,
+        limit: usize,
+    ) -> rusqlite::Result<Vec<LeaderboardRow>> {
+        let db = self.db.lock().expect("the database");
+        let mut q = db.prepare(
+            "SELECT c.name, MIN(c.best_lap_ticks) AS best, \
+                    (SELECT c2.replay FROM replay_cars c2 JOIN replays r2 ON r2.id = c2.replay \
+                     WHERE r2.track = ?1 AND c2.blueprint = ?2 AND c2.name = c.name \
+                     ORDER BY c2.best_lap_ticks, c2.replay LIMIT 1) AS replay \
+             FROM replay_cars c JOIN replays r ON r.id = c.replay \
+             WHERE r.track = ?1 AND c.blueprint = ?2 AND c.best_lap_ticks IS NOT NULL \
+             GROUP BY c.name ORDER BY best, replay LIMIT ?3",
+        )?;
+        let heads: Vec<(String, i64, i64)> = q
+            .query_map(params![track, blueprint, limit as i64], |row| {
+                Ok((row.get(0)?, row.get(1)?, row.get(2)?))
+            })?
+            .collect::<Result<_, _>>()?;
+        let mut detail = db.prepare(
+            "SELECT c.grid, r.recorded_at FROM replay_cars c JOIN replays r ON r.id = c.replay \
+             WHERE c.replay = ?1 AND c.name = ?2 AND c.blueprint = ?3 \
+             ORDER BY c.best_lap_ticks LIMIT 1",
+        )?;
+        heads
+            .into_iter()
+            .map(|(name, best, replay)| {
+                let (grid, recorded_at) = detail
+                    .query_row(params![replay, name, blueprint], |row| {
+                        Ok((row.get(0)?, row.get(1)?))
+                    })?;
+                Ok(LeaderboardRow {
+                    track: track.into(),
+                    blueprint: blueprint.into(),
+                    name,
+                    lap_ticks: best as u64,
+                    replay,
+                    grid,
+                    recorded_at,
+                })
+            })
+            .collect()
     }
 
     /// The newest `limit` races, newest first, with their results in place order.

@@ -1,5 +1,6 @@
 //! `hempster serve` as a real process, killed with SIGKILL mid-race: the races already
-//! finished are in the database, whole, and the server starts again on it.
+//! finished are in the database and the replay folder, whole, and the server starts again
+//! on them.
 
 mod common;
 
@@ -84,11 +85,30 @@ async fn a_server_killed_mid_race_keeps_every_finished_race() {
     assert_eq!(winner.best_lap_ticks, Some(winner.lap_ticks[0]));
     assert_eq!(store.best_laps().unwrap().len(), 1);
 
-    // The server comes back on the same database and serves that race.
+    // Race 1's replay is whole and indexed; race 2 left no file, half or whole.
+    let files: Vec<String> = std::fs::read_dir(dir.join("replays"))
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().into_string().unwrap())
+        .collect();
+    assert_eq!(files.len(), 1, "{files:?}");
+    assert!(files[0].ends_with(".hrp"), "{files:?}");
+    let bytes = std::fs::read(dir.join("replays").join(&files[0])).unwrap();
+    let replay = sim_core::replay::Replay::decode(&bytes).unwrap();
+    assert_eq!(replay.results.len(), 2);
+    hempster::replays::verify(&catalog(), &replay).unwrap();
+    let indexed = store.replays(10, None).unwrap();
+    assert_eq!(indexed.len(), 1);
+    assert_eq!(indexed[0].file, files[0]);
+
+    // The server comes back on the same database and serves that race and its replay.
     let (mut again, addr) = serve(&dir);
     let body = http_get(addr, "/api/results").await;
     assert!(body.starts_with("HTTP/1.1 200"), "{body}");
     assert!(body.contains(code.as_deref().unwrap()), "{body}");
+    let (head, served) = http_get_bytes(addr, &format!("/replays/{}.hrp", indexed[0].id)).await;
+    assert!(head.starts_with("HTTP/1.1 200"), "{head}");
+    assert_eq!(served, bytes);
     again.0.kill().unwrap();
     again.0.wait().unwrap();
     let _ = std::fs::remove_dir_all(&dir);

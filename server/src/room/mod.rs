@@ -22,6 +22,7 @@ use sim_core::protocol::{
     LobbyPlayer, Notice, ROOM_CODE_ALPHABET, ROOM_CODE_LEN, Refusal, RoomSummary, ServerMessage,
     unique_name,
 };
+use sim_core::replay::TrackRef;
 use sim_core::snapshot::{SERVER_HISTORY, SnapshotHistory};
 use sim_core::tick::{TICK_HZ, Tick};
 use sim_core::track::Track;
@@ -134,6 +135,8 @@ impl RoomHandle {
 pub struct RoomConfig {
     pub track_name: String,
     pub track: Arc<Track>,
+    /// The track file's digest, as its replays name it.
+    pub track_digest: u64,
     pub laps: u8,
     pub max_players: u8,
     /// Room clocks run this many times faster than real time (1 in play; tests race in
@@ -141,6 +144,8 @@ pub struct RoomConfig {
     pub time_scale: f64,
     /// Where finished races go.
     pub store: Store,
+    /// Where every race's replay goes.
+    pub archive: crate::replays::Archive,
     /// Where tick durations and snapshot sizes are counted.
     pub metrics: Arc<crate::metrics::Metrics>,
     /// Spectators it admits.
@@ -277,6 +282,8 @@ impl Room {
                 self.broadcast_lobby();
             }
         }
+        // A race its room left unfinished is kept as far as it ran.
+        self.save_replay();
         self.rooms.budget.leave(&self.summary.code);
         self.rooms.remove(&self.summary.code);
     }

@@ -100,9 +100,31 @@ impl Room {
         }
     }
 
-    /// Stores the race (one transaction, off the room's thread) and goes back to the lobby,
-    /// where nobody is ready for the next race yet.
+    /// Writes the race's replay into the archive, off the room's thread (the race may be
+    /// over, or left unfinished when its room closes).
+    pub(super) fn save_replay(&self) {
+        let Some(running) = self.race.as_ref() else {
+            return;
+        };
+        let archive = self.config.archive.clone();
+        if !archive.is_kept() {
+            return;
+        }
+        let replay = running.session.replay();
+        let room = self.summary.code.clone();
+        let metrics = self.config.metrics.clone();
+        tokio::task::spawn_blocking(move || {
+            if let Err(e) = archive.save(&replay, &room, crate::replays::SERVER) {
+                metrics.store_failures.inc();
+                eprintln!("warning: the replay of room {room}'s race not kept: {e:#}");
+            }
+        });
+    }
+
+    /// Stores the race (one transaction, off the room's thread) and its replay, and goes
+    /// back to the lobby, where nobody is ready for the next race yet.
     pub(super) fn finish_race(&mut self) {
+        self.save_replay();
         if let Some(running) = self.race.take() {
             let record = RaceRecord {
                 room: self.summary.code.clone(),
@@ -160,16 +182,27 @@ impl Room {
                     car: *id,
                     blueprint: car.clone(),
                     person: Some(m.client),
+                    name: m.name.clone(),
                 })
             })
-            .chain(self.bots.iter().map(|(id, car)| Entry {
+            .chain(self.bots.iter().enumerate().map(|(k, (id, car))| Entry {
                 car: *id,
                 blueprint: car.clone(),
                 person: None,
+                name: bot_name(k),
             }))
             .collect();
-        let session = Session::new(&self.config.track, u32::from(self.config.laps), &entries)
-            .map_err(Refusal::Protocol)?;
+        let file = TrackRef {
+            name: self.config.track_name.clone(),
+            digest: self.config.track_digest,
+        };
+        let session = Session::new(
+            &self.config.track,
+            file,
+            u32::from(self.config.laps),
+            &entries,
+        )
+        .map_err(Refusal::Protocol)?;
         // Everyone knows the grid's names before the countdown names its cars.
         if self.lobby_due {
             self.send_lobby();
@@ -182,20 +215,9 @@ impl Room {
         for m in &self.members {
             m.outbox.send(countdown.clone());
         }
-        let grid = self
-            .members
-            .iter()
-            .filter_map(|m| {
-                m.car
-                    .as_ref()
-                    .map(|(id, car)| (*id, (m.name.clone(), car.clone())))
-            })
-            .chain(
-                self.bots
-                    .iter()
-                    .enumerate()
-                    .map(|(k, (id, car))| (*id, (bot_name(k), car.clone()))),
-            )
+        let grid = entries
+            .into_iter()
+            .map(|e| (e.car, (e.name, e.blueprint)))
             .collect();
         *self.stats.lock().expect("the room's race stats") = RaceStats::default();
         self.race = Some(Running {

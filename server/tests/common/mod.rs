@@ -175,15 +175,28 @@ pub fn join(code: &str, car: &str) -> ClientMessage {
 }
 
 pub async fn http_get(addr: SocketAddr, path: &str) -> String {
+    String::from_utf8_lossy(&exchange(addr, "GET", path, &[]).await).into_owned()
+}
+
+/// Sends one request, `body` after its head, over a plain connection that closes after it;
+/// the whole response.
+async fn exchange(addr: SocketAddr, method: &str, path: &str, body: &[u8]) -> Vec<u8> {
     let mut stream = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let mut head = format!("{method} {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n");
+    if method != "GET" {
+        head += &format!(
+            "Content-Type: application/octet-stream\r\nContent-Length: {}\r\n",
+            body.len()
+        );
+    }
     stream
-        .write_all(
-            format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n").as_bytes(),
-        )
+        .write_all(format!("{head}\r\n").as_bytes())
         .await
         .unwrap();
-    let mut out = String::new();
-    stream.read_to_string(&mut out).await.unwrap();
+    // A server refusing a large body early may close before it is all written.
+    let _ = stream.write_all(body).await;
+    let mut out = Vec::new();
+    let _ = stream.read_to_end(&mut out).await;
     out
 }
 
@@ -222,4 +235,26 @@ pub fn serve_process<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> (Server, SocketAd
     // Keep draining its output so it never blocks on a full pipe.
     std::thread::spawn(move || lines.for_each(drop));
     (Server(child), addr)
+}
+
+/// `method path` with `body`; the whole response as text (the status line first).
+pub async fn http_request(addr: SocketAddr, method: &str, path: &str, body: &[u8]) -> String {
+    String::from_utf8_lossy(&exchange(addr, method, path, body).await).into_owned()
+}
+
+/// The body of an HTTP response as JSON.
+pub fn json_body(response: &str) -> serde_json::Value {
+    let body = response.split("\r\n\r\n").nth(1).unwrap_or_default();
+    serde_json::from_str(body).unwrap_or_else(|e| panic!("{e}: {response}"))
+}
+
+/// `GET path` as raw bytes: the head and the body.
+pub async fn http_get_bytes(addr: SocketAddr, path: &str) -> (String, Vec<u8>) {
+    let out = exchange(addr, "GET", path, &[]).await;
+    let split = out
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .expect("a head");
+    let head = String::from_utf8_lossy(&out[..split]).into_owned();
+    (head, out[split + 4..].to_vec())
 }

@@ -1,6 +1,14 @@
 //! Replays on the server's side: checking one against this server's tracks and cars
 //! ([`verify`]), its telemetry by re-simulation ([`write_csv`]), and writing a file whole or
 //! not at all ([`write_atomically`]).
+//!
+//! - [`archive`]: the folder of every race's replay, indexed in the store.
+//! - [`api`]: `/api/replays`, `/replays/ID`, uploads and `/api/leaderboard`.
+
+pub mod api;
+pub mod archive;
+
+pub use archive::{Archive, Retention, SERVER, UPLOAD};
 
 use crate::catalog::Catalog;
 use sim_core::ids::EntityId;
