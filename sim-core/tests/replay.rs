@@ -364,3 +364,42 @@ fn a_replay_of_another_track_car_or_version_says_which() {
         Err(ReplayError::SimVersion { found: 0 })
     ));
 }
+
+#[test]
+fn a_ghost_is_the_best_lap_raced_again_tick_by_tick() {
+    let rec = recorded();
+    let replay = Arc::new(rec.replay.clone());
+    let mut player = Replayer::new(replay.clone(), &ring(), ring_digest(), &cars()).unwrap();
+    let ghost = sim_core::replay::Ghost::best_lap(&mut player, None).unwrap();
+    let best = replay.results.iter().filter_map(|r| r.best).min().unwrap();
+    assert_eq!(ghost.ticks, best);
+    assert_eq!(ghost.frames.len() as Tick, best + 1);
+    assert_eq!(ghost.name, replay.cars[ghost.grid as usize].name);
+    // Halfway round, it is where the car was when the race is played straight there.
+    let start = replay.start + replay.rules.countdown;
+    let mut straight = Replayer::new(replay.clone(), &ring(), ring_digest(), &cars()).unwrap();
+    straight.seek(start + best / 2).unwrap();
+    let id = sim_core::ids::EntityId(replay.cars[ghost.grid as usize].id);
+    assert_eq!(
+        ghost.at(best / 2).position,
+        straight.grid().world().world_position(id).unwrap()
+    );
+    // Its distance round the lap grows to about the line's length; the time it reached a
+    // point is found from the distance.
+    let length = player.grid().line().length();
+    let end = ghost.frames.last().unwrap().distance;
+    assert!((end - length).abs() < 0.05 * length, "{end} of {length}");
+    assert!(
+        ghost
+            .frames
+            .windows(2)
+            .all(|w| w[1].distance >= w[0].distance)
+    );
+    let half = ghost.at(best / 2).distance;
+    let t = ghost.tick_at(half).unwrap();
+    assert!(t <= best / 2 && ghost.at(t).distance >= half, "{t}");
+    assert_eq!(ghost.tick_at(0.0), None);
+    assert_eq!(ghost.tick_at(2.0 * length), None);
+    // Past its lap it waits at the line.
+    assert_eq!(ghost.at(best + 500), ghost.frames.last().unwrap());
+}

@@ -53,6 +53,14 @@ export async function launch({ webgpu = true, args: extra = [] } = {}) {
   return chromium.launch({ executablePath: process.env.CHROMIUM || '/usr/bin/chromium', args });
 }
 
+/** A new page of `browser`, 800 by 450, whose errors and console errors are printed. */
+export async function openPage(browser) {
+  const page = await browser.newPage({ viewport: { width: 800, height: 450 } });
+  page.on('pageerror', (e) => console.log('page error:', e.message));
+  page.on('console', (m) => { if (m.type() === 'error' && !m.text().includes('favicon')) console.log('console:', m.text()); });
+  return page;
+}
+
 /** With a local race `page` on the grid: puts the sun ahead and to the left of the
  * player's car, 45 degrees up (its shadow falls behind and to the right, towards the chase
  * camera), holds the simulation, and measures a screenshot: the sky's colour at the top

@@ -2,7 +2,7 @@
 // the picture shows (sky at the top, the car's shadow on the road).
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, decodePng, measureShadow, state as pageState, waitFor as waitForPage, waitTicks } from './harness.mjs';
+import { startServer, launch, openPage, decodePng, measureShadow, state as pageState, waitFor as waitForPage, waitTicks } from './harness.mjs';
 
 let server, browser, page;
 const timings = {};
@@ -10,9 +10,7 @@ const timings = {};
 before(async () => {
   server = await startServer();
   browser = await launch();
-  page = await browser.newPage({ viewport: { width: 800, height: 450 } });
-  page.on('pageerror', (e) => console.log('page error:', e.message));
-  page.on('console', (m) => { if (m.type() === 'error' && !m.text().includes('favicon')) console.log('console:', m.text()); });
+  page = await openPage(browser);
   const t0 = Date.now();
   await page.goto(`${server.url}/?play=local&track=ring&car=p917&ai=3&laps=2`);
   const ready = await page.evaluate(() => window.hempster.ready);

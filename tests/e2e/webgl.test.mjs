@@ -2,16 +2,14 @@
 // same scene (sky, the car's shadow on the road) and the race runs.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, measureShadow, waitTicks } from './harness.mjs';
+import { startServer, launch, openPage, measureShadow, waitTicks } from './harness.mjs';
 
 let server, browser, page, ready;
 
 before(async () => {
   server = await startServer();
   browser = await launch({ webgpu: false });
-  page = await browser.newPage({ viewport: { width: 800, height: 450 } });
-  page.on('pageerror', (e) => console.log('page error:', e.message));
-  page.on('console', (m) => { if (m.type() === 'error' && !m.text().includes('favicon')) console.log('console:', m.text()); });
+  page = await openPage(browser);
   await page.goto(`${server.url}/?play=local&ai=1&laps=1`);
   ready = await page.evaluate(() => window.hempster.ready);
 });

@@ -7,14 +7,15 @@
 // `window.hempster` is the automation API: `ready` (a Promise, resolved on the first frame
 // drawn), `state()`, `drawn()` (the state of the last frame drawn), `input` (what the page
 // is sending), `audio()`, and the picture tests' handles.
-import init, { Page, load_track, limits as rustLimits } from './pkg/web_client.js';
+import init, { Page, load_track, replay_track, limits as rustLimits } from './pkg/web_client.js';
 import { Sound } from './audio.js';
-import { $, fetchWithProgress, show } from './ui.js';
+import { $, clock, fetchWithProgress, show } from './ui.js';
 import { display, gpu, sizeCanvas, timeOfDay } from './settings.js';
 import { input, listenKeys } from './controls.js';
 import { connect } from './net.js';
 import { run } from './play.js';
 import { menu } from './menu.js';
+import { showTimeline, timeline } from './replay.js';
 
 const params = new URLSearchParams(location.search);
 let page = null;
@@ -79,26 +80,111 @@ function play(hooks) {
   });
 }
 
-async function startLocal({ track, car, ai, laps, autopilot }) {
+// The replay file a ghost's lap comes from, and the car's place on its grid (-1: its
+// quickest lap, whoever drove it): `best` is the leaderboard's first lap for this track and
+// car, anything else a replay's id.
+async function ghostReplay(ghost, track, car) {
+  let id = ghost;
+  let grid = -1;
+  if (ghost === 'best') {
+    const board = await fetch(`/api/leaderboard?${new URLSearchParams({ track, car })}`).then((r) => r.json());
+    const best = board.laps?.[0];
+    if (!best) throw new Error(`no lap of ${track} in the ${car} on the leaderboard yet`);
+    id = String(best.replay);
+    grid = best.grid - 1;
+  }
+  const r = await fetch(`/replays/${encodeURIComponent(id)}.hrp`);
+  if (!r.ok) throw new Error(`no replay ${id} on this server`);
+  return [new Uint8Array(await r.arrayBuffer()), grid];
+}
+
+async function startLocal({ track, car, ai, laps, autopilot, name, ghost }) {
   show('loading');
   $('loading-text').textContent = 'Loading the simulation…';
-  // The module and the track download at once.
-  const [limits, glb] = await Promise.all([
+  // The module, the track and a ghost's replay download at once.
+  const [limits, glb, ghostLap] = await Promise.all([
     wasm,
     fetchWithProgress(`/tracks/${encodeURIComponent(track)}.glb`, `Track ${track}`).then((b) => { mark('track_fetched'); return b; }),
+    ghost ? ghostReplay(ghost, track, car).catch((e) => e) : null,
   ]);
   const loaded = await load_track(track, glb);
   mark('track_read');
   $('loading-text').textContent = 'Starting the GPU…';
   const canvas = $('view');
   sizeCanvas(canvas);
-  page = await Page.local(canvas, gpu, loaded, car, number(ai, 5, limits.opponents), number(laps, 3, limits.laps));
+  page = await Page.local(canvas, gpu, loaded, car, number(ai, 5, limits.opponents), number(laps, 3, limits.laps),
+    (name || 'Driver').slice(0, limits.name_chars));
   mode = 'local';
   mark('client');
   if (autopilot) page.set_autopilot(true);
+  if (ghostLap) {
+    $('ghost').hidden = false;
+    try {
+      if (ghostLap instanceof Error) throw ghostLap;
+      page.set_ghost(ghostLap[0], ghostLap[1]);
+    } catch (e) {
+      $('ghost-name').textContent = `none: ${e.message || e}`;
+    }
+  }
   show(null);
   $('hud').hidden = false;
-  play({});
+  play({ over: { 'results-download': () => download(track), 'results-submit': submit } });
+}
+
+// The local race's replay as a file download.
+function download(track) {
+  const stamp = new Date().toISOString().replace(/[:.]/g, '-').slice(0, 19);
+  const a = Object.assign(document.createElement('a'), {
+    href: URL.createObjectURL(new Blob([page.replay()], { type: 'application/octet-stream' })),
+    download: `hempster-${track}-${stamp}.hrp`,
+  });
+  a.click();
+  setTimeout(() => URL.revokeObjectURL(a.href), 10000);
+}
+
+// Sends the local race's replay to the server, which races it again before it counts; its
+// verdict goes under the results.
+async function submit() {
+  const verdict = $('results-verdict');
+  verdict.textContent = 'The server is racing it again…';
+  $('results-submit').disabled = true;
+  try {
+    const r = await fetch('/api/replays', { method: 'POST', body: page.replay(), headers: { 'Content-Type': 'application/octet-stream' } });
+    const body = await r.json();
+    if (r.ok) {
+      const best = (body.best_laps || []).map((l) => `${l.name} ${clock(l.lap_s)}`).join(', ');
+      verdict.textContent = `Verified by the server (replay ${body.id})${best ? `: best laps ${best}` : ''}.`;
+    } else {
+      verdict.textContent = `The server refused it: ${body.error}`;
+      $('results-submit').disabled = false;
+    }
+  } catch (e) {
+    verdict.textContent = `The server did not answer: ${e.message || e}`;
+    $('results-submit').disabled = false;
+  }
+}
+
+// A replay file's bytes played back: its track fetched, then the timeline over the race.
+async function startReplay(bytes) {
+  show('loading');
+  $('loading-text').textContent = 'Loading the simulation…';
+  const limits = await wasm;
+  const track = replay_track(bytes);
+  const glb = await fetchWithProgress(`/tracks/${encodeURIComponent(track)}.glb`, `Track ${track}`);
+  const loaded = await load_track(track, glb);
+  $('loading-text').textContent = 'Starting the GPU…';
+  const canvas = $('view');
+  sizeCanvas(canvas);
+  page = await Page.playback(canvas, gpu, loaded, bytes);
+  mode = 'replay';
+  show(null);
+  $('hud').hidden = false;
+  $('results-again').textContent = 'Watch again';
+  timeline(page);
+  play({
+    over: { 'results-again': () => page.seek(0) },
+    frame: (s) => { showTimeline(s, limits.tick_hz); },
+  });
 }
 
 // This tab's session with the server (sessionStorage: a reload keeps it, another tab has
@@ -165,6 +251,13 @@ function number(text, fallback, [lo, hi]) {
 }
 
 async function route() {
+  if (params.get('replay')) {
+    const id = params.get('replay');
+    const r = await fetch(`/replays/${encodeURIComponent(id)}.hrp`);
+    if (!r.ok) throw new Error(`No replay ${id} on this server (${r.status}).`);
+    await startReplay(new Uint8Array(await r.arrayBuffer()));
+    return;
+  }
   if (params.get('play') === 'local') {
     // Every parameter left out takes a default: `/?play=local` alone starts a race.
     await startLocal({
@@ -173,6 +266,8 @@ async function route() {
       ai: params.get('ai'),
       laps: params.get('laps'),
       autopilot: params.get('autopilot') === '1',
+      name: params.get('name'),
+      ghost: params.get('ghost'),
     });
     return;
   }
@@ -190,7 +285,7 @@ async function route() {
       laps: number(params.get('laps'), 3, limits.laps),
     });
   } else {
-    await menu(limits, fail);
+    await menu(limits, fail, (bytes) => startReplay(bytes).catch((e) => fail(String(e.message || e))));
   }
 }
 route().catch((e) => fail(String(e.message || e)));

@@ -1,12 +1,12 @@
 // The menu: a local race's settings, the online rooms of this server and the servers on
 // the network, and the settings panels. Its fields keep to the page's limits (from Rust:
 // `limits()`).
-import { $, show } from './ui.js';
+import { $, clock, show } from './ui.js';
 import { settingsPanels } from './settings.js';
 
 // Shows the menu; `limits` as `limits()` gives them, `fail(message)` when the server does
-// not answer.
-export async function menu(limits, fail) {
+// not answer, `openReplay(bytes)` plays a replay file chosen here.
+export async function menu(limits, fail, openReplay) {
   show('menu');
   settingsPanels();
   $('name').maxLength = limits.name_chars;
@@ -14,6 +14,10 @@ export async function menu(limits, fail) {
   $('laps').min = String(limits.laps[0]);
   $('laps').max = String(limits.laps[1]);
   $('ai').min = String(limits.opponents[0]);
+  $('replay-file').addEventListener('change', async () => {
+    const file = $('replay-file').files[0];
+    if (file) openReplay(new Uint8Array(await file.arrayBuffer()));
+  });
   // Other Hempster servers on this network (mDNS), each a link to its own page.
   fetch('/api/servers').then((r) => r.json()).then((servers) => {
     const items = servers.flatMap((srv) => {
@@ -53,9 +57,13 @@ export async function menu(limits, fail) {
   } catch (e) {
     fail(`The server did not answer: ${e.message || e}`);
   }
+  replays();
+  $('track').addEventListener('change', leaderboard);
+  $('car').addEventListener('change', leaderboard);
+  leaderboard();
   $('start-local').addEventListener('click', () => {
     const q = new URLSearchParams({ play: 'local', track: $('track').value, car: $('car').value,
-      ai: $('ai').value, laps: $('laps').value, time: $('time-of-day').value });
+      ai: $('ai').value, laps: $('laps').value, time: $('time-of-day').value, name: $('name').value || 'Driver' });
     location.search = q.toString();
   });
   const go = (extra) => {
@@ -66,4 +74,36 @@ export async function menu(limits, fail) {
   $('host').addEventListener('click', () => go({ room: 'new', track: $('track').value, laps: $('laps').value }));
   $('join').addEventListener('click', () => go({ room: $('code').value.trim().toUpperCase() }));
   $('spectate').addEventListener('click', () => go({ room: $('code').value.trim().toUpperCase(), spectate: '1' }));
+}
+
+const link = (href, text) => Object.assign(document.createElement('a'), { href, textContent: text });
+
+// The server's newest replays, each a link to watch it.
+async function replays() {
+  const { replays: list } = await fetch('/api/replays?limit=10').then((r) => r.json()).catch(() => ({ replays: [] }));
+  const items = list.map((r) => {
+    const li = document.createElement('li');
+    const when = r.recorded_at ? new Date(r.recorded_at * 1000).toLocaleString() : '';
+    const best = r.cars.filter((c) => c.best_lap_s).sort((a, b) => a.best_lap_s - b.best_lap_s)[0];
+    li.append(link(`?replay=${r.id}`, `${r.track}, ${r.cars.length} cars, ${clock(r.duration_s)}`),
+      ` ${when}${best ? `, best lap ${best.name} ${clock(best.best_lap_s)}` : ''} `, link(r.url, 'download'));
+    return li;
+  });
+  $('replay-list').replaceChildren(...(items.length ? items : [Object.assign(document.createElement('li'), { textContent: 'none yet' })]));
+}
+
+// The leaderboard of the track and car chosen: each lap to watch, or to race as a ghost.
+async function leaderboard() {
+  const track = $('track').value;
+  const car = $('car').value;
+  if (!track || !car) return;
+  const q = new URLSearchParams({ track, car });
+  const board = await fetch(`/api/leaderboard?${q}`).then((r) => r.json()).catch(() => ({ laps: [] }));
+  const items = (board.laps || []).map((l) => {
+    const li = document.createElement('li');
+    const ghost = new URLSearchParams({ play: 'local', track, car, ai: '0', laps: '3', ghost: String(l.replay), name: $('name').value || 'Driver' });
+    li.append(`${l.name} ${clock(l.lap_s)} `, link(`?replay=${l.replay}`, 'watch'), ' ', link(`?${ghost}`, 'race its ghost'));
+    return li;
+  });
+  $('leaderboard').replaceChildren(...(items.length ? items : [Object.assign(document.createElement('li'), { textContent: `no laps of ${track} in the ${car} yet` })]));
 }

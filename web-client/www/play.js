@@ -8,7 +8,8 @@ import { sizeCanvas } from './settings.js';
 // Runs `page`. `hooks`: `before(now)` (awaited first in each frame: the online game loads
 // its track there), `after()` (the socket's flush), `stopped()` (true: the loop ends),
 // `frame(s)` (each frame's state, once shown; false ends the loop), `first(s)` (the first
-// frame past connecting), `fail(message)`; `sound` plays the followed car.
+// frame past connecting), `fail(message)`, `over` (the results panel's extra buttons when
+// a local race is over, by id); `sound` plays the followed car.
 export function run(page, sound, hooks) {
   let last = performance.now();
   let first = true;
@@ -26,7 +27,7 @@ export function run(page, sound, hooks) {
       hooks.after?.();
       const s = JSON.parse(page.state(now));
       banner('gpu-status', s.gpu_message);
-      present(s, sound);
+      present(s, sound, hooks);
       if (hooks.frame?.(s) === false) return;
       if (first && s.phase !== 'connecting') { first = false; hooks.first?.(s); }
     } catch (e) {
@@ -42,12 +43,12 @@ export function run(page, sound, hooks) {
 let resultsDismissed = false;
 
 // Shows state `s` of either game.
-function present(s, sound) {
+function present(s, sound, hooks) {
   if (s.phase === 'countdown') resultsDismissed = false;
   if (s.phase === 'over') {
     // A local race holds still behind its results, and is quiet.
     sound.hush(true);
-    if ($('results').hidden) results(s.results, 'The race is over.', { 'results-again': () => location.reload() });
+    if ($('results').hidden) results(s.results, 'The race is over.', { 'results-again': () => location.reload(), ...hooks.over });
     return;
   }
   if (s.results.length && !resultsDismissed && (s.phase === 'lobby' || s.phase === 'results')) {

@@ -31,6 +31,13 @@ export function hud(s) {
   $('best-lap').textContent = clock(s.best_lap_s);
   $('countdown').textContent = s.phase === 'countdown' ? Math.ceil(s.countdown_s) : '';
   $('wrong-way').hidden = !s.wrong_way;
+  // The lap delta to a ghost: + behind it, − ahead.
+  if (s.ghost) {
+    $('ghost').hidden = false;
+    $('ghost-name').textContent = `${s.ghost.name} ${clock(s.ghost.lap_s)}`;
+    const d = s.ghost.delta_s;
+    $('ghost-delta').textContent = d == null ? '-' : `${d >= 0 ? '+' : '−'}${Math.abs(d).toFixed(2)}`;
+  }
 }
 
 // The room's lobby: its code, track and players, and the host's start button.
@@ -56,7 +63,9 @@ export function results(list, note, buttons) {
   show('results');
   $('hud').hidden = true;
   $('results-note').textContent = note;
-  for (const [id, onclick] of Object.entries({ 'results-again': null, 'results-back': null, ...buttons })) {
+  $('results-verdict').textContent = '';
+  const all = { 'results-again': null, 'results-back': null, 'results-download': null, 'results-submit': null };
+  for (const [id, onclick] of Object.entries({ ...all, ...buttons })) {
     $(id).hidden = !onclick;
     $(id).onclick = onclick;
   }

@@ -281,6 +281,11 @@ impl Grid {
         &self.race
     }
 
+    /// The track's drive line the race is counted along.
+    pub fn line(&self) -> &DriveLine {
+        &self.line
+    }
+
     pub fn tick(&self) -> Tick {
         self.world.tick()
     }

@@ -7,12 +7,15 @@
 //! - [`recorder`]: recording a [`crate::race::Grid`] as it races.
 //! - [`player`]: racing a replay again ([`Replayer`], with exact seeking) and [`verify`].
 //! - [`summary`]: what a replay holds, as JSON.
+//! - [`ghost`]: one car's best lap, to race against.
 
 pub mod file;
+pub mod ghost;
 pub mod player;
 pub mod recorder;
 pub mod summary;
 
 pub use file::*;
+pub use ghost::{Ghost, GhostFrame};
 pub use player::{Replayer, Verified, builtin_cars, verify};
 pub use recorder::Recorder;

@@ -14,6 +14,8 @@ pub type Picture = (web_sys::ImageBitmap, bool);
 #[wasm_bindgen]
 pub struct LoadedTrack {
     pub(crate) name: String,
+    /// The file's digest, as a replay names it.
+    pub(crate) digest: u64,
     pub(crate) track: Track,
     pub(crate) scenery: Scenery,
     pub(crate) pictures: Vec<Option<Picture>>,
@@ -48,6 +50,7 @@ pub async fn load_track(name: String, glb: Vec<u8>) -> Result<LoadedTrack, JsErr
         });
     }
     Ok(LoadedTrack {
+        digest: sim_core::track::file_digest(&glb),
         name,
         track,
         scenery,

@@ -6,11 +6,18 @@ use super::{Game, Scene};
 use crate::game::LocalGame;
 use crate::hud::HudState;
 use crate::loading::LoadedTrack;
-use crate::mesh::{car_model, wheel_poses};
+use crate::mesh::{car_model, wheel_pose, wheel_poses};
 use crate::render::CarPose;
 use glam::{DVec3, Vec3};
+use sim_core::blueprint::builtin_car;
 use sim_core::input::DriverInput;
+use sim_core::race::Grid;
+use sim_core::replay::{Ghost, Replay, Replayer, TrackRef, builtin_cars};
 use sim_core::tick::TICK_HZ;
+use sim_core::track::Track;
+use sim_core::vehicle::Vehicle;
+use sim_core::world::{Spawn, World};
+use std::sync::Arc;
 
 pub struct LocalPlay {
     game: LocalGame,
@@ -23,52 +30,53 @@ pub struct LocalPlay {
     paused: bool,
     /// The player's body box (centre, half extents) and the ground's height, body frame.
     footprint: (Vec3, Vec3, f32),
+    /// The track raced on and its file's digest (a ghost's replay must be of it).
+    track_data: Track,
+    digest: u64,
+    /// The ghost's model and a vehicle of its car (for its wheels' places).
+    ghost: Option<(usize, Vehicle)>,
 }
 
 impl LocalPlay {
-    /// The player in `car` behind `ai` autopilots, `laps` laps of `track`, shown on
-    /// `display`.
+    /// The player (called `player`) in `car` behind `ai` autopilots, `laps` laps of
+    /// `track`, shown on `display`; the race is recorded.
     pub fn new(
         display: &mut Display,
         track: LoadedTrack,
         car: &str,
         ai: u32,
         laps: u32,
+        player: &str,
     ) -> Result<LocalPlay, String> {
         let LoadedTrack {
             name,
+            digest,
             track,
             scenery,
             pictures,
-            ..
         } = track;
-        let game = LocalGame::new(&track, car, ai, laps)?;
+        let mut game = LocalGame::new(&track, car, ai, laps)?;
+        let track_data = track.clone();
+        let file = TrackRef {
+            name: name.clone(),
+            digest,
+        };
+        game.record(file, player, (js_sys::Date::now() / 1000.0) as u64);
         display.set_track(scenery, pictures);
+        let models = car_models(display, game.grid(), Some(game.player()));
         let world = game.grid().world();
-        let mut models = Vec::new();
-        let mut footprint = (Vec3::ZERO, Vec3::ONE, 0.0);
-        for (k, car) in game.grid().cars().iter().enumerate() {
-            let vehicle = world.vehicle(car.id).expect("spawned");
-            let paint = if k == game.player() {
-                [0.8, 0.08, 0.05]
-            } else if k % 2 == 0 {
-                [0.9, 0.9, 0.92]
-            } else {
-                [0.1, 0.25, 0.7]
-            };
-            let model = car_model(vehicle, paint);
-            if k == game.player() {
-                let (mut lo, mut hi) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
-                for v in &model.body {
-                    lo = lo.min(Vec3::from_array(v.position));
-                    hi = hi.max(Vec3::from_array(v.position));
-                }
-                let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);
-                let ground = model.hubs.iter().map(|h| h.z).fold(f32::MAX, f32::min) - radius;
-                footprint = ((lo + hi) / 2.0, (hi - lo) / 2.0, ground);
-            }
-            models.push(display.add_car(model));
+        let vehicle = world
+            .vehicle(game.grid().cars()[game.player()].id)
+            .expect("spawned");
+        let model = car_model(vehicle, PLAYER_PAINT);
+        let (mut lo, mut hi) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+        for v in &model.body {
+            lo = lo.min(Vec3::from_array(v.position));
+            hi = hi.max(Vec3::from_array(v.position));
         }
+        let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);
+        let ground = model.hubs.iter().map(|h| h.z).fold(f32::MAX, f32::min) - radius;
+        let footprint = ((lo + hi) / 2.0, (hi - lo) / 2.0, ground);
         Ok(LocalPlay {
             game,
             track: name,
@@ -76,7 +84,45 @@ impl LocalPlay {
             owed: 0.0,
             paused: false,
             footprint,
+            track_data,
+            digest,
+            ghost: None,
         })
+    }
+
+    /// Races against the best lap in replay file `bytes` (of the car `grid` places on its
+    /// grid, 0 the first; None: the quickest lap of any), drawn see-through on `display`.
+    /// Returns the ghost's driver and lap time, s.
+    pub fn set_ghost(
+        &mut self,
+        display: &mut Display,
+        bytes: &[u8],
+        grid: Option<u32>,
+    ) -> Result<(String, f64), String> {
+        let replay = Replay::decode(bytes).map_err(|e| e.to_string())?;
+        if replay.track.name != self.track {
+            return Err(format!(
+                "the ghost's lap is of {}, this race is on {}",
+                replay.track.name, self.track
+            ));
+        }
+        let cars = builtin_cars(&replay).map_err(|e| e.to_string())?;
+        let mut player = Replayer::new(Arc::new(replay), &self.track_data, self.digest, &cars)
+            .map_err(|e| e.to_string())?;
+        player.keep_checkpoints(false);
+        let ghost = Ghost::best_lap(&mut player, grid)?;
+        let assembly = builtin_car(&ghost.blueprint)?;
+        let mut scratch = World::new(glam::IVec3::ZERO);
+        let id = scratch.spawn(
+            &assembly,
+            Spawn::on_slot(&self.track_data.start_slots[0], 0.0),
+        );
+        let vehicle = scratch.vehicle(id).expect("spawned").clone();
+        let model = display.add_car(car_model(&vehicle, [0.75, 0.85, 1.0]));
+        let said = (ghost.name.clone(), sim_core::tick::seconds(ghost.ticks));
+        self.game.set_ghost(ghost);
+        self.ghost = Some((model, vehicle));
+        Ok(said)
     }
 
     pub fn set_autopilot(&mut self, on: bool) {
@@ -85,6 +131,11 @@ impl LocalPlay {
 
     pub fn pause(&mut self, paused: bool) {
         self.paused = paused;
+    }
+
+    /// The race so far as a replay file's bytes.
+    pub fn replay(&self) -> Vec<u8> {
+        self.game.replay().map(|r| r.encode()).unwrap_or_default()
     }
 
     /// Where three points of the player's surroundings are on the canvas, as `screen` puts
@@ -121,6 +172,64 @@ impl LocalPlay {
     }
 }
 
+/// How solid a ghost looks, 0 to 1.
+const GHOST_OPACITY: f32 = 0.4;
+
+/// The paint of the player's car (the others alternate white and blue).
+const PLAYER_PAINT: [f32; 3] = [0.8, 0.08, 0.05];
+
+/// A model on `display` for every car of `grid`, in grid order (the `player`th in red).
+pub(super) fn car_models(display: &mut Display, grid: &Grid, player: Option<usize>) -> Vec<usize> {
+    let world = grid.world();
+    grid.cars()
+        .iter()
+        .enumerate()
+        .map(|(k, car)| {
+            let vehicle = world.vehicle(car.id).expect("spawned");
+            let paint = if Some(k) == player {
+                PLAYER_PAINT
+            } else if k % 2 == 0 {
+                [0.9, 0.9, 0.92]
+            } else {
+                [0.1, 0.25, 0.7]
+            };
+            display.add_car(car_model(vehicle, paint))
+        })
+        .collect()
+}
+
+/// Every car of `grid` still racing as drawn (`models` by grid entrant, as
+/// [`car_models`] made them), the camera on the `followed`th.
+pub(super) fn grid_scene(grid: &Grid, models: &[usize], followed: usize) -> Scene {
+    let world = grid.world();
+    let model_of = |id| {
+        grid.entrants()
+            .iter()
+            .position(|e| e.id == id)
+            .and_then(|k| models.get(k).copied())
+    };
+    let cars = grid
+        .cars()
+        .iter()
+        .filter_map(|car| {
+            let id = car.id;
+            Some(CarPose {
+                model: model_of(id)?,
+                position: world.world_position(id)?,
+                rotation: world.body_frame(id)?.rotation,
+                wheels: wheel_poses(world.vehicle(id)?),
+                opacity: 1.0,
+            })
+        })
+        .collect();
+    let followed = grid.cars().get(followed).and_then(|c| {
+        world
+            .world_position(c.id)
+            .zip(world.body_frame(c.id).map(|f| f.rotation))
+    });
+    Scene { cars, followed }
+}
+
 impl Game for LocalPlay {
     fn advance(&mut self, _now_ms: f64, dt: f64, input: &mut DriverInput) {
         let tick = 1.0 / f64::from(TICK_HZ);
@@ -132,28 +241,22 @@ impl Game for LocalPlay {
     }
 
     fn scene(&mut self, _display: &mut Display, _now_ms: f64, _dt: f64) -> Result<Scene, String> {
-        let world = self.game.grid().world();
-        let cars = self
-            .game
-            .grid()
-            .cars()
-            .iter()
-            .zip(&self.models)
-            .filter_map(|(car, &model)| {
-                let id = car.id;
-                Some(CarPose {
-                    model,
-                    position: world.world_position(id)?,
-                    rotation: world.body_frame(id)?.rotation,
-                    wheels: wheel_poses(world.vehicle(id)?),
-                })
-            })
-            .collect();
-        let me = self.game.grid().cars()[self.game.player()].id;
-        let followed = world
-            .world_position(me)
-            .zip(world.body_frame(me).map(|f| f.rotation));
-        Ok(Scene { cars, followed })
+        let mut scene = grid_scene(self.game.grid(), &self.models, self.game.player());
+        if let (Some((model, vehicle)), Some((_, frame))) = (&self.ghost, self.game.ghost()) {
+            scene.cars.push(CarPose {
+                model: *model,
+                position: frame.position,
+                rotation: frame.rotation,
+                wheels: frame
+                    .wheels
+                    .iter()
+                    .enumerate()
+                    .map(|(k, &[length, steer, spin])| wheel_pose(vehicle, k, length, steer, spin))
+                    .collect(),
+                opacity: GHOST_OPACITY,
+            });
+        }
+        Ok(scene)
     }
 
     fn hud(&self, _now_ms: f64) -> HudState {

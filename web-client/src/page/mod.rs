@@ -1,17 +1,18 @@
 //! The page: one [`Page`] (`Page` in `app.js`) over whatever [`Game`] it plays (a local race,
-//! an online room; a replay next). The page owns what every game has: the [`Display`]
+//! an online room, a replay). The page owns what every game has: the [`Display`]
 //! (the renderer, remade after a lost device), the camera, the player's controls (a gear
 //! request held until a tick takes it) and the frame clock; a game says how it runs on,
 //! what to draw and what the HUD shows ([`HudState`]).
 //!
 //! - [`display`]: the canvas and the renderer behind it.
 //! - [`loading`]: a track's `.glb` read into the simulation's track and the scenery.
-//! - [`local`], [`online`]: the two games.
+//! - [`local`], [`online`], [`replay`]: the three games.
 
 pub mod display;
 pub mod loading;
 pub mod local;
 pub mod online;
+pub mod replay;
 
 use crate::camera::Camera;
 use crate::hud::HudState;
@@ -21,6 +22,7 @@ use display::Display;
 use glam::{DVec3, Quat};
 use local::LocalPlay;
 use online::OnlinePlay;
+use replay::ReplayPlay;
 use sim_core::input::DriverInput;
 use wasm_bindgen::prelude::*;
 
@@ -50,6 +52,7 @@ pub trait Game {
 enum Playing {
     Local(Box<LocalPlay>),
     Online(Box<OnlinePlay>),
+    Replay(Box<ReplayPlay>),
 }
 
 #[wasm_bindgen]
@@ -64,9 +67,10 @@ pub struct Page {
 
 #[wasm_bindgen]
 impl Page {
-    /// A local race on `track` (from [`crate::loading::load_track`]): the player in `car`
-    /// behind `ai` autopilots, `laps` laps, drawn on `canvas` through `gpu` (`auto`,
-    /// `webgpu` or `webgl2`).
+    /// A local race on `track` (from [`crate::loading::load_track`]): the player (`name`)
+    /// in `car` behind `ai` autopilots, `laps` laps, drawn on `canvas` through `gpu`
+    /// (`auto`, `webgpu` or `webgl2`). It is recorded ([`Page::replay`]).
+    #[allow(clippy::too_many_arguments)]
     pub async fn local(
         canvas: web_sys::HtmlCanvasElement,
         gpu: String,
@@ -74,18 +78,11 @@ impl Page {
         car: String,
         ai: u32,
         laps: u32,
+        name: String,
     ) -> Result<Page, JsError> {
         let mut display = Display::new(canvas, &gpu).await.map_err(js)?;
-        let play = LocalPlay::new(&mut display, track, &car, ai, laps).map_err(js)?;
-        let mut page = Page::over(Playing::Local(Box::new(play)), display);
-        // The camera starts behind the player's car, not swinging in from the origin.
-        let scene = game(&mut page.playing)
-            .scene(&mut page.display, 0.0, 0.0)
-            .map_err(js)?;
-        if let Some((position, rotation)) = scene.followed {
-            page.camera.follow(position, rotation, 1.0);
-        }
-        Ok(page)
+        let play = LocalPlay::new(&mut display, track, &car, ai, laps, &name).map_err(js)?;
+        Page::behind(Playing::Local(Box::new(play)), display)
     }
 
     /// An online game: `kind` is `create` (then `arg` is the track and `laps` its laps),
@@ -106,6 +103,20 @@ impl Page {
         let game = OnlinePlay::new(&name, &car, &kind, &arg, laps, &session).map_err(js)?;
         let display = Display::new(canvas, &gpu).await.map_err(js)?;
         Ok(Page::over(Playing::Online(Box::new(game)), display))
+    }
+
+    /// The replay file `bytes` played back on `track` (the one [`replay_track`] names),
+    /// drawn on `canvas` through `gpu`; refused with the reason when the file is damaged,
+    /// of another track or of cars this build does not have.
+    pub async fn playback(
+        canvas: web_sys::HtmlCanvasElement,
+        gpu: String,
+        track: LoadedTrack,
+        bytes: Vec<u8>,
+    ) -> Result<Page, JsError> {
+        let mut display = Display::new(canvas, &gpu).await.map_err(js)?;
+        let play = ReplayPlay::new(&mut display, track, &bytes).map_err(js)?;
+        Page::behind(Playing::Replay(Box::new(play)), display)
     }
 
     /// One animation frame at page time `now_ms`: the game runs on, then a picture.
@@ -135,6 +146,7 @@ impl Page {
         let hud = match &self.playing {
             Playing::Local(g) => g.hud(now_ms),
             Playing::Online(g) => g.hud(now_ms),
+            Playing::Replay(g) => g.hud(now_ms),
         };
         let mut v = serde_json::to_value(hud).expect("plain data");
         self.display.describe(&mut v);
@@ -213,6 +225,25 @@ impl Page {
         Ok(())
     }
 
+    /// Races the local player against the best lap of replay file `bytes` (of the car
+    /// `grid` places on its grid, 0 the first; negative: the quickest of any), a see-through
+    /// car that touches nothing; the lap delta is in the state's `ghost`. Returns who drove
+    /// it and its time, as text.
+    pub fn set_ghost(&mut self, bytes: &[u8], grid: i32) -> Result<String, JsError> {
+        let grid = u32::try_from(grid).ok();
+        let Playing::Local(game) = &mut self.playing else {
+            return Err(js("a ghost races in a local game".to_string()));
+        };
+        let (name, lap) = game.set_ghost(&mut self.display, bytes, grid).map_err(js)?;
+        Ok(format!("{name}, {lap:.3} s"))
+    }
+
+    /// The local race so far as a replay file (`.hrp`): to download, or to send to the
+    /// server (`POST /api/replays`).
+    pub fn replay(&mut self) -> Result<Vec<u8>, JsError> {
+        Ok(self.local_game()?.replay())
+    }
+
     /// Holds the simulation still (or lets it go on); the picture keeps being drawn.
     pub fn pause(&mut self, paused: bool) -> Result<(), JsError> {
         self.local_game()?.pause(paused);
@@ -234,6 +265,38 @@ impl Page {
             let q = view_proj.project_point3(camera.relative(p));
             [f64::from(q.x + 1.0) / 2.0, f64::from(1.0 - q.y) / 2.0]
         }))
+    }
+
+    // The replay's own.
+
+    /// Jumps to `tick` of the recording (exactly as playing to it would).
+    pub fn seek(&mut self, tick: f64) -> Result<(), JsError> {
+        self.replay_game()?.seek(tick.max(0.0) as u64);
+        Ok(())
+    }
+
+    /// Playback at `speed` times real time (0.25 to 4).
+    pub fn set_speed(&mut self, speed: f64) -> Result<(), JsError> {
+        self.replay_game()?.set_speed(speed);
+        Ok(())
+    }
+
+    /// Holds the playback (or lets it go on).
+    pub fn hold(&mut self, paused: bool) -> Result<(), JsError> {
+        self.replay_game()?.pause(paused);
+        Ok(())
+    }
+
+    /// Follows the `k`th car racing (grid order).
+    pub fn follow(&mut self, k: i32) -> Result<(), JsError> {
+        self.replay_game()?.follow(i64::from(k));
+        Ok(())
+    }
+
+    /// Follows the car `by` places on in grid order (negative: back).
+    pub fn follow_next(&mut self, by: i32) -> Result<(), JsError> {
+        self.replay_game()?.follow_next(i64::from(by));
+        Ok(())
     }
 
     // The online game's own.
@@ -323,6 +386,19 @@ impl Page {
 }
 
 impl Page {
+    /// [`Page::over`] with the camera already behind the followed car, not swinging in from
+    /// the origin.
+    fn behind(playing: Playing, display: Display) -> Result<Page, JsError> {
+        let mut page = Page::over(playing, display);
+        let scene = game(&mut page.playing)
+            .scene(&mut page.display, 0.0, 0.0)
+            .map_err(js)?;
+        if let Some((position, rotation)) = scene.followed {
+            page.camera.follow(position, rotation, 1.0);
+        }
+        Ok(page)
+    }
+
     fn over(playing: Playing, display: Display) -> Page {
         Page {
             playing,
@@ -336,14 +412,21 @@ impl Page {
     fn local_game(&mut self) -> Result<&mut LocalPlay, JsError> {
         match &mut self.playing {
             Playing::Local(g) => Ok(g),
-            Playing::Online(_) => Err(js("not a local game".to_string())),
+            _ => Err(js("not a local game".to_string())),
         }
     }
 
     fn online_game(&mut self) -> Result<&mut OnlinePlay, JsError> {
         match &mut self.playing {
             Playing::Online(g) => Ok(g),
-            Playing::Local(_) => Err(js("not an online game".to_string())),
+            _ => Err(js("not an online game".to_string())),
+        }
+    }
+
+    fn replay_game(&mut self) -> Result<&mut crate::replay::ReplayGame, JsError> {
+        match &mut self.playing {
+            Playing::Replay(g) => Ok(&mut g.game),
+            _ => Err(js("not a replay".to_string())),
         }
     }
 }
@@ -352,7 +435,17 @@ fn game(playing: &mut Playing) -> &mut dyn Game {
     match playing {
         Playing::Local(g) => g.as_mut(),
         Playing::Online(g) => g.as_mut(),
+        Playing::Replay(g) => g.as_mut(),
     }
+}
+
+/// The name of the track replay file `bytes` was raced on (to fetch it before
+/// [`Page::playback`]); the reason when the file cannot be read.
+#[wasm_bindgen]
+pub fn replay_track(bytes: &[u8]) -> Result<String, JsError> {
+    sim_core::replay::Replay::decode(bytes)
+        .map(|r| r.track.name)
+        .map_err(|e| JsError::new(&e.to_string()))
 }
 
 fn js(e: String) -> JsError {

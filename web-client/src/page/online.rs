@@ -132,6 +132,7 @@ impl Game for OnlinePlay {
                 position,
                 rotation: pose.rotation,
                 wheels: wheels(&self.client, *id, pose, vehicle, *spin),
+                opacity: 1.0,
             });
         }
         Ok(Scene { cars, followed })

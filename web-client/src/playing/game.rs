@@ -3,11 +3,12 @@
 //! tested natively; the page steps it at 120 Hz and reads its [`HudState`] for the HUD and
 //! for `window.hempster.state()`.
 
-use crate::hud::{CarRow, HudState, ResultLine};
+use crate::hud::{CarRow, GhostRow, HudState, ResultLine};
 use sim_core::blueprint::{Assembly, builtin_car};
 use sim_core::input::DriverInput;
 use sim_core::race::Phase;
 use sim_core::race::{Driver, Grid};
+use sim_core::replay::{Ghost, GhostFrame, Recorder, Replay, TrackRef};
 use sim_core::tick::Tick;
 use sim_core::track::Track;
 use sim_core::vehicle::knock;
@@ -22,13 +23,14 @@ pub struct LocalGame {
     grid: Grid,
     names: Vec<String>,
     player: usize,
-    go: Tick,
-    /// Per car: its velocity a tick ago, and its impact (fading).
-    last_velocity: Vec<glam::Vec3>,
-    impacts: Vec<f32>,
+    knocks: Knocks,
     /// The player's car drives itself (the autopilots' driver takes it over).
     autopilot: bool,
     notice: Option<String>,
+    /// The race's replay as it goes ([`LocalGame::record`]).
+    recorder: Option<Recorder>,
+    /// A lap to race against ([`LocalGame::set_ghost`]).
+    ghost: Option<Ghost>,
 }
 
 impl LocalGame {
@@ -75,21 +77,77 @@ impl LocalGame {
                 }
             })
             .collect();
-        let go = match grid.race().phase() {
-            Phase::Countdown { go } => go,
-            _ => 0,
-        };
-        let n = names.len();
         Ok(LocalGame {
             grid,
             names,
             player,
-            go,
-            last_velocity: vec![glam::Vec3::ZERO; n],
-            impacts: vec![0.0; n],
+            knocks: Knocks::default(),
             autopilot: false,
             notice,
+            recorder: None,
+            ghost: None,
         })
+    }
+
+    /// Races the player against `ghost`: it starts each of the player's laps with them.
+    pub fn set_ghost(&mut self, ghost: Ghost) {
+        self.ghost = Some(ghost);
+    }
+
+    /// Ticks into the player's lap in progress (0 before Go).
+    fn lap_ticks(&self) -> Tick {
+        let tick = self.grid.tick();
+        let me = self.grid.cars()[self.player].id;
+        let done: Tick = self
+            .grid
+            .race()
+            .results()
+            .iter()
+            .find(|r| r.car == me)
+            .map_or(0, |r| r.lap_times.iter().sum());
+        tick.saturating_sub(self.grid.race().go() + done)
+    }
+
+    /// The ghost where it is now, beside the player's lap in progress.
+    pub fn ghost(&self) -> Option<(&Ghost, &GhostFrame)> {
+        let ghost = self.ghost.as_ref()?;
+        Some((ghost, ghost.at(self.lap_ticks())))
+    }
+
+    fn ghost_row(&self) -> Option<GhostRow> {
+        let (ghost, frame) = self.ghost()?;
+        let me = self.grid.cars()[self.player].id;
+        let length = self.grid.line().length();
+        let standing = self
+            .grid
+            .race()
+            .standings()
+            .into_iter()
+            .find(|s| s.car == me)?;
+        let into = standing.distance - f64::from(standing.laps) * length;
+        let delta_s = ghost
+            .tick_at(into)
+            .map(|t| sim_core::tick::seconds(self.lap_ticks()) - sim_core::tick::seconds(t));
+        Some(GhostRow {
+            name: ghost.name.clone(),
+            lap_s: sim_core::tick::seconds(ghost.ticks),
+            position: frame.position.to_array(),
+            heading: heading(frame.rotation),
+            delta_s,
+        })
+    }
+
+    /// Records the race from here on (call it before the first step): on `track` (its
+    /// file), the player named `player`, at `recorded_at` (seconds since 1970).
+    pub fn record(&mut self, track: TrackRef, player: &str, recorded_at: u64) {
+        let mut names = self.names.clone();
+        names[self.player] = player.to_string();
+        self.recorder = Some(Recorder::new(&self.grid, track, names, recorded_at));
+    }
+
+    /// The race so far as a replay, when it is recorded.
+    pub fn replay(&self) -> Option<Replay> {
+        Some(self.recorder.as_ref()?.replay(&self.grid))
     }
 
     /// Hands the player's car to an autopilot (`on`), or back to the player.
@@ -117,15 +175,10 @@ impl LocalGame {
                 .set_driver(me, Driver::Controls(input.sanitized()));
         }
         self.grid.step();
-        let world = self.grid.world();
-        for (k, car) in self.grid.cars().iter().enumerate() {
-            let v = world
-                .body_frame(car.id)
-                .map_or(glam::Vec3::ZERO, |f| f.linvel);
-            let dv = (v - self.last_velocity[k]).length();
-            self.last_velocity[k] = v;
-            self.impacts[k] = knock(self.impacts[k], dv);
+        if let Some(r) = &mut self.recorder {
+            r.stepped(&self.grid);
         }
+        self.knocks.stepped(&self.grid);
     }
 
     pub fn grid(&self) -> &Grid {
@@ -138,80 +191,127 @@ impl LocalGame {
 
     /// What the HUD shows.
     pub fn state(&self) -> HudState {
-        let world = self.grid.world();
-        let tick = world.tick();
-        let standings = self.grid.race().standings();
-        let results = self.grid.race().results();
-        let seconds = sim_core::tick::seconds;
-        let cars = self
-            .grid
-            .cars()
-            .iter()
-            .zip(&self.names)
-            .zip(&self.impacts)
-            .map(|((car, name), &impact)| {
-                let id = car.id;
-                let frame = world.body_frame(id).expect("spawned");
-                let vehicle = world.vehicle(id).expect("spawned");
-                let standing = standings.iter().find(|s| s.car == id);
-                CarRow {
-                    id: id.0,
-                    name: name.clone(),
-                    speed_kmh: frame.linvel.length() * 3.6,
-                    rpm: vehicle.rpm(),
-                    gear: i32::from(vehicle.state.gearbox.gear),
-                    lap: standing.map_or(0, |s| s.laps),
-                    rank: standing.map_or(0, |s| s.position),
-                    position: world.world_position(id).expect("spawned").to_array(),
-                    // As a snapshot has it: the most steered wheel's angle.
-                    steer: vehicle
-                        .state
-                        .wheels
-                        .iter()
-                        .map(|w| w.steer)
-                        .max_by(|a, b| a.abs().total_cmp(&b.abs()))
-                        .unwrap_or(0.0),
-                    heading: heading(frame.rotation),
-                    slip: slip(vehicle),
-                    impact,
-                }
-            })
-            .collect();
-        let me = self.grid.cars()[self.player].id;
-        let mine = results.iter().find(|r| r.car == me);
-        let done: Tick = mine.map_or(0, |r| r.lap_times.iter().sum());
-        let (phase, countdown_s) = match self.grid.race().phase() {
-            Phase::Countdown { go } => ("countdown", seconds(go.saturating_sub(tick))),
-            Phase::Racing => ("racing", 0.0),
-            Phase::Over => ("over", 0.0),
-        };
-        let grid = self.grid.cars();
-        let results = results
-            .iter()
-            .map(|r| {
-                let name = grid
-                    .iter()
-                    .position(|c| c.id == r.car)
-                    .map_or_else(String::new, |k| self.names[k].clone());
-                ResultLine::of(r, name)
-            })
-            .collect();
         HudState {
-            tick,
-            predicted_tick: tick,
-            countdown_s,
-            laps: self.grid.race().rules().laps,
-            player: Some(self.player),
-            you: Some(me.0),
-            lap_time_s: seconds(tick.saturating_sub(self.go + done)),
-            best_lap_s: mine.and_then(|r| r.best).map(seconds),
-            cars,
-            results,
             autopilot: self.autopilot,
-            wrong_way: self.grid.cars()[self.player].wrong_way,
             message: self.notice.clone(),
-            ..HudState::empty("local", phase)
+            ghost: self.ghost_row(),
+            ..grid_state(&self.grid, &self.names, &self.knocks, self.player, "local")
         }
+    }
+}
+
+/// Each car's last knock (fading), by its place in the grid's cars.
+#[derive(Clone, Debug, Default)]
+pub struct Knocks {
+    /// Per car: its velocity a tick ago, and its impact.
+    last_velocity: Vec<glam::Vec3>,
+    impacts: Vec<f32>,
+}
+
+impl Knocks {
+    /// Call after every step of `grid`. A car leaving starts the count again.
+    pub fn stepped(&mut self, grid: &Grid) {
+        let n = grid.cars().len();
+        if self.impacts.len() != n {
+            self.last_velocity = vec![glam::Vec3::ZERO; n];
+            self.impacts = vec![0.0; n];
+        }
+        let world = grid.world();
+        for (k, car) in grid.cars().iter().enumerate() {
+            let v = world
+                .body_frame(car.id)
+                .map_or(glam::Vec3::ZERO, |f| f.linvel);
+            let dv = (v - self.last_velocity[k]).length();
+            self.last_velocity[k] = v;
+            self.impacts[k] = knock(self.impacts[k], dv);
+        }
+    }
+
+    fn of(&self, k: usize) -> f32 {
+        self.impacts.get(k).copied().unwrap_or(0.0)
+    }
+}
+
+/// What the HUD shows of `grid` (mode `mode`), its cars named by `names` in grid order, the
+/// camera on the `followed`th car still racing.
+pub fn grid_state(
+    grid: &Grid,
+    names: &[String],
+    knocks: &Knocks,
+    followed: usize,
+    mode: &'static str,
+) -> HudState {
+    let world = grid.world();
+    let tick = world.tick();
+    let standings = grid.race().standings();
+    let results = grid.race().results();
+    let seconds = sim_core::tick::seconds;
+    let name_of = |id| {
+        grid.entrants()
+            .iter()
+            .position(|e| e.id == id)
+            .and_then(|k| names.get(k))
+            .cloned()
+            .unwrap_or_default()
+    };
+    let cars = grid
+        .cars()
+        .iter()
+        .enumerate()
+        .map(|(k, car)| {
+            let id = car.id;
+            let frame = world.body_frame(id).expect("spawned");
+            let vehicle = world.vehicle(id).expect("spawned");
+            let standing = standings.iter().find(|s| s.car == id);
+            CarRow {
+                id: id.0,
+                name: name_of(id),
+                speed_kmh: frame.linvel.length() * 3.6,
+                rpm: vehicle.rpm(),
+                gear: i32::from(vehicle.state.gearbox.gear),
+                lap: standing.map_or(0, |s| s.laps),
+                rank: standing.map_or(0, |s| s.position),
+                position: world.world_position(id).expect("spawned").to_array(),
+                // As a snapshot has it: the most steered wheel's angle.
+                steer: vehicle
+                    .state
+                    .wheels
+                    .iter()
+                    .map(|w| w.steer)
+                    .max_by(|a, b| a.abs().total_cmp(&b.abs()))
+                    .unwrap_or(0.0),
+                heading: heading(frame.rotation),
+                slip: slip(vehicle),
+                impact: knocks.of(k),
+            }
+        })
+        .collect();
+    let followed = followed.min(grid.cars().len().saturating_sub(1));
+    let me = grid.cars().get(followed).map(|c| c.id);
+    let mine = results.iter().find(|r| Some(r.car) == me);
+    let done: Tick = mine.map_or(0, |r| r.lap_times.iter().sum());
+    let (phase, countdown_s) = match grid.race().phase() {
+        Phase::Countdown { go } => ("countdown", seconds(go.saturating_sub(tick))),
+        Phase::Racing => ("racing", 0.0),
+        Phase::Over => ("over", 0.0),
+    };
+    let results = results
+        .iter()
+        .map(|r| ResultLine::of(r, name_of(r.car)))
+        .collect();
+    HudState {
+        tick,
+        predicted_tick: tick,
+        countdown_s,
+        laps: grid.race().rules().laps,
+        player: me.map(|_| followed),
+        you: me.map(|id| id.0),
+        lap_time_s: seconds(tick.saturating_sub(grid.race().go() + done)),
+        best_lap_s: mine.and_then(|r| r.best).map(seconds),
+        cars,
+        results,
+        wrong_way: grid.cars().get(followed).is_some_and(|c| c.wrong_way),
+        ..HudState::empty(mode, phase)
     }
 }
 
@@ -520,6 +620,97 @@ mod tests {
             }
         }
         assert!(cleared, "{:?}", game.state().cars[0]);
+    }
+
+    #[test]
+    fn a_local_race_is_recorded_and_races_again_to_the_bit() {
+        // The player drives by hand, hands the car to the autopilot and takes it back:
+        // every input and change is in the replay, which verifies as the server would.
+        let (_, bytes) = sim_core::track::BUILTIN_TRACKS
+            .iter()
+            .find(|(n, _)| *n == "proving_ground")
+            .unwrap();
+        let pad = track("proving_ground");
+        let file = TrackRef {
+            name: "proving_ground".into(),
+            digest: sim_core::track::file_digest(bytes),
+        };
+        let mut game = LocalGame::new(&pad, "hatch", 1, 1).unwrap();
+        game.record(file, "Ada", 1_800_000_000);
+        let mut t = 0u64;
+        while game.state().phase != "over" {
+            if t == 6 * TICK_HZ as u64 {
+                game.set_autopilot(true);
+            }
+            if t == 12 * TICK_HZ as u64 {
+                game.set_autopilot(false);
+            }
+            let steering = ((t / 40) % 9) as f32 / 8.0 - 0.5;
+            game.step(DriverInput {
+                throttle: 0.7,
+                steering,
+                shift: i8::from(t == 700),
+                ..Default::default()
+            });
+            t += 1;
+            assert!(t < 400 * TICK_HZ as u64, "not over in 400 s");
+        }
+        let replay = game.replay().unwrap();
+        assert_eq!(replay.cars[1].name, "Ada");
+        assert_eq!(replay.changes.len(), 2, "{:?}", replay.changes);
+        let back = Replay::decode(&replay.encode()).unwrap();
+        let cars = sim_core::replay::builtin_cars(&back).unwrap();
+        let verified = sim_core::replay::verify(&back, &pad, back.track.digest, &cars).unwrap();
+        assert_eq!(verified.ticks, game.grid().tick());
+    }
+
+    #[test]
+    fn a_ghost_of_the_same_lap_drives_where_the_player_does_and_braking_falls_behind_it() {
+        // The autopilot's lap alone on the proving ground, recorded; raced again by the
+        // same autopilot from the same slot, the player is where the ghost is, to the bit,
+        // and level with it; braking, the player falls behind by the time it loses.
+        let (_, bytes) = sim_core::track::BUILTIN_TRACKS
+            .iter()
+            .find(|(n, _)| *n == "proving_ground")
+            .unwrap();
+        let pad = track("proving_ground");
+        let digest = sim_core::track::file_digest(bytes);
+        let file = TrackRef {
+            name: "proving_ground".into(),
+            digest,
+        };
+        let mut first = LocalGame::new(&pad, "p917", 0, 1).unwrap();
+        first.record(file, "Ada", 0);
+        first.set_autopilot(true);
+        while first.state().phase != "over" {
+            first.step(DriverInput::default());
+        }
+        let replay = std::sync::Arc::new(first.replay().unwrap());
+        let cars = sim_core::replay::builtin_cars(&replay).unwrap();
+        let mut player = sim_core::replay::Replayer::new(replay, &pad, digest, &cars).unwrap();
+        let ghost = Ghost::best_lap(&mut player, None).unwrap();
+        assert_eq!(ghost.name, "Ada");
+
+        let mut game = LocalGame::new(&pad, "p917", 0, 1).unwrap();
+        game.set_ghost(ghost);
+        game.set_autopilot(true);
+        for _ in 0..13 * TICK_HZ {
+            game.step(DriverInput::default());
+        }
+        let s = game.state();
+        let g = s.ghost.clone().unwrap();
+        assert_eq!(g.position, s.cars[0].position);
+        assert_eq!(g.delta_s, Some(0.0));
+        // Two seconds of braking: behind, by more than a second.
+        game.set_autopilot(false);
+        for _ in 0..2 * TICK_HZ {
+            game.step(DriverInput {
+                brake: 1.0,
+                ..Default::default()
+            });
+        }
+        let behind = game.state().ghost.unwrap().delta_s.unwrap();
+        assert!((1.0..3.0).contains(&behind), "{behind}");
     }
 
     #[test]

@@ -64,7 +64,7 @@ impl ResultLine {
 /// What a game shows (the page adds the picture's fields: `fps`, `gpu`, ...).
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct HudState {
-    /// `local` or `online`.
+    /// `local`, `online` or `replay`.
     pub mode: &'static str,
     /// Local: `countdown`, `racing` or `over`. Online: `connecting`, `lobby`, `countdown`,
     /// `racing`, `results` or `refused`.
@@ -107,6 +107,39 @@ pub struct HudState {
     pub corrections: u32,
     pub worst_correction_m: f64,
     pub resyncs: u32,
+    /// A replay's timeline (the replay mode only).
+    pub timeline: Option<Timeline>,
+    /// The lap raced against (a local race with a ghost).
+    pub ghost: Option<GhostRow>,
+}
+
+/// The ghost as the HUD shows it.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct GhostRow {
+    /// Who drove the lap, and its time, s.
+    pub name: String,
+    pub lap_s: f64,
+    /// Where it is now, world m, and where it points (as [`CarRow::heading`]).
+    pub position: [f64; 3],
+    pub heading: f32,
+    /// The player's lap time less the ghost's at the same point of the lap, s: positive
+    /// behind it. None before the line.
+    pub delta_s: Option<f64>,
+}
+
+/// Where a replay's playback stands.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Timeline {
+    /// The first and last recorded ticks (`tick` is where it stands).
+    pub start: Tick,
+    pub end: Tick,
+    /// Times real time.
+    pub speed: f64,
+    pub paused: bool,
+    /// At the last recorded tick.
+    pub over: bool,
+    /// Seconds since 1970 when it was recorded (0: not known).
+    pub recorded_at: u64,
 }
 
 impl HudState {
@@ -136,6 +169,8 @@ impl HudState {
             corrections: 0,
             worst_correction_m: 0.0,
             resyncs: 0,
+            timeline: None,
+            ghost: None,
         }
     }
 }

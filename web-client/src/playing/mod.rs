@@ -1,8 +1,9 @@
 //! What is played, as plain Rust tested natively: the local race ([`game`]), the online
-//! game as the page shows sim-core's network client ([`online`]), and the one state both
-//! give the page ([`hud`]). The page's side of each (drawing, WASM bindings) is in
+//! game as the page shows sim-core's network client ([`online`]), a replay played back
+//! ([`replay`]), and the one state each gives the page ([`hud`]). The page's side of each (drawing, WASM bindings) is in
 //! [`crate::page`].
 
 pub mod game;
 pub mod hud;
 pub mod online;
+pub mod replay;

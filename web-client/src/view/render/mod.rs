@@ -115,6 +115,9 @@ pub struct CarPose {
     pub rotation: Quat,
     /// Per wheel: where its centre is (the suspension's travel), its steering and spin.
     pub wheels: Vec<crate::mesh::WheelPose>,
+    /// 1 for a car; below, see-through (a ghost), drawn blended after every solid thing
+    /// and casting no shadow.
+    pub opacity: f32,
 }
 
 /// One draw in the list: which mesh, its camera-relative matrix, tint.
@@ -444,26 +447,37 @@ impl Renderer {
                 [1.0; 4],
             ));
         }
-        for pose in poses {
-            if self.cars.get(pose.model).is_none() {
-                continue;
+        // Solid cars, then (blended) see-through ones, then every car's glass.
+        let car_draws = |draws: &mut Vec<(MeshRef, Mat4, [f32; 4])>, see_through: bool| {
+            for pose in poses {
+                if self.cars.get(pose.model).is_none() || (pose.opacity < 1.0) != see_through {
+                    continue;
+                }
+                let tint = if see_through {
+                    [0.7, 0.85, 1.0, pose.opacity]
+                } else {
+                    [1.0; 4]
+                };
+                let body =
+                    Mat4::from_rotation_translation(pose.rotation, camera.relative(pose.position));
+                draws.push((MeshRef::Body(pose.model), body, tint));
+                for wheel in &pose.wheels {
+                    let m = body
+                        * Mat4::from_translation(wheel.hub)
+                        * Mat4::from_rotation_z(wheel.steer)
+                        * Mat4::from_rotation_x(-wheel.spin);
+                    draws.push((MeshRef::Wheel(pose.model), m, tint));
+                }
             }
-            let body =
-                Mat4::from_rotation_translation(pose.rotation, camera.relative(pose.position));
-            draws.push((MeshRef::Body(pose.model), body, [1.0; 4]));
-            for wheel in &pose.wheels {
-                let m = body
-                    * Mat4::from_translation(wheel.hub)
-                    * Mat4::from_rotation_z(wheel.steer)
-                    * Mat4::from_rotation_x(-wheel.spin);
-                draws.push((MeshRef::Wheel(pose.model), m, [1.0; 4]));
-            }
-        }
+        };
+        car_draws(&mut draws, false);
         let opaque = draws.len();
+        car_draws(&mut draws, true);
         for pose in poses {
             let body =
                 Mat4::from_rotation_translation(pose.rotation, camera.relative(pose.position));
-            draws.push((MeshRef::Glass(pose.model), body, [1.0, 1.0, 1.0, 0.45]));
+            let alpha = 0.45 * pose.opacity.min(1.0);
+            draws.push((MeshRef::Glass(pose.model), body, [1.0, 1.0, 1.0, alpha]));
         }
         draws.truncate(MAX_DRAWS);
         let mut staging = vec![0u8; draws.len() * DRAW_STRIDE as usize];

@@ -1,0 +1,46 @@
+// A replay's timeline: play and pause, the speed, a slider to jump anywhere, the clock, and
+// the standings, each a car to follow. Drawn each frame from the page's state (`timeline`).
+import { $, clock } from './ui.js';
+
+// Wires the timeline's controls to `page` (a `Page.playback`).
+export function timeline(page) {
+  $('timeline').hidden = false;
+  $('tl-play').onclick = () => page.hold($('tl-play').textContent === 'Pause');
+  $('tl-speed').onchange = () => page.set_speed(Number($('tl-speed').value));
+  // On release, not while dragging: a jump races on from the nearest checkpoint.
+  $('tl-seek').onchange = () => page.seek(Number($('tl-seek').value));
+  $('tl-standings').onclick = (e) => {
+    const li = e.target.closest('li');
+    if (li) page.follow(Number(li.dataset.car));
+  };
+  addEventListener('keydown', (e) => {
+    if (e.code === 'Space') $('tl-play').click();
+    if (e.code === 'Comma') page.follow_next(-1);
+    if (e.code === 'Period') page.follow_next(1);
+  });
+}
+
+// Shows state `s` on the timeline (`hz`: ticks a second).
+export function showTimeline(s, hz) {
+  const t = s.timeline;
+  if (!t) return;
+  $('tl-play').textContent = t.paused || t.over ? 'Play' : 'Pause';
+  const seek = $('tl-seek');
+  seek.min = String(t.start);
+  seek.max = String(t.end);
+  // Not while the slider is held.
+  if (document.activeElement !== seek) seek.value = String(s.tick);
+  $('tl-time').textContent = `${clock((s.tick - t.start) / hz)} / ${clock((t.end - t.start) / hz)}`;
+  const order = s.cars.map((c, k) => ({ c, k })).sort((a, b) => (a.c.rank || 99) - (b.c.rank || 99));
+  const items = order.map(({ c, k }) => `${k}|${c.name}|${k === s.player}`);
+  const list = $('tl-standings');
+  if (list.dataset.items !== items.join(',')) {
+    list.dataset.items = items.join(',');
+    // Names are text, never markup.
+    list.replaceChildren(...order.map(({ c, k }) => {
+      const li = Object.assign(document.createElement('li'), { textContent: c.name, className: k === s.player ? 'followed' : '' });
+      li.dataset.car = String(k);
+      return li;
+    }));
+  }
+}
