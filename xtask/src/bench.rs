@@ -1,6 +1,7 @@
 //! `cargo xtask bench`: the criterion tick benchmark, the cost of a tick natively and in
 //! WASM side by side (the design's target: WASM within 2x native, with the same digest), and
 //! the cost of a race tick on the ring (autopilots, race rules and collisions included), and
+//! replays (their size a car-minute, and how fast a replay is raced again to verify it), and
 //! the server's room tick with its snapshots, and the server under load through real
 //! sockets (one room of 16 clients, many rooms at once), and the browser client's frame
 //! times in Chromium on SwiftShader (WebGPU and WebGL2, shadows on and off), and last the
@@ -38,6 +39,22 @@ struct RaceTiming {
     same_state: bool,
     /// The rules' resets in the race: the bare world goes its own way from the first.
     resets: u32,
+}
+
+/// Race sizes for the replay table.
+const REPLAY_SIZES: [&str; 2] = ["1", "16"];
+
+/// What `replay_timing` prints per race.
+#[derive(Deserialize)]
+struct ReplayTiming {
+    cars: u32,
+    drivers: String,
+    race_s: f64,
+    bytes: u64,
+    input_bytes: u64,
+    bytes_per_car_minute: f64,
+    verify_s: f64,
+    times_real_time: f64,
 }
 
 /// Room sizes for the server table.
@@ -222,6 +239,8 @@ pub fn run(ws: &Workspace) -> Result<()> {
         );
     }
 
+    replays(ws)?;
+
     let mut room = vec![
         "run",
         "--release",
@@ -300,6 +319,58 @@ pub fn run(ws: &Workspace) -> Result<()> {
     }
     frames(ws)?;
     soak::run(ws, minutes)
+}
+
+/// The replay table: size per car-minute and re-simulation speed.
+fn replays(ws: &Workspace) -> Result<()> {
+    let mut args = vec![
+        "run",
+        "--release",
+        "-p",
+        "sim-core",
+        "--example",
+        "replay_timing",
+        "--",
+    ];
+    args.extend(REPLAY_SIZES);
+    let mut printed = String::new();
+    step(&format!("cargo {}", args.join(" ")), || {
+        printed = capture(&mut ws.cargo(&args))?;
+        Ok(())
+    })?;
+    println!(
+        "\nreplays of one lap of the ring (native release build): size (target <= 20 KB a \
+         car-minute, goal 8 KB; people: a new input every tick from each car's own driver, \
+         the worst case) and verification, racing the file again with every keyframe checked, \
+         as a multiple of real time"
+    );
+    println!(
+        "{:>5} {:>11} {:>8} {:>9} {:>12} {:>18} {:>10} {:>16}",
+        "cars",
+        "drivers",
+        "race s",
+        "bytes",
+        "input bytes",
+        "bytes a car-min",
+        "verify s",
+        "x real time"
+    );
+    for line in printed.lines().filter(|l| !l.trim().is_empty()) {
+        let t: ReplayTiming = serde_json::from_str(line)
+            .with_context(|| format!("replay_timing printed {line:?}"))?;
+        println!(
+            "{:>5} {:>11} {:>8.1} {:>9} {:>12} {:>18.0} {:>10.2} {:>15.1}x",
+            t.cars,
+            t.drivers,
+            t.race_s,
+            t.bytes,
+            t.input_bytes,
+            t.bytes_per_car_minute,
+            t.verify_s,
+            t.times_real_time
+        );
+    }
+    Ok(())
 }
 
 fn timings(program: &str, printed: &str) -> Result<BTreeMap<u32, Timing>> {
