@@ -214,6 +214,14 @@ async fn an_uploaded_lap_counts_only_when_it_races_again_to_the_bit() {
     delorean.cars[0].blueprint = "delorean".into();
     assert!(refused(addr, &delorean).await.contains("no car `delorean`"));
 
+    // More racing than the server races again for an upload: refused before it is tried.
+    let mut long = replay.clone();
+    long.cars = vec![replay.cars[0].clone(); 5];
+    long.keyframes.last_mut().unwrap().tick = sim_core::replay::MAX_REPLAY_TICKS;
+    let long = http_request(addr, "POST", "/api/replays", &long.encode()).await;
+    assert!(long.starts_with("HTTP/1.1 413"), "{long}");
+    assert!(long.contains("600 car-minutes"), "{long}");
+
     let board = json_body(&http_get(addr, "/api/leaderboard?track=ring&car=p917").await);
     assert_eq!(board["laps"].as_array().unwrap().len(), 1, "{board}");
     let list = json_body(&http_get(addr, "/api/replays").await);

@@ -292,6 +292,31 @@ fn damaged_files_are_refused_with_the_reason() {
     garbage[10..18].copy_from_slice(&d.finish().to_le_bytes());
     garbage.extend_from_slice(&body);
     assert!(matches!(err(&garbage), ReplayError::Corrupt(_)));
+    // Bodies whose digest matches but which make no race: too long, a car placed at NaN.
+    let long = recorded().replay.clone();
+    let mut long = long;
+    long.keyframes.last_mut().unwrap().tick = sim_core::replay::MAX_REPLAY_TICKS + 1;
+    assert!(
+        err(&long.encode())
+            .to_string()
+            .contains("at most 864000 ticks")
+    );
+    let mut nan = recorded().replay.clone();
+    nan.changes.push(sim_core::race::Change {
+        tick: 5000,
+        car: nan.cars[0].id,
+        change: sim_core::race::CarChange::Place {
+            cell: [0, 0, 0],
+            local: [f32::NAN, 0.0, 0.0],
+            heading: 0.0,
+            speed: 0.0,
+        },
+    });
+    assert!(
+        err(&nan.encode())
+            .to_string()
+            .contains("not a finite number")
+    );
     // Every prefix of the file is refused, none panics.
     for n in (0..bytes.len()).step_by(97) {
         assert!(Replay::decode(&bytes[..n]).is_err(), "{n}");

@@ -18,6 +18,9 @@ use sim_core::tick::seconds;
 /// The largest replay upload taken, bytes: a 16-car local race of an hour at 2 KB a
 /// car-minute is 2 MB. Larger is refused with 413 before it is read whole.
 pub const MAX_UPLOAD_BYTES: usize = 4 << 20;
+/// The most racing an upload may ask to be raced again, car-minutes (16 cars for half an
+/// hour: well under a minute of one core).
+pub const MAX_UPLOAD_CAR_MINUTES: f64 = 480.0;
 /// Replays listed at most by one `GET /api/replays`.
 pub const MAX_LISTED: usize = 200;
 /// Rows of one leaderboard.
@@ -136,6 +139,16 @@ async fn upload(State(state): State<AppState>, body: Bytes) -> Response {
         Ok(r) => r,
         Err(e) => return error(StatusCode::UNPROCESSABLE_ENTITY, e.to_string()),
     };
+    let car_minutes = replay.cars.len() as f64 * replay.duration_s() / 60.0;
+    if car_minutes > MAX_UPLOAD_CAR_MINUTES {
+        return error(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            format!(
+                "the replay is {car_minutes:.0} car-minutes of racing; this server races at most \
+                 {MAX_UPLOAD_CAR_MINUTES:.0} again for an upload"
+            ),
+        );
+    }
     let Ok(_permit) = VERIFYING.acquire().await else {
         return error(StatusCode::SERVICE_UNAVAILABLE, "shutting down");
     };

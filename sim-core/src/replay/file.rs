@@ -25,6 +25,10 @@ pub const HEAD_BYTES: usize = 4 + 2 + 4 + 8;
 /// The largest replay file read, bytes (a 64-car race of 25 minutes at the 20 KB a
 /// car-minute target is 32 MB; a file claiming more is refused from its head).
 pub const MAX_REPLAY_BYTES: usize = 32 << 20;
+/// The longest race a replay may hold, ticks (two hours): racing one again is bounded.
+pub const MAX_REPLAY_TICKS: Tick = 2 * 3600 * crate::tick::TICK_HZ as Tick;
+/// The most cars a replay may hold (a room's most).
+pub const MAX_REPLAY_CARS: usize = crate::protocol::MAX_PLAYERS as usize;
 /// A keyframe every this many ticks (5 s), and one at the start and at the end.
 pub const KEYFRAME_EVERY: Tick = 5 * crate::tick::TICK_HZ as Tick;
 
@@ -225,6 +229,39 @@ impl Replay {
         if self.keyframes.windows(2).any(|w| w[1].tick <= w[0].tick) {
             return bad("its keyframes are out of order".into());
         }
+        if self.cars.len() > MAX_REPLAY_CARS {
+            return bad(format!(
+                "it has {} cars; a race has at most {MAX_REPLAY_CARS}",
+                self.cars.len()
+            ));
+        }
+        if self.keyframes[0].tick < self.start || self.end() - self.start > MAX_REPLAY_TICKS {
+            return bad(format!(
+                "it runs from tick {} to {}; a replay is at most {MAX_REPLAY_TICKS} ticks (two hours)",
+                self.start,
+                self.end()
+            ));
+        }
+        if !self.rules_are_finite()
+            || !self
+                .cars
+                .iter()
+                .all(|c| c.slot.iter().all(|v| v.is_finite()) && c.heading.is_finite())
+        {
+            return bad("a rule or a grid slot is not a finite number".into());
+        }
+        let finite_place = |c: &Change| match c.change {
+            crate::race::CarChange::Place {
+                local,
+                heading,
+                speed,
+                ..
+            } => local.iter().all(|v| v.is_finite()) && heading.is_finite() && speed.is_finite(),
+            _ => true,
+        };
+        if !self.changes.iter().all(finite_place) {
+            return bad("a car is placed at a point that is not a finite number".into());
+        }
         if self.changes.windows(2).any(|w| w[1].tick < w[0].tick) {
             return bad("its changes are out of order".into());
         }
@@ -249,6 +286,24 @@ impl Replay {
             return bad(format!("a result or keyframe names a car past its {n}"));
         }
         Ok(())
+    }
+}
+
+impl Replay {
+    fn rules_are_finite(&self) -> bool {
+        let r = &self.rules;
+        [
+            r.stuck_speed,
+            r.upside_down_up,
+            r.fall_depth,
+            r.off_line_distance,
+            r.bounds_margin,
+            r.wrong_way_speed,
+            r.reset_back,
+            r.reset_clearance,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
     }
 }
 
