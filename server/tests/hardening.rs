@@ -612,6 +612,9 @@ fn a_database_that_cannot_be_written_stops_the_server_at_start_with_the_reason()
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+/// A race's countdown, ticks (the rules' default).
+const COUNTDOWN_TICKS: u64 = 3 * 120;
+
 #[tokio::test]
 async fn a_heavy_room_runs_slow_past_the_budget_and_the_light_room_beside_it_does_not() {
     // A budget this machine's two rooms are sure to exceed: 2 % of a core.
@@ -661,9 +664,20 @@ async fn a_heavy_room_runs_slow_past_the_budget_and_the_light_room_beside_it_doe
         };
         [of(1), of(24)]
     };
-    // Between 2 s and 6 s after the start: the first ticks of a race are its most
-    // expensive, and the budget learns the rooms' costs from the rest.
-    tokio::time::sleep(Duration::from_secs(2)).await;
+    // Over 4 s once both rooms race: cars standing through the countdown cost far less
+    // than racing ones, so a heavy room still on the grid asks little and runs near full
+    // speed (regression: measured from 2 s after the start, the heavy room was still in
+    // its countdown for most of the window, and ran at 80 % of the light room's rate).
+    let racing = COUNTDOWN_TICKS + 40;
+    let until = std::time::Instant::now() + Duration::from_secs(60);
+    while stepped().await.iter().any(|&t| t < racing) {
+        assert!(
+            std::time::Instant::now() < until,
+            "both rooms past their countdown within a minute: {:?}",
+            stepped().await
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
     let before = stepped().await;
     tokio::time::sleep(Duration::from_secs(4)).await;
     let after = stepped().await;
