@@ -80,32 +80,31 @@ async fn every_race_a_room_runs_is_kept_listed_and_verifies_when_downloaded() {
     lobby(&mut cy).await;
     send(&mut ada, &ClientMessage::Start).await;
     // Ada drives off the grid for a while, then walks away: her car is parked and leaves.
+    // Her inputs go a quarter of a second ahead of the server's tick (a room at 100 times
+    // real time steps past an input sent for its present tick before it arrives), until
+    // the server says it applied some and the race is past its countdown.
     let mut sent = 0u64;
     loop {
-        match recv(&mut ada).await {
-            ServerMessage::Snapshot { tick, .. } if tick > sent => {
+        if let ServerMessage::Snapshot {
+            tick, last_input, ..
+        } = recv(&mut ada).await
+        {
+            if last_input.is_some() && tick > 600 {
+                break;
+            }
+            if tick + 30 > sent {
+                let first = sent.max(tick + 30);
                 let frames = vec![
                     InputFrame {
                         throttle: 255,
                         steering: 10,
                         ..Default::default()
                     };
-                    8
+                    30
                 ];
-                send(
-                    &mut ada,
-                    &ClientMessage::Inputs {
-                        first: tick,
-                        frames,
-                    },
-                )
-                .await;
-                sent = tick + 8;
-                if tick > 800 {
-                    break;
-                }
+                send(&mut ada, &ClientMessage::Inputs { first, frames }).await;
+                sent = first + 30;
             }
-            _ => {}
         }
     }
     drop(ada);
