@@ -90,7 +90,7 @@ pub struct ReplayCarRecord {
     pub name: String,
     /// Built-in car name.
     pub blueprint: String,
-    /// `person` or `autopilot`, at the start.
+    /// `person`, `autopilot` or `parked`, at the start ([`sim_core::race::DriverKind::name`]).
     pub driver: String,
     pub place: Option<u32>,
     pub finished: bool,
@@ -106,7 +106,6 @@ impl ReplayRecord {
         source: &str,
         bytes: u64,
     ) -> Self {
-        use sim_core::race::DriverKind;
         let cars = replay
             .cars
             .iter()
@@ -117,11 +116,7 @@ impl ReplayRecord {
                     grid: k as u32 + 1,
                     name: c.name.clone(),
                     blueprint: c.blueprint.clone(),
-                    driver: match c.driver {
-                        DriverKind::Person => "person",
-                        _ => "autopilot",
-                    }
-                    .into(),
+                    driver: c.driver.name().into(),
                     place: result.map(|r| r.place),
                     finished: result.is_some_and(|r| r.finished),
                     best_lap_ticks: result.and_then(|r| r.best),

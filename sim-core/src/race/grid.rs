@@ -93,6 +93,15 @@ impl DriverKind {
         }
     }
 
+    /// `autopilot`, `person` or `parked`, as replays' summaries and indexes name it.
+    pub fn name(self) -> &'static str {
+        match self {
+            DriverKind::Autopilot => "autopilot",
+            DriverKind::Person => "person",
+            DriverKind::Parked { .. } => "parked",
+        }
+    }
+
     /// The driver a re-simulation gives the car: a person's inputs come from the log.
     pub fn driver(self) -> Driver {
         match self {

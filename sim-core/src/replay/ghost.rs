@@ -38,7 +38,8 @@ impl Ghost {
     /// The best lap in `player`'s replay of the car `grid` places on its grid (None: the
     /// quickest lap of any car), raced again from the nearest checkpoint.
     pub fn best_lap(player: &mut Replayer, grid: Option<u32>) -> Result<Ghost, String> {
-        let replay = player.replay().clone();
+        // What the lap needs of the file, taken before racing on borrows the player.
+        let replay = player.replay();
         let row = match grid {
             Some(k) => replay.results.iter().find(|r| r.car == k),
             None => replay
@@ -48,7 +49,8 @@ impl Ghost {
                 .min_by_key(|r| (r.best, r.car)),
         }
         .filter(|r| r.best.is_some())
-        .ok_or("the replay has no completed lap of that car")?;
+        .ok_or("the replay has no completed lap of that car")?
+        .clone();
         let best = row.best.expect("filtered");
         let k = row
             .lap_times
@@ -57,7 +59,7 @@ impl Ghost {
             .ok_or("the replay's best lap is not among its laps")?;
         let go = replay.start + replay.rules.countdown;
         let start = go + row.lap_times[..k].iter().sum::<Tick>();
-        let car = &replay.cars[row.car as usize];
+        let car = replay.cars[row.car as usize].clone();
         let id = crate::ids::EntityId(car.id);
         let length = player.grid().line().length();
         player.seek(start).map_err(|e| e.to_string())?;
@@ -96,8 +98,8 @@ impl Ghost {
             player.step().map_err(|e| e.to_string())?;
         }
         Ok(Ghost {
-            name: car.name.clone(),
-            blueprint: car.blueprint.clone(),
+            name: car.name,
+            blueprint: car.blueprint,
             grid: row.car,
             lap: k as u32 + 1,
             ticks: best,

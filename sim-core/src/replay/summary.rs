@@ -1,7 +1,6 @@
 //! What a replay holds, as JSON: `hempster replay info`, and the server's replay list.
 
 use super::file::Replay;
-use crate::race::DriverKind;
 use crate::tick::seconds;
 use serde_json::{Value, json};
 
@@ -38,11 +37,7 @@ impl Replay {
                     "grid": k + 1,
                     "name": c.name,
                     "blueprint": c.blueprint,
-                    "driver": match c.driver {
-                        DriverKind::Autopilot => "autopilot",
-                        DriverKind::Person => "person",
-                        DriverKind::Parked { .. } => "parked",
-                    },
+                    "driver": c.driver.name(),
                     "input_bytes": self.inputs.iter().find(|(id, _)| *id == c.id).map_or(0, |(_, b)| b.len()),
                 })
             })
