@@ -55,13 +55,24 @@ enum ReplayCommand {
     },
     /// Print a JSON summary: track, cars, laps, duration, size and results.
     Info { file: PathBuf },
+    /// Race the replay again and print every car's laps as JSON: lap and sector times, top
+    /// speed, each corner's slowest point and the largest accelerations (as
+    /// `/api/replays/ID/laps`).
+    Laps {
+        file: PathBuf,
+        #[command(flatten)]
+        tracks: TracksArg,
+    },
     /// Write one car's per-tick telemetry, from racing the replay again (the columns of
-    /// `sim --csv`).
+    /// `sim --csv`: with the driver's inputs and the lap and its distance).
     Csv {
         file: PathBuf,
         /// The car's place on the grid, 1 for the first.
         #[arg(long)]
         car: usize,
+        /// Only this lap (1 for the first): from its first tick to the tick it completes.
+        #[arg(long)]
+        lap: Option<u32>,
         /// Write to this file instead of standard output.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -718,9 +729,20 @@ fn replay(command: ReplayCommand) -> Result<bool> {
                 }
             }
         }
+        ReplayCommand::Laps { file, tracks } => {
+            let (replay, _) = read_replay(&file)?;
+            let mut player = hempster::replays::replayer(&tracks, std::sync::Arc::new(replay))
+                .with_context(|| file.display().to_string())?;
+            player.keep_checkpoints(false);
+            let laps = sim_core::replay::laps_json(&mut player)
+                .with_context(|| file.display().to_string())?;
+            println!("{laps}");
+            Ok(true)
+        }
         ReplayCommand::Csv {
             file,
             car,
+            lap,
             out,
             tracks,
         } => {
@@ -732,7 +754,7 @@ fn replay(command: ReplayCommand) -> Result<bool> {
                 )),
                 None => Box::new(std::io::BufWriter::new(std::io::stdout().lock())),
             };
-            hempster::replays::write_csv(&tracks, replay, car, &mut *w)
+            hempster::replays::write_csv(&tracks, replay, car, lap, &mut *w)
                 .with_context(|| file.display().to_string())?;
             w.flush()?;
             Ok(true)

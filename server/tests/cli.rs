@@ -166,7 +166,7 @@ fn sim_csv_writes_a_row_per_tick_with_every_wheel() {
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), 361, "header plus one row per tick");
     let header: Vec<&str> = lines[0].split(',').collect();
-    assert_eq!(header.len(), 10 + 4 * 6);
+    assert_eq!(header.len(), 19 + 4 * 6);
     for col in [
         "time_s",
         "x_m",
@@ -180,12 +180,23 @@ fn sim_csv_writes_a_row_per_tick_with_every_wheel() {
     ] {
         assert!(header.contains(&col), "{col} missing");
     }
-    let last: Vec<f64> = lines[360].split(',').map(|f| f.parse().unwrap()).collect();
+    // Outside a race the lap columns are empty.
+    let last: Vec<f64> = lines[360]
+        .split(',')
+        .map(|f| f.parse().unwrap_or(f64::NAN))
+        .collect();
+    let col = |name: &str| last[header.iter().position(|&h| h == name).unwrap()];
     assert!(
         (last[0] - 3.0).abs() < 1e-6,
         "360 ticks at 120 Hz end at 3 s"
     );
     assert!(last[2] > 10.0, "the car drove forward: y = {}", last[2]);
+    assert!(col("lap").is_nan() && col("lap_distance_m").is_nan());
+    // Flat out, the accelerometer reads the car speeding up: less than the tyres' grip
+    // allows (about 1.2 g) and more than nothing.
+    assert_eq!(col("throttle"), 1.0);
+    let a = col("accel_long_m_s2");
+    assert!((1.0..12.0).contains(&a), "{a} m/s²");
 }
 
 #[test]
@@ -493,6 +504,36 @@ fn a_race_recorded_by_sim_verifies_describes_itself_and_gives_telemetry() {
     assert_eq!(rows.len(), 1 + 1500);
     assert!(rows[0].starts_with("time_s,x_m,"), "{}", rows[0]);
     assert!(rows[1500].starts_with("12.500000,"), "{}", rows[1500]);
+    // The driver's inputs and the lap are columns; one lap alone is the rows of that lap.
+    let header: Vec<&str> = rows[0].split(',').collect();
+    for column in ["throttle", "brake", "steering", "lap", "lap_distance_m"] {
+        assert!(header.contains(&column), "{column}: {}", rows[0]);
+    }
+    let lap = header.iter().position(|&h| h == "lap").unwrap();
+    assert!(rows[1..].iter().all(|r| r.split(',').nth(lap) == Some("1")));
+    let csv1 = scratch("car2-lap1.csv");
+    hempster_ok(&[
+        "replay",
+        "csv",
+        f,
+        "--car",
+        "2",
+        "--lap",
+        "1",
+        "--out",
+        csv1.to_str().unwrap(),
+    ]);
+    let lap1 = std::fs::read_to_string(&csv1).unwrap();
+    // From the tick after Go (the 3 s countdown's end, tick 360) to the last recorded.
+    assert_eq!(lap1.lines().count(), 1 + 1500 - 360);
+    let out = hempster(&["replay", "csv", f, "--car", "2", "--lap", "9"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no lap 9 in the race"));
+    // The laps begun, as JSON: lap 1 of every car, not completed in 12.5 s.
+    let laps = hempster_ok(&["replay", "laps", f]);
+    let laps: serde_json::Value = serde_json::from_slice(&laps.stdout).unwrap();
+    assert_eq!(laps["cars"].as_array().unwrap().len(), 4);
+    assert_eq!(laps["cars"][1]["laps"][0]["lap"], 1);
+    assert_eq!(laps["cars"][1]["laps"][0]["complete"], false);
     let out = hempster(&["replay", "csv", f, "--car", "5"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no car 5 on the grid (it has 1 to 4)"));

@@ -228,6 +228,69 @@ async fn an_uploaded_lap_counts_only_when_it_races_again_to_the_bit() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+#[tokio::test]
+async fn a_replays_lap_summary_agrees_with_its_results_and_is_worked_out_once() {
+    let dir = scratch("laps");
+    let addr = server(dir.clone()).await;
+    let replay = tokio::task::spawn_blocking(local_race).await.unwrap();
+    let lap = replay.results[0].best.unwrap();
+    let taken = json_body(&http_request(addr, "POST", "/api/replays", &replay.encode()).await);
+    let id = taken["id"].as_i64().unwrap();
+
+    let first = http_get(addr, &format!("/api/replays/{id}/laps")).await;
+    assert!(first.starts_with("HTTP/1.1 200"), "{first}");
+    let laps = json_body(&first);
+    assert_eq!(
+        (laps["track"].as_str(), laps["sectors"].as_u64()),
+        (Some("ring"), Some(3))
+    );
+    let car = &laps["cars"][0];
+    assert_eq!(
+        (car["grid"].as_u64(), car["name"].as_str()),
+        (Some(1), Some("Ada"))
+    );
+    // Its one lap, as the race timed it, in three sectors that add up to it.
+    let one = &car["laps"][0];
+    assert_eq!(one["complete"], true);
+    let time = one["time_s"].as_f64().unwrap();
+    assert_eq!(time, lap as f64 / 120.0);
+    let sectors: Vec<f64> = one["sectors_s"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(sectors.len(), 3);
+    assert!(
+        (sectors.iter().sum::<f64>() - time).abs() < 1e-9,
+        "{sectors:?}"
+    );
+    let top = one["top_speed_kmh"].as_f64().unwrap();
+    let corners = one["corners"].as_array().unwrap();
+    assert!(
+        !corners.is_empty()
+            && corners
+                .iter()
+                .all(|c| c["speed_kmh"].as_f64().unwrap() < top)
+    );
+    assert!(
+        (0.2..2.0).contains(&one["max_lateral_g"].as_f64().unwrap()),
+        "{one}"
+    );
+    // Kept beside the replay: asked again, the same answer without racing it again.
+    let kept: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".laps.json"))
+        .collect();
+    assert_eq!(kept.len(), 1);
+    let again = http_get(addr, &format!("/api/replays/{id}/laps")).await;
+    assert_eq!(json_body(&again), laps);
+    let none = http_get(addr, "/api/replays/999/laps").await;
+    assert!(none.starts_with("HTTP/1.1 404"), "{none}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn the_archive_keeps_within_its_retention_and_heals_after_a_crash() {
     let dir = scratch("retention");

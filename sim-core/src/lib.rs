@@ -18,7 +18,8 @@
 //! - [`race`]: the race rules, progress along the drive line and the autopilot.
 //! - [`net`]: the protocol, snapshots, prediction, interpolation and the input log.
 //! - [`replay`]: races recorded, raced again, verified and sought through.
-//! - [`headless`]: scenarios, telemetry and the benchmark workload.
+//! - [`telemetry`]: per-tick figures of a car, CSV rows and lap summaries.
+//! - [`headless`]: scenarios and the benchmark workload.
 //!
 //! Each part's modules are also re-exported here (`sim_core::tyre` is
 //! `sim_core::vehicle::tyre`), so a module can move inside its part without its users
@@ -32,13 +33,14 @@ pub mod input;
 pub mod net;
 pub mod race;
 pub mod replay;
+pub mod telemetry;
 pub mod tick;
 pub mod track;
 pub mod vehicle;
 pub mod world;
 pub mod world_space;
 
-pub use headless::{bench, scenario, telemetry};
+pub use headless::{bench, scenario};
 
 /// The simulation's version: raised by every change that makes a race run differently (a
 /// recorded digest in the tests changes). A replay raced by another version is refused

@@ -1,7 +1,8 @@
 //! The replays over HTTP: `GET /api/replays` lists them, `GET /replays/ID` downloads one,
 //! `POST /api/replays` takes a replay raced elsewhere (a browser's local race), races it
-//! again and keeps it only when it verifies, and `GET /api/leaderboard?track=&car=` gives
-//! the best laps of the verified replays.
+//! again and keeps it only when it verifies, `GET /api/replays/ID/laps` gives its lap
+//! summary, and `GET /api/leaderboard?track=&car=` gives the best laps of the verified
+//! replays.
 
 use crate::AppState;
 use axum::Router;
@@ -26,8 +27,9 @@ pub const MAX_LISTED: usize = 200;
 /// Rows of one leaderboard.
 pub const LEADERBOARD_ROWS: usize = 20;
 
-/// One upload is raced again at a time: each takes a core for seconds.
-static VERIFYING: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(1);
+/// One replay is raced again at a time (an upload's check, a lap summary): each takes a core
+/// for seconds.
+static RACING: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(1);
 
 pub fn routes() -> Router<AppState> {
     Router::new()
@@ -38,6 +40,7 @@ pub fn routes() -> Router<AppState> {
                 .layer(DefaultBodyLimit::max(MAX_UPLOAD_BYTES)),
         )
         .route("/replays/{file}", get(download))
+        .route("/api/replays/{id}/laps", get(laps))
         .route("/api/leaderboard", get(leaderboard))
 }
 
@@ -124,6 +127,56 @@ async fn download(State(state): State<AppState>, Path(file): Path<String>) -> Re
     }
 }
 
+/// `GET /api/replays/ID/laps`: every car's laps (see `sim_core::replay::laps_json`), from
+/// racing the replay again the first time it is asked for, then kept beside the file.
+async fn laps(State(state): State<AppState>, Path(id): Path<String>) -> Response {
+    let Ok(id) = id.parse::<i64>() else {
+        return error(StatusCode::NOT_FOUND, "no such replay");
+    };
+    let archive = state.archive.clone();
+    let path = match blocking(move || archive.laps_path(id)).await {
+        Ok(Some(path)) => path,
+        Ok(None) => return error(StatusCode::NOT_FOUND, format!("no replay {id}")),
+        Err(response) => return response,
+    };
+    let json = |text: Vec<u8>| ([(header::CONTENT_TYPE, "application/json")], text).into_response();
+    if let Ok(text) = tokio::fs::read(&path).await {
+        return json(text);
+    }
+    let Ok(_permit) = RACING.acquire().await else {
+        return error(StatusCode::SERVICE_UNAVAILABLE, "shutting down");
+    };
+    let (catalog, archive) = (state.catalog.clone(), state.archive.clone());
+    let made = blocking(move || {
+        // Another request may have made it while this one waited.
+        if let Ok(text) = std::fs::read(&path) {
+            return Ok(Ok(text));
+        }
+        let Some(bytes) = archive.read(id)? else {
+            anyhow::bail!("replay {id} went while its laps were asked for");
+        };
+        let summary = Replay::decode(&bytes).and_then(|replay| {
+            let mut player = super::replayer(&*catalog, std::sync::Arc::new(replay))?;
+            player.keep_checkpoints(false);
+            sim_core::replay::laps_json(&mut player)
+        });
+        Ok(match summary {
+            Ok(v) => {
+                let text = v.to_string().into_bytes();
+                super::write_atomically(&path, &text)?;
+                Ok(text)
+            }
+            Err(e) => Err(e),
+        })
+    })
+    .await;
+    match made {
+        Ok(Ok(text)) => json(text),
+        Ok(Err(e)) => error(StatusCode::UNPROCESSABLE_ENTITY, e.to_string()),
+        Err(response) => response,
+    }
+}
+
 /// `POST /api/replays` with a replay file as the body: raced again on this server's track
 /// and cars; kept (201, its id and best laps) only when every keyframe and the results
 /// match. A file that cannot be read, names a track or car this server lacks, or was
@@ -149,7 +202,7 @@ async fn upload(State(state): State<AppState>, body: Bytes) -> Response {
             ),
         );
     }
-    let Ok(_permit) = VERIFYING.acquire().await else {
+    let Ok(_permit) = RACING.acquire().await else {
         return error(StatusCode::SERVICE_UNAVAILABLE, "shutting down");
     };
     let catalog = state.catalog.clone();

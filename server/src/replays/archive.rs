@@ -144,9 +144,19 @@ impl Archive {
         let r = self.retention;
         for (id, file) in self.store.replays_beyond(r.max_count, r.max_bytes)? {
             self.store.remove_replay(id)?;
+            let _ = std::fs::remove_file(dir.join(laps_name(&file)));
             let _ = std::fs::remove_file(dir.join(file));
         }
         Ok(())
+    }
+
+    /// Where replay `id`'s lap summary is kept once worked out (beside its file); None when
+    /// there is no such replay.
+    pub fn laps_path(&self, id: i64) -> anyhow::Result<Option<PathBuf>> {
+        let (Some(dir), Some(file)) = (&self.dir, self.store.replay_file(id)?) else {
+            return Ok(None);
+        };
+        Ok(Some(dir.join(laps_name(&file))))
     }
 
     /// The bytes of replay `id`; None when there is none.
@@ -160,6 +170,11 @@ impl Archive {
             Err(e) => Err(e.into()),
         }
     }
+}
+
+/// The lap summary's file beside replay file `file`.
+fn laps_name(file: &str) -> String {
+    format!("{}.laps.json", file.strip_suffix(".hrp").unwrap_or(file))
 }
 
 /// The `source` of a replay raced on this server.

@@ -55,12 +55,14 @@ pub fn replayer(tracks: &dyn Tracks, replay: Arc<Replay>) -> Result<Replayer, Re
 }
 
 /// Races `replay` again and writes car `grid` (1 for the first on the grid)'s telemetry,
-/// one row a tick while it is in the race (the columns of `hempster sim --csv`). Every
-/// keyframe is checked on the way: telemetry of a race that went another way is refused.
+/// one row a tick while it is in the race, or only on lap `lap` (1 for the first), with the
+/// columns of `hempster sim --csv`. Every keyframe is checked on the way: telemetry of a
+/// race that went another way is refused.
 pub fn write_csv(
     tracks: &dyn Tracks,
     replay: Replay,
     grid: usize,
+    lap: Option<u32>,
     out: &mut dyn Write,
 ) -> anyhow::Result<()> {
     let Some(car) = grid.checked_sub(1).and_then(|k| replay.cars.get(k)) else {
@@ -69,27 +71,26 @@ pub fn write_csv(
             replay.cars.len()
         );
     };
+    if let Some(n) = lap.filter(|&n| n == 0 || n > replay.rules.laps) {
+        anyhow::bail!("no lap {n} in the race (it has 1 to {})", replay.rules.laps);
+    }
     let id = EntityId(car.id);
     let mut player = replayer(tracks, Arc::new(replay))?;
     player.keep_checkpoints(false);
+    let go = player.grid().race().go();
     let wheels = player
         .grid()
         .world()
         .vehicle(id)
         .map_or(0, |v| v.wheels.len());
     writeln!(out, "{}", Telemetry::csv_header(wheels))?;
-    while !player.is_over() {
-        player.step()?;
-        if player.grid().car(id).is_none() {
-            break;
+    let mut failed = None;
+    sim_core::replay::samples(&mut player, id, |t| {
+        if failed.is_none() && lap.is_none_or(|n| sim_core::replay::on_lap(t, go, n)) {
+            failed = writeln!(out, "{}", t.csv_row()).err();
         }
-        writeln!(
-            out,
-            "{}",
-            Telemetry::capture(player.grid().world(), id).csv_row()
-        )?;
-    }
-    Ok(())
+    })?;
+    failed.map_or(Ok(()), |e| Err(e.into()))
 }
 
 /// Writes `bytes` to `path` through a temporary file beside it, flushed to disk and then

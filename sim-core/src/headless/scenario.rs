@@ -16,7 +16,7 @@ use crate::input::DriverInput;
 use crate::progress::{DriveLine, LapCounter};
 use crate::race::{Driver, Grid, Phase, Race};
 use crate::replay::{Recorder, Replay, TrackRef};
-use crate::telemetry::Telemetry;
+use crate::telemetry::{Sampler, Telemetry};
 use crate::tick::{TICK_DT, TICK_HZ, Tick};
 use crate::track::Track;
 use crate::world::{GRAVITY, Spawn, World};
@@ -237,11 +237,12 @@ pub fn run(
         .ticks
         .unwrap_or_else(|| config.scenario.default_ticks());
     let mut run = Run::new(&world, id, config);
+    let mut sampler = Sampler::new();
     for tick in 0..ticks as Tick {
         let input = run.driver(&world, tick);
         world.set_input(id, input);
         world.step();
-        let t = Telemetry::capture(&world, id);
+        let t = sampler.world(&world, id).expect("spawned");
         on_tick(&t);
         if run.observe(&world, &t, tick) {
             break;

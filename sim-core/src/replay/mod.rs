@@ -8,14 +8,17 @@
 //! - [`player`]: racing a replay again ([`Replayer`], with exact seeking) and [`verify`].
 //! - [`summary`]: what a replay holds, as JSON.
 //! - [`ghost`]: one car's best lap, to race against.
+//! - [`laps`]: its telemetry raced again: a car's samples, every car's laps.
 
 pub mod file;
 pub mod ghost;
+pub mod laps;
 pub mod player;
 pub mod recorder;
 pub mod summary;
 
 pub use file::*;
 pub use ghost::{Ghost, GhostFrame};
+pub use laps::{lap_summaries, laps_json, on_lap, samples};
 pub use player::{Replayer, Verified, builtin_cars, verify};
 pub use recorder::Recorder;

@@ -1,6 +1,7 @@
-//! Per-tick telemetry of one car, as the CLI writes it to CSV.
+//! One car's figures in one tick ([`Telemetry`]), and as a CSV row.
 
 use crate::ids::EntityId;
+use crate::input::DriverInput;
 use crate::tick::{TICK_HZ, Tick};
 use crate::world::World;
 use glam::{DVec3, Vec3};
@@ -20,6 +21,16 @@ pub struct WheelTelemetry {
     pub travel: f32,
 }
 
+/// Where a racing car is on its lap.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LapPoint {
+    /// Laps completed (0 on the first lap).
+    pub laps: u32,
+    /// How far into the lap in progress it has been credited along the drive line, m (0
+    /// until a car starting behind the line first crosses it).
+    pub distance: f64,
+}
+
 /// What one car did in one tick.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Telemetry {
@@ -34,11 +45,22 @@ pub struct Telemetry {
     pub gear: i8,
     /// Mean steering angle of the steered wheels, rad.
     pub steer_angle: f32,
+    /// What the driver (a person or the autopilot) applied this tick, after the race's
+    /// start gate.
+    pub input: DriverInput,
+    /// What an accelerometer at the body origin reads, m/s²: the velocity's change over the
+    /// tick less gravity, along the body's forward axis (positive speeding up) and its left
+    /// axis (positive turning left). Zero on a car's first sample ([`super::Sampler`]).
+    pub accel_long: f32,
+    pub accel_lat: f32,
+    /// Where it is on its lap; None outside a race (a scenario on its own).
+    pub lap: Option<LapPoint>,
     pub wheels: Vec<WheelTelemetry>,
 }
 
 impl Telemetry {
-    /// Reads car `id` after the world's last step.
+    /// Reads car `id` after the world's last step (no accelerations and no lap: a
+    /// [`super::Sampler`] adds them).
     pub fn capture(world: &World, id: EntityId) -> Self {
         let frame = world
             .body_frame(id)
@@ -63,6 +85,10 @@ impl Telemetry {
             } else {
                 steered.iter().sum::<f32>() / steered.len() as f32
             },
+            input: v.input,
+            accel_long: 0.0,
+            accel_lat: 0.0,
+            lap: None,
             wheels: v
                 .wheels
                 .iter()
@@ -86,7 +112,11 @@ impl Telemetry {
 
     /// CSV header for a car with `wheels` wheels.
     pub fn csv_header(wheels: usize) -> String {
-        let mut h = String::from("time_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,yaw_rate_rad_s,rpm,gear");
+        let mut h = String::from(
+            "time_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,yaw_rate_rad_s,rpm,gear,\
+             steering,throttle,brake,handbrake,steer_angle_rad,accel_long_m_s2,accel_lat_m_s2,\
+             lap,lap_distance_m",
+        );
         for i in 0..wheels {
             for f in [
                 "slip_angle_rad",
@@ -102,7 +132,8 @@ impl Telemetry {
         h
     }
 
-    /// This tick as one CSV line (no newline).
+    /// This tick as one CSV line (no newline). Outside a race the lap columns are empty; the
+    /// lap is numbered from 1.
     pub fn csv_row(&self) -> String {
         let mut r = format!(
             "{:.6},{:.6},{:.6},{:.6},{:.5},{:.5},{:.5},{:.5},{:.1},{}",
@@ -117,6 +148,24 @@ impl Telemetry {
             self.rpm,
             self.gear
         );
+        let i = &self.input;
+        let _ = write!(
+            r,
+            ",{:.4},{:.4},{:.4},{:.4},{:.5},{:.4},{:.4}",
+            i.steering,
+            i.throttle,
+            i.brake,
+            i.handbrake,
+            self.steer_angle,
+            self.accel_long,
+            self.accel_lat
+        );
+        match self.lap {
+            Some(l) => {
+                let _ = write!(r, ",{},{:.3}", l.laps + 1, l.distance);
+            }
+            None => r.push_str(",,"),
+        }
         for w in &self.wheels {
             let _ = write!(
                 r,
@@ -126,4 +175,13 @@ impl Telemetry {
         }
         r
     }
+}
+
+/// Velocity `v` as it changed from `before` over one tick, less gravity, along `rotation`'s
+/// forward (+y) and left (-x) axes, m/s²: an accelerometer's reading.
+pub fn body_accel(before: Vec3, v: Vec3, rotation: glam::Quat) -> (f32, f32) {
+    let specific = (v - before) * TICK_HZ as f32 + Vec3::new(0.0, 0.0, crate::world::GRAVITY);
+    let forward = rotation * Vec3::Y;
+    let left = rotation * -Vec3::X;
+    (specific.dot(forward), specific.dot(left))
 }
