@@ -13,23 +13,36 @@ use sim_core::world::GRAVITY;
 fn an_accelerometer_reads_the_velocity_change_less_gravity() {
     // 1 m/s² along the body's nose (+y), then the same car turned to face -x.
     let dv = 1.0 / TICK_HZ as f32;
-    let (long, lat) = body_accel(Vec3::ZERO, Vec3::new(0.0, dv, 0.0), Quat::IDENTITY);
+    let (long, lat) = body_accel(Vec3::ZERO, Vec3::new(0.0, dv, 0.0), Quat::IDENTITY, 1);
     assert!(
         (long - 1.0).abs() < 1e-4 && lat.abs() < 1e-4,
         "{long} {lat}"
     );
     let facing_west = Quat::from_rotation_z(std::f32::consts::FRAC_PI_2);
-    let (long, lat) = body_accel(Vec3::ZERO, Vec3::new(-dv, 0.0, 0.0), facing_west);
+    let (long, lat) = body_accel(Vec3::ZERO, Vec3::new(-dv, 0.0, 0.0), facing_west, 1);
     assert!(
         (long - 1.0).abs() < 1e-4 && lat.abs() < 1e-4,
         "{long} {lat}"
     );
     // Speeding towards the left of a car facing +y (-x): positive lateral.
-    let (_, lat) = body_accel(Vec3::ZERO, Vec3::new(-2.0 * dv, 0.0, 0.0), Quat::IDENTITY);
+    let (_, lat) = body_accel(
+        Vec3::ZERO,
+        Vec3::new(-2.0 * dv, 0.0, 0.0),
+        Quat::IDENTITY,
+        1,
+    );
     assert!((lat - 2.0).abs() < 1e-4, "{lat}");
+    // The same change over four ticks is a quarter of it.
+    let (_, lat) = body_accel(
+        Vec3::ZERO,
+        Vec3::new(-2.0 * dv, 0.0, 0.0),
+        Quat::IDENTITY,
+        4,
+    );
+    assert!((lat - 0.5).abs() < 1e-4, "{lat}");
     // Falling freely, nose pitched down 30°: nothing is felt.
     let pitched = Quat::from_rotation_x(-0.5);
-    let (long, lat) = body_accel(Vec3::ZERO, Vec3::new(0.0, 0.0, -GRAVITY * dv), pitched);
+    let (long, lat) = body_accel(Vec3::ZERO, Vec3::new(0.0, 0.0, -GRAVITY * dv), pitched, 1);
     assert!(long.abs() < 1e-4 && lat.abs() < 1e-4, "{long} {lat}");
 }
 

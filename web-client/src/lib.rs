@@ -7,8 +7,8 @@
 //! exist only in wasm32.
 //!
 //! - [`playing`]: the local race ([`game`]), the online game's view of the network
-//!   client ([`online`]), a replay played back ([`replay`]) and the one state each gives
-//!   the page ([`hud`]).
+//!   client ([`online`]), a replay played back ([`replay`]), the one state each gives
+//!   the page ([`hud`]) and the followed car's [`telemetry`].
 //! - [`view`]: [`camera`], [`mesh`], [`scenery`], [`sun`] and the render passes
 //!   ([`render`]).
 //! - [`page`] (wasm32): `Page` over a game trait, its [`display`] and track [`loading`].
@@ -23,7 +23,7 @@ pub mod view;
 
 #[cfg(target_arch = "wasm32")]
 pub use page::{display, loading};
-pub use playing::{game, hud, online, replay};
+pub use playing::{game, hud, online, replay, telemetry};
 #[cfg(target_arch = "wasm32")]
 pub use view::render;
 pub use view::{camera, mesh, scenery, sun};

@@ -10,7 +10,8 @@ use sim_core::input::DriverInput;
 use std::time::{Duration, Instant};
 use tokio_tungstenite::tungstenite::Message;
 use web_client::hud::HudState;
-use web_client::online::hud;
+use web_client::online::{hud, sample};
+use web_client::telemetry::{CHANNELS, Trace};
 
 type Ws =
     tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
@@ -77,18 +78,18 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
         },
     );
     let mut ws_a = connect(addr).await;
-    while hud(&host, 0.0).room.is_none() {
+    while hud(&host, 0.0, None).room.is_none() {
         pump(&mut ws_a, &mut host, t0, short).await;
     }
-    let code = hud(&host, 0.0).room.unwrap();
-    assert!(hud(&host, 0.0).host);
+    let code = hud(&host, 0.0, None).room.unwrap();
+    assert!(hud(&host, 0.0, None).host);
     let mut bob = NetClient::new("<b>Bob</b>", "hatch", Want::Join(code.clone()));
     let mut ws_b = connect(addr).await;
     // Bob is made ready by his client; the host sees both.
     loop {
         pump(&mut ws_a, &mut host, t0, short).await;
         pump(&mut ws_b, &mut bob, t0, short).await;
-        let s = hud(&host, 0.0);
+        let s = hud(&host, 0.0, None);
         if s.players.len() == 2 && s.players.iter().any(|p| p.name == "<b>Bob</b>" && p.ready) {
             break;
         }
@@ -104,13 +105,19 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
         ..Default::default()
     };
     let mut start_positions = None;
+    // Ada's telemetry of her own car, and of Bob's as her snapshots show it.
+    let (mut own, mut seen) = (Trace::default(), Trace::default());
     while t0.elapsed() < Duration::from_secs(30) {
         let now = t0.elapsed().as_secs_f64() * 1000.0;
         host.step(now, &mut full);
         bob.step(now, &mut full);
         pump(&mut ws_a, &mut host, t0, Duration::from_millis(4)).await;
         pump(&mut ws_b, &mut bob, t0, Duration::from_millis(4)).await;
-        let (a, b) = (hud(&host, now), hud(&bob, now));
+        let (a, b) = (hud(&host, now, None), hud(&bob, now, None));
+        if a.phase == "racing" && a.cars.len() == 2 {
+            sample(&host, now, a.cars[0].id, &mut own);
+            sample(&host, now, a.cars[1].id, &mut seen);
+        }
         // The countdown counts down from 3 s.
         assert!((0.0..=3.05).contains(&a.countdown_s), "{}", a.countdown_s);
         if start_positions.is_none() && a.cars.len() == 2 && b.cars.len() == 2 {
@@ -122,7 +129,7 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
         }
     }
     let now = t0.elapsed().as_secs_f64() * 1000.0;
-    let (a, b) = (hud(&host, now), hud(&bob, now));
+    let (a, b) = (hud(&host, now, None), hud(&bob, now, None));
     assert_eq!((a.phase, b.phase), ("racing", "racing"), "{a:?}");
     let (bob_start, ada_start) = start_positions.expect("both saw both cars");
     let moved = |p: [f64; 3], q: [f64; 3]| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
@@ -168,6 +175,36 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
     assert_eq!((a.player, b.player), (Some(0), Some(1)));
     // Names are data: Bob's markup arrives as he typed it, for the page to show as text.
     assert!(a.cars.iter().any(|c| c.name == "<b>Bob</b>"));
+
+    // Her own car's telemetry has what she pressed; Bob's, only what a snapshot carries:
+    // his speed and his car speeding up (flat out from the grid: well under the tyres'
+    // 1.2 g, well over nothing), not his pedals.
+    let channel = |t: &Trace, name: &str| {
+        let k = CHANNELS.iter().position(|c| c.0 == name).unwrap();
+        let rows = t.rows(0);
+        rows.chunks(CHANNELS.len())
+            .map(|r| r[k])
+            .collect::<Vec<f32>>()
+    };
+    let (n_own, n_seen) = (own.span().1, seen.span().1);
+    assert!(n_own > 100 && n_seen > 100, "{n_own} {n_seen}");
+    assert!(channel(&own, "throttle").iter().all(|&v| v == 100.0));
+    assert!(channel(&seen, "throttle").iter().all(|v| v.is_nan()));
+    let speed = channel(&seen, "speed");
+    assert!(speed.last().unwrap() > &40.0, "{:?}", speed.last());
+    let along = channel(&seen, "accel_long");
+    let mean = along.iter().sum::<f32>() / along.len() as f32;
+    assert!(
+        (0.1..1.2).contains(&mean),
+        "Bob's mean acceleration {mean} g"
+    );
+    // Past the line (the grid is behind it) and on round the lap.
+    let distance = channel(&seen, "distance");
+    assert!(distance.last().unwrap() > &5.0, "{:?}", distance.last());
+    assert!(
+        distance.windows(2).all(|w| w[1] >= w[0] - 0.5),
+        "{distance:?}"
+    );
 }
 
 /// A room on the ring with a client a name in `names`, the first hosting, all ready, the
@@ -188,10 +225,10 @@ async fn room(
         },
     )];
     let mut sockets = vec![connect(addr).await];
-    while hud(&clients[0], 0.0).room.is_none() {
+    while hud(&clients[0], 0.0, None).room.is_none() {
         pump(&mut sockets[0], &mut clients[0], t0, short).await;
     }
-    let code = hud(&clients[0], 0.0).room.unwrap();
+    let code = hud(&clients[0], 0.0, None).room.unwrap();
     for name in &names[1..] {
         clients.push(NetClient::new(name, "p917", Want::Join(code.clone())));
         sockets.push(connect(addr).await);
@@ -200,7 +237,7 @@ async fn room(
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, short).await;
         }
-        let s = hud(&clients[0], 0.0);
+        let s = hud(&clients[0], 0.0, None);
         if s.players.len() == names.len() && s.players.iter().all(|p| p.ready || p.host) {
             break;
         }
@@ -235,14 +272,14 @@ async fn push(predict_others: bool) -> [(u32, f64); 2] {
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, Duration::from_millis(3)).await;
         }
-        let s = hud(&clients[0], now);
+        let s = hud(&clients[0], now, None);
         if s.phase == "racing" && s.tick > 360 + 4 * 120 {
             break;
         }
         assert!(t0.elapsed() < Duration::from_secs(30), "{s:?}");
     }
     let now = t0.elapsed().as_secs_f64() * 1000.0;
-    let (ada, bob) = (hud(&clients[0], now), hud(&clients[2], now));
+    let (ada, bob) = (hud(&clients[0], now, None), hud(&clients[2], now, None));
     // The push happened: Ada, who never touched a pedal, was shoved metres down the road.
     let ada_car = &bob.cars[0];
     let start = ring().start_slots[0].position;
@@ -295,13 +332,13 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, Duration::from_millis(3)).await;
         }
-        if hud(&clients[1], now).tick > 360 + 2 * 120 {
+        if hud(&clients[1], now, None).tick > 360 + 2 * 120 {
             break;
         }
         assert!(t0.elapsed() < Duration::from_secs(20));
     }
     let now = t0.elapsed().as_secs_f64() * 1000.0;
-    let before = hud(&clients[1], now);
+    let before = hud(&clients[1], now, None);
     let token = clients[1].session();
     assert!(token.is_some());
     // The reload: the page and its socket are gone; a new page with the tab's session.
@@ -328,7 +365,7 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
             bob.set_track(ring()).unwrap();
             loaded = true;
         }
-        let s = hud(&bob, now);
+        let s = hud(&bob, now, None);
         if resumed.is_none() && s.phase == "racing" && s.predicted_tick > s.tick {
             resumed = Some(s.clone());
         }
@@ -339,9 +376,9 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
         }
     }
     let now = t0.elapsed().as_secs_f64() * 1000.0;
-    let resumed =
-        resumed.unwrap_or_else(|| panic!("Bob's page did not race again: {:?}", hud(&bob, now)));
-    let after = hud(&bob, now);
+    let resumed = resumed
+        .unwrap_or_else(|| panic!("Bob's page did not race again: {:?}", hud(&bob, now, None)));
+    let after = hud(&bob, now, None);
     // The same car, taken from where the server had it (one resync), not from the grid.
     assert_eq!(after.you, before.you);
     assert_eq!(after.resyncs, 1);
@@ -360,7 +397,7 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
     );
     assert!(me(&after).speed_kmh > me(&before).speed_kmh);
     // Ada never lost him: still Bob, never "Car 1".
-    let ada = hud(&clients[0], now);
+    let ada = hud(&clients[0], now, None);
     assert!(ada.cars.iter().any(|c| c.name == "Bob"), "{:?}", ada.cars);
     assert_eq!(ada.cars.len(), 2);
 }
@@ -476,7 +513,7 @@ async fn corrections_over_a_lossy_link(predict_others: bool) {
         for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
             pump(ws, c, t0, Duration::from_millis(3)).await;
         }
-        let s = hud(&clients[0], now);
+        let s = hud(&clients[0], now, None);
         if s.phase == "racing" && go_at.is_none() {
             go_at = Some(now);
         }
@@ -488,7 +525,7 @@ async fn corrections_over_a_lossy_link(predict_others: bool) {
     let now = t0.elapsed().as_secs_f64() * 1000.0;
     let raced = (now - go_at.unwrap()) / 1000.0;
     for c in &clients {
-        let s = hud(c, now);
+        let s = hud(c, now, None);
         let me = &s.cars[s.player.unwrap()];
         println!(
             "{}: {:.0} corrections a minute, largest {:.3} m, {} resyncs, lead {} ticks, {:.0} s raced, {:.0} km/h at the end",

@@ -6,22 +6,27 @@
 //
 // `window.hempster` is the automation API: `ready` (a Promise, resolved on the first frame
 // drawn), `state()`, `drawn()` (the state of the last frame drawn), `input` (what the page
-// is sending), `audio()`, and the picture tests' handles.
+// is sending), `audio()`, `telemetry()` (what the telemetry panel plots) and
+// `toggleTelemetry()`, and the picture tests' handles.
 import init, { Page, load_track, replay_track, limits as rustLimits } from './pkg/web_client.js';
 import { Sound } from './audio.js';
-import { $, clock, fetchWithProgress, show } from './ui.js';
+import { $, clock, fetchWithProgress, saveFile, show } from './ui.js';
 import { display, gpu, sizeCanvas, timeOfDay } from './settings.js';
 import { input, listenKeys } from './controls.js';
 import { connect } from './net.js';
 import { run } from './play.js';
 import { menu } from './menu.js';
 import { showTimeline, timeline } from './replay.js';
+import { Telemetry } from './telemetry.js';
 
 const params = new URLSearchParams(location.search);
 let page = null;
 let mode = 'menu';
 let socket = null;
 let drawn = null;
+// The telemetry panel over the game being played.
+let tm = null;
+let tickHz = 120;
 let resolveReady, rejectReady;
 // When each stage of loading finished, ms since the page started (`ready` gives them).
 const phases = {};
@@ -30,7 +35,9 @@ const ready = new Promise((ok, fail) => { resolveReady = ok; rejectReady = fail;
 ready.catch(() => {});
 const wasm = init({ module_or_path: new URL('./pkg/web_client_bg.wasm', import.meta.url) }).then(() => {
   mark('module');
-  return JSON.parse(rustLimits());
+  const limits = JSON.parse(rustLimits());
+  tickHz = limits.tick_hz;
+  return limits;
 });
 
 const sound = new Sound();
@@ -53,12 +60,17 @@ window.hempster = {
   sun: (x, y, z) => page?.set_sun(x, y, z),
   probe: () => (mode === 'local' ? JSON.parse(page.probe()) : null),
   audio: () => sound.state(),
+  // What the telemetry panel plots: per channel its name, unit, samples held and latest
+  // value (null before a game); and the panel opened or closed as the key T does.
+  telemetry: () => tm?.describe() ?? null,
+  toggleTelemetry: (on) => tm?.toggle(on),
   loseDevice: () => page?.lose_device(),
   // Online: drops the socket as a network would (for tests of the reconnection).
   dropSocket: () => socket?.drop(),
 };
 listenKeys(() => page, {
   autopilot: () => { if (mode === 'local') page.set_autopilot(!JSON.parse(page.state(now())).autopilot); },
+  telemetry: () => tm?.toggle(),
 });
 
 function fail(message) {
@@ -68,15 +80,21 @@ function fail(message) {
   rejectReady(new Error(message));
 }
 
-// The page's settings for any game, then the loop.
+// The page's settings for any game, its telemetry panel, then the loop.
 function play(hooks) {
   page.set_time_of_day(timeOfDay);
   page.set_shadows(display.shadows);
+  tm = new Telemetry(page, mode, tickHz, (tick) => page.seek(tick));
+  $('tm-close').onclick = () => tm.toggle(false);
+  $('tm-csv').onclick = () => tm.download(0);
+  // The lap of the followed car in progress (or at a replay's place).
+  $('tm-csv-lap').onclick = () => tm.download(Math.max(1, tm.latestLap(drawn)));
+  if (display.telemetry) tm.toggle(true);
   run(page, sound, {
     fail,
     first: (s) => { mark('first_frame'); resolveReady({ backend: s.gpu, firstFrameMs: phases.first_frame, phases }); },
     ...hooks,
-    frame: (s) => { drawn = s; return hooks.frame?.(s); },
+    frame: (s) => { drawn = s; tm.frame(s, now()); return hooks.frame?.(s); },
   });
 }
 
@@ -134,12 +152,7 @@ async function startLocal({ track, car, ai, laps, autopilot, name, ghost }) {
 // The local race's replay as a file download.
 function download(track) {
   const stamp = new Date().toISOString().replace(/[:.]/g, '-').slice(0, 19);
-  const a = Object.assign(document.createElement('a'), {
-    href: URL.createObjectURL(new Blob([page.replay()], { type: 'application/octet-stream' })),
-    download: `hempster-${track}-${stamp}.hrp`,
-  });
-  a.click();
-  setTimeout(() => URL.revokeObjectURL(a.href), 10000);
+  saveFile(`hempster-${track}-${stamp}.hrp`, new Blob([page.replay()], { type: 'application/octet-stream' }));
 }
 
 // Sends the local race's replay to the server, which races it again before it counts; its
@@ -205,6 +218,13 @@ async function startOnline({ name, car, kind, arg, laps }) {
   mode = 'online';
   socket = connect(page, fail);
   $('lobby-start').onclick = () => { page.start(); socket.flush(); };
+  // A spectator follows another car with , and . (the telemetry with it).
+  if (kind === 'spectate') {
+    addEventListener('keydown', (e) => {
+      if (e.code === 'Comma') page.follow_next(-1);
+      if (e.code === 'Period') page.follow_next(1);
+    });
+  }
   let loadingTrack = false;
   play({
     stopped: () => socket.over,

@@ -10,7 +10,7 @@ const padGears = new Map();
 const pressed = (action) => keys[action].some((k) => held.has(k));
 
 // The keys of the race: gears and the camera on the press; `page()` is the page playing
-// (none in the menu), `actions` what the page does for the camera, the autopilot and the
+// (none in the menu), `actions` what the page does for the autopilot, the telemetry panel and the
 // menu.
 export function listenKeys(page, actions) {
   addEventListener('keydown', (e) => {
@@ -20,6 +20,7 @@ export function listenKeys(page, actions) {
     if (keys.down.includes(e.code) && !e.repeat) input.shift = -1;
     if (keys.camera.includes(e.code) && !e.repeat) page().cycle_camera();
     if (keys.autopilot.includes(e.code) && !e.repeat) actions.autopilot();
+    if (keys.telemetry.includes(e.code) && !e.repeat) actions.telemetry();
     if (keys.menu.includes(e.code)) location.search = '';
     if (Object.values(keys).flat().includes(e.code)) e.preventDefault();
   });

@@ -7,7 +7,7 @@ const params = new URLSearchParams(location.search);
 
 // Display settings: the graphics API, shadows, and the resolution as a fraction of the
 // window's pixels.
-const DEFAULT_DISPLAY = { gpu: 'auto', shadows: true, scale: 1 };
+const DEFAULT_DISPLAY = { gpu: 'auto', shadows: true, scale: 1, telemetry: false };
 export const display = (() => {
   try {
     const d = { ...DEFAULT_DISPLAY, ...JSON.parse(localStorage.getItem('hempster.display') || '{}') };
@@ -15,6 +15,7 @@ export const display = (() => {
       gpu: ['auto', 'webgpu', 'webgl2'].includes(d.gpu) ? d.gpu : 'auto',
       shadows: d.shadows !== false,
       scale: [1, 0.75, 0.5].includes(d.scale) ? d.scale : 1,
+      telemetry: d.telemetry === true,
     };
   } catch { return { ...DEFAULT_DISPLAY }; }
 })();
@@ -31,7 +32,7 @@ const DEFAULT_KEYS = {
   throttle: ['ArrowUp', 'KeyW'], brake: ['ArrowDown', 'KeyS'],
   left: ['ArrowLeft', 'KeyA'], right: ['ArrowRight', 'KeyD'],
   handbrake: ['Space'], down: ['KeyQ'], up: ['KeyE'], camera: ['KeyC'], menu: ['Escape'],
-  autopilot: ['KeyP'],
+  autopilot: ['KeyP'], telemetry: ['KeyT'],
   // The free camera: I / K ahead and back, J / L turn, U / O down and up.
   flyAhead: ['KeyI'], flyBack: ['KeyK'], flyLeft: ['KeyJ'], flyRight: ['KeyL'], flyUp: ['KeyO'], flyDown: ['KeyU'],
 };
@@ -45,7 +46,7 @@ try {
 
 const LABELS = {
   throttle: 'Throttle', brake: 'Brake', left: 'Steer left', right: 'Steer right', handbrake: 'Handbrake',
-  down: 'Gear down', up: 'Gear up', camera: 'Camera', autopilot: 'Autopilot drives (local game)', flyAhead: 'Free camera ahead', flyBack: 'Free camera back',
+  down: 'Gear down', up: 'Gear up', camera: 'Camera', autopilot: 'Autopilot drives (local game)', telemetry: 'Telemetry panel', flyAhead: 'Free camera ahead', flyBack: 'Free camera back',
   flyLeft: 'Free camera left', flyRight: 'Free camera right', flyUp: 'Free camera up', flyDown: 'Free camera down',
 };
 
@@ -126,13 +127,15 @@ export function settingsPanels() {
   $('display-gpu').value = display.gpu;
   $('display-shadows').checked = display.shadows;
   $('display-scale').value = String(display.scale);
+  $('display-telemetry').checked = display.telemetry;
   const saveDisplay = () => {
     display.gpu = $('display-gpu').value;
     display.shadows = $('display-shadows').checked;
     display.scale = Number($('display-scale').value);
+    display.telemetry = $('display-telemetry').checked;
     localStorage.setItem('hempster.display', JSON.stringify(display));
   };
-  for (const id of ['display-gpu', 'display-shadows', 'display-scale']) $(id).onchange = saveDisplay;
+  for (const id of ['display-gpu', 'display-shadows', 'display-scale', 'display-telemetry']) $(id).onchange = saveDisplay;
 }
 
 // The canvas's pixels: the window's (up to twice its CSS size on dense screens) times the

@@ -95,3 +95,10 @@ export async function fetchWithProgress(url, label) {
   for (const p of parts) { bytes.set(p, at); at += p.length; }
   return bytes;
 }
+
+// Offers `blob` to the person as a file called `name` (the browser's download).
+export function saveFile(name, blob) {
+  const a = Object.assign(document.createElement('a'), { href: URL.createObjectURL(blob), download: name });
+  a.click();
+  setTimeout(() => URL.revokeObjectURL(a.href), 10000);
+}

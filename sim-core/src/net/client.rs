@@ -915,6 +915,29 @@ impl NetClient {
         self.latest.get(&id)
     }
 
+    /// The track's drive line, once the track is set.
+    pub fn line(&self) -> Option<&crate::progress::DriveLine> {
+        self.line.as_ref()
+    }
+
+    /// Where car `id` is on its lap as this client follows it (None before a snapshot has
+    /// shown it moving, or without the track).
+    pub fn lap_point(&self, id: u32) -> Option<crate::telemetry::LapPoint> {
+        let p = self.progress.get(&id)?;
+        let counter = p.counter.as_ref()?;
+        let line = self.line.as_ref()?;
+        let laps = self.laps_done(id);
+        let distance = if p.late {
+            counter.projection().s
+        } else {
+            counter.distance() - f64::from(laps) * line.length()
+        };
+        Some(crate::telemetry::LapPoint {
+            laps,
+            distance: distance.max(0.0),
+        })
+    }
+
     /// Car `id`'s laps done, as the server announced them.
     pub fn laps_done(&self, id: u32) -> u32 {
         self.laps.get(&id).copied().unwrap_or(0)

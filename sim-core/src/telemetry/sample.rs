@@ -177,10 +177,11 @@ impl Telemetry {
     }
 }
 
-/// Velocity `v` as it changed from `before` over one tick, less gravity, along `rotation`'s
-/// forward (+y) and left (-x) axes, m/s²: an accelerometer's reading.
-pub fn body_accel(before: Vec3, v: Vec3, rotation: glam::Quat) -> (f32, f32) {
-    let specific = (v - before) * TICK_HZ as f32 + Vec3::new(0.0, 0.0, crate::world::GRAVITY);
+/// Velocity `v` as it changed from `before` over `ticks` ticks, less gravity, along
+/// `rotation`'s forward (+y) and left (-x) axes, m/s²: an accelerometer's reading.
+pub fn body_accel(before: Vec3, v: Vec3, rotation: glam::Quat, ticks: Tick) -> (f32, f32) {
+    let per_s = TICK_HZ as f32 / ticks.max(1) as f32;
+    let specific = (v - before) * per_s + Vec3::new(0.0, 0.0, crate::world::GRAVITY);
     let forward = rotation * Vec3::Y;
     let left = rotation * -Vec3::X;
     (specific.dot(forward), specific.dot(left))

@@ -8,7 +8,12 @@ use crate::tick::Tick;
 use crate::world::World;
 use glam::Vec3;
 
-/// Remembers each car's velocity a tick ago.
+/// Longest gap between two samples of a car that an acceleration is read over, ticks (a
+/// quarter of a second: an online car sampled once a frame); after a longer one (a jump in
+/// a replay) it reads none.
+pub const MAX_GAP: Tick = 30;
+
+/// Remembers each car's velocity at its last sample.
 #[derive(Clone, Debug, Default)]
 pub struct Sampler {
     last: Vec<(EntityId, Tick, Vec3)>,
@@ -20,11 +25,17 @@ impl Sampler {
     }
 
     /// Car `id` of `world` after its last step (None: no such car). A car's first sample,
-    /// or the first after a gap of more than a tick (a jump in a replay), reads no
-    /// acceleration.
+    /// or the first after a gap of more than [`MAX_GAP`], reads no acceleration.
     pub fn world(&mut self, world: &World, id: EntityId) -> Option<Telemetry> {
         let frame = world.body_frame(id)?;
         let mut t = Telemetry::capture(world, id);
+        self.accelerate(id, &mut t, frame.rotation);
+        Some(t)
+    }
+
+    /// Sets `t`'s accelerations (car `id`, its body turned by `rotation`) from its velocity
+    /// at the car's last sample, and remembers this one.
+    pub fn accelerate(&mut self, id: EntityId, t: &mut Telemetry, rotation: glam::Quat) {
         let slot = match self.last.iter().position(|(c, ..)| *c == id) {
             Some(k) => k,
             None => {
@@ -33,11 +44,10 @@ impl Sampler {
             }
         };
         let (_, tick, before) = self.last[slot];
-        if tick + 1 == t.tick {
-            (t.accel_long, t.accel_lat) = body_accel(before, t.velocity, frame.rotation);
+        if t.tick > tick && t.tick - tick <= MAX_GAP {
+            (t.accel_long, t.accel_lat) = body_accel(before, t.velocity, rotation, t.tick - tick);
         }
         self.last[slot] = (id, t.tick, t.velocity);
-        Some(t)
     }
 
     /// Car `id` of `grid` with its lap (None: not racing).

@@ -8,6 +8,7 @@ use crate::hud::HudState;
 use crate::loading::LoadedTrack;
 use crate::mesh::{car_model, wheel_pose, wheel_poses};
 use crate::render::CarPose;
+use crate::telemetry::Trace;
 use glam::{DVec3, Vec3};
 use sim_core::blueprint::builtin_car;
 use sim_core::input::DriverInput;
@@ -264,5 +265,13 @@ impl Game for LocalPlay {
             track: Some(self.track.clone()),
             ..self.game.state()
         }
+    }
+
+    fn trace(&self) -> Option<(&Trace, f64)> {
+        Some((self.game.trace(), 1.0))
+    }
+
+    fn drive_line(&self) -> Vec<DVec3> {
+        self.track_data.drive_line.clone()
     }
 }

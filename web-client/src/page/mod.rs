@@ -18,6 +18,7 @@ use crate::camera::Camera;
 use crate::hud::HudState;
 use crate::loading::LoadedTrack;
 use crate::render::CarPose;
+use crate::telemetry::{CHANNELS, Trace};
 use display::Display;
 use glam::{DVec3, Quat};
 use local::LocalPlay;
@@ -46,6 +47,11 @@ pub trait Game {
     fn scene(&mut self, display: &mut Display, now_ms: f64, dt: f64) -> Result<Scene, String>;
     /// What the HUD shows at `now_ms`.
     fn hud(&self, now_ms: f64) -> HudState;
+    /// The followed car's telemetry, and how much of the race it covers yet, 0 to 1 (a live
+    /// race's is all there is: 1).
+    fn trace(&self) -> Option<(&Trace, f64)>;
+    /// The track's drive line, world m (the telemetry's map); empty before there is a track.
+    fn drive_line(&self) -> Vec<DVec3>;
 }
 
 // Boxed: each holds a whole simulation world.
@@ -143,11 +149,7 @@ impl Page {
     /// The game as JSON: its [`HudState`] and the picture's fields
     /// ([`Display::describe`]), the camera and the controls.
     pub fn state(&self, now_ms: f64) -> String {
-        let hud = match &self.playing {
-            Playing::Local(g) => g.hud(now_ms),
-            Playing::Online(g) => g.hud(now_ms),
-            Playing::Replay(g) => g.hud(now_ms),
-        };
+        let hud = game_ref(&self.playing).hud(now_ms);
         let mut v = serde_json::to_value(hud).expect("plain data");
         self.display.describe(&mut v);
         v["camera"] = serde_json::json!(self.camera.mode.name());
@@ -156,6 +158,65 @@ impl Page {
             "brake": self.input.brake, "handbrake": self.input.handbrake,
         });
         v.to_string()
+    }
+
+    /// The followed car's telemetry from sequence number `from` on: each sample's
+    /// [`CHANNELS`] one after another (at most [`crate::telemetry::MAX_ROWS`] samples; ask
+    /// again from where they end).
+    pub fn telemetry_rows(&self, from: f64) -> Vec<f32> {
+        game_ref(&self.playing)
+            .trace()
+            .map_or_else(Vec::new, |(t, _)| t.rows(from.max(0.0) as u64))
+    }
+
+    /// What the telemetry holds, as JSON: `channels` (each `[name, unit]`), the followed
+    /// `car` (its id, or null), `first` and `next` (the sequence numbers of the samples
+    /// kept), `progress` (how much of the race the samples cover yet, 0 to 1) and
+    /// `reference` (the lap the delta is against: `name`, empty for the car's own best,
+    /// and `lap_s`; or null).
+    pub fn telemetry_info(&self) -> String {
+        let trace = game_ref(&self.playing).trace();
+        let (first, next) = trace.map_or((0, 0), |(t, _)| t.span());
+        let reference = trace.and_then(|(t, _)| t.reference()).map(
+            |r| serde_json::json!({ "name": r.name, "lap_s": sim_core::tick::seconds(r.ticks) }),
+        );
+        serde_json::json!({
+            "channels": CHANNELS,
+            "car": trace.and_then(|(t, _)| t.car()).map(|c| c.0),
+            "first": first,
+            "next": next,
+            "progress": trace.map_or(0.0, |(_, p)| p),
+            "reference": reference,
+        })
+        .to_string()
+    }
+
+    /// The lap the delta is against, per tick from its start: distance into the lap (m) and
+    /// speed (km/h), one pair after another (for plotting two laps by distance).
+    pub fn telemetry_reference(&self) -> Vec<f32> {
+        game_ref(&self.playing)
+            .trace()
+            .and_then(|(t, _)| t.reference())
+            .map_or_else(Vec::new, |r| {
+                r.profile.iter().flat_map(|&(d, v)| [d as f32, v]).collect()
+            })
+    }
+
+    /// The followed car's telemetry as CSV (the columns of `hempster replay csv`): all of
+    /// it, or only lap `lap` (1 for the first; 0: all).
+    pub fn telemetry_csv(&self, lap: u32) -> String {
+        game_ref(&self.playing)
+            .trace()
+            .map_or_else(String::new, |(t, _)| t.csv((lap > 0).then_some(lap)))
+    }
+
+    /// The track's drive line seen from above: x and y, world m, one point after another.
+    pub fn drive_line(&self) -> Vec<f32> {
+        game_ref(&self.playing)
+            .drive_line()
+            .iter()
+            .flat_map(|p| [p.x as f32, p.y as f32])
+            .collect()
     }
 
     /// The controls from now on (steering -1..1, positive left; pedals 0..1; `shift` -1, 0
@@ -293,9 +354,14 @@ impl Page {
         Ok(())
     }
 
-    /// Follows the car `by` places on in grid order (negative: back).
+    /// Follows the car `by` places on in grid order (negative: back): in a replay, or
+    /// spectating online.
     pub fn follow_next(&mut self, by: i32) -> Result<(), JsError> {
-        self.replay_game()?.follow_next(i64::from(by));
+        match &mut self.playing {
+            Playing::Replay(g) => g.game.follow_next(i64::from(by)),
+            Playing::Online(g) => g.follow_next(i64::from(by)),
+            Playing::Local(_) => return Err(js("a local game follows the player".to_string())),
+        }
         Ok(())
     }
 
@@ -428,6 +494,14 @@ impl Page {
             Playing::Replay(g) => Ok(&mut g.game),
             _ => Err(js("not a replay".to_string())),
         }
+    }
+}
+
+fn game_ref(playing: &Playing) -> &dyn Game {
+    match playing {
+        Playing::Local(g) => g.as_ref(),
+        Playing::Online(g) => g.as_ref(),
+        Playing::Replay(g) => g.as_ref(),
     }
 }
 

@@ -7,8 +7,9 @@ use super::{Game, Scene};
 use crate::hud::HudState;
 use crate::loading::LoadedTrack;
 use crate::mesh::car_model;
-use crate::online::{hud, wheels};
+use crate::online::{hud, sample, wheels};
 use crate::render::CarPose;
+use crate::telemetry::Trace;
 use sim_core::blueprint::builtin_car;
 use sim_core::client::{NetClient, Want};
 use sim_core::input::DriverInput;
@@ -25,6 +26,10 @@ pub struct OnlinePlay {
     /// Each blueprint's vehicle (its wheels' geometry), made once.
     vehicles: BTreeMap<String, Vehicle>,
     spins: BTreeMap<u32, f32>,
+    /// The car a spectator follows (None: the first).
+    watched: Option<u32>,
+    /// The followed car's telemetry.
+    pub trace: Trace,
 }
 
 impl OnlinePlay {
@@ -55,7 +60,35 @@ impl OnlinePlay {
             models: BTreeMap::new(),
             vehicles: BTreeMap::new(),
             spins: BTreeMap::new(),
+            watched: None,
+            trace: Trace::default(),
         })
+    }
+
+    /// The car followed: the player's own, or the one a spectator chose (the first until
+    /// then).
+    pub fn followed(&self) -> Option<u32> {
+        let grid = self.client.grid();
+        self.client.you().or_else(|| {
+            self.watched
+                .filter(|w| grid.iter().any(|(c, _)| c == w))
+                .or_else(|| grid.first().map(|(id, _)| *id))
+        })
+    }
+
+    /// A spectator follows the car `by` places on in grid order (negative: back); a player
+    /// follows their own.
+    pub fn follow_next(&mut self, by: i64) {
+        let grid = self.client.grid();
+        if grid.is_empty() || self.client.you().is_some() {
+            return;
+        }
+        let n = grid.len() as i64;
+        let here = self
+            .followed()
+            .and_then(|f| grid.iter().position(|(c, _)| *c == f))
+            .unwrap_or(0) as i64;
+        self.watched = Some(grid[(here + by).rem_euclid(n) as usize].0);
     }
 
     /// The lobby's track, from [`crate::loading::load_track`].
@@ -97,13 +130,18 @@ impl OnlinePlay {
 impl Game for OnlinePlay {
     fn advance(&mut self, now_ms: f64, _dt: f64, input: &mut DriverInput) {
         self.client.step(now_ms, input);
+        if self.client.phase().in_race()
+            && let Some(id) = self.followed()
+        {
+            sample(&self.client, now_ms, id, &mut self.trace);
+        }
     }
 
     fn scene(&mut self, display: &mut Display, now_ms: f64, dt: f64) -> Result<Scene, String> {
         let poses = self.client.poses(now_ms);
         let grid = self.client.grid();
         let you = self.client.you();
-        let follow = you.or_else(|| grid.first().map(|(id, _)| *id));
+        let follow = self.followed();
         let mut cars = Vec::with_capacity(poses.len());
         let mut followed = None;
         for (id, pose) in &poses {
@@ -139,6 +177,16 @@ impl Game for OnlinePlay {
     }
 
     fn hud(&self, now_ms: f64) -> HudState {
-        hud(&self.client, now_ms)
+        hud(&self.client, now_ms, self.followed())
+    }
+
+    fn trace(&self) -> Option<(&Trace, f64)> {
+        Some((&self.trace, 1.0))
+    }
+
+    fn drive_line(&self) -> Vec<glam::DVec3> {
+        self.client
+            .line()
+            .map_or_else(Vec::new, |l| l.knots().to_vec())
     }
 }

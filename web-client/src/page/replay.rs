@@ -7,13 +7,19 @@ use super::{Game, Scene};
 use crate::hud::HudState;
 use crate::loading::LoadedTrack;
 use crate::replay::ReplayGame;
+use crate::telemetry::Trace;
 use sim_core::input::DriverInput;
+
+/// Page time the survey of the followed car's race takes a frame at most, ms.
+const SURVEY_MS: f64 = 8.0;
 
 pub struct ReplayPlay {
     pub game: ReplayGame,
     track: String,
     /// Per grid entrant: its model index in the renderer.
     models: Vec<usize>,
+    /// How many ticks of the survey a millisecond races, as last measured.
+    survey_rate: f64,
 }
 
 impl ReplayPlay {
@@ -33,6 +39,7 @@ impl ReplayPlay {
             game,
             track: name,
             models,
+            survey_rate: 10.0,
         })
     }
 }
@@ -40,6 +47,16 @@ impl ReplayPlay {
 impl Game for ReplayPlay {
     fn advance(&mut self, _now_ms: f64, dt: f64, _input: &mut DriverInput) {
         self.game.advance(dt);
+        // The survey for the plots, within its share of the frame.
+        let ticks = (self.survey_rate * SURVEY_MS).clamp(10.0, 12_000.0) as u32;
+        let began = js_sys::Date::now();
+        let raced = self.game.survey(ticks);
+        let took = js_sys::Date::now() - began;
+        if raced > 0 && took >= 2.0 {
+            self.survey_rate = 0.5 * self.survey_rate + 0.5 * f64::from(raced) / took;
+        } else if raced == ticks {
+            self.survey_rate *= 1.5;
+        }
     }
 
     fn scene(&mut self, _display: &mut Display, _now_ms: f64, _dt: f64) -> Result<Scene, String> {
@@ -55,5 +72,13 @@ impl Game for ReplayPlay {
             track: Some(self.track.clone()),
             ..self.game.state()
         }
+    }
+
+    fn trace(&self) -> Option<(&Trace, f64)> {
+        self.game.trace()
+    }
+
+    fn drive_line(&self) -> Vec<glam::DVec3> {
+        self.game.drive_line()
     }
 }

@@ -4,6 +4,7 @@
 //! for `window.hempster.state()`.
 
 use crate::hud::{CarRow, GhostRow, HudState, ResultLine};
+use crate::telemetry::{Reference, Trace};
 use sim_core::blueprint::{Assembly, builtin_car};
 use sim_core::input::DriverInput;
 use sim_core::race::Phase;
@@ -31,6 +32,8 @@ pub struct LocalGame {
     recorder: Option<Recorder>,
     /// A lap to race against ([`LocalGame::set_ghost`]).
     ghost: Option<Ghost>,
+    /// The player's car's telemetry.
+    trace: Trace,
 }
 
 impl LocalGame {
@@ -68,6 +71,8 @@ impl LocalGame {
             })
             .collect();
         let grid = Grid::new(track, laps, &entries)?;
+        let mut trace = Trace::default();
+        trace.follow(Some(grid.cars()[player].id), grid.race().go());
         let names: Vec<String> = (0..=ai)
             .map(|k| {
                 if k == ai {
@@ -86,12 +91,21 @@ impl LocalGame {
             notice,
             recorder: None,
             ghost: None,
+            trace,
         })
     }
 
-    /// Races the player against `ghost`: it starts each of the player's laps with them.
+    /// Races the player against `ghost`: it starts each of the player's laps with them, and
+    /// the telemetry's lap delta is against it.
     pub fn set_ghost(&mut self, ghost: Ghost) {
+        self.trace
+            .set_reference(Reference::of_ghost(&ghost.name, &ghost.frames));
         self.ghost = Some(ghost);
+    }
+
+    /// The player's car's telemetry.
+    pub fn trace(&self) -> &Trace {
+        &self.trace
     }
 
     /// Ticks into the player's lap in progress (0 before Go).
@@ -179,6 +193,7 @@ impl LocalGame {
             r.stepped(&self.grid);
         }
         self.knocks.stepped(&self.grid);
+        self.trace.sample(&self.grid);
     }
 
     pub fn grid(&self) -> &Grid {

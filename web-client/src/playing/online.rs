@@ -5,16 +5,21 @@
 
 use crate::hud::{CarRow, HudState, ResultLine};
 use crate::mesh::{WheelPose, wheel_pose, wheel_poses};
+use crate::telemetry::Trace;
 use sim_core::client::{ClientPhase, NetClient, Told};
+use sim_core::ids::EntityId;
+use sim_core::input::DriverInput;
 use sim_core::protocol::{Notice, Refusal};
 use sim_core::snapshot::{CarSnapshot, Pose};
+use sim_core::telemetry::Telemetry;
 use sim_core::tick::{TICK_HZ, Tick};
 use sim_core::vehicle::Vehicle;
 use sim_core::world_space::heading;
 use std::collections::BTreeMap;
 
-/// What `client` shows at page time `now_ms`.
-pub fn hud(client: &NetClient, now_ms: f64) -> HudState {
+/// What `client` shows at page time `now_ms`, a spectator following car `watched` (None:
+/// the first).
+pub fn hud(client: &NetClient, now_ms: f64, watched: Option<u32>) -> HudState {
     let poses: BTreeMap<u32, Pose> = client.poses(now_ms).into_iter().collect();
     let order = client.race_order();
     let own = client
@@ -46,10 +51,12 @@ pub fn hud(client: &NetClient, now_ms: f64) -> HudState {
             })
         })
         .collect();
-    let player = client
-        .you()
-        .and_then(|me| cars.iter().position(|c| c.id == me))
-        .or((!cars.is_empty() && client.you().is_none()).then_some(0));
+    let player = match client.you() {
+        Some(me) => cars.iter().position(|c| c.id == me),
+        None => watched
+            .and_then(|w| cars.iter().position(|c| c.id == w))
+            .or((!cars.is_empty()).then_some(0)),
+    };
     let followed = player.map(|k| cars[k].id);
     let seconds = sim_core::tick::seconds;
     let results = client
@@ -128,6 +135,59 @@ pub fn wheels(
         .collect()
 }
 
+/// Samples car `id` into `trace` at page time `now_ms`: the player's own car from its
+/// prediction (every channel), another from its latest snapshot at its drawn pose (speed,
+/// rpm, gear, steering angle, yaw rate, place; the accelerations from the velocity's change
+/// since its last sample). Nothing new when the tick has not moved on.
+pub fn sample(client: &NetClient, now_ms: f64, id: u32, trace: &mut Trace) {
+    let car = EntityId(id);
+    trace.follow(Some(car), client.go());
+    let own = client
+        .prediction()
+        .filter(|_| Some(id) == client.you())
+        .and_then(|(world, me)| Some((Telemetry::capture(world, me), world.body_frame(me)?)));
+    let (mut t, rotation) = match own {
+        Some((t, frame)) => (t, frame.rotation),
+        None => {
+            let Some(snap) = client.latest(id) else {
+                return;
+            };
+            let pose = client
+                .poses(now_ms)
+                .into_iter()
+                .find(|(c, _)| *c == id)
+                .map_or_else(|| snap.pose(), |(_, p)| p);
+            let unknown = f32::NAN;
+            let t = Telemetry {
+                tick: client.server_tick(now_ms).max(0.0) as Tick,
+                position: pose.position.to_world(),
+                velocity: snap.linvel(),
+                yaw_rate: snap.angvel().z,
+                rpm: snap.rpm(),
+                gear: snap.gear.clamp(-1, 9) as i8,
+                steer_angle: snap.steer(),
+                input: DriverInput {
+                    steering: unknown,
+                    throttle: unknown,
+                    brake: unknown,
+                    handbrake: unknown,
+                    shift: 0,
+                },
+                accel_long: 0.0,
+                accel_lat: 0.0,
+                lap: None,
+                wheels: Vec::new(),
+            };
+            (t, pose.rotation)
+        }
+    };
+    if trace.latest().is_some_and(|last| last.tick >= t.tick) {
+        return;
+    }
+    t.lap = client.lap_point(id);
+    trace.observe(car, t, rotation);
+}
+
 /// What the client was last told, for a person.
 pub fn told_text(t: &Told) -> String {
     match t {
@@ -186,7 +246,7 @@ mod tests {
         let mut o = counting_down_as(Want::Join("ABCDE".into()), Some(1), 2, Some(&ring()));
         give(&mut o, standing(1, 100, None), 0.0);
         // On the grid: the pole sitter (Ada, slot 0) leads; no lap time before Go.
-        let s = hud(&o, 0.0);
+        let s = hud(&o, 0.0, None);
         assert_eq!((s.laps, s.player), (2, Some(0)));
         assert_eq!(s.cars.iter().map(|c| c.rank).collect::<Vec<_>>(), [1, 2]);
         assert_eq!((s.lap_time_s, s.best_lap_s), (0.0, None));
@@ -203,7 +263,7 @@ mod tests {
             0.0,
         );
         give(&mut o, standing(2, 7560, None), 1000.0);
-        let s = hud(&o, 1000.0);
+        let s = hud(&o, 1000.0, None);
         assert_eq!(s.phase, "racing");
         assert_eq!(s.best_lap_s, Some(50.0));
         assert!((s.lap_time_s - 10.0).abs() < 1e-9, "{}", s.lap_time_s);
@@ -218,7 +278,7 @@ mod tests {
             },
             1000.0,
         );
-        let s = hud(&o, 1000.0);
+        let s = hud(&o, 1000.0, None);
         assert_eq!(s.cars.iter().map(|c| c.rank).collect::<Vec<_>>(), [2, 1]);
     }
 
@@ -227,11 +287,11 @@ mod tests {
         let mut o = on_the_grid(&ring());
         give(&mut o, standing(1, 400, None), 0.0);
         give(&mut o, ServerMessage::WrongWay { id: 2, on: true }, 0.0);
-        assert!(!hud(&o, 0.0).wrong_way, "Bob's warning is Bob's");
+        assert!(!hud(&o, 0.0, None).wrong_way, "Bob's warning is Bob's");
         give(&mut o, ServerMessage::WrongWay { id: 1, on: true }, 0.0);
-        assert!(hud(&o, 0.0).wrong_way);
+        assert!(hud(&o, 0.0, None).wrong_way);
         give(&mut o, ServerMessage::WrongWay { id: 1, on: false }, 0.0);
-        assert!(!hud(&o, 0.0).wrong_way);
+        assert!(!hud(&o, 0.0, None).wrong_way);
     }
 
     #[test]

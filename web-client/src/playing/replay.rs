@@ -3,12 +3,19 @@
 //! from a quarter to four times real time and jumps anywhere (exactly: from the nearest
 //! checkpoint, raced on), with the camera and the HUD on whichever car is followed.
 //!
+//! The followed car's telemetry over the whole race comes from a second copy of it raced
+//! from the start a stretch at a time beside the playback ([`ReplayGame::survey`]), so the
+//! plots cover the race before the playback gets there.
+//!
 //! Racing again in the browser is itself the cross-platform check: every keyframe recorded
 //! natively (or in another browser) is checked here, and a difference stops the playback
 //! and says where.
 
 use super::game::{Knocks, grid_state};
 use crate::hud::{HudState, Timeline};
+use crate::telemetry::Trace;
+use sim_core::blueprint::Assembly;
+use sim_core::ids::EntityId;
 use sim_core::replay::{Replay, Replayer, builtin_cars};
 use sim_core::tick::{TICK_HZ, Tick};
 use sim_core::track::Track;
@@ -30,6 +37,18 @@ pub struct ReplayGame {
     owed: f64,
     /// Why playback stopped: the race went otherwise than recorded.
     failure: Option<String>,
+    /// What a second copy of the race is made from.
+    track: Track,
+    digest: u64,
+    cars: Vec<Assembly>,
+    survey: Option<Survey>,
+}
+
+/// The followed car's whole race, raced again apart from the playback.
+struct Survey {
+    player: Replayer,
+    trace: Trace,
+    done: bool,
 }
 
 impl ReplayGame {
@@ -42,6 +61,10 @@ impl ReplayGame {
         let player =
             Replayer::new(Arc::new(replay), track, digest, &cars).map_err(|e| e.to_string())?;
         Ok(ReplayGame {
+            track: track.clone(),
+            digest,
+            cars,
+            survey: None,
             player,
             names,
             knocks: Knocks::default(),
@@ -121,6 +144,59 @@ impl ReplayGame {
     /// Follows the car `by` places on in grid order (negative: back).
     pub fn follow_next(&mut self, by: i64) {
         self.follow(self.followed as i64 + by);
+    }
+
+    /// Races the survey of the followed car on by up to `ticks` ticks (from the start again
+    /// when another car is followed); returns the ticks raced.
+    pub fn survey(&mut self, ticks: u32) -> u32 {
+        let car = self.followed_id();
+        if self.survey.as_ref().is_none_or(|s| s.trace.car() != car) {
+            let replay = Arc::new(self.player.replay().clone());
+            let Ok(mut player) = Replayer::new(replay, &self.track, self.digest, &self.cars) else {
+                return 0;
+            };
+            player.keep_checkpoints(false);
+            let mut trace = Trace::default();
+            trace.follow(car, player.grid().race().go());
+            self.survey = Some(Survey {
+                player,
+                trace,
+                done: false,
+            });
+        }
+        let s = self.survey.as_mut().expect("just made");
+        let mut raced = 0;
+        while raced < ticks && !s.done {
+            if s.player.is_over() || s.player.step().is_err() {
+                s.done = true;
+                break;
+            }
+            s.trace.sample(s.player.grid());
+            raced += 1;
+        }
+        raced
+    }
+
+    /// The followed car's telemetry so far, and how far through the race it has got, 0 to 1.
+    pub fn trace(&self) -> Option<(&Trace, f64)> {
+        let s = self.survey.as_ref()?;
+        let replay = self.player.replay();
+        let span = (replay.end() - replay.start).max(1) as f64;
+        let progress = if s.done {
+            1.0
+        } else {
+            (s.player.tick() - replay.start) as f64 / span
+        };
+        Some((&s.trace, progress))
+    }
+
+    /// The track's drive line, world m.
+    pub fn drive_line(&self) -> Vec<glam::DVec3> {
+        self.track.drive_line.clone()
+    }
+
+    fn followed_id(&self) -> Option<EntityId> {
+        self.player.grid().cars().get(self.followed()).map(|c| c.id)
     }
 
     /// The followed car's place among the cars still racing.
@@ -234,6 +310,30 @@ mod tests {
         assert_eq!(s.you, Some(s.cars[2].id));
         game.follow_next(1);
         assert_eq!(game.state().player, Some(0));
+    }
+
+    #[test]
+    fn the_survey_covers_the_followed_cars_whole_race_and_starts_again_for_another() {
+        let (bytes, _) = recorded();
+        let (track, digest) = pad();
+        let mut game = ReplayGame::new(&bytes, &track, digest).unwrap();
+        let ticks = 20 * TICK_HZ;
+        assert_eq!(game.survey(1000), 1000);
+        assert!((game.trace().unwrap().1 - 1000.0 / f64::from(ticks)).abs() < 1e-9);
+        while game.survey(1000) > 0 {}
+        let (trace, progress) = game.trace().unwrap();
+        assert_eq!((trace.span(), progress), ((0, u64::from(ticks)), 1.0));
+        let (id, last) = (trace.car().unwrap(), trace.latest().unwrap().position);
+        // The playback's car at 20 s is the survey's last sample, to the bit.
+        game.seek(u64::from(ticks));
+        let at_end = sim_core::telemetry::Telemetry::capture(game.replayer().grid().world(), id);
+        assert_eq!(last, at_end.position);
+        // Another car followed: its own survey, from the start.
+        game.follow_next(1);
+        game.survey(10);
+        let (trace, _) = game.trace().unwrap();
+        assert_ne!(trace.car(), Some(id));
+        assert_eq!(trace.span(), (0, 10));
     }
 
     #[test]
