@@ -236,6 +236,14 @@ impl Session {
         )
     }
 
+    /// Marks tick `tick` (kept within the race so far) of car `car` (its car id) with
+    /// `note` by `author`, in the replay; the tick it was kept at, or None for a car not on
+    /// the grid.
+    pub fn mark(&mut self, tick: Tick, car: u32, author: &str, note: &str) -> Option<Tick> {
+        let (id, _) = *self.ids.iter().find(|(_, c)| *c == car)?;
+        self.recorder.mark(&self.grid, tick, id, author, note)
+    }
+
     /// The race as far as it has run, as a replay.
     pub fn replay(&self) -> Replay {
         self.recorder.replay(&self.grid)

@@ -420,6 +420,15 @@ impl Connection {
                     });
                 }
             }
+            ClientMessage::Mark { tick, car, note } => {
+                self.tell_room(RoomCommand::Mark {
+                    client: self.client,
+                    tick,
+                    car,
+                    note,
+                })
+                .await
+            }
             ClientMessage::Ack { snapshot } => {
                 if let Some(room) = &self.room {
                     // Like inputs: a busy room may lose an ack; the next one replaces it.

@@ -108,10 +108,40 @@ async fn every_race_a_room_runs_is_kept_listed_and_verifies_when_downloaded() {
         }
     }
     drop(ada);
-    // The race runs on with the bots; once it ends its replay is listed.
+    // The race runs on with the bots; once it ends its replay is listed. Cy, watching,
+    // marks a moment of Ada's drive as it goes on: the server confirms it to him.
     let watching = tokio::spawn(async move {
-        while !matches!(recv(&mut cy).await, ServerMessage::Results(_)) {}
-        cy
+        let (mut ada_car, mut marked, mut confirmed) = (None, false, None);
+        loop {
+            match recv(&mut cy).await {
+                ServerMessage::Countdown { grid, .. } => ada_car = grid.first().copied(),
+                ServerMessage::Snapshot { tick, .. } if tick > 700 && !marked => {
+                    let car = ada_car.expect("the grid came first");
+                    let note = "late on the brakes".to_string();
+                    send(
+                        &mut cy,
+                        &ClientMessage::Mark {
+                            tick: 500,
+                            car,
+                            note,
+                        },
+                    )
+                    .await;
+                    marked = true;
+                }
+                ServerMessage::Marked {
+                    tick,
+                    car,
+                    author,
+                    note,
+                } => {
+                    confirmed = Some((tick, car, author, note));
+                }
+                ServerMessage::Results(_) => break,
+                _ => {}
+            }
+        }
+        (cy, confirmed, ada_car)
     });
     let listed = tokio::time::timeout(Duration::from_secs(120), async {
         loop {
@@ -124,7 +154,17 @@ async fn every_race_a_room_runs_is_kept_listed_and_verifies_when_downloaded() {
     })
     .await
     .expect("the race ends and is kept within two minutes");
-    drop(watching.await.unwrap());
+    let (cy, confirmed, ada_car) = watching.await.unwrap();
+    drop(cy);
+    assert_eq!(
+        confirmed,
+        Some((
+            500,
+            ada_car.unwrap(),
+            "Cy".into(),
+            "late on the brakes".into()
+        ))
+    );
     let entry = &listed["replays"][0];
     assert_eq!(entry["track"], "ring");
     assert_eq!(entry["source"], "server");
@@ -149,6 +189,13 @@ async fn every_race_a_room_runs_is_kept_listed_and_verifies_when_downloaded() {
             .any(|(id, b)| *id == replay.cars[0].id && !b.is_empty())
     );
     assert!(!replay.changes.is_empty());
+    // Cy's marker is in it, of Ada's car (first on the grid), at the moment he asked.
+    let marks: Vec<_> = replay
+        .markers
+        .iter()
+        .map(|m| (m.tick, m.car, m.author.as_str(), m.note.as_str()))
+        .collect();
+    assert_eq!(marks, [(500, 0, "Cy", "late on the brakes")]);
     hempster::replays::verify(&catalog(), &replay).unwrap();
     // No temporary file is left, and nothing else is in the folder.
     let files: Vec<_> = std::fs::read_dir(&dir).unwrap().flatten().collect();

@@ -13,8 +13,9 @@ use proptest::sample::Index;
 use proptest::test_runner::FileFailurePersistence;
 use sim_core::protocol::{
     ClientMessage, ConnectionPhase, InputFrame, LobbyPlayer, MAX_CLIENT_FRAME,
-    MAX_INPUTS_PER_MESSAGE, MAX_NAME_CHARS, Notice, PROTOCOL_VERSION, Refusal, ResultRow,
-    RoomSummary, ServerMessage, decode_client, decode_server, encode_client, encode_server,
+    MAX_INPUTS_PER_MESSAGE, MAX_NAME_CHARS, MAX_NOTE_CHARS, Notice, PROTOCOL_VERSION, Refusal,
+    ResultRow, RoomSummary, ServerMessage, decode_client, decode_server, encode_client,
+    encode_server,
 };
 use sim_core::snapshot::{BitWriter, CarSnapshot, MAX_BASELINE_AGE, SnapshotCars, SnapshotHistory};
 use sim_core::tick::Tick;
@@ -164,6 +165,22 @@ fn client_corpus() -> Vec<(ClientMessage, ConnectionPhase)> {
         (M::Leave, ConnectionPhase::Spectator),
         (M::Ping { nonce: 0 }, ConnectionPhase::Lobby),
         (M::Ping { nonce: u32::MAX }, ConnectionPhase::Racing),
+        (
+            M::Mark {
+                tick: 4000,
+                car: 2,
+                note: "late on the brakes into turn 3".into(),
+            },
+            ConnectionPhase::Spectator,
+        ),
+        (
+            M::Mark {
+                tick: Tick::MAX,
+                car: u32::MAX,
+                note: "é".repeat(MAX_NOTE_CHARS),
+            },
+            ConnectionPhase::Racing,
+        ),
     ];
     // Every variant is there: the match stops compiling when a variant is added (add it
     // above, and to the count), and the count of names says none is missing.
@@ -179,7 +196,8 @@ fn client_corpus() -> Vec<(ClientMessage, ConnectionPhase)> {
         | M::Inputs { .. }
         | M::Ack { .. }
         | M::Leave
-        | M::Ping { .. } => 12,
+        | M::Ping { .. }
+        | M::Mark { .. } => 13,
     };
     let mut names: Vec<&str> = corpus.iter().map(|(m, _)| m.name()).collect();
     names.sort_unstable();
@@ -618,6 +636,12 @@ fn server_corpus() -> Vec<ServerMessage> {
             name: "Ada (2)".into(),
         }),
         ServerMessage::Notice(Notice::WatchingUntilRaceEnds),
+        ServerMessage::Marked {
+            tick: 4000,
+            car: 2,
+            author: "Instructor".into(),
+            note: "late on the brakes into turn 3".into(),
+        },
     ];
     for (seq, case) in snaps.iter().enumerate().step_by(7) {
         corpus.push(ServerMessage::Snapshot {

@@ -239,6 +239,95 @@ fn reencoded(edit: impl FnOnce(&mut Replay)) -> Replay {
 }
 
 #[test]
+fn a_version_1_file_reads_as_one_without_markers_and_markers_survive_the_file() {
+    // Version 1 is version 2 without the marker list at the body's end (empty: one byte).
+    let replay = &recorded().replay;
+    assert!(replay.markers.is_empty());
+    let v2 = replay.encode();
+    let body = &v2[HEAD_BYTES..v2.len() - 1];
+    let mut v1 = replay::MAGIC.to_vec();
+    v1.extend(1u16.to_le_bytes());
+    v1.extend((body.len() as u32).to_le_bytes());
+    v1.extend(replay::file::body_digest(body).to_le_bytes());
+    v1.extend(body);
+    assert_eq!(&Replay::decode(&v1).unwrap(), replay);
+    assert!(verify(&Replay::decode(&v1).unwrap()).is_ok());
+    // Markers go into the file and come out in tick order; they do not touch the race.
+    let track = ring();
+    let car = builtin_car("p917").unwrap();
+    let mut grid = Grid::new(
+        &track,
+        1,
+        &[(&car, Driver::Autopilot), (&car, Driver::Autopilot)],
+    )
+    .unwrap();
+    let mut recorder = Recorder::new(
+        &grid,
+        TrackRef {
+            name: "ring".into(),
+            digest: ring_digest(),
+        },
+        vec!["Ada".into(), "Bob".into()],
+        0,
+    );
+    for _ in 0..600 {
+        grid.step();
+        recorder.stepped(&grid);
+    }
+    let bob = grid.cars()[1].id;
+    assert_eq!(
+        recorder.mark(&grid, 500, bob, "Instructor", "late on the brakes"),
+        Some(500)
+    );
+    assert_eq!(
+        recorder.mark(&grid, 100, bob, "Instructor", "good start"),
+        Some(100)
+    );
+    // A moment not raced yet is the latest raced; a car not on the grid is no marker.
+    let ada = grid.cars()[0].id;
+    assert_eq!(
+        recorder.mark(&grid, 9_000, ada, "Instructor", "now"),
+        Some(600)
+    );
+    assert_eq!(
+        recorder.mark(&grid, 100, EntityId(999), "Instructor", "who?"),
+        None
+    );
+    let back = Replay::decode(&recorder.replay(&grid).encode()).unwrap();
+    let marks: Vec<(Tick, u32, &str)> = back
+        .markers
+        .iter()
+        .map(|m| (m.tick, m.car, m.note.as_str()))
+        .collect();
+    assert_eq!(
+        marks,
+        [
+            (100, 1, "good start"),
+            (500, 1, "late on the brakes"),
+            (600, 0, "now")
+        ]
+    );
+    assert_eq!(back.summary(0)["markers"][0]["name"], "Bob");
+    let cars = replay::builtin_cars(&back).unwrap();
+    replay::verify(&back, &track, ring_digest(), &cars).unwrap();
+    // A marker outside the race, or of a car not on the grid, is a damaged file.
+    let mut bad = back.clone();
+    bad.markers[0].car = 7;
+    assert!(
+        matches!(Replay::decode(&bad.encode()), Err(ReplayError::Corrupt(why)) if why.contains("outside the race"))
+    );
+    // A version this build does not read says which it reads.
+    let mut v9 = v2.clone();
+    v9[4] = 9;
+    assert!(
+        Replay::decode(&v9)
+            .unwrap_err()
+            .to_string()
+            .contains("reads versions 1 to 2")
+    );
+}
+
+#[test]
 fn damaged_files_are_refused_with_the_reason() {
     let bytes = &recorded().bytes;
     let err = |b: &[u8]| Replay::decode(b).unwrap_err();
@@ -273,7 +362,7 @@ fn damaged_files_are_refused_with_the_reason() {
     assert_eq!(
         err(&foreign).to_string(),
         format!(
-            "the replay is in format version {}; this build reads version {FORMAT_VERSION}",
+            "the replay is in format version {}; this build reads versions 1 to {FORMAT_VERSION}",
             FORMAT_VERSION + 1
         )
     );

@@ -1,12 +1,14 @@
 // The telemetry panel in a real browser: it opens with T, its plots take the car's samples
 // while it drives (the plotted speed is the HUD's), the CSV download has a row a tick, and
-// over a replay the plots span the whole race and follow the timeline.
+// over a replay the plots span the whole race and follow the timeline; an instructor
+// watching a room plots any car and marks moments that are kept in the race's replay.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFile } from 'node:fs/promises';
 import { startServer, launch, openPage, state, waitFor, waitFrames } from './harness.mjs';
 
 let server, browser, page;
+const extra = [];
 let replayId = null;
 
 before(async () => {
@@ -16,6 +18,7 @@ before(async () => {
 });
 
 after(async () => {
+  for (const b of extra) await b.close();
   await browser?.close();
   server?.stop();
 });
@@ -109,4 +112,54 @@ test('over a replay the plots span the whole race and follow the timeline', asyn
   const plotted = await page.evaluate(() => window.hempster.telemetry());
   assert.ok(top > 50, `${top} km/h`);
   assert.ok(Math.abs(top - plotted.channels.find((c) => c.name === 'speed').max) < 0.1, `${top} vs ${JSON.stringify(plotted.channels[1])}`);
+});
+
+test('an instructor watching a room plots the car and marks a moment that its replay keeps', async () => {
+  // Each page in a browser of its own (SwiftShader's WebGPU gives a third page of one
+  // browser no adapter).
+  const open = async (query) => {
+    const b = await launch();
+    extra.push(b);
+    const p = await b.newPage({ viewport: { width: 800, height: 450 } });
+    await p.goto(`${server.url}/?${query}`);
+    return p;
+  };
+  const ada = await open('room=new&track=proving_ground&laps=1&name=Ada&car=p917');
+  const code = (await waitFor(ada, 'a room', (s) => s.phase === 'lobby' && s.room, 60000)).room;
+  const coach = await open(`room=${code}&spectate=1&name=Coach`);
+  await waitFor(coach, 'watching the lobby', (s) => s.phase === 'lobby' && s.you === null, 60000);
+  await ada.click('#lobby-start');
+  await ada.keyboard.down('ArrowUp');
+  const s = await waitFor(coach, 'Ada driving off', (x) => x.phase === 'racing' && x.cars[0]?.speed_kmh > 20, 120000);
+  // The instructor's plots are of the car followed, from the snapshots: its speed, not
+  // the pedals a snapshot does not carry.
+  await coach.keyboard.press('KeyT');
+  const t = await waitFor(coach, 'samples of Ada', (x) => channel(x, 'speed').samples > 5, 60000, telemetry);
+  assert.equal(t.car, s.cars[0].id);
+  assert.equal(channel(t, 'throttle').samples, 0);
+  // M marks the moment with a note; the server confirms it under the picture.
+  await coach.keyboard.press('KeyM');
+  await coach.locator('#mark-note').fill('late on the brakes');
+  await coach.keyboard.press('Enter');
+  await coach.locator('#mark-list', { hasText: 'Ada: late on the brakes (Coach)' }).waitFor({ timeout: 60000 });
+  // Everyone leaves: the room closes once Ada's parked car's grace is over, and keeps its
+  // race as a replay.
+  await ada.goto('about:blank');
+  await coach.goto('about:blank');
+  let id = null;
+  for (const until = Date.now() + 180000; !id && Date.now() < until;) {
+    const list = await (await fetch(`${server.url}/api/replays`)).json();
+    id = list.replays.find((r) => r.room === code)?.id;
+    if (!id) await new Promise((ok) => setTimeout(ok, 500));
+  }
+  assert.ok(id, `room ${code}'s replay kept`);
+  // On its timeline: the marker, a line to jump to.
+  await coach.goto(`${server.url}/?replay=${id}`);
+  await coach.evaluate(() => window.hempster.ready);
+  const mark = coach.locator('#tl-marks li', { hasText: 'Ada: late on the brakes (Coach)' });
+  await mark.waitFor({ timeout: 60000 });
+  const at = (await state(coach)).markers[0].tick;
+  await coach.click('#tl-play');
+  await mark.click();
+  await waitFor(coach, 'at the marker', (x) => x.tick === at, 60000);
 });

@@ -16,7 +16,7 @@ import { input, listenKeys } from './controls.js';
 import { connect } from './net.js';
 import { run } from './play.js';
 import { menu } from './menu.js';
-import { showTimeline, timeline } from './replay.js';
+import { showMarkers, showTimeline, timeline } from './replay.js';
 import { Telemetry } from './telemetry.js';
 
 const params = new URLSearchParams(location.search);
@@ -71,7 +71,28 @@ window.hempster = {
 listenKeys(() => page, {
   autopilot: () => { if (mode === 'local') page.set_autopilot(!JSON.parse(page.state(now())).autopilot); },
   telemetry: () => tm?.toggle(),
+  mark: () => { if (mode === 'online') openMark(); },
 });
+
+// A marker of the moment M was pressed, about the car followed, with the note typed.
+function openMark() {
+  const s = JSON.parse(page.state(now()));
+  const car = s.cars[s.player];
+  if (!car || (s.phase !== 'racing' && s.phase !== 'countdown')) return;
+  // The room's race clock, as its replay's timeline counts: from the countdown's start.
+  $('mark-what').textContent = `${car.name} at ${clock(s.tick / tickHz)}`;
+  const box = $('mark-box');
+  box.hidden = false;
+  $('mark-note').value = '';
+  $('mark-note').focus();
+  box.onsubmit = (e) => {
+    e.preventDefault();
+    page.mark(s.tick, car.id, $('mark-note').value);
+    socket?.flush();
+    box.hidden = true;
+  };
+  $('mark-note').onkeydown = (e) => { if (e.code === 'Escape') { e.stopPropagation(); box.hidden = true; } };
+}
 
 function fail(message) {
   $('error-text').textContent = message;
@@ -239,6 +260,8 @@ async function startOnline({ name, car, kind, arg, laps }) {
     after: () => socket.flush(),
     frame: (s) => {
       remember(kind);
+      // What was marked in this race, as the server confirmed it.
+      showMarkers($('mark-list'), s, tickHz, 0);
       if (s.phase === 'refused') { fail(s.message || 'Refused.'); socket.close(); return false; }
       return true;
     },

@@ -14,13 +14,15 @@ const pressed = (action) => keys[action].some((k) => held.has(k));
 // menu.
 export function listenKeys(page, actions) {
   addEventListener('keydown', (e) => {
-    if (!page()) return;
+    // Typing a note is not driving.
+    if (!page() || e.target instanceof HTMLInputElement) return;
     held.add(e.code);
     if (keys.up.includes(e.code) && !e.repeat) input.shift = 1;
     if (keys.down.includes(e.code) && !e.repeat) input.shift = -1;
     if (keys.camera.includes(e.code) && !e.repeat) page().cycle_camera();
     if (keys.autopilot.includes(e.code) && !e.repeat) actions.autopilot();
     if (keys.telemetry.includes(e.code) && !e.repeat) actions.telemetry();
+    if (keys.mark.includes(e.code) && !e.repeat) { e.preventDefault(); actions.mark(); return; }
     if (keys.menu.includes(e.code)) location.search = '';
     if (Object.values(keys).flat().includes(e.code)) e.preventDefault();
   });

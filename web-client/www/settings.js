@@ -32,7 +32,7 @@ const DEFAULT_KEYS = {
   throttle: ['ArrowUp', 'KeyW'], brake: ['ArrowDown', 'KeyS'],
   left: ['ArrowLeft', 'KeyA'], right: ['ArrowRight', 'KeyD'],
   handbrake: ['Space'], down: ['KeyQ'], up: ['KeyE'], camera: ['KeyC'], menu: ['Escape'],
-  autopilot: ['KeyP'], telemetry: ['KeyT'],
+  autopilot: ['KeyP'], telemetry: ['KeyT'], mark: ['KeyM'],
   // The free camera: I / K ahead and back, J / L turn, U / O down and up.
   flyAhead: ['KeyI'], flyBack: ['KeyK'], flyLeft: ['KeyJ'], flyRight: ['KeyL'], flyUp: ['KeyO'], flyDown: ['KeyU'],
 };
@@ -46,7 +46,7 @@ try {
 
 const LABELS = {
   throttle: 'Throttle', brake: 'Brake', left: 'Steer left', right: 'Steer right', handbrake: 'Handbrake',
-  down: 'Gear down', up: 'Gear up', camera: 'Camera', autopilot: 'Autopilot drives (local game)', telemetry: 'Telemetry panel', flyAhead: 'Free camera ahead', flyBack: 'Free camera back',
+  down: 'Gear down', up: 'Gear up', camera: 'Camera', autopilot: 'Autopilot drives (local game)', telemetry: 'Telemetry panel', mark: 'Mark a moment (watching online)', flyAhead: 'Free camera ahead', flyBack: 'Free camera back',
   flyLeft: 'Free camera left', flyRight: 'Free camera right', flyUp: 'Free camera up', flyDown: 'Free camera down',
 };
 

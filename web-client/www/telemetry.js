@@ -40,6 +40,22 @@ function loadUPlot() {
   return uPlotLoading;
 }
 
+// Runs `make` with every 2D canvas it creates drawn by the CPU (`willReadFrequently`): the
+// plots are small and change a few times a second, and where there is no GPU (SwiftShader)
+// an accelerated 2D canvas is rasterized on the same cores as the 3D picture, which then
+// drew at a third of its frame rate with the panel open.
+function onTheCpu(make) {
+  const get = HTMLCanvasElement.prototype.getContext;
+  HTMLCanvasElement.prototype.getContext = function getContext(kind, options) {
+    return get.call(this, kind, kind === '2d' ? { ...options, willReadFrequently: true } : options);
+  };
+  try {
+    return make();
+  } finally {
+    HTMLCanvasElement.prototype.getContext = get;
+  }
+}
+
 export class Telemetry {
   // `page` plays `mode` (`local`, `online`, `replay`); `hz` ticks a second; `seek(tick)`
   // jumps a replay.
@@ -74,7 +90,8 @@ export class Telemetry {
     $('telemetry').hidden = !on;
     if (on && !this.plots) {
       try {
-        await this.build(await loadUPlot());
+        const uPlot = await loadUPlot();
+        onTheCpu(() => this.build(uPlot));
       } catch (e) {
         $('tm-status').textContent = `No plots: ${e.message || e}`;
       }
@@ -257,7 +274,8 @@ export class Telemetry {
       this.drawLaps(t);
       drawMap($('tm-map'), this, $('tm-colour').value);
     }
-    this.cost = performance.now() - began;
+    // uPlot draws in a microtask after setData: this one runs after those.
+    queueMicrotask(() => { this.cost = performance.now() - began; });
     const progress = this.info.progress;
     $('tm-status').textContent = this.mode === 'replay' && progress < 1 ? `Reading the race: ${Math.round(progress * 100)} %` : '';
   }
@@ -352,7 +370,7 @@ function drawMap(canvas, tm, by) {
   const scale = Math.min((w - 16) / Math.max(1, x1 - x0), (h - 16) / Math.max(1, y1 - y0));
   const px = (x) => 8 + (x - x0) * scale;
   const py = (y) => h - 8 - (y - y0) * scale;
-  const ctx = canvas.getContext('2d');
+  const ctx = canvas.getContext('2d', { willReadFrequently: true });
   ctx.clearRect(0, 0, w, h);
   ctx.strokeStyle = '#555';
   ctx.lineWidth = 6;

@@ -83,6 +83,13 @@ pub enum RoomCommand {
         client: u32,
         seq: u32,
     },
+    /// A member marks a moment of the race (see [`sim_core::protocol::ClientMessage::Mark`]).
+    Mark {
+        client: u32,
+        tick: Tick,
+        car: u32,
+        note: String,
+    },
     /// The connection with `outbox` leaves (a newer connection of the same client, back
     /// after a reload, stays).
     Leave {
@@ -212,6 +219,9 @@ struct Running {
     grid: BTreeMap<u32, (String, String)>,
     /// When the next snapshot is due.
     next_snapshot: Instant,
+    /// Markers each member has dropped in this race (at most
+    /// [`sim_core::protocol::MAX_MARKS_PER_RACE`]).
+    marks: BTreeMap<u32, u32>,
     /// What the last snapshots carried, by sequence number: the baselines of the deltas.
     history: SnapshotHistory,
 }
@@ -495,6 +505,15 @@ impl Room {
                 }
                 false
             }
+            RoomCommand::Mark {
+                client,
+                tick,
+                car,
+                note,
+            } => {
+                self.mark(client, tick, car, &note);
+                false
+            }
             RoomCommand::Leave { client, outbox } => {
                 let before = self.members.len();
                 self.members
@@ -504,6 +523,44 @@ impl Room {
                     running.session.park(client);
                 }
                 left
+            }
+        }
+    }
+
+    /// Keeps `client`'s marker in the race's replay and tells the room's spectators and
+    /// the one who marked it; past the limit, says so instead. Nothing outside a race.
+    fn mark(&mut self, client: u32, tick: Tick, car: u32, note: &str) {
+        let (Some(running), Some(author)) = (
+            self.race.as_mut(),
+            self.members
+                .iter()
+                .find(|m| m.client == client)
+                .map(|m| m.name.clone()),
+        ) else {
+            return;
+        };
+        let count = running.marks.entry(client).or_insert(0);
+        if *count >= sim_core::protocol::MAX_MARKS_PER_RACE {
+            let why = format!(
+                "at most {} markers a race",
+                sim_core::protocol::MAX_MARKS_PER_RACE
+            );
+            self.send_to(client, ServerMessage::Refused(Refusal::Limit(why)));
+            return;
+        }
+        let Some(tick) = running.session.mark(tick, car, &author, note) else {
+            return;
+        };
+        *count += 1;
+        let marked = ServerMessage::Marked {
+            tick,
+            car,
+            author,
+            note: note.to_string(),
+        };
+        for m in &self.members {
+            if m.client == client || m.car.is_none() {
+                m.outbox.send(marked.clone());
             }
         }
     }

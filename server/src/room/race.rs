@@ -225,6 +225,7 @@ impl Room {
             session,
             grid,
             next_snapshot: Instant::now(),
+            marks: BTreeMap::new(),
             history: SnapshotHistory::new(SERVER_HISTORY),
         });
         for m in &mut self.members {

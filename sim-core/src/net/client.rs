@@ -213,6 +213,9 @@ pub struct NetClient {
     /// The player's car's velocity after the last predicted tick, m/s, and its knock.
     last_velocity: glam::Vec3,
     impact: f32,
+    /// The moments marked in this race, as the server confirmed them: (tick, car id,
+    /// author, note).
+    markers: Vec<(Tick, u32, String, String)>,
     /// Other cars in the prediction's world: car id -> its entity there.
     others: BTreeMap<u32, EntityId>,
     predict_others: bool,
@@ -276,6 +279,7 @@ impl NetClient {
             smoothed_at: 0.0,
             last_velocity: glam::Vec3::ZERO,
             impact: 0.0,
+            markers: Vec::new(),
             others: BTreeMap::new(),
             predict_others: true,
             assemblies: BTreeMap::new(),
@@ -491,7 +495,14 @@ impl NetClient {
                     self.send(&ClientMessage::Ready { ready: true });
                 }
             }
+            ServerMessage::Marked {
+                tick,
+                car,
+                author,
+                note,
+            } => self.markers.push((tick, car, author, note)),
             ServerMessage::Countdown { now, go, grid } => {
+                self.markers.clear();
                 self.phase = ClientPhase::Countdown;
                 self.grid = grid;
                 self.go = go;
@@ -913,6 +924,21 @@ impl NetClient {
     /// Car `id` in the newest snapshot that had it.
     pub fn latest(&self, id: u32) -> Option<&CarSnapshot> {
         self.latest.get(&id)
+    }
+
+    /// Marks tick `tick` of the race with `note` about car `car` (kept in the race's
+    /// replay); the server confirms it into [`NetClient::markers`].
+    pub fn mark(&mut self, tick: Tick, car: u32, note: &str) {
+        self.send(&ClientMessage::Mark {
+            tick,
+            car,
+            note: note.to_string(),
+        });
+    }
+
+    /// The moments marked in this race so far: (tick, car id, author, note).
+    pub fn markers(&self) -> &[(Tick, u32, String, String)] {
+        &self.markers
     }
 
     /// The track's drive line, once the track is set.

@@ -18,7 +18,7 @@ use crate::tick::Tick;
 use serde::{Deserialize, Serialize};
 
 /// Bumped on every incompatible change to either enum.
-pub const PROTOCOL_VERSION: u16 = 4;
+pub const PROTOCOL_VERSION: u16 = 5;
 /// Largest frame a client may send, bytes: a hello or a full input batch fits many times.
 pub const MAX_CLIENT_FRAME: usize = 1024;
 /// Largest frame the server sends, bytes (a 64-car snapshot or a long room list).
@@ -41,6 +41,10 @@ pub const ROOM_CODE_LEN: usize = 5;
 pub const ROOM_CODE_ALPHABET: &str = "ABCDEFGHJKMNPQRSTUVWXYZ23456789";
 /// Longest track or car name a client may ask for, bytes.
 pub const MAX_ASSET_NAME: usize = 64;
+/// Longest note on a marker, characters.
+pub const MAX_NOTE_CHARS: usize = 140;
+/// Most markers one member of a room may drop in one race (the rest are dropped, and said).
+pub const MAX_MARKS_PER_RACE: u32 = 100;
 /// Most laps and players a room may be created with.
 pub const MAX_LAPS: u8 = 50;
 pub const MAX_PLAYERS: u8 = 64;
@@ -130,6 +134,14 @@ pub enum ClientMessage {
     Leave,
     Ping {
         nonce: u32,
+    },
+    /// Marks a moment of the race with a note about car `car` (an instructor watching; a
+    /// driver may too): kept in the race's replay and shown on its timeline. `tick` is the
+    /// moment the mark was asked for (the server keeps it within the race so far).
+    Mark {
+        tick: Tick,
+        car: u32,
+        note: String,
     },
 }
 
@@ -263,6 +275,13 @@ pub enum ServerMessage {
         tick: Tick,
     },
     Notice(Notice),
+    /// A moment marked in the race (to the room's spectators and to whoever marked it).
+    Marked {
+        tick: Tick,
+        car: u32,
+        author: String,
+        note: String,
+    },
 }
 
 /// Where a connection is in its life; each phase admits some messages.
@@ -326,6 +345,7 @@ impl ClientMessage {
             ClientMessage::Ack { .. } => "Ack",
             ClientMessage::Leave => "Leave",
             ClientMessage::Ping { .. } => "Ping",
+            ClientMessage::Mark { .. } => "Mark",
         }
     }
 
@@ -343,6 +363,7 @@ impl ClientMessage {
             M::Ready { .. } | M::Start | M::SetBots { .. } => phase == P::Player,
             M::Inputs { .. } => phase == P::Racing,
             M::Ack { .. } => matches!(phase, P::Racing | P::Spectator),
+            M::Mark { .. } => matches!(phase, P::Racing | P::Spectator),
         }
     }
 
@@ -395,9 +416,29 @@ impl ClientMessage {
                 }
                 Ok(())
             }
+            ClientMessage::Mark { note, .. } => validate_note(note),
             _ => Ok(()),
         }
     }
+}
+
+/// A marker's note: at most [`MAX_NOTE_CHARS`] characters, none of them control characters
+/// (a note is one line of text; it may be empty).
+pub fn validate_note(note: &str) -> Result<(), ProtocolError> {
+    let n = note.chars().count();
+    if n > MAX_NOTE_CHARS {
+        return Err(ProtocolError::Invalid(
+            "note",
+            format!("{n} characters (at most {MAX_NOTE_CHARS})"),
+        ));
+    }
+    if note.chars().any(char::is_control) {
+        return Err(ProtocolError::Invalid(
+            "note",
+            "control characters are not allowed".into(),
+        ));
+    }
+    Ok(())
 }
 
 /// Names are what a person types: [`clean_name`] must leave 1 to [`MAX_NAME_CHARS`]
@@ -823,6 +864,35 @@ mod tests {
                 "{raw:?}"
             );
         }
+    }
+
+    #[test]
+    fn a_markers_note_is_one_line_of_at_most_its_limit() {
+        let mark = |note: &str| ClientMessage::Mark {
+            tick: 100,
+            car: 1,
+            note: note.into(),
+        };
+        assert!(mark("late on the brakes, turn 3").validate().is_ok());
+        assert!(mark("").validate().is_ok());
+        assert!(mark(&"é".repeat(MAX_NOTE_CHARS)).validate().is_ok());
+        for bad in [
+            "x".repeat(MAX_NOTE_CHARS + 1),
+            "two\nlines".into(),
+            "bell\u{7}".into(),
+        ] {
+            assert!(
+                matches!(
+                    mark(&bad).validate(),
+                    Err(ProtocolError::Invalid("note", _))
+                ),
+                "{bad:?}"
+            );
+        }
+        // A watcher and a driver may mark; not before a race.
+        assert!(mark("x").allowed_in(ConnectionPhase::Spectator));
+        assert!(mark("x").allowed_in(ConnectionPhase::Racing));
+        assert!(!mark("x").allowed_in(ConnectionPhase::Player));
     }
 
     #[test]

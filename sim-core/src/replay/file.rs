@@ -17,7 +17,11 @@ use std::fmt;
 /// The first bytes of every replay file.
 pub const MAGIC: [u8; 4] = *b"HRP\0";
 /// The layout of the body; raised whenever [`Replay`]'s shape changes.
-pub const FORMAT_VERSION: u16 = 1;
+pub const FORMAT_VERSION: u16 = 2;
+/// The oldest format version read: version 1 is version 2 without its markers.
+pub const OLDEST_FORMAT_VERSION: u16 = 1;
+/// Most markers a replay holds.
+pub const MAX_MARKERS: usize = 10_000;
 /// The file name's extension.
 pub const EXTENSION: &str = "hrp";
 /// The head: magic, format version (u16), body length (u32), body digest (u64), LE.
@@ -55,6 +59,20 @@ pub struct Replay {
     pub keyframes: Vec<Keyframe>,
     /// The classification when the recording ended, each car by its index in `cars`.
     pub results: Vec<ResultRow<u32>>,
+    /// Moments marked while it was raced, in tick order (format version 2 on; last, so that
+    /// a version 1 body is a version 2 body without them).
+    pub markers: Vec<Marker>,
+}
+
+/// A moment marked in a race with a note (an instructor watching a student drive).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Marker {
+    pub tick: Tick,
+    /// The car it is about, by its index in [`Replay::cars`].
+    pub car: u32,
+    /// Who marked it, and what they noted.
+    pub author: String,
+    pub note: String,
 }
 
 /// The track a replay was raced on.
@@ -184,7 +202,7 @@ impl Replay {
             });
         }
         let version = u16::from_le_bytes([bytes[4], bytes[5]]);
-        if version != FORMAT_VERSION {
+        if !(OLDEST_FORMAT_VERSION..=FORMAT_VERSION).contains(&version) {
             return Err(ReplayError::FormatVersion { found: version });
         }
         let length = u32::from_le_bytes(bytes[6..10].try_into().expect("4 bytes")) as usize;
@@ -211,8 +229,14 @@ impl Replay {
                 "its bytes do not match the digest in its head".into(),
             ));
         }
+        // A version 1 body lacks only the markers at its end: an empty list is one zero byte.
+        let body = if version == 1 {
+            std::borrow::Cow::Owned([body, &[0]].concat())
+        } else {
+            std::borrow::Cow::Borrowed(body)
+        };
         let replay: Replay =
-            postcard::from_bytes(body).map_err(|e| ReplayError::Corrupt(e.to_string()))?;
+            postcard::from_bytes(&body).map_err(|e| ReplayError::Corrupt(e.to_string()))?;
         replay.check_shape()?;
         Ok(replay)
     }
@@ -228,6 +252,21 @@ impl Replay {
         }
         if self.keyframes.windows(2).any(|w| w[1].tick <= w[0].tick) {
             return bad("its keyframes are out of order".into());
+        }
+        if self.markers.len() > MAX_MARKERS {
+            return bad(format!(
+                "it has {} markers; a replay holds at most {MAX_MARKERS}",
+                self.markers.len()
+            ));
+        }
+        if let Some(m) = self.markers.iter().find(|m| {
+            m.car as usize >= self.cars.len() || m.tick < self.start || m.tick > self.end()
+        }) {
+            return bad(format!(
+                "a marker is of car {} at tick {}, outside the race",
+                m.car + 1,
+                m.tick
+            ));
         }
         if self.cars.len() > MAX_REPLAY_CARS {
             return bad(format!(
@@ -307,7 +346,8 @@ impl Replay {
     }
 }
 
-fn body_digest(body: &[u8]) -> u64 {
+/// The digest a file's head gives of its body.
+pub fn body_digest(body: &[u8]) -> u64 {
     let mut d = Digest::default();
     d.bytes(body);
     d.finish()
@@ -351,7 +391,7 @@ impl fmt::Display for ReplayError {
             ReplayError::NotAReplay => write!(f, "not a Hempster replay (.{EXTENSION}) file"),
             ReplayError::FormatVersion { found } => write!(
                 f,
-                "the replay is in format version {found}; this build reads version {FORMAT_VERSION}"
+                "the replay is in format version {found}; this build reads versions {OLDEST_FORMAT_VERSION} to {FORMAT_VERSION}"
             ),
             ReplayError::Truncated { have, want } => {
                 write!(f, "the replay is cut short: {have} bytes of {want}")

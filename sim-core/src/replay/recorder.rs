@@ -1,12 +1,15 @@
 //! Recording a race as it runs: the grid keeps the inputs and the changes itself, so all
-//! the recorder adds is a keyframe every [`KEYFRAME_EVERY`] ticks, and the [`Replay`] at
-//! the end.
+//! the recorder adds is a keyframe every [`KEYFRAME_EVERY`] ticks, the moments marked, and
+//! the [`Replay`] at the end.
 
-use super::file::{KEYFRAME_EVERY, KeyCar, Keyframe, Replay, ReplayCar, TrackRef};
+use super::file::{
+    KEYFRAME_EVERY, KeyCar, Keyframe, MAX_MARKERS, Marker, Replay, ReplayCar, TrackRef,
+};
 use crate::blueprint::builtin_car_name;
 use crate::ids::EntityId;
 use crate::race::{Grid, ResultRow};
 use crate::snapshot::CarSnapshot;
+use crate::tick::Tick;
 
 /// Watches one grid from its first tick and makes its [`Replay`].
 #[derive(Clone, Debug)]
@@ -15,6 +18,7 @@ pub struct Recorder {
     names: Vec<String>,
     recorded_at: u64,
     keyframes: Vec<Keyframe>,
+    markers: Vec<Marker>,
 }
 
 impl Recorder {
@@ -26,7 +30,39 @@ impl Recorder {
             names,
             recorded_at,
             keyframes: vec![keyframe(grid)],
+            markers: Vec::new(),
         }
+    }
+
+    /// Marks tick `tick` (kept within the race so far) with `note` by `author` about car
+    /// `car` of `grid`; the tick kept. None, and nothing kept, for a car not on the grid or
+    /// past [`MAX_MARKERS`].
+    pub fn mark(
+        &mut self,
+        grid: &Grid,
+        tick: Tick,
+        car: EntityId,
+        author: &str,
+        note: &str,
+    ) -> Option<Tick> {
+        let k = index(grid, car)?;
+        if self.markers.len() >= MAX_MARKERS {
+            return None;
+        }
+        let start = self.keyframes.first().map_or(0, |k| k.tick);
+        let tick = tick.clamp(start, grid.tick());
+        // In tick order, a later mark of an earlier moment among them.
+        let at = self.markers.partition_point(|m| m.tick <= tick);
+        self.markers.insert(
+            at,
+            Marker {
+                tick,
+                car: k,
+                author: author.to_string(),
+                note: note.to_string(),
+            },
+        );
+        Some(tick)
     }
 
     /// Call after every [`Grid::step`].
@@ -71,6 +107,7 @@ impl Recorder {
             changes: grid.changes().to_vec(),
             keyframes,
             results: results(grid),
+            markers: self.markers.clone(),
         }
     }
 }

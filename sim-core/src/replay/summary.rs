@@ -73,6 +73,14 @@ impl Replay {
             "end_digest": format!("{:016x}", self.keyframes.last().map_or(0, |k| k.digest)),
             "cars": cars,
             "results": results,
+            "markers": self.markers.iter().map(|m| json!({
+                "time_s": seconds(m.tick - self.start),
+                "tick": m.tick,
+                "grid": m.car + 1,
+                "name": name(m.car),
+                "author": m.author,
+                "note": m.note,
+            })).collect::<Vec<_>>(),
         })
     }
 }

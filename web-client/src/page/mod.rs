@@ -424,6 +424,20 @@ impl Page {
         Ok(())
     }
 
+    /// Marks tick `tick` of the race with `note` about car `car` (its id): kept in the
+    /// room's replay, and listed in the state's `markers` once the server confirms it.
+    pub fn mark(&mut self, tick: f64, car: u32, note: String) -> Result<(), JsError> {
+        let note: String = note
+            .chars()
+            .filter(|c| !c.is_control())
+            .take(sim_core::protocol::MAX_NOTE_CHARS)
+            .collect();
+        self.online_game()?
+            .client
+            .mark(tick.max(0.0) as u64, car, &note);
+        Ok(())
+    }
+
     /// The host starts the race.
     pub fn start(&mut self) -> Result<(), JsError> {
         self.online_game()?.client.start();

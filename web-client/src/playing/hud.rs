@@ -111,6 +111,20 @@ pub struct HudState {
     pub timeline: Option<Timeline>,
     /// The lap raced against (a local race with a ghost).
     pub ghost: Option<GhostRow>,
+    /// Moments marked in the race: a replay's, or those an online room confirmed to this
+    /// spectator (or to the player who marked them).
+    pub markers: Vec<MarkerRow>,
+}
+
+/// A moment marked, as the timeline lists it.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct MarkerRow {
+    pub tick: Tick,
+    /// The car it is about: its id and driver's name.
+    pub car: u32,
+    pub name: String,
+    pub author: String,
+    pub note: String,
 }
 
 /// The ghost as the HUD shows it.
@@ -171,6 +185,7 @@ impl HudState {
             resyncs: 0,
             timeline: None,
             ghost: None,
+            markers: Vec::new(),
         }
     }
 }

@@ -3,7 +3,7 @@
 //! the race and predicts the player's car), the other cars' wheels as the snapshots and the
 //! ground put them, and a refusal or notice in a player's words.
 
-use crate::hud::{CarRow, HudState, ResultLine};
+use crate::hud::{CarRow, HudState, MarkerRow, ResultLine};
 use crate::mesh::{WheelPose, wheel_pose, wheel_poses};
 use crate::telemetry::Trace;
 use sim_core::client::{ClientPhase, NetClient, Told};
@@ -93,6 +93,17 @@ pub fn hud(client: &NetClient, now_ms: f64, watched: Option<u32>) -> HudState {
         resyncs: client.resyncs(),
         wrong_way: followed.is_some_and(|id| client.wrong_way(id)),
         results,
+        markers: client
+            .markers()
+            .iter()
+            .map(|(tick, car, author, note)| MarkerRow {
+                tick: *tick,
+                car: *car,
+                name: client.name_of(*car),
+                author: author.clone(),
+                note: note.clone(),
+            })
+            .collect(),
         ..HudState::empty("online", "")
     }
 }

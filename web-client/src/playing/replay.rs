@@ -12,7 +12,7 @@
 //! and says where.
 
 use super::game::{Knocks, grid_state};
-use crate::hud::{HudState, Timeline};
+use crate::hud::{HudState, MarkerRow, Timeline};
 use crate::telemetry::Trace;
 use sim_core::blueprint::Assembly;
 use sim_core::ids::EntityId;
@@ -207,8 +207,20 @@ impl ReplayGame {
 
     pub fn state(&self) -> HudState {
         let replay = self.player.replay();
+        let markers = replay
+            .markers
+            .iter()
+            .map(|m| MarkerRow {
+                tick: m.tick,
+                car: replay.cars.get(m.car as usize).map_or(0, |c| c.id),
+                name: self.names.get(m.car as usize).cloned().unwrap_or_default(),
+                author: m.author.clone(),
+                note: m.note.clone(),
+            })
+            .collect();
         HudState {
             message: self.failure.clone(),
+            markers,
             timeline: Some(Timeline {
                 start: replay.start,
                 end: replay.end(),
