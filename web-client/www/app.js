@@ -242,6 +242,7 @@ async function startOnline({ name, car, kind, arg, laps }) {
   // A spectator follows another car with , and . (the telemetry with it).
   if (kind === 'spectate') {
     addEventListener('keydown', (e) => {
+      if (e.target instanceof HTMLInputElement) return;
       if (e.code === 'Comma') page.follow_next(-1);
       if (e.code === 'Period') page.follow_next(1);
     });

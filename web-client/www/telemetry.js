@@ -127,8 +127,10 @@ export class Telemetry {
     }
   }
 
-  // What `window.hempster.telemetry()` gives: what the panel plots.
+  // What `window.hempster.telemetry()` gives: what the panel plots (the samples so far,
+  // taken now: a closed panel takes none each frame).
   describe() {
+    this.pull();
     return {
       open: this.open,
       car: this.car,
@@ -253,9 +255,10 @@ export class Telemetry {
 
   // Each frame, with the page's state `s`.
   frame(s, now) {
-    this.pull();
     this.cursor = s.tick / this.hz;
+    // Closed, it takes nothing: the page keeps the samples, and opening takes them all.
     if (!this.open || !this.plots) return;
+    this.pull();
     const every = Math.max(REDRAW_MS, this.cost / SHARE);
     if (now - this.lastDraw < every) return;
     this.lastDraw = now;
@@ -338,6 +341,7 @@ export class Telemetry {
 
   // The lap of the followed car at state `s`'s tick (1 for the first; 0 before Go).
   latestLap(s) {
+    this.pull();
     const t = this.col('time');
     if (!t.length || !s) return 0;
     const i = this.index(t, s.tick / this.hz);
