@@ -235,6 +235,8 @@ export class Telemetry {
       series: [{ label: 'm' }, { label: 'this lap, km/h', stroke: COLOURS[0], width: 1.2 }, { label: 'best, km/h', stroke: '#888', width: 1.2 },
         { label: 'delta, s', stroke: '#ff6b5e', scale: 'delta', width: 1.2 }],
     }, [[], [], [], []], laps);
+    // The map's canvas too is made only now: a closed panel adds nothing to the page.
+    $('tm-map-box').replaceChildren(Object.assign(document.createElement('canvas'), { id: 'tm-map', width: 380, height: 240 }));
     $('tm-status').textContent = '';
   }
 
