@@ -70,7 +70,14 @@ test('the panel opens with T and plots what the car does while it drives', async
   for (const name of ['throttle', 'rpm', 'gear', 'slip_angle_fl', 'slip_ratio_rr', 'load_fl', 'accel_lat', 'yaw_rate', 'distance']) {
     assert.ok(channel(t, name).samples === s.tick, `${name}: ${channel(t, name).samples}`);
   }
-  assert.ok(channel(t, 'load_fl').latest > 1 && channel(t, 'load_fl').latest < 10, `${channel(t, 'load_fl').latest} kN`);
+  // Vertical loads: each wheel carries part of the car, and on the proving ground's flat
+  // asphalt the four together carry about its weight (the 917 has no downforce; 1000 kg body
+  // and 4 x 30 kg wheels is 11.0 kN). One wheel alone may be light: a front wheel in a
+  // corner under power was seen at 0.92 kN (regression: the first bound asked > 1 kN).
+  const loads = ['load_fl', 'load_fr', 'load_rl', 'load_rr'].map((n) => channel(t, n).latest);
+  for (const l of loads) assert.ok(l >= 0 && l < 11, `${loads} kN`);
+  const sum = loads.reduce((a, b) => a + b, 0);
+  assert.ok(sum > 0.7 * 11.0 && sum < 1.4 * 11.0, `the four loads sum to ${sum} kN`);
   // The CSV: the header of `hempster replay csv` and a row a tick.
   const [download] = await Promise.all([page.waitForEvent('download'), page.click('#tm-csv')]);
   const csv = (await readFile(await download.path(), 'utf8')).trim().split('\n');
