@@ -169,6 +169,8 @@ fn view_of(car: &CarSnapshot) -> CarView {
         yaw_rate: car.angvel().z,
         drive_slip: None,
         brake_slip: None,
+        // Snapshots carry no pedals.
+        braking: false,
     }
 }
 
@@ -195,6 +197,7 @@ fn drive(
                 s,
                 lateral,
                 speed: view.velocity.length(),
+                braking: view.braking,
             });
         }
     }

@@ -18,12 +18,14 @@
 //! - [`store`]: results in SQLite; [`catalog`]: tracks and cars; [`metrics`]: `/metrics`.
 //! - [`replays`]: every race's replay kept, listed, downloaded, uploaded and verified, and the
 //!   leaderboard of verified laps.
+//! - [`experiments`]: the experiment files offered, and headless runs of them.
 //! - [`bot`]: autopilot clients over real sockets; [`discovery`]: LAN neighbours (mDNS).
 
 pub mod bot;
 pub mod budget;
 pub mod catalog;
 pub mod discovery;
+pub mod experiments;
 pub mod listener;
 pub mod metrics;
 pub mod replays;

@@ -27,9 +27,11 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Validate blueprints and tracks: exit 0 when all are fine, 1 listing every error.
+    /// Validate blueprints, tracks and experiments: exit 0 when all are fine, 1 listing
+    /// every error.
     Check {
-        /// Blueprint XML files (assemblies, cars, wheels) and tracks (.glb).
+        /// Blueprint XML files (assemblies, cars, wheels), tracks (.glb) and experiments
+        /// (.toml).
         #[arg(required = true)]
         files: Vec<PathBuf>,
     },
@@ -42,6 +44,50 @@ enum Command {
     /// Check, describe or take telemetry from a recorded race (.hrp).
     #[command(subcommand)]
     Replay(ReplayCommand),
+    /// List experiments, or run one headless with a stand-in participant.
+    #[command(subcommand)]
+    Experiment(ExperimentCommand),
+}
+
+#[derive(Subcommand)]
+enum ExperimentCommand {
+    /// Every experiment in the folder, its conditions, or why it is refused.
+    List {
+        #[command(flatten)]
+        place: ExperimentsArg,
+    },
+    /// Run an experiment headless with an autopilot standing in for the participant, to
+    /// check its script and its measures before a study; prints the measures per run and
+    /// per event (named as in the results CSV).
+    Run {
+        /// The experiment's name: its file in the experiments folder without `.toml`.
+        name: String,
+        /// Who drives: `autopilot` (the stand-in; the only driver a headless run has).
+        #[arg(long, default_value = "autopilot")]
+        driver: String,
+        /// The condition (default: the first in the file).
+        #[arg(long)]
+        condition: Option<String>,
+        /// How late the stand-in sees what the other cars do, ms.
+        #[arg(long, default_value_t = 700, value_parser = clap::value_parser!(u32).range(0..=5000))]
+        reaction_ms: u32,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        place: ExperimentsArg,
+    },
+}
+
+#[derive(clap::Args)]
+struct ExperimentsArg {
+    /// The experiments folder.
+    #[arg(long, default_value = "experiments")]
+    experiments: PathBuf,
+    /// Folder with the tracks (default: assets/tracks when there is one, else the
+    /// binary's).
+    #[arg(long)]
+    tracks: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -285,6 +331,7 @@ fn main() -> ExitCode {
         Command::Serve(args) => serve(args).map(|()| true),
         Command::Bot(args) => bots(args).map(|()| true),
         Command::Replay(command) => replay(command),
+        Command::Experiment(command) => experiment(command),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,
@@ -473,6 +520,16 @@ fn check(files: &[PathBuf]) -> Result<bool> {
             .is_some_and(|e| e.eq_ignore_ascii_case("glb"))
         {
             errors += check_track(file);
+            continue;
+        }
+        if file
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("toml"))
+        {
+            if let Err(e) = hempster::experiments::load_file(file, &catalog(None)?) {
+                eprintln!("{e}");
+                errors += 1;
+            }
             continue;
         }
         let diagnostics = check_file(&FsSource, &file.to_string_lossy());
@@ -760,4 +817,90 @@ fn replay(command: ReplayCommand) -> Result<bool> {
             Ok(true)
         }
     }
+}
+
+fn experiment(command: ExperimentCommand) -> Result<bool> {
+    match command {
+        ExperimentCommand::List { place } => {
+            let catalog = catalog(place.tracks)?;
+            for l in hempster::experiments::list(&place.experiments, &catalog) {
+                match l.experiment {
+                    Ok(e) => {
+                        let conditions: Vec<&str> =
+                            e.conditions.iter().map(|c| c.name.as_str()).collect();
+                        println!(
+                            "{}: {} ({} on {}, {:.0} s; conditions {})",
+                            l.name,
+                            e.title,
+                            e.car,
+                            e.track,
+                            e.duration_s,
+                            conditions.join(", ")
+                        );
+                    }
+                    Err(e) => println!("{}: refused: {e}", l.name),
+                }
+            }
+            Ok(true)
+        }
+        ExperimentCommand::Run {
+            name,
+            driver,
+            condition,
+            reaction_ms,
+            json,
+            place,
+        } => {
+            if driver != "autopilot" {
+                bail!("--driver {driver}: a headless run has only `autopilot`");
+            }
+            let catalog = catalog(place.tracks)?;
+            let e = hempster::experiments::load(&place.experiments, &name, &catalog)
+                .map_err(anyhow::Error::msg)?;
+            let condition = condition.unwrap_or_else(|| e.conditions[0].name.clone());
+            let results =
+                hempster::experiments::run_stand_in(&e, &condition, reaction_ms, &catalog)
+                    .map_err(anyhow::Error::msg)?;
+            if json {
+                let out = serde_json::json!({
+                    "experiment": name,
+                    "condition": condition,
+                    "driver": "autopilot",
+                    "reaction_ms": reaction_ms,
+                    "run": results.run,
+                    "events": results.events,
+                });
+                println!("{out}");
+            } else {
+                println!(
+                    "{name}, condition {condition}, the autopilot reacting {reaction_ms} ms late"
+                );
+                print_measures("run", &serde_json::to_value(&results.run)?);
+                for ev in &results.events {
+                    print_measures(&format!("event `{}`", ev.event), &serde_json::to_value(ev)?);
+                }
+            }
+            Ok(true)
+        }
+    }
+}
+
+/// One line of `name value` pairs, a missing value as `-`.
+fn print_measures(title: &str, measures: &serde_json::Value) {
+    let Some(map) = measures.as_object() else {
+        return;
+    };
+    let pairs: Vec<String> = map
+        .iter()
+        .filter(|(k, _)| k.as_str() != "event")
+        .map(|(k, v)| match v {
+            serde_json::Value::Null => format!("{k} -"),
+            serde_json::Value::Number(n) => match n.as_f64() {
+                Some(x) if n.is_f64() => format!("{k} {x:.3}"),
+                _ => format!("{k} {n}"),
+            },
+            v => format!("{k} {v}"),
+        })
+        .collect();
+    println!("{title}: {}", pairs.join(", "));
 }

@@ -562,3 +562,89 @@ fn a_race_recorded_by_sim_verifies_describes_itself_and_gives_telemetry() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("the replay is cut short"), "{err}");
 }
+
+#[test]
+fn experiment_run_prints_each_event_s_measures_named_as_in_the_csv() {
+    let out = hempster_ok(&[
+        "experiment",
+        "run",
+        "car_following",
+        "--driver",
+        "autopilot",
+        "--reaction-ms",
+        "500",
+        "--json",
+    ]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["condition"], "baseline");
+    let events = v["events"].as_array().unwrap();
+    assert_eq!(events.len(), 3, "{v}");
+    for e in events {
+        // 60 ticks late, plus the tick the brake lights take to be seen.
+        let brt = e["brake_reaction_time_s"].as_f64().unwrap();
+        assert!((brt - 61.0 / 120.0).abs() < 1e-9, "{e}");
+        assert_eq!(e["collision"], false);
+        assert!(e["min_ttc_s"].as_f64().unwrap() > 1.0, "{e}");
+    }
+    let run = &v["run"];
+    assert_eq!(run["collisions"], 0);
+    assert!(
+        (run["duration_s"].as_f64().unwrap() - 240.0).abs() < 0.01,
+        "{run}"
+    );
+    for key in ["sdlp_m", "mean_headway_s", "min_tlc_s", "mean_speed_kmh"] {
+        assert!(run[key].is_number(), "{key}: {run}");
+    }
+    // Without --json, one line for the run and one for each event.
+    let out = hempster_ok(&["experiment", "run", "car_following", "--reaction-ms", "500"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        text.lines()
+            .filter(|l| l.starts_with("event `lead brakes"))
+            .count(),
+        3,
+        "{text}"
+    );
+    assert!(text.contains("brake_reaction_time_s 0.508"), "{text}");
+}
+
+#[test]
+fn an_experiment_with_an_error_is_refused_with_its_line_and_field() {
+    let dir = scratch("experiments");
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "track = \"long_road\"\n[[events]]\nname = \"e\"\nwhen = { kind = \"time\", s = 5 }\ndo = { kind = \"lead_brakes\", decel_m_s2 = \"hard\" }\n",
+    )
+    .unwrap();
+    let out = hempster(&["check", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml:5:"), "{err}");
+    assert!(err.contains("invalid type"), "{err}");
+    // The list says why it is refused; running it says the same; an unknown name lists
+    // the ones there are.
+    let dir_arg = dir.to_str().unwrap();
+    let out = hempster_ok(&["experiment", "list", "--experiments", dir_arg]);
+    let listed = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        listed.starts_with("bad: refused: ") && listed.contains("bad.toml:5:"),
+        "{listed}"
+    );
+    let out = hempster(&["experiment", "run", "bad", "--experiments", dir_arg]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.toml:5:"));
+    let out = hempster(&["experiment", "run", "nothing", "--experiments", dir_arg]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no experiment `nothing`") && err.contains("there are: bad"),
+        "{err}"
+    );
+    // The shipped ones pass the check.
+    hempster_ok(&[
+        "check",
+        "experiments/car_following.toml",
+        "experiments/lane_keeping.toml",
+    ]);
+}

@@ -14,11 +14,14 @@
 //! - [`track`]: tracks read from glTF, their surfaces, checks and authoring.
 //! - [`world`]: the physical world that steps the cars on a track; [`tick`] its clock,
 //!   [`ids`] its entities, [`input`] what a driver asks of a car, [`world_space`] its
-//!   positions, [`digest`] its state digest.
-//! - [`race`]: the race rules, progress along the drive line and the autopilot.
+//!   positions, [`digest`] its state digest, [`random`] its seeded random numbers.
+//! - [`race`]: the race rules, progress along the drive line, the autopilot, traffic and
+//!   impairments.
 //! - [`net`]: the protocol, snapshots, prediction, interpolation and the input log.
 //! - [`replay`]: races recorded, raced again, verified and sought through.
 //! - [`telemetry`]: per-tick figures of a car, CSV rows and lap summaries.
+//! - [`experiment`]: experiment files, their runs with traffic and events, and the
+//!   measures of the participant's driving.
 //! - [`headless`]: scenarios and the benchmark workload.
 //!
 //! Each part's modules are also re-exported here (`sim_core::tyre` is
@@ -27,11 +30,13 @@
 
 pub mod blueprint;
 pub mod digest;
+pub mod experiment;
 pub mod headless;
 pub mod ids;
 pub mod input;
 pub mod net;
 pub mod race;
+pub mod random;
 pub mod replay;
 pub mod telemetry;
 pub mod tick;
@@ -47,5 +52,5 @@ pub use headless::{bench, scenario};
 /// rather than shown diverging.
 pub const SIM_VERSION: u32 = 1;
 pub use net::{client, input_log, interpolation, prediction, protocol, snapshot};
-pub use race::{autopilot, progress};
+pub use race::{autopilot, impairment, progress, traffic};
 pub use vehicle::{aero, curve, drivetrain, engine, gearbox, suspension, tyre};

@@ -515,6 +515,31 @@ impl World {
         self.position(id).map(WorldPosition::to_world)
     }
 
+    /// Every two cars whose bodies touched on the last step, each pair once (the lower id
+    /// first), in id order: collisions.
+    pub fn cars_touching(&self) -> Vec<(EntityId, EntityId)> {
+        let car_of = |h: rapier3d::prelude::ColliderHandle| {
+            let body = self.physics.colliders.get(h)?.parent()?;
+            self.cars
+                .iter()
+                .find(|c| c.body == body)
+                .map(|c| c.vehicle.id)
+        };
+        let mut pairs: Vec<(EntityId, EntityId)> = self
+            .physics
+            .narrow_phase
+            .contact_pairs()
+            .filter(|p| p.has_any_active_contact())
+            .filter_map(|p| {
+                let (a, b) = (car_of(p.collider1)?, car_of(p.collider2)?);
+                Some(if a.0 < b.0 { (a, b) } else { (b, a) })
+            })
+            .collect();
+        pairs.sort_by_key(|&(a, b)| (a.0, b.0));
+        pairs.dedup();
+        pairs
+    }
+
     /// Whether car `id` is on or over something: a wheel touched the ground on the last
     /// step, or the fixed world (never another car) lies straight below its body origin
     /// within 50 m (deeper than any jump leaves it). False only for a car off every

@@ -12,9 +12,11 @@
 use crate::ids::EntityId;
 use crate::input::DriverInput;
 use crate::progress::{DriveLine, NearProjection, Projection};
+use crate::tick::Tick;
 use crate::vehicle::Vehicle;
 use crate::world::{GRAVITY, World};
 use glam::{DVec3, Vec3};
+use serde::{Deserialize, Serialize};
 
 /// Centre-to-centre lateral distance under which two cars side by side touch, m (the
 /// shipped cars are 1.8 to 2.0 m wide).
@@ -78,6 +80,16 @@ pub struct AutopilotTuning {
     /// Farthest a lane may lie from the line, m: the road's half width less a car's half
     /// width and a margin (the ring is 12 to 14 m wide).
     pub max_lane: f32,
+    /// The lane the driver returns to when the road beside it is clear, m left of the line:
+    /// 0 races on the line; on a road whose line is its centre, keeping right is minus half
+    /// a lane.
+    pub home_lane: f32,
+    /// Whether the driver pulls out to pass a slower car. Off for a driver that must stay
+    /// in its lane (a study's stand-in participant on a two-way road).
+    pub passing: bool,
+    /// Whether brake lights on the car ahead in its lane make the driver brake at once, as
+    /// an attentive driver does, instead of waiting for the gap to shrink. Off for racing.
+    pub brake_lights: bool,
 }
 
 impl Default for AutopilotTuning {
@@ -104,6 +116,52 @@ impl Default for AutopilotTuning {
             pass_radius: 500.0,
             crawl_speed: 8.0,
             pass_room: 150.0,
+            home_lane: 0.0,
+            passing: true,
+            brake_lights: false,
+        }
+    }
+}
+
+/// An autopilot standing in for a study's participant, to try an experiment and its
+/// measures before a study: it keeps its lane, never passes, brakes at once at brake lights
+/// ahead, and sees the other cars `reaction` ticks late, as a person's reaction time has it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StandIn {
+    /// How late it sees the other cars, ticks. Raising it reacts later to everything they do.
+    pub reaction: Tick,
+    /// The lane it keeps, m left of the drive line.
+    pub lane: f32,
+    /// The fastest it drives, m/s.
+    pub max_speed: f32,
+    /// The time gap it keeps to the car ahead, s.
+    pub headway: f32,
+}
+
+impl Default for StandIn {
+    fn default() -> Self {
+        StandIn {
+            reaction: 0,
+            lane: 0.0,
+            max_speed: 100.0 / 3.6,
+            headway: 1.5,
+        }
+    }
+}
+
+impl StandIn {
+    /// The autopilot's tuning for it.
+    pub fn tuning(&self) -> AutopilotTuning {
+        AutopilotTuning {
+            // An ordinary driver's corners and braking, well inside the tyres.
+            cornering_grip: 0.35,
+            braking_grip: 0.3,
+            max_speed: self.max_speed.max(1.0),
+            following_time: self.headway,
+            home_lane: self.lane,
+            passing: false,
+            brake_lights: true,
+            ..AutopilotTuning::default()
         }
     }
 }
@@ -123,7 +181,13 @@ pub struct CarView {
     pub drive_slip: Option<f32>,
     /// Most negative slip ratio of any wheel (locking), when known.
     pub brake_slip: Option<f32>,
+    /// Its brake lights are on: its last tick's brake input was above
+    /// [`BRAKE_LIGHT_INPUT`].
+    pub braking: bool,
 }
+
+/// Brake input above which a car's brake lights are on.
+pub const BRAKE_LIGHT_INPUT: f32 = 0.05;
 
 impl CarView {
     /// Car `id` as the world has it after its last step.
@@ -148,6 +212,7 @@ impl CarView {
             yaw_rate: frame.angvel.z,
             drive_slip: Some(drive),
             brake_slip: Some(lock),
+            braking: v.input.brake > BRAKE_LIGHT_INPUT,
         })
     }
 }
@@ -161,6 +226,8 @@ pub struct Traffic {
     pub lateral: f32,
     /// Its speed, m/s.
     pub speed: f32,
+    /// Its brake lights are on (it braked on its last tick).
+    pub braking: bool,
 }
 
 impl Traffic {
@@ -171,6 +238,7 @@ impl Traffic {
             s,
             lateral,
             speed: view.velocity.length(),
+            braking: view.braking,
         }
     }
 }
@@ -194,6 +262,9 @@ pub struct CarLimits {
     pub longitudinal_mu: f32,
     /// Slip ratio at the longitudinal peak (the smallest among the wheels).
     pub peak_slip: f32,
+    /// Deceleration of full brakes were the tyres to hold, m/s²: each wheel's brake torque
+    /// over its radius, summed, over the car's mass.
+    pub brake_decel: f32,
 }
 
 impl CarLimits {
@@ -213,6 +284,12 @@ impl CarLimits {
             lateral_mu: min(|w| w.tyre.lateral.peak_mu),
             longitudinal_mu: min(|w| w.tyre.longitudinal.peak_mu),
             peak_slip: min(|w| w.tyre.longitudinal.peak_slip),
+            brake_decel: v
+                .wheels
+                .iter()
+                .map(|w| w.suspension.brake * w.suspension.brake_torque / w.tyre.radius.max(0.05))
+                .sum::<f32>()
+                / v.mass.max(1.0),
         }
     }
 }
@@ -367,8 +444,8 @@ impl Autopilot {
         // A car alongside in the strip between this lane and the line (and a lane beyond
         // either) blocks the drift back to the line.
         let (lo, hi) = (
-            self.lane.min(0.0) - t.lane_width,
-            self.lane.max(0.0) + t.lane_width,
+            self.lane.min(t.home_lane) - t.lane_width,
+            self.lane.max(t.home_lane) + t.lane_width,
         );
         // One pass over the others, each one's distance along the line worked out once: the
         // leader is the nearest car ahead in the lane being driven to, or a standing car
@@ -393,7 +470,8 @@ impl Autopilot {
         if self.stopping {
             self.lane_target = t.max_lane;
         } else if let Some((_, slow)) = held_up.filter(|&(_, o)| {
-            (o.speed < 1.0 && v < t.crawl_speed) || self.straight_ahead(s, t.pass_room)
+            t.passing
+                && ((o.speed < 1.0 && v < t.crawl_speed) || self.straight_ahead(s, t.pass_room))
         }) {
             // Pull out beside it, on the nearer side that is clear from 10 m behind to 40 m
             // ahead and on the road.
@@ -409,10 +487,10 @@ impl Autopilot {
                 self.lane_target = lane;
             }
         } else if !beside {
-            self.lane_target = 0.0;
+            self.lane_target = t.home_lane;
         }
         // Lanes change gently; the return to the line is slower still.
-        let rate = if self.lane_target == 0.0 {
+        let rate = if self.lane_target == t.home_lane {
             t.lane_return
         } else {
             t.lane_speed
@@ -422,10 +500,81 @@ impl Autopilot {
             // Close to the gap at 1 m/s per metre of shortfall, never faster than 3 m/s over.
             let gap = ahead as f32 - 6.0;
             let want = t.following_time * v;
-            o.speed + ((gap - want) * 1.0).clamp(-30.0, 3.0)
+            let limit = o.speed + ((gap - want) * 1.0).clamp(-30.0, 3.0);
+            // Brake lights close ahead: brake now, whether or not the gap is closing yet.
+            let lights = t.brake_lights && o.braking && gap < 3.0 * v.max(10.0);
+            if lights {
+                limit.min(o.speed.min(v) - 2.0)
+            } else {
+                limit
+            }
         });
+        let steering = self.steer(car, projection, v);
 
-        // Steering: pure pursuit on the aim point, curvature feed-forward, yaw damping.
+        // Speed: the plan a little ahead, held by throttle or brake.
+        let mut target = if self.stopping {
+            0.0
+        } else {
+            self.planned_speed(projection.s + (t.speed_preview * v) as f64)
+        };
+        if let Some(limit) = follow {
+            target = target.min(limit.max(0.0));
+        }
+        let (mut throttle, mut brake) = self.pedals(car, target, speed);
+        if self.stopping {
+            // No creeping once it is all but stopped: hold it on the brakes.
+            throttle = 0.0;
+            if v < 2.0 {
+                brake = 1.0;
+            }
+        }
+        DriverInput {
+            steering,
+            throttle,
+            brake,
+            ..Default::default()
+        }
+    }
+
+    /// The inputs for the next tick in lane `lane` (m left of the line) at speed `target`
+    /// (m/s, capped by the speed plan a little ahead), whatever the others do: traffic, whose
+    /// speed its own car-following model sets.
+    pub fn drive_lane(
+        &mut self,
+        car: &CarView,
+        near: Option<&NearProjection>,
+        lane: f32,
+        target: f32,
+    ) -> DriverInput {
+        let projection = match self.last {
+            Some(last) => self.line.project_near_known(car.position, last, near),
+            None => self.line.project(car.position),
+        };
+        self.last = Some(projection);
+        let speed = car.velocity.dot(car.forward);
+        let v = speed.max(0.0);
+        self.lane = lane;
+        self.lane_target = lane;
+        let steering = self.steer(car, projection, v);
+        let plan = self.planned_speed(projection.s + (self.tuning.speed_preview * v) as f64);
+        let (throttle, brake) = self.pedals(car, target.min(plan), speed);
+        DriverInput {
+            steering,
+            throttle,
+            brake,
+            ..Default::default()
+        }
+    }
+
+    /// Where the car is along the line, m, once it has been driven a tick.
+    pub fn s(&self) -> Option<f64> {
+        self.last.map(|p| p.s)
+    }
+
+    /// Steering: pure pursuit on the aim point in the lane, curvature feed-forward, yaw
+    /// damping.
+    fn steer(&mut self, car: &CarView, projection: Projection, v: f32) -> f32 {
+        let t = self.tuning;
         let reach = (t.lookahead_time * v).clamp(t.min_lookahead, t.max_lookahead);
         let aim = self.point(projection.s + reach as f64);
         let to = (aim - car.position).as_vec3().truncate();
@@ -442,20 +591,16 @@ impl Autopilot {
                 .clamp(-max / 3.0, max / 3.0);
         }
         let delta = libm::atanf(wb * pursuit) + t.yaw_gain * yaw_error + self.trim;
-        let steering = (delta / max).clamp(-1.0, 1.0);
+        (delta / max).clamp(-1.0, 1.0)
+    }
 
-        // Speed: the plan a little ahead, held by throttle or brake.
-        let mut target = if self.stopping {
-            0.0
-        } else {
-            self.planned_speed(projection.s + (t.speed_preview * v) as f64)
-        };
-        if let Some(limit) = follow {
-            target = target.min(limit.max(0.0));
-        }
+    /// Throttle and brake holding speed `target` (m/s) from `speed`, with the traction
+    /// control and the ABS.
+    fn pedals(&self, car: &CarView, target: f32, speed: f32) -> (f32, f32) {
+        let t = self.tuning;
         let error = target - speed;
         let mut throttle = (t.pedal_gain * error + 0.1).clamp(0.0, 1.0);
-        let mut brake = (-t.pedal_gain * (error + 0.5)).clamp(0.0, 1.0);
+        let brake = (-t.pedal_gain * (error + 0.5)).clamp(0.0, 1.0);
         let peak = self.limits.peak_slip;
         if let Some(slip) = car.drive_slip {
             let over = slip / (t.traction_slip * peak);
@@ -463,25 +608,26 @@ impl Autopilot {
                 throttle *= ((1.0 - over) / 0.3).clamp(0.0, 1.0);
             }
         }
-        if let Some(slip) = car.brake_slip {
-            let over = -slip / (t.abs_slip * peak);
-            if over > 0.7 {
-                brake *= ((1.0 - over) / 0.3).clamp(0.2, 1.0);
+        (throttle, self.abs(car, brake))
+    }
+
+    /// `brake` eased by the ABS where a wheel is locking.
+    pub fn abs(&self, car: &CarView, brake: f32) -> f32 {
+        match car.brake_slip {
+            Some(slip) => {
+                let over = -slip / (self.tuning.abs_slip * self.limits.peak_slip);
+                if over > 0.7 {
+                    brake * ((1.0 - over) / 0.3).clamp(0.2, 1.0)
+                } else {
+                    brake
+                }
             }
+            None => brake,
         }
-        if self.stopping {
-            // No creeping once it is all but stopped: hold it on the brakes.
-            throttle = 0.0;
-            if v < 2.0 {
-                brake = 1.0;
-            }
-        }
-        DriverInput {
-            steering,
-            throttle,
-            brake,
-            ..Default::default()
-        }
+    }
+
+    pub fn limits(&self) -> &CarLimits {
+        &self.limits
     }
 
     /// The point `s` metres along the line, moved sideways by the lane offset.
@@ -574,6 +720,7 @@ mod tests {
             lateral_mu: 1.0,
             longitudinal_mu: 1.0,
             peak_slip: 0.15,
+            brake_decel: 12.0,
         }
     }
 
@@ -649,6 +796,7 @@ mod tests {
             yaw_rate: 0.0,
             drive_slip: None,
             brake_slip: None,
+            braking: false,
         }
     }
 
@@ -658,6 +806,7 @@ mod tests {
             s: 330.0,
             lateral: 0.0,
             speed: 20.0,
+            braking: false,
         };
         // Alone at 30 m/s on the straight: full throttle towards the planned 85 m/s.
         let mut pilot = Autopilot::new(
@@ -701,6 +850,7 @@ mod tests {
                 s: x + 30.0,
                 lateral: 0.0,
                 speed: 20.0,
+                braking: false,
             };
             // One second of being held up.
             for _ in 0..120 {
@@ -723,6 +873,7 @@ mod tests {
             s: 130.0,
             lateral: 0.0,
             speed: 0.0,
+            braking: false,
         };
         let mut pilot = Autopilot::new(circle(50.0, 200), limits(), AutopilotTuning::default());
         let (p, dir) = pilot.line.point_at(100.0);
@@ -733,6 +884,7 @@ mod tests {
             yaw_rate: v / 50.0,
             drive_slip: None,
             brake_slip: None,
+            braking: false,
         };
         // At corner speed it only brakes: no lane change at the limit.
         let fast = pilot.drive_in_traffic(&at(17.0), &[standing]);
@@ -764,6 +916,7 @@ mod tests {
             s: 308.0,
             lateral: 3.5,
             speed: 0.0,
+            braking: false,
         };
         let mut pilot = Autopilot::new(
             stadium(2000.0, 100.0, 32),

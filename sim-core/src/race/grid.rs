@@ -7,20 +7,22 @@
 //! start, the world steps, parked cars whose time is up leave, and the race rules see the
 //! rest; the resets they ask for are applied at once.
 
-use crate::autopilot::{Autopilot, AutopilotTuning, CarView, Traffic};
+use crate::autopilot::{Autopilot, AutopilotTuning, CarLimits, CarView, StandIn, Traffic};
 use crate::blueprint::Assembly;
 use crate::ids::EntityId;
 use crate::input::DriverInput;
 use crate::input_log::InputLog;
 use crate::progress::{DriveLine, NearProjection, Projection};
 use crate::protocol::InputFrame;
+use crate::race::impairment::{Impaired, MotorImpairment};
+use crate::race::traffic::{TrafficDriver, TrafficOrder, TrafficSpec};
 use crate::race::{CarObservation, Race, RaceEvent, RaceRules};
 use crate::tick::Tick;
 use crate::track::{StartSlot, Track};
 use crate::world::{Spawn, World};
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 
 /// Furthest ahead of the race's clock a scheduled input may be, ticks (one second).
 pub const MAX_AHEAD: Tick = 120;
@@ -39,6 +41,18 @@ pub enum Driver {
     /// Its person has gone: the autopilot pulls it over and stops it off the racing line;
     /// it leaves the race at tick `until` unless handed back first ([`Grid::reclaim`]).
     Parked { until: Tick },
+    /// Traffic: not racing (not in the standings or the results), it keeps to its lane
+    /// behind the car ahead ([`TrafficDriver`]).
+    Traffic(TrafficSpec),
+    /// The autopilot standing in for a study's participant ([`StandIn`]).
+    StandIn(StandIn),
+}
+
+impl Driver {
+    /// Whether the car races (traffic does not).
+    pub fn races(&self) -> bool {
+        !matches!(self, Driver::Traffic(_))
+    }
 }
 
 /// One car on the grid.
@@ -53,6 +67,10 @@ pub struct GridCar {
     /// The race rules' wrong-way warning is on for it.
     pub wrong_way: bool,
     pilot: Autopilot,
+    /// A traffic car's driver.
+    traffic: Option<TrafficDriver>,
+    /// What a condition does to its inputs.
+    impaired: Option<Impaired>,
     /// Its last projection on the drive line, for the others' view of it.
     last: Projection,
     /// Its projection from `last` after the world's last step, for the race rules and for
@@ -69,11 +87,27 @@ impl GridCar {
     pub fn applied(&self) -> Option<Tick> {
         self.applied
     }
+
+    /// A traffic car's driver.
+    pub fn traffic(&self) -> Option<&TrafficDriver> {
+        self.traffic.as_ref()
+    }
+
+    /// The impairment acting on its inputs.
+    pub fn impairment(&self) -> Option<&MotorImpairment> {
+        self.impaired.as_ref().map(|i| i.spec())
+    }
+
+    /// Its place along the race's line after the last step: arc length (m) and offset to
+    /// the left of the line (m).
+    pub fn place(&self) -> Projection {
+        self.last
+    }
 }
 
 /// Who drives a car, as a replay has it: a person's inputs, from a socket or from this
 /// machine's controls alike, are in the input log.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum DriverKind {
     Autopilot,
     Person,
@@ -82,6 +116,8 @@ pub enum DriverKind {
     Parked {
         until: Tick,
     },
+    Traffic(TrafficSpec),
+    StandIn(StandIn),
 }
 
 impl DriverKind {
@@ -90,15 +126,20 @@ impl DriverKind {
             Driver::Autopilot => DriverKind::Autopilot,
             Driver::Controls(_) | Driver::Scheduled => DriverKind::Person,
             Driver::Parked { until } => DriverKind::Parked { until },
+            Driver::Traffic(spec) => DriverKind::Traffic(spec),
+            Driver::StandIn(s) => DriverKind::StandIn(s),
         }
     }
 
-    /// `autopilot`, `person` or `parked`, as replays' summaries and indexes name it.
+    /// `autopilot`, `person`, `parked`, `traffic` or `stand-in`, as replays' summaries and
+    /// indexes name it.
     pub fn name(self) -> &'static str {
         match self {
             DriverKind::Autopilot => "autopilot",
             DriverKind::Person => "person",
             DriverKind::Parked { .. } => "parked",
+            DriverKind::Traffic(_) => "traffic",
+            DriverKind::StandIn(_) => "stand-in",
         }
     }
 
@@ -108,6 +149,8 @@ impl DriverKind {
             DriverKind::Autopilot => Driver::Autopilot,
             DriverKind::Person => Driver::Scheduled,
             DriverKind::Parked { until } => Driver::Parked { until },
+            DriverKind::Traffic(spec) => Driver::Traffic(spec),
+            DriverKind::StandIn(s) => Driver::StandIn(s),
         }
     }
 }
@@ -130,6 +173,10 @@ pub enum CarChange {
         heading: f32,
         speed: f32,
     },
+    /// [`Grid::order`]: an order to a traffic car.
+    Order(TrafficOrder),
+    /// [`Grid::impair`]: an impairment on the car's inputs from then on.
+    Impair(MotorImpairment),
 }
 
 impl CarChange {
@@ -190,6 +237,24 @@ pub struct Grid {
     traffic: Vec<Traffic>,
     /// Each car's projection this tick, for its autopilot.
     near: Vec<NearProjection>,
+    /// The last ticks' `traffic`, newest last, as long as the slowest [`StandIn`] reacts.
+    seen: VecDeque<Vec<Traffic>>,
+}
+
+/// The autopilot a car's driver steers with: a stand-in's own tuning, else the racing one.
+fn pilot_for(driver: Driver, line: &DriveLine, limits: CarLimits) -> Autopilot {
+    let tuning = match driver {
+        Driver::StandIn(s) => s.tuning(),
+        _ => AutopilotTuning::default(),
+    };
+    Autopilot::new(line.clone(), limits, tuning)
+}
+
+fn traffic_for(driver: Driver, line: &DriveLine, limits: CarLimits) -> Option<TrafficDriver> {
+    match driver {
+        Driver::Traffic(spec) => Some(TrafficDriver::new(spec, line, limits)),
+        _ => None,
+    }
 }
 
 impl Grid {
@@ -245,21 +310,26 @@ impl Grid {
                 slot: *slot,
                 driver: DriverKind::of(driver),
             });
+            let limits = CarLimits::of(world.vehicle(id).expect("spawned"));
             cars.push(GridCar {
                 id,
                 blueprint: assembly.name.clone(),
                 driver,
                 resets: 0,
                 wrong_way: false,
-                pilot: Autopilot::for_car(&world, id, line.clone(), AutopilotTuning::default()),
+                pilot: pilot_for(driver, &line, limits),
+                traffic: traffic_for(driver, &line, limits),
+                impaired: None,
                 last: line.project(slot.position),
                 ahead: None,
                 pending: BTreeMap::new(),
                 applied: None,
             });
         }
+        // Traffic is on the road, not in the race.
         let grid: Vec<_> = cars
             .iter()
+            .filter(|c| c.driver.races())
             .map(|c| (c.id, world.world_position(c.id).expect("spawned")))
             .collect();
         let rules = RaceRules {
@@ -269,6 +339,7 @@ impl Grid {
         let race = Race::new(line.clone(), rules, world.tick(), &grid).within(track);
         let log = InputLog::new(world.tick());
         Ok(Grid {
+            seen: VecDeque::new(),
             views: Vec::with_capacity(cars.len()),
             traffic: Vec::with_capacity(cars.len()),
             near: Vec::with_capacity(cars.len()),
@@ -357,7 +428,8 @@ impl Grid {
         Some(c)
     }
 
-    /// Hands car `id` to `driver` from the next tick on.
+    /// Hands car `id` to `driver` from the next tick on. A car that races stays in the race
+    /// as traffic (out of the standings it never was in, for one that joins as traffic).
     pub fn set_driver(&mut self, id: EntityId, driver: Driver) {
         let Some(c) = self.cars.iter_mut().find(|c| c.id == id) else {
             return;
@@ -366,7 +438,36 @@ impl Grid {
         let changed = DriverKind::of(c.driver) != kind;
         c.driver = driver;
         if changed {
+            let limits = *c.pilot.limits();
+            if matches!(driver, Driver::StandIn(_)) {
+                c.pilot = pilot_for(driver, &self.line, limits);
+            }
+            c.traffic = traffic_for(driver, &self.line, limits);
             self.note(id, CarChange::Driver(kind));
+        }
+    }
+
+    /// Gives traffic car `id` an order from the next tick on. Returns false for a car that
+    /// is not traffic.
+    pub fn order(&mut self, id: EntityId, order: TrafficOrder) -> bool {
+        let Some(t) = self
+            .cars
+            .iter_mut()
+            .find(|c| c.id == id)
+            .and_then(|c| c.traffic.as_mut())
+        else {
+            return false;
+        };
+        t.order(order);
+        self.note(id, CarChange::Order(order));
+        true
+    }
+
+    /// From the next tick on, car `id`'s inputs reach it through `impairment`.
+    pub fn impair(&mut self, id: EntityId, impairment: MotorImpairment) {
+        if let Some(c) = self.cars.iter_mut().find(|c| c.id == id) {
+            c.impaired = Some(Impaired::new(impairment));
+            self.note(id, CarChange::Impair(impairment));
         }
     }
 
@@ -436,10 +537,47 @@ impl Grid {
             self.views.push(view);
             self.near.push(near);
         }
-        for ((c, view), near) in self.cars.iter_mut().zip(&self.views).zip(&self.near) {
+        let reaction = self
+            .cars
+            .iter()
+            .filter_map(|c| match c.driver {
+                Driver::StandIn(s) => Some(s.reaction as usize),
+                _ => None,
+            })
+            .max();
+        if let Some(depth) = reaction {
+            self.seen.push_back(self.traffic.clone());
+            while self.seen.len() > depth + 1 {
+                self.seen.pop_front();
+            }
+        }
+        for (k, ((c, view), near)) in self
+            .cars
+            .iter_mut()
+            .zip(&self.views)
+            .zip(&self.near)
+            .enumerate()
+        {
             let input = match &mut c.driver {
                 Driver::Autopilot | Driver::Parked { .. } => {
                     c.pilot.drive_known(view, &self.traffic, Some(near))
+                }
+                Driver::Traffic(_) => match &mut c.traffic {
+                    Some(t) => t.drive(view, k, &self.traffic, Some(near)),
+                    None => DriverInput::default(),
+                },
+                Driver::StandIn(stand_in) => {
+                    // The others as they were `reaction` ticks ago (or at the start), itself
+                    // left out: its own car it feels at once.
+                    let back = (stand_in.reaction as usize).min(self.seen.len() - 1);
+                    let seen = &self.seen[self.seen.len() - 1 - back];
+                    let others: Vec<Traffic> = seen
+                        .iter()
+                        .enumerate()
+                        .filter(|&(j, _)| j != k)
+                        .map(|(_, t)| *t)
+                        .collect();
+                    c.pilot.drive_known(view, &others, Some(near))
                 }
                 // Quantized as a frame from a socket is, and logged the same way: a local
                 // race replays as a network one does.
@@ -471,6 +609,10 @@ impl Grid {
                     }
                 }
             };
+            let input = match &mut c.impaired {
+                Some(i) => i.apply(input),
+                None => input,
+            };
             self.world.set_input(c.id, self.race.gate(tick, input));
         }
         self.world.step();
@@ -478,13 +620,13 @@ impl Grid {
         let mut observations: Vec<CarObservation> = self
             .cars
             .iter_mut()
-            .map(|c| {
-                let mut o =
-                    observe(&self.world, c.id, c.driver == Driver::Autopilot).expect("spawned");
+            .filter_map(|c| {
+                let autopilot = matches!(c.driver, Driver::Autopilot | Driver::StandIn(_));
+                let mut o = observe(&self.world, c.id, autopilot).expect("spawned");
                 let ahead = self.line.near(o.position, c.last, None);
                 c.ahead = Some(ahead);
                 o.near = Some(ahead);
-                o
+                c.driver.races().then_some(o)
             })
             .collect();
         let mut stepped = Stepped::default();

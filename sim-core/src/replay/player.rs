@@ -355,5 +355,9 @@ fn apply(grid: &mut Grid, id: EntityId, change: CarChange) {
             };
             grid.place(id, spawn);
         }
+        CarChange::Order(order) => {
+            grid.order(id, order);
+        }
+        CarChange::Impair(impairment) => grid.impair(id, impairment),
     }
 }

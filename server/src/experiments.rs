@@ -1,0 +1,129 @@
+//! The experiments a server offers: the `*.toml` files in its experiments folder
+//! (`experiments/` by default), each checked against the tracks and cars of its catalog; and
+//! a headless run of one with the stand-in participant, for `hempster experiment run`.
+
+use crate::catalog::Catalog;
+use serde::Serialize;
+use sim_core::autopilot::StandIn;
+use sim_core::blueprint::builtin_car;
+use sim_core::experiment::{Experiment, Run, RunResults, parse};
+use sim_core::race::Driver;
+use sim_core::tick::TICK_HZ;
+use std::path::{Path, PathBuf};
+
+/// An experiment file as the lists show it: its name (the file's stem) and what it is, or
+/// why it is refused.
+#[derive(Clone, Debug)]
+pub struct Listed {
+    pub name: String,
+    pub file: PathBuf,
+    pub experiment: Result<Experiment, String>,
+}
+
+/// An experiment as `/api/experiments` lists it.
+#[derive(Clone, Debug, Serialize)]
+pub struct ExperimentInfo {
+    pub name: String,
+    pub title: String,
+    pub track: String,
+    pub car: String,
+    pub duration_s: f64,
+    pub conditions: Vec<String>,
+    pub events: usize,
+    pub detection: bool,
+}
+
+impl ExperimentInfo {
+    pub fn of(name: &str, e: &Experiment) -> ExperimentInfo {
+        ExperimentInfo {
+            name: name.to_string(),
+            title: e.title.clone(),
+            track: e.track.clone(),
+            car: e.car.clone(),
+            duration_s: e.duration_s,
+            conditions: e.conditions.iter().map(|c| c.name.clone()).collect(),
+            events: e.events.len(),
+            detection: e.detection.is_some(),
+        }
+    }
+}
+
+/// Whether `name` may name an experiment: letters, digits, `_` and `-`, 1 to 64 of them (it
+/// is a file name in a URL).
+pub fn valid_name(name: &str) -> bool {
+    (1..=64).contains(&name.len())
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+}
+
+/// Reads and checks experiment file `file` against `catalog`.
+pub fn load_file(file: &Path, catalog: &Catalog) -> Result<Experiment, String> {
+    let text = std::fs::read_to_string(file)
+        .map_err(|e| format!("{}: error: cannot read: {e}", file.display()))?;
+    let tracks: Vec<&str> = catalog.tracks.iter().map(|t| t.name.as_str()).collect();
+    let cars: Vec<&str> = catalog.cars.iter().map(|c| c.name.as_str()).collect();
+    parse(&file.display().to_string(), &text, &tracks, &cars)
+}
+
+/// Experiment `name` in `dir`.
+pub fn load(dir: &Path, name: &str, catalog: &Catalog) -> Result<Experiment, String> {
+    if !valid_name(name) {
+        return Err(format!("`{name}` is not an experiment's name"));
+    }
+    let file = dir.join(format!("{name}.toml"));
+    if !file.is_file() {
+        let known: Vec<String> = list(dir, catalog).into_iter().map(|l| l.name).collect();
+        return Err(format!(
+            "no experiment `{name}` in {} (there are: {})",
+            dir.display(),
+            known.join(", ")
+        ));
+    }
+    load_file(&file, catalog)
+}
+
+/// Every `*.toml` in `dir`, by name, each loaded or with its error.
+pub fn list(dir: &Path, catalog: &Catalog) -> Vec<Listed> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map(|d| d.flatten().map(|e| e.path()).collect())
+        .unwrap_or_default();
+    files.retain(|p| p.extension().is_some_and(|e| e == "toml"));
+    files.sort();
+    files
+        .into_iter()
+        .filter_map(|file| {
+            let name = file.file_stem()?.to_string_lossy().into_owned();
+            valid_name(&name).then(|| Listed {
+                experiment: load_file(&file, catalog),
+                name,
+                file,
+            })
+        })
+        .collect()
+}
+
+/// Runs `experiment` headless under `condition` with the stand-in participant reacting
+/// `reaction_ms` late, to its end.
+pub fn run_stand_in(
+    experiment: &Experiment,
+    condition: &str,
+    reaction_ms: u32,
+    catalog: &Catalog,
+) -> Result<RunResults, String> {
+    let track = catalog
+        .track_data
+        .get(&experiment.track)
+        .ok_or_else(|| format!("no track `{}`", experiment.track))?;
+    let car = builtin_car(&experiment.car)?;
+    let traffic = builtin_car(&experiment.traffic.car)?;
+    let driver = Driver::StandIn(StandIn {
+        reaction: (reaction_ms as u64 * TICK_HZ as u64 + 500) / 1000,
+        ..StandIn::default()
+    });
+    let mut run = Run::new(experiment, condition, driver, track, &car, &traffic)?;
+    while !run.is_over() {
+        run.step();
+    }
+    Ok(run.results())
+}

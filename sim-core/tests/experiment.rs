@@ -1,0 +1,176 @@
+//! Experiments run headless: the shipped files parse, the stand-in participant's reaction
+//! delay comes back as its brake reaction time, steering noise widens the lane position,
+//! and traffic keeps its headway without colliding.
+
+use sim_core::autopilot::{StandIn, place_on};
+use sim_core::blueprint::{BUILTIN_CARS, builtin_car};
+use sim_core::experiment::{Experiment, Run, RunResults, parse};
+use sim_core::race::Driver;
+use sim_core::tick::TICK_HZ;
+use sim_core::track::{BUILTIN_TRACKS, builtin_track};
+use sim_core::traffic::{CAR_LENGTH, Idm};
+
+fn names<T>(list: &[(&'static str, T)]) -> Vec<&'static str> {
+    list.iter().map(|(n, _)| *n).collect()
+}
+
+fn experiment(file: &str) -> Experiment {
+    let text = std::fs::read_to_string(format!(
+        "{}/../experiments/{file}",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap();
+    parse(file, &text, &names(BUILTIN_TRACKS), &names(BUILTIN_CARS)).unwrap()
+}
+
+fn run(e: &Experiment, condition: &str, reaction_ms: u32) -> (Run, RunResults) {
+    let track = builtin_track(&e.track).unwrap();
+    let car = builtin_car(&e.car).unwrap();
+    let traffic = builtin_car(&e.traffic.car).unwrap();
+    let driver = Driver::StandIn(StandIn {
+        reaction: (reaction_ms as u64 * TICK_HZ as u64 + 500) / 1000,
+        ..StandIn::default()
+    });
+    let mut r = Run::new(e, condition, driver, &track, &car, &traffic).unwrap();
+    while !r.is_over() {
+        r.step();
+    }
+    let results = r.results();
+    (r, results)
+}
+
+/// The car-following study cut to its first braking.
+fn first_braking() -> Experiment {
+    let mut e = experiment("car_following.toml");
+    e.duration_s = 60.0;
+    e.events.truncate(1);
+    e
+}
+
+#[test]
+fn the_stand_in_s_reaction_delay_is_its_brake_reaction_time() {
+    let e = first_braking();
+    let (_, results) = run(&e, "baseline", 700);
+    let ev = &results.events[0];
+    assert_eq!(ev.event, "lead brakes 1");
+    let brt = ev.brake_reaction_time_s.expect("it braked");
+    // It sees the brake lights a tick after the lead brakes (they come on as its step
+    // ends), then acts 84 ticks late: 85 ticks.
+    assert!(
+        (brt - 0.7).abs() <= 2.0 / TICK_HZ as f64,
+        "brake reaction time {brt} s"
+    );
+    assert!(!ev.collision, "{ev:?}");
+    assert!(ev.min_ttc_s.is_some_and(|t| t > 0.5), "{ev:?}");
+    // The lead slowed from 80 to 30 km/h at 6 m/s²: the follower had to brake hard too.
+    assert!(ev.max_decel_m_s2.is_some_and(|d| d > 3.0), "{ev:?}");
+}
+
+#[test]
+fn a_later_reaction_gives_a_longer_brake_reaction_time_and_a_shorter_time_to_collision() {
+    let e = first_braking();
+    let (_, quick) = run(&e, "baseline", 300);
+    let (_, slow) = run(&e, "baseline", 1000);
+    let (q, s) = (&quick.events[0], &slow.events[0]);
+    assert!(
+        (q.brake_reaction_time_s.unwrap() - 0.3).abs() <= 2.0 / 120.0,
+        "{q:?}"
+    );
+    assert!(
+        (s.brake_reaction_time_s.unwrap() - 1.0).abs() <= 2.0 / 120.0,
+        "{s:?}"
+    );
+    assert!(s.min_ttc_s.unwrap() < q.min_ttc_s.unwrap(), "{q:?} {s:?}");
+}
+
+#[test]
+fn steering_noise_widens_the_lane_position() {
+    let mut e = experiment("lane_keeping.toml");
+    e.duration_s = 60.0;
+    let (_, calm) = run(&e, "baseline", 0);
+    let (_, noisy) = run(&e, "alcohol_like", 0);
+    let (a, b) = (calm.run.sdlp_m.unwrap(), noisy.run.sdlp_m.unwrap());
+    assert!(b > 1.5 * a, "SDLP {a} m sober, {b} m impaired");
+    assert!(calm.run.lane_exceedances == 0, "{:?}", calm.run);
+    assert_eq!(calm.run.collisions, 0);
+}
+
+#[test]
+fn traffic_keeps_its_headway_and_never_collides_on_its_own() {
+    // Dense traffic both ways on the long road, the stand-in among it.
+    let mut e = experiment("car_following.toml");
+    e.events.clear();
+    e.duration_s = 120.0;
+    // 20 cars a km: a car every 50 m, closer than free flow at 80 km/h (1.5 s is 35 m of
+    // gap), so that most follow.
+    e.traffic.per_km = 20.0;
+    e.traffic.span_m = 1500.0;
+    e.traffic.oncoming_per_km = 6.0;
+    let track = builtin_track(&e.track).unwrap();
+    let hatch = builtin_car("hatch").unwrap();
+    let stand_in = Driver::StandIn(StandIn::default());
+    let mut r = Run::new(&e, "baseline", stand_in, &track, &hatch, &hatch).unwrap();
+    let mut gaps = Vec::new();
+    let mut touched = Vec::new();
+    while !r.is_over() {
+        r.step();
+        let grid = r.grid();
+        touched.extend(grid.world().cars_touching());
+        if r.elapsed() < 60 * TICK_HZ as u64 || !r.elapsed().is_multiple_of(12) {
+            continue;
+        }
+        // Each car of the race's way and the one ahead of it in its lane: its gap, and the
+        // gap the model keeps at its speed in equilibrium, (s0 + v T) / sqrt(1 - (v/v0)^4).
+        let line = grid.line();
+        let placed: Vec<(f64, f32, f32, Idm)> = grid
+            .cars()
+            .iter()
+            .filter_map(|c| Some((c, c.traffic().filter(|t| !t.spec().oncoming)?)))
+            .map(|(c, t)| {
+                let p = grid.world().world_position(c.id).unwrap();
+                let (s, lateral) = place_on(line, c.place(), p);
+                let v = grid.world().body_frame(c.id).unwrap().linvel.length();
+                (s, lateral, v, t.spec().idm)
+            })
+            .collect();
+        for &(s, lateral, v, idm) in &placed {
+            let ahead = placed
+                .iter()
+                .filter(|o| (o.1 - lateral).abs() < 1.5 && o.0 > s + 1.0)
+                .map(|o| o.0 - s - CAR_LENGTH as f64)
+                .fold(f64::MAX, f64::min);
+            let r = (v / idm.desired_speed).min(0.95) as f64;
+            let equilibrium =
+                (idm.min_gap + v * idm.time_headway) as f64 / (1.0 - r.powi(4)).sqrt();
+            if ahead < 80.0 && v > 5.0 {
+                gaps.push((ahead, equilibrium));
+            }
+        }
+    }
+    assert!(touched.is_empty(), "{touched:?}");
+    assert!(gaps.len() > 1000, "{} followers seen", gaps.len());
+    // Followers settle at the model's gap: the median is within 10 % of it (a car still
+    // closing on a slower one, or falling back, is off it for a while).
+    let mut errors: Vec<f64> = gaps.iter().map(|(g, eq)| (g - eq).abs() / eq).collect();
+    errors.sort_by(f64::total_cmp);
+    let median = errors[errors.len() / 2];
+    assert!(median < 0.10, "median gap error {median}");
+    let closest = gaps.iter().map(|g| g.0).fold(f64::MAX, f64::min);
+    assert!(closest > 10.0, "closest gap {closest} m");
+    let grid = r.grid();
+    for c in grid.cars().iter().filter(|c| c.traffic().is_some()) {
+        let frame = grid.world().body_frame(c.id).unwrap();
+        assert!(
+            frame.linvel.length() > 5.0,
+            "car {} at {} m/s",
+            c.id.0,
+            frame.linvel.length()
+        );
+        assert!(
+            c.place().distance < 4.0,
+            "car {} {} m off the line",
+            c.id.0,
+            c.place().distance
+        );
+    }
+}
