@@ -6,8 +6,9 @@ use crate::catalog::Catalog;
 use serde::Serialize;
 use sim_core::autopilot::StandIn;
 use sim_core::blueprint::builtin_car;
-use sim_core::experiment::{Experiment, Run, RunResults, parse};
+use sim_core::experiment::{Experiment, Run, RunResults, parse, rerun};
 use sim_core::race::Driver;
+use sim_core::replay::{Recorder, Replay, Study, TrackRef};
 use sim_core::tick::TICK_HZ;
 use std::path::{Path, PathBuf};
 
@@ -103,17 +104,19 @@ pub fn list(dir: &Path, catalog: &Catalog) -> Vec<Listed> {
         .collect()
 }
 
-/// Runs `experiment` headless under `condition` with the stand-in participant reacting
-/// `reaction_ms` late, to its end.
+/// Runs experiment `name` headless under `condition` with the stand-in participant
+/// reacting `reaction_ms` late, to its end; with its replay (a study's run of `participant`)
+/// when `record`.
 pub fn run_stand_in(
+    name: &str,
     experiment: &Experiment,
     condition: &str,
     reaction_ms: u32,
     catalog: &Catalog,
-) -> Result<RunResults, String> {
-    let track = catalog
-        .track_data
-        .get(&experiment.track)
+    record: bool,
+) -> Result<(RunResults, Option<Replay>), String> {
+    let (track, digest) = catalog
+        .track_with_digest(&experiment.track)
         .ok_or_else(|| format!("no track `{}`", experiment.track))?;
     let car = builtin_car(&experiment.car)?;
     let traffic = builtin_car(&experiment.traffic.car)?;
@@ -121,9 +124,71 @@ pub fn run_stand_in(
         reaction: (reaction_ms as u64 * TICK_HZ as u64 + 500) / 1000,
         ..StandIn::default()
     });
-    let mut run = Run::new(experiment, condition, driver, track, &car, &traffic)?;
+    let mut run = Run::new(experiment, condition, driver, &track, &car, &traffic)?;
+    let mut recorder = record.then(|| {
+        let names = run
+            .grid()
+            .cars()
+            .iter()
+            .enumerate()
+            .map(|(k, _)| {
+                if k == 0 {
+                    "autopilot".to_string()
+                } else {
+                    format!("traffic {k}")
+                }
+            })
+            .collect();
+        let track = TrackRef {
+            name: experiment.track.clone(),
+            digest,
+        };
+        let mut r = Recorder::new(run.grid(), track, names, crate::unix_now());
+        r.study(Study {
+            experiment: name.to_string(),
+            experiment_digest: experiment.digest(),
+            condition: condition.to_string(),
+            participant: "autopilot".into(),
+        });
+        r
+    });
     while !run.is_over() {
-        run.step();
+        for f in run.step() {
+            if let Some(r) = &mut recorder {
+                r.mark(
+                    run.grid(),
+                    f.tick,
+                    run.participant(),
+                    "experiment",
+                    &f.event,
+                );
+            }
+        }
+        if let Some(r) = &mut recorder {
+            r.stepped(run.grid());
+        }
     }
-    Ok(run.results())
+    let replay = recorder.map(|r| r.replay(run.grid()));
+    Ok((run.results(), replay))
+}
+
+/// Races a recorded run again under the experiment it names (in `dir`): its measures, or
+/// why it is not a faithful run of that experiment.
+pub fn verify(
+    dir: &Path,
+    replay: &Replay,
+    catalog: &Catalog,
+) -> Result<(Experiment, RunResults), String> {
+    let study = replay
+        .study
+        .as_ref()
+        .ok_or("the replay is not a run of an experiment")?;
+    let experiment = load(dir, &study.experiment, catalog)?;
+    let (track, digest) = catalog
+        .track_with_digest(&experiment.track)
+        .ok_or_else(|| format!("no track `{}`", experiment.track))?;
+    let car = builtin_car(&experiment.car)?;
+    let traffic = builtin_car(&experiment.traffic.car)?;
+    let results = rerun(&experiment, replay, &track, digest, &car, &traffic)?;
+    Ok((experiment, results))
 }

@@ -134,6 +134,13 @@ async fn index(State(state): State<AppState>) -> Html<String> {
     Html(html)
 }
 
+/// Seconds since 1970 (UTC) now; 0 if the clock is before it.
+pub fn unix_now() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs())
+}
+
 /// Minimal HTML escaping for text nodes.
 pub fn escape(text: &str) -> String {
     text.chars()

@@ -74,6 +74,19 @@ enum ExperimentCommand {
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
+        /// Record the run to this replay file (.hrp), a study's run as the browser's are.
+        #[arg(long)]
+        record: Option<PathBuf>,
+        #[command(flatten)]
+        place: ExperimentsArg,
+    },
+    /// Race a recorded run (.hrp) again under the experiment it names, checking that it is a
+    /// faithful run of it (the scene, every event where its trigger puts it, every state
+    /// digest), and print its measures as `run` does.
+    Verify {
+        file: PathBuf,
+        #[arg(long)]
+        json: bool,
         #[command(flatten)]
         place: ExperimentsArg,
     },
@@ -655,7 +668,7 @@ fn sim(args: SimArgs) -> Result<()> {
             scenario::HeadlessRace::new(&refs, &track, &config).map_err(anyhow::Error::msg)?;
         if args.record.is_some() {
             let track = sim_core::replay::TrackRef { name, digest };
-            race.record(track, unix_now());
+            race.record(track, hempster::unix_now());
         }
         while !race.is_over() {
             race.step();
@@ -745,12 +758,6 @@ fn sim(args: SimArgs) -> Result<()> {
         }
     }
     Ok(())
-}
-
-fn unix_now() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs())
 }
 
 /// Reads a replay file, its errors naming it.
@@ -849,6 +856,7 @@ fn experiment(command: ExperimentCommand) -> Result<bool> {
             condition,
             reaction_ms,
             json,
+            record,
             place,
         } => {
             if driver != "autopilot" {
@@ -858,31 +866,80 @@ fn experiment(command: ExperimentCommand) -> Result<bool> {
             let e = hempster::experiments::load(&place.experiments, &name, &catalog)
                 .map_err(anyhow::Error::msg)?;
             let condition = condition.unwrap_or_else(|| e.conditions[0].name.clone());
-            let results =
-                hempster::experiments::run_stand_in(&e, &condition, reaction_ms, &catalog)
-                    .map_err(anyhow::Error::msg)?;
-            if json {
-                let out = serde_json::json!({
-                    "experiment": name,
-                    "condition": condition,
-                    "driver": "autopilot",
-                    "reaction_ms": reaction_ms,
-                    "run": results.run,
-                    "events": results.events,
-                });
-                println!("{out}");
-            } else {
-                println!(
-                    "{name}, condition {condition}, the autopilot reacting {reaction_ms} ms late"
-                );
-                print_measures("run", &serde_json::to_value(&results.run)?);
-                for ev in &results.events {
-                    print_measures(&format!("event `{}`", ev.event), &serde_json::to_value(ev)?);
-                }
+            let (results, replay) = hempster::experiments::run_stand_in(
+                &name,
+                &e,
+                &condition,
+                reaction_ms,
+                &catalog,
+                record.is_some(),
+            )
+            .map_err(anyhow::Error::msg)?;
+            if let (Some(path), Some(replay)) = (&record, replay) {
+                std::fs::write(path, replay.encode())
+                    .with_context(|| format!("writing {}", path.display()))?;
             }
+            let title = format!(
+                "{name}, condition {condition}, the autopilot reacting {reaction_ms} ms late"
+            );
+            let extra = serde_json::json!({ "driver": "autopilot", "reaction_ms": reaction_ms });
+            print_results(&name, &results, json, &title, extra)?;
             Ok(true)
         }
+        ExperimentCommand::Verify { file, json, place } => {
+            let (replay, _) = read_replay(&file)?;
+            let catalog = catalog(place.tracks)?;
+            match hempster::experiments::verify(&place.experiments, &replay, &catalog) {
+                Ok((_, results)) => {
+                    let study = replay.study.as_ref().expect("verified runs have one");
+                    let title = format!(
+                        "{}: verified: a run of {}, condition {}, by {}",
+                        file.display(),
+                        study.experiment,
+                        study.condition,
+                        study.participant
+                    );
+                    let extra = serde_json::json!({ "participant": study.participant });
+                    print_results(&study.experiment, &results, json, &title, extra)?;
+                    Ok(true)
+                }
+                Err(e) => {
+                    eprintln!("{}: {e}", file.display());
+                    Ok(false)
+                }
+            }
+        }
     }
+}
+
+/// A run's measures: one JSON object (the experiment, the condition, `extra`'s fields, the
+/// run's and the events' measures), or `title` and a line for the run and each event.
+fn print_results(
+    name: &str,
+    results: &sim_core::experiment::RunResults,
+    json: bool,
+    title: &str,
+    extra: serde_json::Value,
+) -> Result<()> {
+    if json {
+        let mut out = serde_json::json!({
+            "experiment": name,
+            "condition": results.condition,
+            "run": results.run,
+            "events": results.events,
+        });
+        if let (Some(out), Some(extra)) = (out.as_object_mut(), extra.as_object()) {
+            out.extend(extra.clone());
+        }
+        println!("{out}");
+    } else {
+        println!("{title}");
+        print_measures("run", &serde_json::to_value(&results.run)?);
+        for ev in &results.events {
+            print_measures(&format!("event `{}`", ev.event), &serde_json::to_value(ev)?);
+        }
+    }
+    Ok(())
 }
 
 /// One line of `name value` pairs, a missing value as `-`.

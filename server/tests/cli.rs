@@ -564,7 +564,8 @@ fn a_race_recorded_by_sim_verifies_describes_itself_and_gives_telemetry() {
 }
 
 #[test]
-fn experiment_run_prints_each_event_s_measures_named_as_in_the_csv() {
+fn experiment_run_prints_each_event_s_measures_and_its_recording_verifies_to_the_same() {
+    let hrp = scratch("car_following.hrp");
     let out = hempster_ok(&[
         "experiment",
         "run",
@@ -574,6 +575,8 @@ fn experiment_run_prints_each_event_s_measures_named_as_in_the_csv() {
         "--reaction-ms",
         "500",
         "--json",
+        "--record",
+        hrp.to_str().unwrap(),
     ]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     assert_eq!(v["condition"], "baseline");
@@ -595,17 +598,34 @@ fn experiment_run_prints_each_event_s_measures_named_as_in_the_csv() {
     for key in ["sdlp_m", "mean_headway_s", "min_tlc_s", "mean_speed_kmh"] {
         assert!(run[key].is_number(), "{key}: {run}");
     }
-    // Without --json, one line for the run and one for each event.
-    let out = hempster_ok(&["experiment", "run", "car_following", "--reaction-ms", "500"]);
-    let text = String::from_utf8_lossy(&out.stdout);
+    // The recording raced again under the experiment: the same measures, to the digit.
+    let out = hempster_ok(&["experiment", "verify", hrp.to_str().unwrap(), "--json"]);
+    let again: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(again["run"], v["run"]);
+    assert_eq!(again["events"], v["events"]);
+    assert_eq!(again["participant"], "autopilot");
+    // It is a replay like any other, that says what it is a run of.
+    let out = hempster_ok(&["replay", "info", hrp.to_str().unwrap()]);
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["study"]["experiment"], "car_following");
     assert_eq!(
-        text.lines()
-            .filter(|l| l.starts_with("event `lead brakes"))
-            .count(),
+        info["markers"].as_array().unwrap().len(),
         3,
-        "{text}"
+        "the events on its timeline"
     );
-    assert!(text.contains("brake_reaction_time_s 0.508"), "{text}");
+    // An edited recording is refused.
+    let mut bytes = std::fs::read(&hrp).unwrap();
+    let mut replay = sim_core::replay::Replay::decode(&bytes).unwrap();
+    replay.study.as_mut().unwrap().condition = "delayed".into();
+    bytes = replay.encode();
+    std::fs::write(&hrp, bytes).unwrap();
+    let out = hempster(&["experiment", "verify", hrp.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("differ"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 #[test]

@@ -4,8 +4,9 @@
 
 use sim_core::autopilot::{StandIn, place_on};
 use sim_core::blueprint::{BUILTIN_CARS, builtin_car};
-use sim_core::experiment::{Experiment, Run, RunResults, parse};
+use sim_core::experiment::{Experiment, Run, RunResults, Trigger, parse, rerun};
 use sim_core::race::Driver;
+use sim_core::replay::{Recorder, Replay, Study, TrackRef};
 use sim_core::tick::TICK_HZ;
 use sim_core::track::{BUILTIN_TRACKS, builtin_track};
 use sim_core::traffic::{CAR_LENGTH, Idm};
@@ -173,4 +174,112 @@ fn traffic_keeps_its_headway_and_never_collides_on_its_own() {
             c.place().distance
         );
     }
+}
+
+/// A recording of `e` under `condition` driven by `driver` (a person's controls are
+/// steered each tick by `steer`), and its measures.
+fn record(
+    e: &Experiment,
+    condition: &str,
+    driver: Driver,
+    steer: impl Fn(u64) -> Option<f32>,
+) -> (Replay, RunResults) {
+    let track = builtin_track(&e.track).unwrap();
+    let hatch = builtin_car("hatch").unwrap();
+    let mut r = Run::new(e, condition, driver, &track, &hatch, &hatch).unwrap();
+    let digest = sim_core::track::file_digest(track_bytes(&e.track));
+    let mut rec = Recorder::new(
+        r.grid(),
+        TrackRef {
+            name: e.track.clone(),
+            digest,
+        },
+        vec!["P1".into()],
+        0,
+    );
+    rec.study(Study {
+        experiment: "x".into(),
+        experiment_digest: e.digest(),
+        condition: condition.into(),
+        participant: "P1".into(),
+    });
+    while !r.is_over() {
+        if let Some(s) = steer(r.grid().tick()) {
+            let me = r.participant();
+            let input = sim_core::input::DriverInput {
+                steering: s,
+                throttle: 0.5,
+                ..Default::default()
+            };
+            r.grid_mut().set_driver(me, Driver::Controls(input));
+        }
+        r.step();
+        rec.stepped(r.grid());
+    }
+    (rec.replay(r.grid()), r.results())
+}
+
+fn track_bytes(name: &str) -> &'static [u8] {
+    BUILTIN_TRACKS.iter().find(|(n, _)| *n == name).unwrap().1
+}
+
+fn rerun_of(e: &Experiment, replay: &Replay) -> Result<RunResults, String> {
+    let track = builtin_track(&e.track).unwrap();
+    let hatch = builtin_car("hatch").unwrap();
+    let digest = sim_core::track::file_digest(track_bytes(&e.track));
+    rerun(e, replay, &track, digest, &hatch, &hatch)
+}
+
+#[test]
+fn a_recorded_run_raced_again_gives_the_same_measures_and_an_edited_one_is_refused() {
+    let mut e = first_braking();
+    e.duration_s = 20.0;
+    e.events[0].when = Trigger::Time { s: 8.0 };
+    // A person whose steering wanders a little, under the delayed condition.
+    let (replay, measured) = record(&e, "delayed", Driver::Controls(Default::default()), |t| {
+        Some(0.02 * ((t as f32) / 90.0).sin())
+    });
+    let replay = Replay::decode(&replay.encode()).unwrap();
+    assert_eq!(rerun_of(&e, &replay).unwrap(), measured);
+    assert!(measured.events[0].onset_s == 8.0, "{measured:?}");
+    // It is a replay like any other: it plays back, traffic and orders and all.
+    let track = builtin_track(&e.track).unwrap();
+    let digest = sim_core::track::file_digest(track_bytes(&e.track));
+    let cars = sim_core::replay::builtin_cars(&replay).unwrap();
+    sim_core::replay::verify(&replay, &track, digest, &cars).unwrap();
+    // The stand-in's run too.
+    let (stand_in, measured) = record(&e, "baseline", Driver::StandIn(StandIn::default()), |_| {
+        None
+    });
+    assert_eq!(rerun_of(&e, &stand_in).unwrap(), measured);
+
+    // An event moved: the experiment fires it where it belongs, and the state differs.
+    let mut moved = replay.clone();
+    let order = moved
+        .changes
+        .iter_mut()
+        .find(|c| {
+            matches!(
+                c.change,
+                sim_core::race::CarChange::Order(sim_core::traffic::TrafficOrder::Brake { .. })
+            )
+        })
+        .unwrap();
+    order.tick += 24;
+    assert!(rerun_of(&e, &moved).unwrap_err().contains("differs"));
+    // Another condition's run, or a run of an experiment since edited, is not this one.
+    let mut other = replay.clone();
+    other.study.as_mut().unwrap().condition = "baseline".into();
+    assert!(rerun_of(&e, &other).is_err());
+    let mut edited = e.clone();
+    edited.events[0].when = Trigger::Time { s: 9.0 };
+    assert!(
+        rerun_of(&edited, &replay)
+            .unwrap_err()
+            .contains("has changed")
+    );
+    // Inputs changed after the fact.
+    let mut steered = replay.clone();
+    steered.inputs[0].1[3] ^= 0x10;
+    assert!(rerun_of(&e, &steered).is_err());
 }

@@ -239,19 +239,26 @@ fn reencoded(edit: impl FnOnce(&mut Replay)) -> Replay {
 }
 
 #[test]
-fn a_version_1_file_reads_as_one_without_markers_and_markers_survive_the_file() {
-    // Version 1 is version 2 without the marker list at the body's end (empty: one byte).
+fn older_files_read_as_ones_without_markers_or_study_and_markers_survive_the_file() {
+    // Version 2 is version 3 without the study at the body's end (None: one byte), version
+    // 1 is version 2 without the marker list (empty: one byte).
     let replay = &recorded().replay;
-    assert!(replay.markers.is_empty());
-    let v2 = replay.encode();
-    let body = &v2[HEAD_BYTES..v2.len() - 1];
-    let mut v1 = replay::MAGIC.to_vec();
-    v1.extend(1u16.to_le_bytes());
-    v1.extend((body.len() as u32).to_le_bytes());
-    v1.extend(replay::file::body_digest(body).to_le_bytes());
-    v1.extend(body);
-    assert_eq!(&Replay::decode(&v1).unwrap(), replay);
-    assert!(verify(&Replay::decode(&v1).unwrap()).is_ok());
+    assert!(replay.markers.is_empty() && replay.study.is_none());
+    let v3 = replay.encode();
+    let older = |version: u16, cut: usize| {
+        let body = &v3[HEAD_BYTES..v3.len() - cut];
+        let mut file = replay::MAGIC.to_vec();
+        file.extend(version.to_le_bytes());
+        file.extend((body.len() as u32).to_le_bytes());
+        file.extend(replay::file::body_digest(body).to_le_bytes());
+        file.extend(body);
+        file
+    };
+    let (v1, v2) = (older(1, 2), older(2, 1));
+    for file in [&v1, &v2] {
+        assert_eq!(&Replay::decode(file).unwrap(), replay);
+        assert!(verify(&Replay::decode(file).unwrap()).is_ok());
+    }
     // Markers go into the file and come out in tick order; they do not touch the race.
     let track = ring();
     let car = builtin_car("p917").unwrap();
@@ -317,13 +324,13 @@ fn a_version_1_file_reads_as_one_without_markers_and_markers_survive_the_file() 
         matches!(Replay::decode(&bad.encode()), Err(ReplayError::Corrupt(why)) if why.contains("outside the race"))
     );
     // A version this build does not read says which it reads.
-    let mut v9 = v2.clone();
+    let mut v9 = v3.clone();
     v9[4] = 9;
     assert!(
         Replay::decode(&v9)
             .unwrap_err()
             .to_string()
-            .contains("reads versions 1 to 2")
+            .contains("reads versions 1 to 3")
     );
 }
 

@@ -411,6 +411,13 @@ fn default_too_soon() -> f32 {
 }
 
 impl Experiment {
+    /// A digest of everything the experiment says (of its canonical JSON): a replay names
+    /// the experiment it is a run of by its name and this.
+    pub fn digest(&self) -> u64 {
+        let json = serde_json::to_string(self).expect("an experiment always serializes");
+        crate::track::file_digest(json.as_bytes())
+    }
+
     /// The condition called `name`.
     pub fn condition(&self, name: &str) -> Option<&Condition> {
         self.conditions.iter().find(|c| c.name == name)

@@ -14,4 +14,4 @@ pub mod run;
 
 pub use file::{Action, Condition, Experiment, Trigger, parse};
 pub use measures::{EventMeasures, RunMeasures, Sample};
-pub use run::{Fired, Run, RunResults};
+pub use run::{Fired, Run, RunResults, rerun};

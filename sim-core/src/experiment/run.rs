@@ -11,8 +11,10 @@ use crate::autopilot::place_on;
 use crate::blueprint::Assembly;
 use crate::ids::EntityId;
 use crate::impairment::MotorImpairment;
+use crate::input_log::InputLog;
 use crate::race::{Driver, Grid, RaceRules};
 use crate::random::{gaussian, seeded, uniform};
+use crate::replay::Replay;
 use crate::tick::{TICK_HZ, Tick};
 use crate::track::check::road_height_near;
 use crate::track::{StartSlot, Track};
@@ -553,4 +555,109 @@ impl Run {
                 .collect(),
         }
     }
+}
+
+/// Races a recorded run of `experiment` again from the participant's inputs in `replay`
+/// (on `track`, whose file's digest is `track_digest`): the experiment sets the scene and
+/// fires its events itself, as it did when it was driven, and every keyframe's state digest
+/// and every change to a car (the orders to the traffic, the impairment) must come out as
+/// recorded. Returns the measures worked out on the way: the server's own, not the
+/// browser's word.
+pub fn rerun(
+    experiment: &Experiment,
+    replay: &Replay,
+    track: &Track,
+    track_digest: u64,
+    car: &Assembly,
+    traffic_car: &Assembly,
+) -> Result<RunResults, String> {
+    let study = replay
+        .study
+        .as_ref()
+        .ok_or("the replay is not a run of an experiment")?;
+    if study.experiment_digest != experiment.digest() {
+        return Err(format!(
+            "the experiment `{}` has changed since this run was driven",
+            study.experiment
+        ));
+    }
+    if replay.sim_version != crate::SIM_VERSION {
+        return Err(format!(
+            "it was raced by simulation version {}; this is version {}",
+            replay.sim_version,
+            crate::SIM_VERSION
+        ));
+    }
+    if replay.track.name != experiment.track || replay.track.digest != track_digest {
+        return Err(format!(
+            "it was driven on another `{}` than this experiment's `{}`",
+            replay.track.name, experiment.track
+        ));
+    }
+    let first = replay.cars.first().ok_or("the replay has no cars")?;
+    let mut run = Run::new(
+        experiment,
+        &study.condition,
+        first.driver.driver(),
+        track,
+        car,
+        traffic_car,
+    )?;
+    let entrants = run.grid().entrants();
+    let same = entrants.len() == replay.cars.len()
+        && entrants.iter().zip(&replay.cars).all(|(e, c)| {
+            e.id.0 == c.id
+                && e.blueprint_digest == c.blueprint_digest
+                && e.driver == c.driver
+                && e.slot.position.to_array() == c.slot
+                && e.slot.heading == c.heading
+        });
+    if !same || replay.start != run.grid().tick() {
+        return Err("its cars are not where this experiment puts them".into());
+    }
+    let frames = InputLog::from_coded(replay.start, &replay.inputs)?.frames();
+    let me = run.participant();
+    if let Some(&(_, other, _)) = frames.iter().find(|f| f.1 != me.0) {
+        return Err(format!("it has inputs for car {other}, which is traffic"));
+    }
+    let mut next = 0;
+    let mut keys = replay.keyframes.iter().peekable();
+    while keys.peek().is_some_and(|k| k.tick <= run.grid().tick()) {
+        let k = keys.next().expect("peeked");
+        if k.tick == run.grid().tick() && k.digest != run.grid().world().state_digest() {
+            return Err("the state differs at the start".into());
+        }
+    }
+    while run.grid().tick() < replay.end() {
+        if run.is_over() {
+            return Err(format!(
+                "the run ends at {:.2} s; the replay goes on to {:.2} s",
+                crate::tick::seconds(run.grid().tick() - replay.start),
+                crate::tick::seconds(replay.end() - replay.start)
+            ));
+        }
+        let tick = run.grid().tick();
+        while let Some(&(t, _, frame)) = frames.get(next).filter(|f| f.0 <= tick) {
+            if t == tick {
+                run.grid_mut().schedule(me, t, &[frame]);
+            }
+            next += 1;
+        }
+        run.step();
+        let now = run.grid().tick();
+        if let Some(k) = keys.next_if(|k| k.tick <= now)
+            && (k.tick != now || k.digest != run.grid().world().state_digest())
+        {
+            return Err(format!(
+                "the state differs at {:.2} s",
+                crate::tick::seconds(k.tick - replay.start)
+            ));
+        }
+    }
+    if run.grid().changes() != replay.changes.as_slice() {
+        return Err(
+            "what happened to the cars (orders, impairments) differs from the recording".into(),
+        );
+    }
+    Ok(run.results())
 }

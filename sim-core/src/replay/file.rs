@@ -17,8 +17,9 @@ use std::fmt;
 /// The first bytes of every replay file.
 pub const MAGIC: [u8; 4] = *b"HRP\0";
 /// The layout of the body; raised whenever [`Replay`]'s shape changes.
-pub const FORMAT_VERSION: u16 = 2;
-/// The oldest format version read: version 1 is version 2 without its markers.
+pub const FORMAT_VERSION: u16 = 3;
+/// The oldest format version read: version 1 is version 2 without its markers, version 2
+/// is version 3 without its study.
 pub const OLDEST_FORMAT_VERSION: u16 = 1;
 /// Most markers a replay holds.
 pub const MAX_MARKERS: usize = 10_000;
@@ -62,6 +63,21 @@ pub struct Replay {
     /// Moments marked while it was raced, in tick order (format version 2 on; last, so that
     /// a version 1 body is a version 2 body without them).
     pub markers: Vec<Marker>,
+    /// The experiment it is a run of, if it is one (format version 3 on; last).
+    pub study: Option<Study>,
+}
+
+/// What a replay that is a run of an experiment says of it.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Study {
+    /// The experiment's name (its file's, without `.toml`), and the digest of what the file
+    /// said ([`crate::experiment::Experiment::digest`]): a run of an experiment since
+    /// changed is not one of this one.
+    pub experiment: String,
+    pub experiment_digest: u64,
+    pub condition: String,
+    /// Whoever drove, as the study's link named them.
+    pub participant: String,
 }
 
 /// A moment marked in a race with a note (an instructor watching a student drive).
@@ -229,11 +245,12 @@ impl Replay {
                 "its bytes do not match the digest in its head".into(),
             ));
         }
-        // A version 1 body lacks only the markers at its end: an empty list is one zero byte.
-        let body = if version == 1 {
-            std::borrow::Cow::Owned([body, &[0]].concat())
-        } else {
-            std::borrow::Cow::Borrowed(body)
+        // A version 1 body lacks the markers and the study at its end, a version 2 body the
+        // study: an empty list and a None are one zero byte each.
+        let body = match version {
+            1 => std::borrow::Cow::Owned([body, &[0, 0]].concat()),
+            2 => std::borrow::Cow::Owned([body, &[0]].concat()),
+            _ => std::borrow::Cow::Borrowed(body),
         };
         let replay: Replay =
             postcard::from_bytes(&body).map_err(|e| ReplayError::Corrupt(e.to_string()))?;

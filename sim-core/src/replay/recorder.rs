@@ -3,7 +3,7 @@
 //! the [`Replay`] at the end.
 
 use super::file::{
-    KEYFRAME_EVERY, KeyCar, Keyframe, MAX_MARKERS, Marker, Replay, ReplayCar, TrackRef,
+    KEYFRAME_EVERY, KeyCar, Keyframe, MAX_MARKERS, Marker, Replay, ReplayCar, Study, TrackRef,
 };
 use crate::blueprint::builtin_car_name;
 use crate::ids::EntityId;
@@ -19,6 +19,7 @@ pub struct Recorder {
     recorded_at: u64,
     keyframes: Vec<Keyframe>,
     markers: Vec<Marker>,
+    study: Option<Study>,
 }
 
 impl Recorder {
@@ -31,7 +32,13 @@ impl Recorder {
             recorded_at,
             keyframes: vec![keyframe(grid)],
             markers: Vec::new(),
+            study: None,
         }
+    }
+
+    /// The race is a run of an experiment: the replay says which.
+    pub fn study(&mut self, study: Study) {
+        self.study = Some(study);
     }
 
     /// Marks tick `tick` (kept within the race so far) with `note` by `author` about car
@@ -108,6 +115,7 @@ impl Recorder {
             keyframes,
             results: results(grid),
             markers: self.markers.clone(),
+            study: self.study.clone(),
         }
     }
 }

@@ -21,7 +21,8 @@ impl Replay {
         laps
     }
 
-    /// Track, cars, laps, duration, size (`bytes`, the file's) and results.
+    /// Track, cars, laps, duration, size (`bytes`, the file's), results, markers and the
+    /// study it is a run of.
     pub fn summary(&self, bytes: usize) -> Value {
         let name = |k: u32| {
             self.cars
@@ -81,6 +82,11 @@ impl Replay {
                 "author": m.author,
                 "note": m.note,
             })).collect::<Vec<_>>(),
+            "study": self.study.as_ref().map(|s| json!({
+                "experiment": s.experiment,
+                "condition": s.condition,
+                "participant": s.participant,
+            })),
         })
     }
 }
