@@ -59,6 +59,7 @@ pub fn app(state: AppState) -> Router {
         .route("/api/servers", get(servers))
         .route("/tracks/{file}", get(track_file))
         .merge(replays::api::routes())
+        .merge(experiments::api::routes())
         .fallback(web::serve)
         .with_state(state)
 }

@@ -209,6 +209,9 @@ struct ServeArgs {
     /// else the shipped tracks compiled into the binary).
     #[arg(long)]
     tracks: Option<PathBuf>,
+    /// Folder of the experiments offered (`*.toml`, see docs/experiments.md).
+    #[arg(long, default_value = "experiments")]
+    experiments: PathBuf,
     /// Folder of the results database (`hempster.sqlite`) and of every race's replay
     /// (`replays/`), created if missing.
     #[arg(long, default_value = "hempster-data")]
@@ -405,6 +408,7 @@ fn serve(args: ServeArgs) -> Result<()> {
     };
     state.keep_replays(args.data_dir.join("replays"), retention)?;
     state.web = hempster::web::WebFiles::new(Some(args.web.clone()));
+    state.experiments = args.experiments.clone();
     let tracks = state
         .catalog
         .track_files

@@ -80,6 +80,9 @@ pub struct AppState {
     pub started: Instant,
     /// LAN discovery, when it runs (`hempster serve` starts it unless `--no-mdns`).
     pub discovery: Option<Arc<discovery::Discovery>>,
+    /// The experiments folder (`*.toml`, read when asked for: a researcher may edit one
+    /// while the server runs).
+    pub experiments: std::path::PathBuf,
     /// The web client's files, and their gzipped copies.
     pub web: web::WebFiles,
     pub gzip: web::GzipCache,
@@ -98,6 +101,7 @@ impl AppState {
             gate: listener::Gate::default(),
             started: Instant::now(),
             discovery: None,
+            experiments: std::path::PathBuf::from("experiments"),
             web: web::WebFiles::new(None),
             gzip: web::GzipCache::default(),
         }

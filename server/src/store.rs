@@ -151,6 +151,32 @@ pub struct LeaderboardRow {
     pub recorded_at: i64,
 }
 
+/// A verified run of an experiment and its measures, as it is stored.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ExperimentRunRecord {
+    /// 0 until it is stored.
+    pub id: i64,
+    pub experiment: String,
+    pub participant: String,
+    pub condition: String,
+    /// Its replay's id, when the server keeps replays.
+    pub replay: Option<i64>,
+    /// Seconds since the Unix epoch when it was driven.
+    pub recorded_at: i64,
+    pub measures: Vec<MeasureRecord>,
+}
+
+/// One measure of a run: of the whole run (`event` empty) or of one event.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MeasureRecord {
+    pub event: String,
+    /// The event's onset, s after the start.
+    pub onset_s: Option<f64>,
+    pub measure: String,
+    /// None when it could not be measured (no brake press after the event, no car ahead).
+    pub value: Option<f64>,
+}
+
 #[derive(Clone)]
 pub struct Store {
     db: Arc<Mutex<Connection>>,
@@ -209,6 +235,23 @@ CREATE TABLE IF NOT EXISTS replay_cars (
     PRIMARY KEY (replay, grid)
 );
 CREATE INDEX IF NOT EXISTS replay_laps ON replay_cars (blueprint, best_lap_ticks);
+CREATE TABLE IF NOT EXISTS experiment_runs (
+    id INTEGER PRIMARY KEY,
+    experiment TEXT NOT NULL,
+    participant TEXT NOT NULL,
+    condition TEXT NOT NULL,
+    replay INTEGER,
+    recorded_at INTEGER NOT NULL
+);
+CREATE INDEX IF NOT EXISTS experiment_runs_by_name ON experiment_runs (experiment);
+CREATE TABLE IF NOT EXISTS experiment_measures (
+    run INTEGER NOT NULL REFERENCES experiment_runs(id),
+    event TEXT NOT NULL,
+    onset_s REAL,
+    measure TEXT NOT NULL,
+    value REAL,
+    PRIMARY KEY (run, event, measure)
+);
 CREATE TABLE IF NOT EXISTS laps (
     race INTEGER NOT NULL REFERENCES races(id),
     car INTEGER NOT NULL,
@@ -310,6 +353,83 @@ impl Store {
         }
         tx.commit()?;
         Ok(id)
+    }
+
+    /// Stores a run of an experiment and its measures (one transaction); returns its id.
+    pub fn add_experiment_run(&self, run: &ExperimentRunRecord) -> rusqlite::Result<i64> {
+        let mut db = self.db.lock().expect("the database");
+        let tx = db.transaction()?;
+        tx.execute(
+            "INSERT INTO experiment_runs (experiment, participant, condition, replay, \
+             recorded_at) VALUES (?1, ?2, ?3, ?4, ?5)",
+            params![
+                run.experiment,
+                run.participant,
+                run.condition,
+                run.replay,
+                run.recorded_at
+            ],
+        )?;
+        let id = tx.last_insert_rowid();
+        for m in &run.measures {
+            tx.execute(
+                "INSERT INTO experiment_measures (run, event, onset_s, measure, value) \
+                 VALUES (?1, ?2, ?3, ?4, ?5)",
+                params![id, m.event, m.onset_s, m.measure, m.value],
+            )?;
+        }
+        tx.commit()?;
+        Ok(id)
+    }
+
+    /// Every stored run of experiment `name`, oldest first, with its measures in the order
+    /// they were stored.
+    pub fn experiment_runs(&self, name: &str) -> rusqlite::Result<Vec<ExperimentRunRecord>> {
+        let db = self.db.lock().expect("the database");
+        let mut runs = db.prepare(
+            "SELECT id, experiment, participant, condition, replay, recorded_at \
+             FROM experiment_runs WHERE experiment = ?1 ORDER BY id",
+        )?;
+        let mut out: Vec<ExperimentRunRecord> = runs
+            .query_map(params![name], |r| {
+                Ok(ExperimentRunRecord {
+                    id: r.get(0)?,
+                    experiment: r.get(1)?,
+                    participant: r.get(2)?,
+                    condition: r.get(3)?,
+                    replay: r.get(4)?,
+                    recorded_at: r.get(5)?,
+                    measures: Vec::new(),
+                })
+            })?
+            .collect::<rusqlite::Result<_>>()?;
+        let mut measures = db.prepare(
+            "SELECT event, onset_s, measure, value FROM experiment_measures WHERE run = ?1 \
+             ORDER BY rowid",
+        )?;
+        for run in &mut out {
+            run.measures = measures
+                .query_map(params![run.id], |r| {
+                    Ok(MeasureRecord {
+                        event: r.get(0)?,
+                        onset_s: r.get(1)?,
+                        measure: r.get(2)?,
+                        value: r.get(3)?,
+                    })
+                })?
+                .collect::<rusqlite::Result<_>>()?;
+        }
+        Ok(out)
+    }
+
+    /// How many runs of each experiment are stored.
+    pub fn experiment_run_counts(&self) -> rusqlite::Result<Vec<(String, u64)>> {
+        let db = self.db.lock().expect("the database");
+        let mut q = db.prepare(
+            "SELECT experiment, COUNT(*) FROM experiment_runs GROUP BY experiment ORDER BY experiment",
+        )?;
+        q.query_map([], |r| Ok((r.get(0)?, r.get::<_, i64>(1)? as u64)))?
+            .collect()
     }
 
     /// Indexes a replay file (one transaction); returns its id.

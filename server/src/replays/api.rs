@@ -29,7 +29,7 @@ pub const LEADERBOARD_ROWS: usize = 20;
 
 /// One replay is raced again at a time (an upload's check, a lap summary): each takes a core
 /// for seconds.
-static RACING: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(1);
+pub(crate) static RACING: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(1);
 
 pub fn routes() -> Router<AppState> {
     Router::new()
@@ -44,12 +44,12 @@ pub fn routes() -> Router<AppState> {
         .route("/api/leaderboard", get(leaderboard))
 }
 
-fn error(status: StatusCode, message: impl Into<String>) -> Response {
+pub(crate) fn error(status: StatusCode, message: impl Into<String>) -> Response {
     (status, Json(json!({ "error": message.into() }))).into_response()
 }
 
 /// Runs `f` on the blocking pool; a failure is a 500 saying why.
-async fn blocking<T: Send + 'static>(
+pub(crate) async fn blocking<T: Send + 'static>(
     f: impl FnOnce() -> anyhow::Result<T> + Send + 'static,
 ) -> Result<T, Response> {
     match tokio::task::spawn_blocking(f).await {

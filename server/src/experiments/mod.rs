@@ -1,8 +1,15 @@
 //! The experiments a server offers: the `*.toml` files in its experiments folder
-//! (`experiments/` by default), each checked against the tracks and cars of its catalog; and
-//! a headless run of one with the stand-in participant, for `hempster experiment run`.
+//! (`experiments/` by default), each checked against the tracks and cars of its catalog; a
+//! headless run of one with the stand-in participant (`hempster experiment run`); a recorded
+//! run raced again to verify it and take its measures; and the measures as the results
+//! CSV.
+//!
+//! - [`api`]: `/api/experiments`, a run's submission and the results CSV.
+
+pub mod api;
 
 use crate::catalog::Catalog;
+use crate::store::{ExperimentRunRecord, MeasureRecord};
 use serde::Serialize;
 use sim_core::autopilot::StandIn;
 use sim_core::blueprint::builtin_car;
@@ -191,4 +198,96 @@ pub fn verify(
     let traffic = builtin_car(&experiment.traffic.car)?;
     let results = rerun(&experiment, replay, &track, digest, &car, &traffic)?;
     Ok((experiment, results))
+}
+
+/// A run's measures as rows: the run's (event empty) and each event's, each measure by the
+/// name the CSV and `--json` give it; a yes or no as 1 or 0, a missing one as None.
+pub fn measure_records(results: &RunResults) -> Vec<MeasureRecord> {
+    let rows = |event: &str, onset_s: Option<f64>, value: serde_json::Value| {
+        let map = value.as_object().cloned().unwrap_or_default();
+        map.into_iter()
+            .filter(|(k, _)| k != "event" && k != "onset_s")
+            .map(|(measure, v)| MeasureRecord {
+                event: event.to_string(),
+                onset_s,
+                value: match v {
+                    serde_json::Value::Bool(b) => Some(if b { 1.0 } else { 0.0 }),
+                    v => v.as_f64(),
+                },
+                measure,
+            })
+            .collect::<Vec<_>>()
+    };
+    let mut out = rows(
+        "",
+        None,
+        serde_json::to_value(&results.run).unwrap_or_default(),
+    );
+    for e in &results.events {
+        out.extend(rows(
+            &e.event,
+            Some(e.onset_s),
+            serde_json::to_value(e).unwrap_or_default(),
+        ));
+    }
+    out
+}
+
+/// The header of the results CSV: one row per run and measure (long format, for R's
+/// `tidyr` or pandas' `pivot`).
+pub const CSV_HEADER: &str =
+    "experiment,run,participant,condition,recorded_at,replay,event,onset_s,measure,value";
+
+/// `runs` as the results CSV, header first.
+pub fn results_csv(runs: &[ExperimentRunRecord]) -> String {
+    let mut out = String::from(CSV_HEADER);
+    out.push('\n');
+    let num = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v}"));
+    for r in runs {
+        for m in &r.measures {
+            let fields = [
+                csv_field(&r.experiment),
+                r.id.to_string(),
+                csv_field(&r.participant),
+                csv_field(&r.condition),
+                r.recorded_at.to_string(),
+                r.replay.map_or_else(String::new, |id| id.to_string()),
+                csv_field(&m.event),
+                num(m.onset_s),
+                csv_field(&m.measure),
+                num(m.value),
+            ];
+            out.push_str(&fields.join(","));
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// A CSV field, quoted when it holds a comma, a quote or a line break (RFC 4180); a
+/// leading `=`, `+`, `-` or `@` is prefixed with `'` so that a spreadsheet does not run it.
+fn csv_field(text: &str) -> String {
+    let text = if text.starts_with(['=', '+', '-', '@']) {
+        format!("'{text}")
+    } else {
+        text.to_string()
+    };
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_field_with_a_comma_quote_or_formula_is_quoted_or_defused() {
+        assert_eq!(csv_field("P1"), "P1");
+        assert_eq!(csv_field("a,b"), "\"a,b\"");
+        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
+        assert_eq!(csv_field("=1+1"), "'=1+1");
+    }
 }
