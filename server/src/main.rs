@@ -931,6 +931,7 @@ fn print_results(
             "condition": results.condition,
             "run": results.run,
             "events": results.events,
+            "detection": results.detection,
         });
         if let (Some(out), Some(extra)) = (out.as_object_mut(), extra.as_object()) {
             out.extend(extra.clone());
@@ -941,6 +942,9 @@ fn print_results(
         print_measures("run", &serde_json::to_value(&results.run)?);
         for ev in &results.events {
             print_measures(&format!("event `{}`", ev.event), &serde_json::to_value(ev)?);
+        }
+        if let Some(d) = &results.detection {
+            print_measures("detection task", &serde_json::to_value(d)?);
         }
     }
     Ok(())

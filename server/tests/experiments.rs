@@ -52,7 +52,11 @@ fn folder(name: &str) -> PathBuf {
 }
 
 async fn server(dir: &std::path::Path) -> std::net::SocketAddr {
-    let mut state = AppState::new(Catalog::builtin(), Limits::default(), Store::in_memory().unwrap());
+    let mut state = AppState::new(
+        Catalog::builtin(),
+        Limits::default(),
+        Store::in_memory().unwrap(),
+    );
     state
         .keep_replays(dir.join("replays"), Retention::default())
         .unwrap();

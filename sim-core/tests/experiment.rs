@@ -6,7 +6,7 @@ use sim_core::autopilot::{StandIn, place_on};
 use sim_core::blueprint::{BUILTIN_CARS, builtin_car};
 use sim_core::experiment::{Experiment, Run, RunResults, Trigger, parse, rerun};
 use sim_core::race::Driver;
-use sim_core::replay::{Recorder, Replay, Study, TrackRef};
+use sim_core::replay::{Recorder, Replay, TrackRef};
 use sim_core::tick::TICK_HZ;
 use sim_core::track::{BUILTIN_TRACKS, builtin_track};
 use sim_core::traffic::{CAR_LENGTH, Idm};
@@ -186,6 +186,7 @@ fn record(
 ) -> (Replay, RunResults) {
     let track = builtin_track(&e.track).unwrap();
     let hatch = builtin_car("hatch").unwrap();
+    let person = matches!(driver, Driver::Controls(_));
     let mut r = Run::new(e, condition, driver, &track, &hatch, &hatch).unwrap();
     let digest = sim_core::track::file_digest(track_bytes(&e.track));
     let mut rec = Recorder::new(
@@ -197,12 +198,6 @@ fn record(
         vec!["P1".into()],
         0,
     );
-    rec.study(Study {
-        experiment: "x".into(),
-        experiment_digest: e.digest(),
-        condition: condition.into(),
-        participant: "P1".into(),
-    });
     while !r.is_over() {
         if let Some(s) = steer(r.grid().tick()) {
             let me = r.participant();
@@ -213,9 +208,15 @@ fn record(
             };
             r.grid_mut().set_driver(me, Driver::Controls(input));
         }
+        // A person who answers the detection task 0.4 s after each stimulus appears (a
+        // stand-in answers by itself).
+        if person && r.stimuli().iter().any(|s| s.onset + 48 == r.grid().tick()) {
+            r.answer();
+        }
         r.step();
         rec.stepped(r.grid());
     }
+    rec.study(r.study("x", "P1"));
     (rec.replay(r.grid()), r.results())
 }
 
@@ -235,6 +236,7 @@ fn a_recorded_run_raced_again_gives_the_same_measures_and_an_edited_one_is_refus
     let mut e = first_braking();
     e.duration_s = 20.0;
     e.events[0].when = Trigger::Time { s: 8.0 };
+    e.detection = experiment("lane_keeping.toml").detection;
     // A person whose steering wanders a little, under the delayed condition.
     let (replay, measured) = record(&e, "delayed", Driver::Controls(Default::default()), |t| {
         Some(0.02 * ((t as f32) / 90.0).sin())
@@ -242,6 +244,9 @@ fn a_recorded_run_raced_again_gives_the_same_measures_and_an_edited_one_is_refus
     let replay = Replay::decode(&replay.encode()).unwrap();
     assert_eq!(rerun_of(&e, &replay).unwrap(), measured);
     assert!(measured.events[0].onset_s == 8.0, "{measured:?}");
+    let d = measured.detection.as_ref().unwrap();
+    assert!(d.drt_hits >= 3 && d.drt_hits == d.drt_stimuli, "{d:?}");
+    assert!((d.drt_mean_rt_s.unwrap() - 0.4).abs() < 1e-9, "{d:?}");
     // It is a replay like any other: it plays back, traffic and orders and all.
     let track = builtin_track(&e.track).unwrap();
     let digest = sim_core::track::file_digest(track_bytes(&e.track));
@@ -278,8 +283,42 @@ fn a_recorded_run_raced_again_gives_the_same_measures_and_an_edited_one_is_refus
             .unwrap_err()
             .contains("has changed")
     );
+    // Answers moved, or inputs changed, after the fact.
+    let mut answered = replay.clone();
+    answered.study.as_mut().unwrap().answers[0] -= 30;
+    assert!(rerun_of(&e, &answered).is_ok_and(|r| r != measured));
     // Inputs changed after the fact.
     let mut steered = replay.clone();
     steered.inputs[0].1[3] ^= 0x10;
     assert!(rerun_of(&e, &steered).is_err());
+}
+
+#[test]
+fn the_stand_in_answers_the_detection_task_inside_its_visual_field_only() {
+    let mut e = experiment("lane_keeping.toml");
+    e.duration_s = 60.0;
+    let (_, seen) = run(&e, "baseline", 500);
+    let d = seen.detection.expect("the experiment has a detection task");
+    // A stimulus every 3 to 5 s over a minute.
+    assert!((11..=20).contains(&d.drt_stimuli), "{d:?}");
+    assert_eq!(d.drt_hits, d.drt_stimuli, "{d:?}");
+    assert_eq!(d.drt_hit_rate, Some(1.0));
+    assert!((d.drt_mean_rt_s.unwrap() - 0.5).abs() < 1e-9, "{d:?}");
+    assert_eq!(d.drt_false_alarms, 0);
+    // With the field narrowed to 12 degrees it sees only the 8 degree ones.
+    e.conditions[0].visual.field_deg = 12.0;
+    let (r, narrowed) = run(&e, "baseline", 500);
+    let n = narrowed.detection.unwrap();
+    let inside = r
+        .stimuli()
+        .iter()
+        .filter(|s| s.onset < r.grid().tick() && s.eccentricity_deg <= 12.0)
+        .count() as u32;
+    assert!(
+        inside > 0 && inside < n.drt_stimuli,
+        "{inside} of {}",
+        n.drt_stimuli
+    );
+    assert_eq!(n.drt_hits, inside);
+    assert_eq!(n.drt_misses, n.drt_stimuli - inside);
 }

@@ -163,7 +163,11 @@ async fn submit(State(state): State<AppState>, Path(name): Path<String>, body: B
                 "run": id,
                 "replay": replay,
                 "condition": results.condition,
-                "measures": { "run": results.run, "events": results.events },
+                "measures": {
+                    "run": results.run,
+                    "events": results.events,
+                    "detection": results.detection,
+                },
             })),
         )
             .into_response(),

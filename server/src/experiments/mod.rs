@@ -15,7 +15,7 @@ use sim_core::autopilot::StandIn;
 use sim_core::blueprint::builtin_car;
 use sim_core::experiment::{Experiment, Run, RunResults, parse, rerun};
 use sim_core::race::Driver;
-use sim_core::replay::{Recorder, Replay, Study, TrackRef};
+use sim_core::replay::{Recorder, Replay, TrackRef};
 use sim_core::tick::TICK_HZ;
 use std::path::{Path, PathBuf};
 
@@ -150,14 +150,7 @@ pub fn run_stand_in(
             name: experiment.track.clone(),
             digest,
         };
-        let mut r = Recorder::new(run.grid(), track, names, crate::unix_now());
-        r.study(Study {
-            experiment: name.to_string(),
-            experiment_digest: experiment.digest(),
-            condition: condition.to_string(),
-            participant: "autopilot".into(),
-        });
-        r
+        Recorder::new(run.grid(), track, names, crate::unix_now())
     });
     while !run.is_over() {
         for f in run.step() {
@@ -175,7 +168,10 @@ pub fn run_stand_in(
             r.stepped(run.grid());
         }
     }
-    let replay = recorder.map(|r| r.replay(run.grid()));
+    let replay = recorder.map(|mut r| {
+        r.study(run.study(name, "autopilot"));
+        r.replay(run.grid())
+    });
     Ok((run.results(), replay))
 }
 
@@ -229,6 +225,9 @@ pub fn measure_records(results: &RunResults) -> Vec<MeasureRecord> {
             Some(e.onset_s),
             serde_json::to_value(e).unwrap_or_default(),
         ));
+    }
+    if let Some(d) = &results.detection {
+        out.extend(rows("", None, serde_json::to_value(d).unwrap_or_default()));
     }
     out
 }

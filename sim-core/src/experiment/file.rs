@@ -745,16 +745,17 @@ impl Experiment {
         if let Some(det) = &self.detection {
             let mut bad =
                 |field: &str, what: &str| out.push((format!("detection.{field}"), what.into()));
+            let half = super::detection::half_field_deg(d.screen_width_cm, d.viewing_distance_cm);
             if det.eccentricities_deg.is_empty()
                 || det
                     .eccentricities_deg
                     .iter()
-                    .any(|e| !(0.0..=60.0).contains(e))
+                    .any(|e| !(0.0..=half).contains(e))
             {
-                bad(
-                    "eccentricities_deg",
-                    "one or more angles between 0 and 60 degrees",
+                let what = format!(
+                    "one or more angles from 0 to {half:.1} degrees: the picture's half-width on the [display]"
                 );
+                bad("eccentricities_deg", &what);
             }
             let [lo, hi] = det.interval_s;
             if !(lo >= 0.5 && hi >= lo && hi <= 60.0) {

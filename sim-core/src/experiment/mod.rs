@@ -7,11 +7,14 @@
 //! - [`run`]: one run of an experiment: its scene, its events, its samples.
 //! - [`measures`]: reaction times, time to collision, SDLP, time to line crossing, lane
 //!   exceedances, speed and headway.
+//! - [`detection`]: the peripheral detection task, its stimuli and its scoring.
 
+pub mod detection;
 pub mod file;
 pub mod measures;
 pub mod run;
 
+pub use detection::{DetectionMeasures, Stimulus};
 pub use file::{Action, Condition, Experiment, Trigger, parse};
 pub use measures::{EventMeasures, RunMeasures, Sample};
 pub use run::{Fired, Run, RunResults, rerun};

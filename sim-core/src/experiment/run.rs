@@ -3,6 +3,7 @@
 //! [`Sample`] of the participant a tick for the measures. The browser's run, the headless
 //! run and the re-run of a replay are all this.
 
+use super::detection::{self, DetectionMeasures, Stimulus};
 use super::file::{Action, Condition, Experiment, PlacedCar, Trigger};
 use super::measures::{
     EventMeasures, LaneGeometry, RunMeasures, Sample, event_measures, run_measures,
@@ -14,7 +15,7 @@ use crate::impairment::MotorImpairment;
 use crate::input_log::InputLog;
 use crate::race::{Driver, Grid, RaceRules};
 use crate::random::{gaussian, seeded, uniform};
-use crate::replay::Replay;
+use crate::replay::{Replay, Study};
 use crate::tick::{TICK_HZ, Tick};
 use crate::track::check::road_height_near;
 use crate::track::{StartSlot, Track};
@@ -43,6 +44,8 @@ pub struct RunResults {
     pub condition: String,
     pub run: RunMeasures,
     pub events: Vec<EventMeasures>,
+    /// The detection task's, when the experiment has one.
+    pub detection: Option<DetectionMeasures>,
 }
 
 /// A run in progress.
@@ -62,6 +65,11 @@ pub struct Run {
     limit: f32,
     samples: Vec<Sample>,
     over: bool,
+    /// The detection task's stimuli, and the answers given (ticks).
+    stimuli: Vec<Stimulus>,
+    answers: Vec<Tick>,
+    /// A stand-in answers stimuli by itself, this many ticks after they appear.
+    answers_after: Option<Tick>,
 }
 
 /// Where the lanes lie.
@@ -279,7 +287,19 @@ impl Run {
                 .fold(0.0, f32::max)
         };
         let last_s = grid.car(me).expect("spawned").place().s;
+        let go = grid.race().go();
+        let stimuli = e.detection.as_ref().map_or_else(Vec::new, |d| {
+            let end = go + (e.duration_s * TICK_HZ as f64) as Tick;
+            detection::schedule(d, t.seed, go, end)
+        });
+        let answers_after = match driver {
+            Driver::StandIn(s) => Some(s.reaction),
+            _ => None,
+        };
         Ok(Run {
+            stimuli,
+            answers: Vec::new(),
+            answers_after,
             fired: vec![None; e.events.len()],
             experiment: e.clone(),
             condition,
@@ -359,6 +379,7 @@ impl Run {
             return Vec::new();
         }
         let fired = self.fire();
+        self.stand_in_answers();
         self.grid.step();
         self.sample();
         let e = &self.experiment;
@@ -543,9 +564,77 @@ impl Run {
         });
     }
 
-    /// The measures so far: the run's and each fired event's.
+    /// What the run's replay says of it: a run of experiment `name` (its file's) by
+    /// `participant`, with the answers given so far.
+    pub fn study(&self, name: &str, participant: &str) -> Study {
+        Study {
+            experiment: name.to_string(),
+            experiment_digest: self.experiment.digest(),
+            condition: self.condition.name.clone(),
+            participant: participant.to_string(),
+            answers: self.answers.clone(),
+        }
+    }
+
+    /// The detection task's stimuli for the whole run.
+    pub fn stimuli(&self) -> &[Stimulus] {
+        &self.stimuli
+    }
+
+    /// The stimulus to show now (from its onset to its end, until answered).
+    pub fn stimulus_now(&self) -> Option<&Stimulus> {
+        let tick = self.grid.tick();
+        let k = self
+            .stimuli
+            .partition_point(|s| s.onset <= tick)
+            .checked_sub(1)?;
+        let s = &self.stimuli[k];
+        let answered = self.answers.iter().any(|&a| a >= s.onset && a <= tick);
+        (tick < s.until && !answered).then_some(s)
+    }
+
+    /// The participant answered the detection task (a key, a button) before this tick.
+    pub fn answer(&mut self) {
+        if self.answers.len() < 4 * detection::MAX_STIMULI {
+            self.answers.push(self.grid.tick());
+        }
+    }
+
+    /// The answers given so far, ticks.
+    pub fn answers(&self) -> &[Tick] {
+        &self.answers
+    }
+
+    /// A stand-in sees a stimulus inside its visual field (the condition's) and answers it
+    /// its reaction time later.
+    fn stand_in_answers(&mut self) {
+        let Some(after) = self.answers_after else {
+            return;
+        };
+        let field = self.condition.visual.field_deg;
+        let tick = self.grid.tick();
+        let due = self
+            .stimuli
+            .iter()
+            .any(|s| s.onset + after == tick && (field <= 0.0 || s.eccentricity_deg <= field));
+        if due {
+            self.answer();
+        }
+    }
+
+    /// The measures so far: the run's, each fired event's, and the detection task's.
     pub fn results(&self) -> RunResults {
         let go = self.grid.race().go();
+        let detection = self.experiment.detection.as_ref().map(|d| {
+            let tick = self.grid.tick();
+            let shown: Vec<Stimulus> = self
+                .stimuli
+                .iter()
+                .filter(|s| s.onset < tick)
+                .copied()
+                .collect();
+            detection::score(d, &shown, &self.answers).1
+        });
         RunResults {
             condition: self.condition.name.clone(),
             run: run_measures(&self.samples, self.lane),
@@ -553,6 +642,7 @@ impl Run {
                 .fired()
                 .map(|f| event_measures(&f.event, f.tick, go, &self.samples))
                 .collect(),
+            detection,
         }
     }
 }
@@ -637,6 +727,12 @@ pub fn rerun(
             ));
         }
         let tick = run.grid().tick();
+        if run.answers_after.is_none() {
+            let given = study.answers.iter().filter(|&&a| a == tick).count();
+            for _ in 0..given {
+                run.answer();
+            }
+        }
         while let Some(&(t, _, frame)) = frames.get(next).filter(|f| f.0 <= tick) {
             if t == tick {
                 run.grid_mut().schedule(me, t, &[frame]);
@@ -653,6 +749,9 @@ pub fn rerun(
                 crate::tick::seconds(k.tick - replay.start)
             ));
         }
+    }
+    if run.answers() != study.answers.as_slice() {
+        return Err("its detection task answers are not where it says".into());
     }
     if run.grid().changes() != replay.changes.as_slice() {
         return Err(

@@ -78,6 +78,8 @@ pub struct Study {
     pub condition: String,
     /// Whoever drove, as the study's link named them.
     pub participant: String,
+    /// The ticks the detection task was answered at, in order.
+    pub answers: Vec<Tick>,
 }
 
 /// A moment marked in a race with a note (an instructor watching a student drive).
