@@ -88,9 +88,7 @@ impl Session {
             .collect();
         let ids = seats.iter().map(|s| (s.id, s.car)).collect();
         let names = entries.iter().map(|e| e.name.clone()).collect();
-        let now = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs());
+        let now = crate::unix_now();
         let recorder = Recorder::new(&grid, file, names, now);
         Ok(Session {
             grid,

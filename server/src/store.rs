@@ -282,9 +282,7 @@ impl Store {
                 Some("the database file is read-only".into()),
             ));
         }
-        let now = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs() as i64);
+        let now = crate::unix_now() as i64;
         db.execute(
             "INSERT OR REPLACE INTO server (key, value) VALUES ('started_at', ?1)",
             params![now],

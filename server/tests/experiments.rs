@@ -91,6 +91,11 @@ async fn a_run_is_kept_only_when_it_races_again_as_a_faithful_run_and_its_measur
     let catalog = Catalog::builtin();
     let e = hempster::experiments::load(&dir.join("experiments"), "short", &catalog).unwrap();
     assert_eq!(one["digest"], format!("{:016x}", e.digest()));
+    // Its text, read as the browser reads it, is the same experiment.
+    let source = one["source"].as_str().unwrap();
+    let read =
+        sim_core::experiment::parse("short.toml", source, &["long_road"], &["hatch"]).unwrap();
+    assert_eq!(read.digest(), e.digest());
     assert!(
         http_get(addr, "/api/experiments/nothing")
             .await

@@ -6,7 +6,7 @@ use sim_core::autopilot::{StandIn, place_on};
 use sim_core::blueprint::{BUILTIN_CARS, builtin_car};
 use sim_core::experiment::{Experiment, Run, RunResults, Trigger, parse, rerun};
 use sim_core::race::Driver;
-use sim_core::replay::{Recorder, Replay, TrackRef};
+use sim_core::replay::{Replay, TrackRef};
 use sim_core::tick::TICK_HZ;
 use sim_core::track::{BUILTIN_TRACKS, builtin_track};
 use sim_core::traffic::{CAR_LENGTH, Idm};
@@ -189,15 +189,11 @@ fn record(
     let person = matches!(driver, Driver::Controls(_));
     let mut r = Run::new(e, condition, driver, &track, &hatch, &hatch).unwrap();
     let digest = sim_core::track::file_digest(track_bytes(&e.track));
-    let mut rec = Recorder::new(
-        r.grid(),
-        TrackRef {
-            name: e.track.clone(),
-            digest,
-        },
-        vec!["P1".into()],
-        0,
-    );
+    let file = TrackRef {
+        name: e.track.clone(),
+        digest,
+    };
+    r.record(file, "P1", 0);
     while !r.is_over() {
         if let Some(s) = steer(r.grid().tick()) {
             let me = r.participant();
@@ -214,10 +210,8 @@ fn record(
             r.answer();
         }
         r.step();
-        rec.stepped(r.grid());
     }
-    rec.study(r.study("x", "P1"));
-    (rec.replay(r.grid()), r.results())
+    (r.replay("x").unwrap(), r.results())
 }
 
 fn track_bytes(name: &str) -> &'static [u8] {

@@ -18,14 +18,14 @@ export const CHROMIUM_ARGS = [
   '--disable-quic', '--disable-background-networking', '--disable-component-update', '--disable-sync',
 ];
 
-/** Starts the server binary (HEMPSTER_BIN) on the web folder (HEMPSTER_WEB); resolves to
- * `{ url, stop }` once it prints its address. */
-export function startServer() {
+/** Starts the server binary (HEMPSTER_BIN) on the web folder (HEMPSTER_WEB), with `args`
+ * added to `serve`'s; resolves to `{ url, stop }` once it prints its address. */
+export function startServer(args = []) {
   const bin = process.env.HEMPSTER_BIN;
   const web = process.env.HEMPSTER_WEB;
   if (!bin || !web) throw new Error('HEMPSTER_BIN and HEMPSTER_WEB must be set (cargo xtask test sets them)');
   const data = mkdtempSync(join(tmpdir(), 'hempster-e2e-'));
-  const child = spawn(bin, ['serve', '--bind', '127.0.0.1', '--port', '0', '--no-mdns', '--web', web, '--data-dir', data],
+  const child = spawn(bin, ['serve', '--bind', '127.0.0.1', '--port', '0', '--no-mdns', '--web', web, '--data-dir', data, ...args],
     { stdio: ['ignore', 'pipe', 'inherit'] });
   return new Promise((resolve, reject) => {
     let out = '';

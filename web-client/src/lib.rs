@@ -7,8 +7,9 @@
 //! exist only in wasm32.
 //!
 //! - [`playing`]: the local race ([`game`]), the online game's view of the network
-//!   client ([`online`]), a replay played back ([`replay`]), the one state each gives
-//!   the page ([`hud`]) and the followed car's [`telemetry`].
+//!   client ([`online`]), a replay played back ([`replay`]), a run of an experiment
+//!   ([`study`]), the one state each gives the page ([`hud`]) and the followed car's
+//!   [`telemetry`].
 //! - [`view`]: [`camera`], [`mesh`], [`scenery`], [`sun`] and the render passes
 //!   ([`render`]).
 //! - [`page`] (wasm32): `Page` over a game trait, its [`display`] and track [`loading`].
@@ -23,7 +24,7 @@ pub mod view;
 
 #[cfg(target_arch = "wasm32")]
 pub use page::{display, loading};
-pub use playing::{game, hud, online, replay, telemetry};
+pub use playing::{game, hud, online, replay, study, telemetry};
 #[cfg(target_arch = "wasm32")]
 pub use view::render;
 pub use view::{camera, mesh, scenery, sun};

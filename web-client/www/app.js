@@ -1,4 +1,5 @@
-// The page's entry: it routes the address to the menu, a local race or an online room,
+// The page's entry: it routes the address to the menu, a local race, an online room, a
+// replay or a run of an experiment (`study.js`),
 // starts the WASM `Page` (web-client/src/page/mod.rs) over that game, and runs it in the
 // one loop (`play.js`). The parts: `ui.js` (panels, HUD, lobby, results), `settings.js`
 // (display, keys, gamepad), `controls.js` (keyboard and pad to the controls), `net.js`
@@ -18,6 +19,7 @@ import { run } from './play.js';
 import { menu } from './menu.js';
 import { showMarkers, showTimeline, timeline } from './replay.js';
 import { Telemetry } from './telemetry.js';
+import { fetchExperiment, instructions, listenAnswers, studyHud, submitRun } from './study.js';
 
 const params = new URLSearchParams(location.search);
 let page = null;
@@ -56,6 +58,8 @@ window.hempster = {
   // For tests: hold the simulation, switch shadows, and where things are on the canvas.
   // (pause and probe: the local game only.)
   pause: (on) => mode === 'local' && page.pause(on),
+  // A run of an experiment: its measures so far, as the server works them out.
+  studyResults: () => (mode === 'study' ? JSON.parse(page.study_results()) : null),
   shadows: (on) => page?.set_shadows(on),
   sun: (x, y, z) => page?.set_sun(x, y, z),
   probe: () => (mode === 'local' ? JSON.parse(page.probe()) : null),
@@ -198,6 +202,40 @@ async function submit() {
   }
 }
 
+// A run of experiment `name` by `participant` under `condition` (the file's first when left
+// out): its instructions, the run, and the run sent to the server at its end.
+async function startStudy({ name, participant, condition }) {
+  show('loading');
+  $('loading-text').textContent = 'Loading the experiment…';
+  const [limits, info] = await Promise.all([wasm, fetchExperiment(name)]);
+  const e = info.experiment;
+  if (!participant) throw new Error('This link names no participant: it needs &participant=ID.');
+  const glb = await fetchWithProgress(`/tracks/${encodeURIComponent(e.track)}.glb`, `Track ${e.track}`);
+  const loaded = await load_track(e.track, glb);
+  $('loading-text').textContent = 'Starting the GPU…';
+  const canvas = $('view');
+  sizeCanvas(canvas);
+  page = await Page.study(canvas, gpu, loaded, name, info.source, condition || e.conditions[0].name,
+    participant.slice(0, limits.name_chars));
+  mode = 'study';
+  const answers = listenAnswers(page);
+  let sent = false;
+  instructions(e, participant, () => page.start());
+  play({
+    over: { 'results-again': null, 'results-download': () => download(`${name}-${participant}`) },
+    frame: (s) => {
+      answers(now());
+      if (s.study?.started && s.phase !== 'over') studyHud(s);
+      if (s.phase === 'over' && !sent) {
+        sent = true;
+        submitRun(page, name);
+      }
+    },
+  });
+  // The experiment's time of day, not the page's setting.
+  page.set_time_of_day(e.time_of_day);
+}
+
 // A replay file's bytes played back: its track fetched, then the timeline over the race.
 async function startReplay(bytes) {
   show('loading');
@@ -295,6 +333,10 @@ function number(text, fallback, [lo, hi]) {
 }
 
 async function route() {
+  if (params.get('experiment')) {
+    await startStudy({ name: params.get('experiment'), participant: params.get('participant'), condition: params.get('condition') });
+    return;
+  }
   if (params.get('replay')) {
     const id = params.get('replay');
     const r = await fetch(`/replays/${encodeURIComponent(id)}.hrp`);

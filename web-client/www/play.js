@@ -44,11 +44,14 @@ let resultsDismissed = false;
 
 // Shows state `s` of either game.
 function present(s, sound, hooks) {
+  // A study's run holds still on its instructions until the participant starts it.
+  if (s.study && !s.study.started) { sound.hush(true); return; }
   if (s.phase === 'countdown') resultsDismissed = false;
   if (s.phase === 'over') {
     // A local race holds still behind its results, and is quiet.
     sound.hush(true);
-    if ($('results').hidden) results(s.results, 'The race is over.', { 'results-again': () => location.reload(), ...hooks.over });
+    const note = s.mode === 'study' ? 'The run is over.' : 'The race is over.';
+    if ($('results').hidden) results(s.results, note, { 'results-again': () => location.reload(), ...hooks.over });
     return;
   }
   if (s.results.length && !resultsDismissed && (s.phase === 'lobby' || s.phase === 'results')) {

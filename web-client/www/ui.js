@@ -4,7 +4,7 @@ export const $ = (id) => document.getElementById(id);
 
 // One panel at a time (or none, over the race).
 export function show(id) {
-  for (const p of ['menu', 'loading', 'error', 'lobby', 'results']) $(p).hidden = p !== id;
+  for (const p of ['menu', 'loading', 'error', 'lobby', 'results', 'study']) $(p).hidden = p !== id;
 }
 
 // A banner shows while `text` is set.

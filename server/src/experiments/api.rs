@@ -61,8 +61,9 @@ async fn list(State(state): State<AppState>) -> Response {
     Json(json!({ "experiments": experiments, "refused": refused })).into_response()
 }
 
-/// `GET /api/experiments/NAME`: `experiment` (the file as JSON, every default filled in) and
-/// `digest`, which a run's replay must name; 404 for no such experiment, 422 with the error
+/// `GET /api/experiments/NAME`: `experiment` (the file as JSON, every default filled in),
+/// `source` (the file's text, which the browser reads with the same parser, so that its run
+/// names the same digest) and `digest`, which a run's replay must name; 404 for no such experiment, 422 with the error
 /// for one that does not load.
 async fn one(State(state): State<AppState>, Path(name): Path<String>) -> Response {
     if !super::valid_name(&name) {
@@ -72,11 +73,13 @@ async fn one(State(state): State<AppState>, Path(name): Path<String>) -> Respons
     if !file.is_file() {
         return error(StatusCode::NOT_FOUND, format!("no experiment `{name}`"));
     }
+    let source = std::fs::read_to_string(&file).unwrap_or_default();
     match super::load_file(&file, &state.catalog) {
         Ok(e) => Json(json!({
             "name": name,
             "digest": format!("{:016x}", e.digest()),
             "experiment": e,
+            "source": source,
         }))
         .into_response(),
         Err(why) => error(StatusCode::UNPROCESSABLE_ENTITY, why),

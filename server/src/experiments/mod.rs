@@ -15,7 +15,7 @@ use sim_core::autopilot::StandIn;
 use sim_core::blueprint::builtin_car;
 use sim_core::experiment::{Experiment, Run, RunResults, parse, rerun};
 use sim_core::race::Driver;
-use sim_core::replay::{Recorder, Replay, TrackRef};
+use sim_core::replay::{Replay, TrackRef};
 use sim_core::tick::TICK_HZ;
 use std::path::{Path, PathBuf};
 
@@ -132,46 +132,17 @@ pub fn run_stand_in(
         ..StandIn::default()
     });
     let mut run = Run::new(experiment, condition, driver, &track, &car, &traffic)?;
-    let mut recorder = record.then(|| {
-        let names = run
-            .grid()
-            .cars()
-            .iter()
-            .enumerate()
-            .map(|(k, _)| {
-                if k == 0 {
-                    "autopilot".to_string()
-                } else {
-                    format!("traffic {k}")
-                }
-            })
-            .collect();
+    if record {
         let track = TrackRef {
             name: experiment.track.clone(),
             digest,
         };
-        Recorder::new(run.grid(), track, names, crate::unix_now())
-    });
-    while !run.is_over() {
-        for f in run.step() {
-            if let Some(r) = &mut recorder {
-                r.mark(
-                    run.grid(),
-                    f.tick,
-                    run.participant(),
-                    "experiment",
-                    &f.event,
-                );
-            }
-        }
-        if let Some(r) = &mut recorder {
-            r.stepped(run.grid());
-        }
+        run.record(track, "autopilot", crate::unix_now());
     }
-    let replay = recorder.map(|mut r| {
-        r.study(run.study(name, "autopilot"));
-        r.replay(run.grid())
-    });
+    while !run.is_over() {
+        run.step();
+    }
+    let replay = run.replay(name);
     Ok((run.results(), replay))
 }
 

@@ -130,9 +130,7 @@ impl Room {
                 room: self.summary.code.clone(),
                 track: self.config.track_name.clone(),
                 laps: u32::from(self.config.laps),
-                ended_at: std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map_or(0, |d| d.as_secs() as i64),
+                ended_at: crate::unix_now() as i64,
                 results: running
                     .session
                     .results()

@@ -15,7 +15,7 @@ use crate::impairment::MotorImpairment;
 use crate::input_log::InputLog;
 use crate::race::{Driver, Grid, RaceRules};
 use crate::random::{gaussian, seeded, uniform};
-use crate::replay::{Replay, Study};
+use crate::replay::{Recorder, Replay, Study, TrackRef};
 use crate::tick::{TICK_HZ, Tick};
 use crate::track::check::road_height_near;
 use crate::track::{StartSlot, Track};
@@ -68,6 +68,8 @@ pub struct Run {
     /// The detection task's stimuli, and the answers given (ticks).
     stimuli: Vec<Stimulus>,
     answers: Vec<Tick>,
+    /// The run's replay as it goes, and who the participant is in it ([`Run::record`]).
+    recorder: Option<(Recorder, String)>,
     /// A stand-in answers stimuli by itself, this many ticks after they appear.
     answers_after: Option<Tick>,
 }
@@ -299,6 +301,7 @@ impl Run {
         Ok(Run {
             stimuli,
             answers: Vec::new(),
+            recorder: None,
             answers_after,
             fired: vec![None; e.events.len()],
             experiment: e.clone(),
@@ -382,6 +385,13 @@ impl Run {
         self.stand_in_answers();
         self.grid.step();
         self.sample();
+        if let Some((recorder, _)) = &mut self.recorder {
+            // Each event on the replay's timeline, about the participant's car.
+            for f in &fired {
+                recorder.mark(&self.grid, f.tick, self.me, "experiment", &f.event);
+            }
+            recorder.stepped(&self.grid);
+        }
         let e = &self.experiment;
         let time_up = self.elapsed() as f64 >= e.duration_s * TICK_HZ as f64;
         let far = e.distance_m > 0.0 && self.driven >= e.distance_m;
@@ -562,6 +572,36 @@ impl Run {
             limit: self.limit,
             touching,
         });
+    }
+
+    /// Records the run from here on (call it before the first step) as a replay of `track`,
+    /// the participant called `participant` and the traffic `traffic 1`, `traffic 2`, ...,
+    /// recorded at `recorded_at` (seconds since 1970).
+    pub fn record(&mut self, track: TrackRef, participant: &str, recorded_at: u64) {
+        let names = self
+            .grid
+            .entrants()
+            .iter()
+            .enumerate()
+            .map(|(k, e)| {
+                if e.id == self.me {
+                    participant.to_string()
+                } else {
+                    format!("traffic {k}")
+                }
+            })
+            .collect();
+        let recorder = Recorder::new(&self.grid, track, names, recorded_at);
+        self.recorder = Some((recorder, participant.to_string()));
+    }
+
+    /// The run so far as a replay of experiment `name` (its file's), when it is recorded:
+    /// the study it names holds the answers given so far.
+    pub fn replay(&self, name: &str) -> Option<Replay> {
+        let (recorder, participant) = self.recorder.as_ref()?;
+        let mut replay = recorder.replay(&self.grid);
+        replay.study = Some(self.study(name, participant));
+        Some(replay)
     }
 
     /// What the run's replay says of it: a run of experiment `name` (its file's) by

@@ -88,6 +88,8 @@ pub struct Display {
     /// renderer gets them.
     sun: glam::Vec3,
     shadows: bool,
+    /// The participant's view over the picture (a run of an experiment), kept here too.
+    view: Option<crate::study::ParticipantView>,
     pending: Pending,
     /// Renderers made again after a lost device.
     pub recoveries: u32,
@@ -116,6 +118,7 @@ impl Display {
         Ok(Display {
             sun: renderer.sun,
             shadows: renderer.shadows,
+            view: None,
             renderer: Some(renderer),
             canvas,
             api,
@@ -204,6 +207,7 @@ impl Display {
         };
         renderer.sun = self.sun;
         renderer.shadows = self.shadows;
+        renderer.set_view(self.view);
         let drawn = renderer.render(camera, poses);
         match (drawn, self.renderer.take()) {
             (Ok(()), renderer) => {
@@ -349,6 +353,12 @@ impl Display {
 
     pub fn set_shadows(&mut self, on: bool) {
         self.shadows = on;
+    }
+
+    /// Draws the participant's view (the condition's impairment and the detection task's
+    /// stimulus) over the picture from the next frame on; None: the picture as it is.
+    pub fn set_view(&mut self, view: Option<crate::study::ParticipantView>) {
+        self.view = view;
     }
 
     /// `ok`, `recovering` (no picture, trying for one), `webgl2-fallback` (drawing with

@@ -1,18 +1,19 @@
 //! The page: one [`Page`] (`Page` in `app.js`) over whatever [`Game`] it plays (a local race,
-//! an online room, a replay). The page owns what every game has: the [`Display`]
+//! an online room, a replay, a run of an experiment). The page owns what every game has: the [`Display`]
 //! (the renderer, remade after a lost device), the camera, the player's controls (a gear
 //! request held until a tick takes it) and the frame clock; a game says how it runs on,
 //! what to draw and what the HUD shows ([`HudState`]).
 //!
 //! - [`display`]: the canvas and the renderer behind it.
 //! - [`loading`]: a track's `.glb` read into the simulation's track and the scenery.
-//! - [`local`], [`online`], [`replay`]: the three games.
+//! - [`local`], [`online`], [`replay`], [`study`]: the four games.
 
 pub mod display;
 pub mod loading;
 pub mod local;
 pub mod online;
 pub mod replay;
+pub mod study;
 
 use crate::camera::Camera;
 use crate::hud::HudState;
@@ -25,6 +26,7 @@ use local::LocalPlay;
 use online::OnlinePlay;
 use replay::ReplayPlay;
 use sim_core::input::DriverInput;
+use study::StudyPlay;
 use wasm_bindgen::prelude::*;
 
 /// Longest stretch of time one frame may catch up, s: a tab in the background does not
@@ -52,6 +54,10 @@ pub trait Game {
     fn trace(&self) -> Option<(&Trace, f64)>;
     /// The track's drive line, world m (the telemetry's map); empty before there is a track.
     fn drive_line(&self) -> Vec<DVec3>;
+    /// What the participant of an experiment sees over the picture (None: the picture).
+    fn view(&self) -> Option<crate::study::ParticipantView> {
+        None
+    }
 }
 
 // Boxed: each holds a whole simulation world.
@@ -59,6 +65,7 @@ enum Playing {
     Local(Box<LocalPlay>),
     Online(Box<OnlinePlay>),
     Replay(Box<ReplayPlay>),
+    Study(Box<StudyPlay>),
 }
 
 #[wasm_bindgen]
@@ -125,6 +132,34 @@ impl Page {
         Page::behind(Playing::Replay(Box::new(play)), display)
     }
 
+    /// A run of experiment `name` (its file's text `source`, from `GET /api/experiments/NAME`)
+    /// under `condition` by `participant`, on `track` (the experiment's), drawn on `canvas`
+    /// through `gpu`. It holds still until [`Page::start`], and is recorded
+    /// ([`Page::replay`]); refused with the reason for an unknown condition, a bad
+    /// participant id or a file that does not read.
+    #[allow(clippy::too_many_arguments)]
+    pub async fn study(
+        canvas: web_sys::HtmlCanvasElement,
+        gpu: String,
+        track: LoadedTrack,
+        name: String,
+        source: String,
+        condition: String,
+        participant: String,
+    ) -> Result<Page, JsError> {
+        let mut display = Display::new(canvas, &gpu).await.map_err(js)?;
+        let play = StudyPlay::new(
+            &mut display,
+            track,
+            &name,
+            &source,
+            &condition,
+            &participant,
+        )
+        .map_err(js)?;
+        Page::behind(Playing::Study(Box::new(play)), display)
+    }
+
     /// One animation frame at page time `now_ms`: the game runs on, then a picture.
     pub fn frame(&mut self, now_ms: f64) -> Result<(), JsError> {
         let dt = self
@@ -139,6 +174,7 @@ impl Page {
         if let Some((position, rotation)) = scene.followed {
             self.camera.follow(position, rotation, dt);
         }
+        self.display.set_view(game_ref(&self.playing).view());
         if self.display.has_track() {
             // Never an error: without a picture (a lost GPU) the game goes on.
             self.display.draw(&self.camera, &scene.cars, dt);
@@ -299,10 +335,38 @@ impl Page {
         Ok(format!("{name}, {lap:.3} s"))
     }
 
-    /// The local race so far as a replay file (`.hrp`): to download, or to send to the
-    /// server (`POST /api/replays`).
+    /// The local race (or the experiment's run) so far as a replay file (`.hrp`): to
+    /// download, or to send to the server (`POST /api/replays`, or a run's
+    /// `POST /api/experiments/NAME/runs`).
     pub fn replay(&mut self) -> Result<Vec<u8>, JsError> {
-        Ok(self.local_game()?.replay())
+        match &self.playing {
+            Playing::Study(g) => Ok(g.game.replay().encode()),
+            _ => Ok(self.local_game()?.replay()),
+        }
+    }
+
+    // The experiment's own.
+
+    /// The participant answered the detection task (a key or a button) at page time
+    /// `now_ms` (the event's): the tick of that moment takes it, between the last frame's and
+    /// the next's.
+    pub fn answer(&mut self, now_ms: f64) -> Result<(), JsError> {
+        let since = self
+            .last_ms
+            .map_or(0.0, |t| (now_ms - t).clamp(0.0, MAX_FRAME * 1000.0));
+        let later = (since / 1000.0 * f64::from(sim_core::tick::TICK_HZ)).round() as u64;
+        self.study_game()?.answer(later);
+        Ok(())
+    }
+
+    /// The run's measures so far as JSON (as the server gives them once it has raced the run
+    /// again: `run`, `events`, `detection`).
+    pub fn study_results(&mut self) -> Result<String, JsError> {
+        let r = self.study_game()?.results();
+        Ok(
+            serde_json::json!({ "run": r.run, "events": r.events, "detection": r.detection })
+                .to_string(),
+        )
     }
 
     /// Holds the simulation still (or lets it go on); the picture keeps being drawn.
@@ -360,7 +424,9 @@ impl Page {
         match &mut self.playing {
             Playing::Replay(g) => g.game.follow_next(i64::from(by)),
             Playing::Online(g) => g.follow_next(i64::from(by)),
-            Playing::Local(_) => return Err(js("a local game follows the player".to_string())),
+            Playing::Local(_) | Playing::Study(_) => {
+                return Err(js("a local game follows the player".to_string()));
+            }
         }
         Ok(())
     }
@@ -438,8 +504,12 @@ impl Page {
         Ok(())
     }
 
-    /// The host starts the race.
+    /// The host starts the race (online), or the participant the run (an experiment).
     pub fn start(&mut self) -> Result<(), JsError> {
+        if let Playing::Study(g) = &mut self.playing {
+            g.game.start();
+            return Ok(());
+        }
         self.online_game()?.client.start();
         Ok(())
     }
@@ -503,6 +573,13 @@ impl Page {
         }
     }
 
+    fn study_game(&mut self) -> Result<&mut crate::study::StudyGame, JsError> {
+        match &mut self.playing {
+            Playing::Study(g) => Ok(&mut g.game),
+            _ => Err(js("not a run of an experiment".to_string())),
+        }
+    }
+
     fn replay_game(&mut self) -> Result<&mut crate::replay::ReplayGame, JsError> {
         match &mut self.playing {
             Playing::Replay(g) => Ok(&mut g.game),
@@ -516,6 +593,7 @@ fn game_ref(playing: &Playing) -> &dyn Game {
         Playing::Local(g) => g.as_ref(),
         Playing::Online(g) => g.as_ref(),
         Playing::Replay(g) => g.as_ref(),
+        Playing::Study(g) => g.as_ref(),
     }
 }
 
@@ -524,6 +602,7 @@ fn game(playing: &mut Playing) -> &mut dyn Game {
         Playing::Local(g) => g.as_mut(),
         Playing::Online(g) => g.as_mut(),
         Playing::Replay(g) => g.as_mut(),
+        Playing::Study(g) => g.as_mut(),
     }
 }
 

@@ -64,7 +64,7 @@ impl ResultLine {
 /// What a game shows (the page adds the picture's fields: `fps`, `gpu`, ...).
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct HudState {
-    /// `local`, `online` or `replay`.
+    /// `local`, `online`, `replay` or `study`.
     pub mode: &'static str,
     /// Local: `countdown`, `racing` or `over`. Online: `connecting`, `lobby`, `countdown`,
     /// `racing`, `results` or `refused`.
@@ -114,6 +114,8 @@ pub struct HudState {
     /// Moments marked in the race: a replay's, or those an online room confirmed to this
     /// spectator (or to the player who marked them).
     pub markers: Vec<MarkerRow>,
+    /// A run of an experiment (the study mode only).
+    pub study: Option<crate::study::StudyRow>,
 }
 
 /// A moment marked, as the timeline lists it.
@@ -186,6 +188,7 @@ impl HudState {
             timeline: None,
             ghost: None,
             markers: Vec::new(),
+            study: None,
         }
     }
 }

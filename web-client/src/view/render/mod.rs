@@ -1,8 +1,10 @@
 //! The renderer (wgpu on WebGPU, or WebGL2 where the browser has no WebGPU): a shadow pass per cascade, the sky, the opaque forward pass
-//! and the transparent one, each in its own file with its WGSL beside it in `shaders/`.
+//! and the transparent one, and in a run of an experiment the participant's view over them,
+//! each in its own file with its WGSL beside it in `shaders/`.
 //! Every origin is made relative to the camera in `f64` before it becomes a `f32` matrix.
 
 pub mod forward;
+pub mod impair;
 pub mod material;
 pub mod mipmap;
 pub mod shadow;
@@ -146,6 +148,8 @@ pub struct Renderer {
     forward: forward::ForwardPass,
     materials: material::Materials,
     mipmaps: mipmap::MipmapPass,
+    /// The participant's view (a run of an experiment); None draws straight to the screen.
+    impair: Option<impair::ImpairPass>,
     track: Vec<GpuMesh>,
     cars: Vec<GpuCar>,
     /// The sun, unit vector towards it.
@@ -326,6 +330,7 @@ impl Renderer {
             forward,
             materials,
             mipmaps,
+            impair: None,
             track: Vec::new(),
             cars: Vec::new(),
             sun: Vec3::new(0.45, -0.55, 0.7).normalize(),
@@ -394,6 +399,27 @@ impl Renderer {
         self.config.height = height;
         self.surface.configure(&self.device, &self.config);
         self.depth = depth_view(&self.device, width, height);
+        if let Some(pass) = &mut self.impair {
+            let view = pass.view();
+            pass.set(&self.device, view, (width, height));
+        }
+    }
+
+    /// Draws the participant's view over the scene from now on (None: the scene as it is).
+    pub fn set_view(&mut self, view: Option<crate::study::ParticipantView>) {
+        let size = (self.config.width, self.config.height);
+        match (view, &mut self.impair) {
+            (None, _) => self.impair = None,
+            (Some(v), Some(pass)) => pass.set(&self.device, v, size),
+            (Some(v), None) => {
+                self.impair = Some(impair::ImpairPass::new(
+                    &self.device,
+                    self.config.format,
+                    size,
+                    v,
+                ));
+            }
+        }
     }
 
     /// Draws one frame from `camera`; the cars at `poses`.
@@ -542,10 +568,15 @@ impl Renderer {
                 .draw(&self.queue, &mut encoder, k, *m, &self.draw_group, &casters);
         }
         self.sky.update(&mut encoder, uniforms.sun);
-        self.sky.draw(&mut encoder, &view);
+        // In a run of an experiment the scene goes into the participant's view's ring.
+        let scene = self
+            .impair
+            .as_mut()
+            .map_or_else(|| view.clone(), |p| p.target());
+        self.sky.draw(&mut encoder, &scene);
         self.forward.draw(
             &mut encoder,
-            &view,
+            &scene,
             &self.depth,
             &forward::DrawList {
                 group: &self.draw_group,
@@ -554,6 +585,9 @@ impl Renderer {
                 transparent: &glass,
             },
         );
+        if let Some(pass) = &mut self.impair {
+            pass.draw(&self.queue, &mut encoder, &view);
+        }
         self.queue.submit([encoder.finish()]);
         self.queue.present(frame);
         Ok(())
