@@ -11,7 +11,7 @@ use crate::digest::Digest;
 use crate::ids::{EntityId, IdDatabase};
 use crate::input::DriverInput;
 use crate::tick::{TICK_DT, Tick};
-use crate::track::{StartSlot, Surface, Track};
+use crate::track::{StartSlot, Surface, SurfaceKind, Track};
 use crate::tyre::TyreTuning;
 use crate::vehicle::{BodyFrame, GroundHit, MAX_WHEELS, Vehicle};
 use crate::world_space::{CELL_SIZE, WorldPosition};
@@ -216,7 +216,12 @@ impl World {
     /// colliders made.
     pub fn add_track(&mut self, track: &Track) -> Result<usize, String> {
         let mut colliders = 0;
-        for mesh in &track.meshes {
+        // Paint lies millimetres over the road: the tyres roll on the road under it.
+        for mesh in track
+            .meshes
+            .iter()
+            .filter(|m| m.surface != SurfaceKind::Paint)
+        {
             let surface_id = self.surfaces.len() as u128;
             self.surfaces.push(mesh.surface.surface());
             let contact = mesh.surface.contact();

@@ -680,3 +680,45 @@ fn a_car_on_a_shipped_track_cannot_leave_its_ground_without_crossing_a_wall() {
         "{hole:?}"
     );
 }
+
+#[test]
+fn the_long_road_has_edge_lines_at_its_lanes_and_a_dashed_centre_line_that_no_tyre_touches() {
+    let (road, _) = shipped("long_road");
+    let paint: Vec<&SurfaceMesh> = road
+        .meshes
+        .iter()
+        .filter(|m| m.surface == SurfaceKind::Paint)
+        .collect();
+    assert!(!paint.is_empty(), "the long road is painted");
+    // Every painted point, sideways from the nearest drive-line knot (the road's centre):
+    // on the centre line (within 6 cm) or on an edge line (3.75 to 3.87 m out).
+    let line = &road.drive_line;
+    let mut centre = 0;
+    let mut edge = 0;
+    for m in &paint {
+        for v in m.vertices.iter().step_by(97) {
+            let k = (0..line.len())
+                .min_by(|&i, &j| line[i].distance(*v).total_cmp(&line[j].distance(*v)))
+                .unwrap();
+            let dir = (line[(k + 1) % line.len()] - line[k])
+                .truncate()
+                .normalize();
+            let off = (v.truncate() - line[k].truncate()).perp_dot(dir).abs();
+            if off < 0.07 {
+                centre += 1;
+            } else {
+                assert!((3.74..3.88).contains(&off), "paint {off} m from the centre");
+                edge += 1;
+            }
+        }
+    }
+    assert!(
+        centre > 0 && edge > centre,
+        "{centre} centre, {edge} edge points"
+    );
+    // The world leaves the paint out: as many colliders as without it.
+    let mut bare = road.clone();
+    bare.meshes.retain(|m| m.surface != SurfaceKind::Paint);
+    let colliders = |t: &Track| World::new(glam::IVec3::ZERO).add_track(t).unwrap();
+    assert_eq!(colliders(&road), colliders(&bare));
+}

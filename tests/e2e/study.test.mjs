@@ -10,8 +10,10 @@ import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { startServer, launch, openPage, state, waitFor, waitTicks, decodePng, luminance } from './harness.mjs';
 
-// 16 s behind a lead car that brakes at 10 s; the red light 10 degrees out every 3 to 4 s,
-// up for 2.5 s unless answered (the page draws a few frames a second on SwiftShader).
+// 16 s behind a lead car that brakes at 10 s; the red light 10 degrees out every 5 to 6 s,
+// up for 4.5 s unless answered and answerable for as long (the page draws a few frames a
+// second on SwiftShader, and a screenshot takes a while: a human's 2.5 s would be too
+// short for the test's reading of the picture).
 const SHORT = `
 title = "Short test run"
 track = "long_road"
@@ -26,8 +28,9 @@ when = { kind = "time", s = 10 }
 do = { kind = "lead_brakes", decel_m_s2 = 5, to_kmh = 20 }
 [detection]
 eccentricities_deg = [10]
-interval_s = [3, 4]
-shown_s = 2.5
+interval_s = [5, 6]
+shown_s = 4.5
+answer_s = 4.5
 [[conditions]]
 name = "baseline"
 [[conditions]]
@@ -94,7 +97,7 @@ test('a participant reads the instructions, answers the detection task by key an
     const png = decodePng(shot);
     if (process.env.E2E_SHOTS) writeFileSync(`${process.env.E2E_SHOTS}/study-stimulus-${k}.png`, shot);
     const still = await state(page);
-    // Still up after the screenshot (it stays 2.5 s unless answered): the picture has it.
+    // Still up after the screenshot (it stays 4.5 s unless answered): the picture has it.
     if (still.study.stimulus?.x === up.study.stimulus.x) {
       seen++;
       const [r, g, b] = reddest(png, up.study.stimulus.x, 0.5);

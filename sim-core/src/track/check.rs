@@ -108,11 +108,13 @@ pub fn road_height_near(track: &Track, p: DVec3) -> Option<f64> {
         .min_by(|x, y| (x - p.z).abs().total_cmp(&(y - p.z).abs()))
 }
 
-/// The highest surface straight above or below `p` within reach, and its height.
+/// The highest surface straight above or below `p` within reach, and its height (paint is
+/// not a surface: a car touches the road under it).
 pub fn top_surface_near(track: &Track, p: DVec3) -> Option<(super::SurfaceKind, f64)> {
     track
         .meshes
         .iter()
+        .filter(|m| m.surface != super::SurfaceKind::Paint)
         .flat_map(|m| {
             m.triangles
                 .iter()

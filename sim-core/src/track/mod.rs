@@ -45,15 +45,19 @@ pub enum SurfaceKind {
     Grass,
     Gravel,
     Wall,
+    /// Road markings: drawn a few millimetres over the road, never collided with (the
+    /// tyres roll on the road under them).
+    Paint,
 }
 
 impl SurfaceKind {
-    pub const ALL: [SurfaceKind; 5] = [
+    pub const ALL: [SurfaceKind; 6] = [
         SurfaceKind::Asphalt,
         SurfaceKind::Kerb,
         SurfaceKind::Grass,
         SurfaceKind::Gravel,
         SurfaceKind::Wall,
+        SurfaceKind::Paint,
     ];
 
     /// The material-name prefix that selects this surface.
@@ -64,6 +68,7 @@ impl SurfaceKind {
             SurfaceKind::Grass => "grass",
             SurfaceKind::Gravel => "gravel",
             SurfaceKind::Wall => "wall",
+            SurfaceKind::Paint => "paint",
         }
     }
 
@@ -84,6 +89,7 @@ impl SurfaceKind {
             SurfaceKind::Grass => (0.55, 5.0),
             SurfaceKind::Gravel => (0.5, 12.0),
             SurfaceKind::Wall => (0.6, 1.0),
+            SurfaceKind::Paint => (1.0, 1.0),
         };
         Surface {
             grip,

@@ -56,6 +56,34 @@ pub struct TrackSource {
     /// Kerb width, m.
     #[serde(default = "default_kerb_width")]
     pub kerb_width: f64,
+    /// Lines painted on a circuit's road (none when left out).
+    #[serde(default)]
+    pub markings: Option<Markings>,
+}
+
+/// A two-lane road's markings: a dashed centre line and a solid line at each lane's outer
+/// edge.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Markings {
+    /// Width of a lane, m: the edge lines begin this far either side of the centreline
+    /// (raising it moves them out; where the road is narrower than two lanes and their
+    /// lines there are none).
+    pub lane_width: f64,
+    /// Width of a painted line, m. Default 0.12.
+    #[serde(default = "default_line_width")]
+    pub line_width: f64,
+    /// The centre line is painted along one centreline step in this many (raising it
+    /// lengthens the gaps). Default 3: 8 m lines and 16 m gaps at an 8 m step.
+    #[serde(default = "default_dash_every")]
+    pub dash_every: usize,
+}
+
+fn default_line_width() -> f64 {
+    0.12
+}
+fn default_dash_every() -> usize {
+    3
 }
 
 /// One centreline control point.
@@ -286,6 +314,28 @@ fn build_circuit(src: &TrackSource) -> Track {
                 at(a, wa, 0.0),
             ],
         );
+        if let Some(mk) = src.markings {
+            // 3 mm over the road (and never collided with: see `SurfaceKind::Paint`).
+            let paint = |out: &mut Meshes, s0: f64, s1: f64| {
+                out.quad(
+                    SurfaceKind::Paint,
+                    [
+                        at(a, s0, 0.003),
+                        at(b, s0, 0.003),
+                        at(b, s1, 0.003),
+                        at(a, s1, 0.003),
+                    ],
+                );
+            };
+            let (lane, line) = (mk.lane_width, mk.line_width);
+            if lane + line <= wa.min(wb) {
+                paint(&mut out, lane, lane + line);
+                paint(&mut out, -lane - line, -lane);
+            }
+            if k % mk.dash_every.max(1) == 0 {
+                paint(&mut out, -line / 2.0, line / 2.0);
+            }
+        }
         let kerb = kerbed(k);
         let kw = if kerb { src.kerb_width } else { 0.0 };
         for side in [-1.0, 1.0] {

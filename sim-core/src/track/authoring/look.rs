@@ -91,6 +91,12 @@ impl SurfaceKind {
                 roughness: 0.7,
                 ..plain
             },
+            // Road paint, slightly off white.
+            SurfaceKind::Paint => SurfaceLook {
+                base_color: [0.8, 0.8, 0.78, 1.0],
+                roughness: 0.8,
+                ..plain
+            },
         }
     }
 }
