@@ -722,3 +722,37 @@ fn the_long_road_has_edge_lines_at_its_lanes_and_a_dashed_centre_line_that_no_ty
     let colliders = |t: &Track| World::new(glam::IVec3::ZERO).add_track(t).unwrap();
     assert_eq!(colliders(&road), colliders(&bare));
 }
+
+#[test]
+fn the_long_road_widens_on_its_right_for_a_lay_by_and_nowhere_else() {
+    use sim_core::track::check::top_surface_near;
+    let (road, _) = shipped("long_road");
+    let line = &road.drive_line;
+    // What lies 5.5 m right and left of the road's centre (its edge is 4 m out), `d` m
+    // along it.
+    let beside = |d: f64| {
+        let mut run = 0.0;
+        let k = (0..line.len() - 1)
+            .find(|&k| {
+                run += line[k].distance(line[k + 1]);
+                run >= d
+            })
+            .unwrap();
+        let dir = (line[k + 1] - line[k]).truncate().normalize();
+        let right = DVec3::new(dir.y, -dir.x, 0.0);
+        let kind = |p: DVec3| top_surface_near(&road, p).map(|(kind, _)| kind);
+        (kind(line[k] + right * 5.5), kind(line[k] - right * 5.5))
+    };
+    // The first lay-by: 1500 m on, 60 m long after a 20 m taper.
+    assert_eq!(
+        beside(1540.0),
+        (Some(SurfaceKind::Asphalt), Some(SurfaceKind::Grass))
+    );
+    for d in [1000.0, 1700.0, 5000.0] {
+        assert_eq!(
+            beside(d),
+            (Some(SurfaceKind::Grass), Some(SurfaceKind::Grass)),
+            "{d} m"
+        );
+    }
+}

@@ -59,7 +59,25 @@ pub struct TrackSource {
     /// Lines painted on a circuit's road (none when left out).
     #[serde(default)]
     pub markings: Option<Markings>,
+    /// Lay-bys: the road widened on its right (in the direction of travel) for a stretch.
+    #[serde(default)]
+    pub laybys: Vec<Layby>,
 }
+
+/// A lay-by: asphalt beside the road's right edge where a car can stop off the lane.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Layby {
+    /// Where it begins, m along the centreline from its first point.
+    pub at_m: f64,
+    /// Its length at full width, m (it widens and narrows over [`LAYBY_TAPER`] each end).
+    pub length_m: f64,
+    /// How much wider the road is there, m.
+    pub width_m: f64,
+}
+
+/// A lay-by widens and narrows over this distance each end, m.
+pub const LAYBY_TAPER: f64 = 20.0;
 
 /// A two-lane road's markings: a dashed centre line and a solid line at each lane's outer
 /// edge.
@@ -301,15 +319,29 @@ fn build_circuit(src: &TrackSource) -> Track {
         };
         w + kw + src.runoff
     };
+    // How much wider than its half-width the road is on its right at sample k (lay-bys).
+    let right_extra = |k: usize| -> f64 {
+        let d = (k % m) as f64 * src.step;
+        src.laybys
+            .iter()
+            .map(|l| {
+                let up = ((d - l.at_m) / LAYBY_TAPER + 1.0).clamp(0.0, 1.0);
+                let down = ((l.at_m + l.length_m - d) / LAYBY_TAPER + 1.0).clamp(0.0, 1.0);
+                l.width_m * up.min(down)
+            })
+            .fold(0.0, f64::max)
+    };
     let mut out = Meshes::default();
     for k in 0..m {
         let (a, b) = (k, k + 1);
         let (wa, wb) = (samples[a].width / 2.0, samples[b % m].width / 2.0);
+        // The road's right edge, lay-bys included.
+        let (ra, rb) = (wa + right_extra(a), wb + right_extra(b));
         out.quad(
             SurfaceKind::Asphalt,
             [
-                at(a, -wa, 0.0),
-                at(b, -wb, 0.0),
+                at(a, -ra, 0.0),
+                at(b, -rb, 0.0),
                 at(b, wb, 0.0),
                 at(a, wa, 0.0),
             ],
@@ -339,6 +371,7 @@ fn build_circuit(src: &TrackSource) -> Track {
         let kerb = kerbed(k);
         let kw = if kerb { src.kerb_width } else { 0.0 };
         for side in [-1.0, 1.0] {
+            let (wa, wb) = if side < 0.0 { (ra, rb) } else { (wa, wb) };
             // Each strip runs outward from the road edge; order the quad so it faces up.
             let strip =
                 |out: &mut Meshes, surface, from_a: f64, to_a: f64, from_b: f64, to_b: f64| {
