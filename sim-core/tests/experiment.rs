@@ -316,3 +316,36 @@ fn the_stand_in_answers_the_detection_task_inside_its_visual_field_only() {
     assert_eq!(n.drt_hits, inside);
     assert_eq!(n.drt_misses, n.drt_stimuli - inside);
 }
+
+#[test]
+fn speed_signs_stand_right_of_the_lane_where_the_road_and_its_events_set_the_limit() {
+    let e = experiment("lane_keeping.toml");
+    let track = builtin_track(&e.track).unwrap();
+    let hatch = builtin_car("hatch").unwrap();
+    let r = Run::new(
+        &e,
+        "baseline",
+        Driver::StandIn(StandIn::default()),
+        &track,
+        &hatch,
+        &hatch,
+    )
+    .unwrap();
+    let kmh: Vec<f32> = r.signs().iter().map(|s| s.kmh).collect();
+    // The road's 80 at the start; 60 at 3000 m and 80 again at 4500 m (distance events).
+    assert_eq!(kmh, [80.0, 60.0, 80.0]);
+    let me = r.grid().world().world_position(r.participant()).unwrap();
+    let line = sim_core::progress::DriveLine::new(track.drive_line.clone());
+    let start = e.participant.start_m;
+    for (sign, along) in r.signs().iter().zip([30.0, 3000.0, 4500.0]) {
+        let (p, dir) = line.point_at(start + along);
+        // Right of the line by the lane (3.75 m) and 1.5 m more: 5.25 m.
+        let left = dir.truncate().normalize().perp();
+        let off = (sign.position - p).truncate().dot(left);
+        assert!((off + 5.25).abs() < 0.01, "{off} m left of the line");
+        // Facing the way the participant drives.
+        let facing = glam::DVec2::new(-(sign.heading as f64).sin(), (sign.heading as f64).cos());
+        assert!(facing.dot(dir.truncate().normalize()) > 0.99);
+    }
+    assert!(r.signs()[0].position.distance(me) < 40.0);
+}

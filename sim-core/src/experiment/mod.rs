@@ -17,4 +17,4 @@ pub mod run;
 pub use detection::{DetectionMeasures, Stimulus};
 pub use file::{Action, Condition, Experiment, Trigger, parse};
 pub use measures::{EventMeasures, RunMeasures, Sample};
-pub use run::{Fired, Run, RunResults, rerun};
+pub use run::{Fired, RoadSign, Run, RunResults, rerun};

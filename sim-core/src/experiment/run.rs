@@ -29,6 +29,22 @@ const MIN_SPACING: f64 = 25.0;
 /// Density traffic starts this far ahead of the participant at least, m.
 const CLEAR_AHEAD: f64 = 40.0;
 
+/// A speed sign stands this far right of the participant's lane's edge, m.
+const SIGN_OUT: f32 = 1.5;
+/// The road's own limit is signed this far past the participant's start, m.
+const SIGN_AFTER_START: f64 = 30.0;
+
+/// A speed-limit sign by the road, facing the participant: the road's limit just past the
+/// start, and each limit a distance event sets, where it sets it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RoadSign {
+    /// World metres, at the foot of its post.
+    pub position: DVec3,
+    /// The way the participant drives past it (as [`StartSlot::heading`]).
+    pub heading: f32,
+    pub kmh: f32,
+}
+
 /// An event that has fired.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Fired {
@@ -70,6 +86,7 @@ pub struct Run {
     answers: Vec<Tick>,
     /// The run's replay as it goes, and who the participant is in it ([`Run::record`]).
     recorder: Option<(Recorder, String)>,
+    signs: Vec<RoadSign>,
     /// A stand-in answers stimuli by itself, this many ticks after they appear.
     answers_after: Option<Tick>,
 }
@@ -170,6 +187,26 @@ impl Run {
             time_headway: headway,
             ..Idm::default()
         };
+        let sign = |s: f64, kmh: f32| {
+            let lateral = lanes.offset(0) - lanes.width / 2.0 - SIGN_OUT;
+            let slot = slot_on(track, &line, s, lateral, false);
+            RoadSign {
+                position: slot.position,
+                heading: slot.heading,
+                kmh,
+            }
+        };
+        let mut signs = Vec::new();
+        if e.road.speed_limit_kmh > 0.0 {
+            signs.push(sign(start + SIGN_AFTER_START, e.road.speed_limit_kmh));
+        }
+        for ev in &e.events {
+            if let (Trigger::Distance { m }, Action::SpeedLimit { kmh }) = (&ev.when, &ev.action)
+                && *kmh > 0.0
+            {
+                signs.push(sign(start + m, *kmh));
+            }
+        }
         let mut entries: Vec<(&Assembly, Driver, StartSlot)> = Vec::new();
         let driver = match driver {
             Driver::StandIn(mut s) => {
@@ -302,6 +339,7 @@ impl Run {
             stimuli,
             answers: Vec::new(),
             recorder: None,
+            signs,
             answers_after,
             fired: vec![None; e.events.len()],
             experiment: e.clone(),
@@ -342,6 +380,11 @@ impl Run {
     /// The participant's car.
     pub fn participant(&self) -> EntityId {
         self.me
+    }
+
+    /// The speed signs by the road.
+    pub fn signs(&self) -> &[RoadSign] {
+        &self.signs
     }
 
     /// The speed limit now, m/s (0: none).

@@ -7,6 +7,8 @@ use super::local::{car_models, grid_scene};
 use super::{Game, Scene};
 use crate::hud::HudState;
 use crate::loading::LoadedTrack;
+use crate::mesh::speed_sign;
+use crate::render::CarPose;
 use crate::study::{ParticipantView, StudyGame};
 use crate::telemetry::Trace;
 use glam::DVec3;
@@ -19,6 +21,8 @@ pub struct StudyPlay {
     track: String,
     drive_line: Vec<DVec3>,
     models: Vec<usize>,
+    /// The road's speed signs as drawn: model, place and rotation.
+    signs: Vec<(usize, DVec3, glam::Quat)>,
     /// Simulation time owed, s.
     owed: f64,
 }
@@ -51,11 +55,21 @@ impl StudyPlay {
         let me = game.run().participant();
         let player = game.run().grid().cars().iter().position(|c| c.id == me);
         let models = car_models(display, game.run().grid(), player);
+        let signs = game
+            .run()
+            .signs()
+            .iter()
+            .map(|s| {
+                let model = display.add_car(speed_sign(s.kmh));
+                (model, s.position, glam::Quat::from_rotation_z(s.heading))
+            })
+            .collect();
         Ok(StudyPlay {
             game,
             track: track_name,
             drive_line: track.drive_line.clone(),
             models,
+            signs,
             owed: 0.0,
         })
     }
@@ -79,7 +93,19 @@ impl Game for StudyPlay {
         let grid = self.game.run().grid();
         let me = self.game.run().participant();
         let followed = grid.cars().iter().position(|c| c.id == me).unwrap_or(0);
-        Ok(grid_scene(grid, &self.models, followed))
+        let mut scene = grid_scene(grid, &self.models, followed);
+        scene.cars.extend(
+            self.signs
+                .iter()
+                .map(|&(model, position, rotation)| CarPose {
+                    model,
+                    position,
+                    rotation,
+                    wheels: Vec::new(),
+                    opacity: 1.0,
+                }),
+        );
+        Ok(scene)
     }
 
     fn hud(&self, _now_ms: f64) -> HudState {

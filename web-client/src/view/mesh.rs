@@ -189,6 +189,90 @@ pub fn car_model(vehicle: &Vehicle, paint: [f32; 3]) -> CarModel {
     }
 }
 
+/// A speed-limit sign for `kmh` as a model (body only, no wheels): a grey post 2.2 m tall
+/// and a disc 0.8 m across at its top, a red ring round a white face with the number in
+/// black seven-segment digits, facing a driver who comes along the model's +y.
+pub fn speed_sign(kmh: f32) -> CarModel {
+    const RED: [f32; 4] = [0.75, 0.05, 0.05, 0.6];
+    const WHITE: [f32; 4] = [0.95, 0.95, 0.95, 0.8];
+    const BLACK: [f32; 4] = [0.03, 0.03, 0.03, 0.8];
+    const GREY: [f32; 4] = [0.5, 0.5, 0.52, 0.7];
+    let centre = Vec3::new(0.0, 0.0, 2.0);
+    let mut body = cuboid(Vec3::new(0.0, 0.02, 1.0), Vec3::new(0.04, 0.04, 1.0), GREY);
+    // A flat shape in the sign's plane, `y` in front of the post (towards the driver, -y),
+    // seen from both sides.
+    let flat = |out: &mut Vec<Vertex>, points: &[Vec3], y: f32, color: [f32; 4]| {
+        // Points anticlockwise in (x, z) are anticlockwise seen from -y: that winding faces
+        // the driver, the reverse faces away.
+        for k in 1..points.len() - 1 {
+            let tri = [points[0], points[k], points[k + 1]].map(|p| p + Vec3::new(0.0, y, 0.0));
+            for p in tri {
+                out.push(Vertex::plain(p, Vec3::NEG_Y, color));
+            }
+            for p in [tri[0], tri[2], tri[1]] {
+                out.push(Vertex::plain(p, Vec3::Y, color));
+            }
+        }
+    };
+    let disc = |r: f32| -> Vec<Vec3> {
+        (0..24)
+            .map(|k| {
+                let a = k as f32 / 24.0 * std::f32::consts::TAU;
+                centre + Vec3::new(r * a.cos(), 0.0, r * a.sin())
+            })
+            .collect()
+    };
+    flat(&mut body, &disc(0.4), -0.001, RED);
+    flat(&mut body, &disc(0.4), 0.001, GREY);
+    flat(&mut body, &disc(0.32), -0.01, WHITE);
+    // Segments a to g of a digit 0.3 m tall and 0.15 m wide centred at `x`.
+    let digits = format!("{}", kmh.round().clamp(0.0, 999.0) as u32);
+    let (h, w, t) = (0.3f32, 0.15f32, 0.035f32);
+    let gap = 0.05;
+    let n = digits.len() as f32;
+    for (i, ch) in digits.chars().enumerate() {
+        let x = (i as f32 - (n - 1.0) / 2.0) * (w + gap);
+        let on: &[u8] = match ch {
+            '0' => b"abcdef",
+            '1' => b"bc",
+            '2' => b"abdeg",
+            '3' => b"abcdg",
+            '4' => b"bcfg",
+            '5' => b"acdfg",
+            '6' => b"acdefg",
+            '7' => b"abc",
+            '8' => b"abcdefg",
+            _ => b"abcdfg",
+        };
+        for &seg in on {
+            // Each segment as (centre x, centre z, half width, half height) on the face.
+            let (cx, cz, hx, hz) = match seg {
+                b'a' => (0.0, h / 2.0, w / 2.0, t / 2.0),
+                b'd' => (0.0, -h / 2.0, w / 2.0, t / 2.0),
+                b'g' => (0.0, 0.0, w / 2.0, t / 2.0),
+                b'b' => (w / 2.0, h / 4.0, t / 2.0, h / 4.0),
+                b'c' => (w / 2.0, -h / 4.0, t / 2.0, h / 4.0),
+                b'e' => (-w / 2.0, -h / 4.0, t / 2.0, h / 4.0),
+                _ => (-w / 2.0, h / 4.0, t / 2.0, h / 4.0),
+            };
+            let c = centre + Vec3::new(x + cx, 0.0, cz);
+            let quad = [
+                c + Vec3::new(-hx, 0.0, -hz),
+                c + Vec3::new(hx, 0.0, -hz),
+                c + Vec3::new(hx, 0.0, hz),
+                c + Vec3::new(-hx, 0.0, hz),
+            ];
+            flat(&mut body, &quad, -0.02, BLACK);
+        }
+    }
+    CarModel {
+        body,
+        glass: Vec::new(),
+        wheel: Vec::new(),
+        hubs: Vec::new(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -222,5 +306,28 @@ mod tests {
                 - ys.iter().cloned().fold(f32::MAX, f32::min)
                 > 2.0
         );
+    }
+
+    #[test]
+    fn a_speed_sign_shows_its_number_in_seven_segment_digits_on_both_faces() {
+        let black = |m: &CarModel| {
+            m.body
+                .iter()
+                .filter(|v| v.color[0] < 0.1 && v.color[1] < 0.1)
+                .count()
+        };
+        // 80: 7 + 6 segments; 120: 2 + 5 + 6. Each segment is two triangles a face.
+        assert_eq!(black(&speed_sign(80.0)), 13 * 2 * 2 * 3);
+        assert_eq!(black(&speed_sign(120.0)), 13 * 2 * 2 * 3);
+        assert_eq!(black(&speed_sign(30.0)), 11 * 2 * 2 * 3);
+        let sign = speed_sign(60.0);
+        assert!(sign.glass.is_empty() && sign.wheel.is_empty() && sign.hubs.is_empty());
+        // Its face is at the top of the post, 2 m up, 0.8 m across.
+        let top = sign
+            .body
+            .iter()
+            .map(|v| v.position[2])
+            .fold(f32::MIN, f32::max);
+        assert!((top - 2.4).abs() < 1e-3, "{top}");
     }
 }

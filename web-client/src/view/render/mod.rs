@@ -530,7 +530,8 @@ impl Renderer {
             .iter()
             .enumerate()
             .filter_map(|(k, (r, m, _))| {
-                let mesh = meshes(*r)?;
+                // A model without glass or wheels (a road sign) has empty meshes.
+                let mesh = meshes(*r).filter(|m| m.count > 0)?;
                 Some((
                     mesh,
                     k as u32 * DRAW_STRIDE as u32,
