@@ -63,8 +63,8 @@ async fn list(State(state): State<AppState>) -> Response {
 
 /// `GET /api/experiments/NAME`: `experiment` (the file as JSON, every default filled in),
 /// `source` (the file's text, which the browser reads with the same parser, so that its run
-/// names the same digest) and `digest`, which a run's replay must name; 404 for no such experiment, 422 with the error
-/// for one that does not load.
+/// names the same digest) and `digest`, which a run's replay must name; 404 for no such
+/// experiment, 422 with the error for one that does not load.
 async fn one(State(state): State<AppState>, Path(name): Path<String>) -> Response {
     if !super::valid_name(&name) {
         return error(StatusCode::NOT_FOUND, "no such experiment");
@@ -73,9 +73,8 @@ async fn one(State(state): State<AppState>, Path(name): Path<String>) -> Respons
     if !file.is_file() {
         return error(StatusCode::NOT_FOUND, format!("no experiment `{name}`"));
     }
-    let source = std::fs::read_to_string(&file).unwrap_or_default();
-    match super::load_file(&file, &state.catalog) {
-        Ok(e) => Json(json!({
+    match super::load_source(&file, &state.catalog) {
+        Ok((e, source)) => Json(json!({
             "name": name,
             "digest": format!("{:016x}", e.digest()),
             "experiment": e,

@@ -67,11 +67,17 @@ pub fn valid_name(name: &str) -> bool {
 
 /// Reads and checks experiment file `file` against `catalog`.
 pub fn load_file(file: &Path, catalog: &Catalog) -> Result<Experiment, String> {
+    load_source(file, catalog).map(|(e, _)| e)
+}
+
+/// [`load_file`], with the file's text.
+pub fn load_source(file: &Path, catalog: &Catalog) -> Result<(Experiment, String), String> {
     let text = std::fs::read_to_string(file)
         .map_err(|e| format!("{}: error: cannot read: {e}", file.display()))?;
     let tracks: Vec<&str> = catalog.tracks.iter().map(|t| t.name.as_str()).collect();
     let cars: Vec<&str> = catalog.cars.iter().map(|c| c.name.as_str()).collect();
-    parse(&file.display().to_string(), &text, &tracks, &cars)
+    let e = parse(&file.display().to_string(), &text, &tracks, &cars)?;
+    Ok((e, text))
 }
 
 /// Experiment `name` in `dir`.

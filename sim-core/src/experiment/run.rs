@@ -621,8 +621,15 @@ impl Run {
     /// the participant called `participant` and the traffic `traffic 1`, `traffic 2`, ...,
     /// recorded at `recorded_at` (seconds since 1970).
     pub fn record(&mut self, track: TrackRef, participant: &str, recorded_at: u64) {
-        let names = self
-            .grid
+        let names = self.names(participant);
+        let recorder = Recorder::new(&self.grid, track, names, recorded_at);
+        self.recorder = Some((recorder, participant.to_string()));
+    }
+
+    /// Every car's name in grid order: the participant's `participant`, the traffic's
+    /// `traffic 1`, `traffic 2`, ...
+    pub fn names(&self, participant: &str) -> Vec<String> {
+        self.grid
             .entrants()
             .iter()
             .enumerate()
@@ -633,9 +640,7 @@ impl Run {
                     format!("traffic {k}")
                 }
             })
-            .collect();
-        let recorder = Recorder::new(&self.grid, track, names, recorded_at);
-        self.recorder = Some((recorder, participant.to_string()));
+            .collect()
     }
 
     /// The run so far as a replay of experiment `name` (its file's), when it is recorded:
@@ -695,11 +700,15 @@ impl Run {
             return;
         };
         let field = self.condition.visual.field_deg;
-        let tick = self.grid.tick();
+        let Some(onset) = self.grid.tick().checked_sub(after) else {
+            return;
+        };
+        // The stimuli are in onset order: the one shown `after` ticks ago, if any.
+        let k = self.stimuli.partition_point(|s| s.onset < onset);
         let due = self
             .stimuli
-            .iter()
-            .any(|s| s.onset + after == tick && (field <= 0.0 || s.eccentricity_deg <= field));
+            .get(k)
+            .is_some_and(|s| s.onset == onset && (field <= 0.0 || s.eccentricity_deg <= field));
         if due {
             self.answer();
         }
@@ -710,13 +719,8 @@ impl Run {
         let go = self.grid.race().go();
         let detection = self.experiment.detection.as_ref().map(|d| {
             let tick = self.grid.tick();
-            let shown: Vec<Stimulus> = self
-                .stimuli
-                .iter()
-                .filter(|s| s.onset < tick)
-                .copied()
-                .collect();
-            detection::score(d, &shown, &self.answers).1
+            let shown = &self.stimuli[..self.stimuli.partition_point(|s| s.onset < tick)];
+            detection::score(d, shown, &self.answers).1
         });
         RunResults {
             condition: self.condition.name.clone(),
@@ -794,6 +798,7 @@ pub fn rerun(
         return Err(format!("it has inputs for car {other}, which is traffic"));
     }
     let mut next = 0;
+    let mut answered = 0;
     let mut keys = replay.keyframes.iter().peekable();
     while keys.peek().is_some_and(|k| k.tick <= run.grid().tick()) {
         let k = keys.next().expect("peeked");
@@ -810,11 +815,10 @@ pub fn rerun(
             ));
         }
         let tick = run.grid().tick();
-        if run.answers_after.is_none() {
-            let given = study.answers.iter().filter(|&&a| a == tick).count();
-            for _ in 0..given {
-                run.answer();
-            }
+        // A person's answers as recorded (in tick order); a stand-in answers by itself.
+        while run.answers_after.is_none() && study.answers.get(answered) == Some(&tick) {
+            run.answer();
+            answered += 1;
         }
         while let Some(&(t, _, frame)) = frames.get(next).filter(|f| f.0 <= tick) {
             if t == tick {

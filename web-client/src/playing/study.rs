@@ -94,13 +94,8 @@ impl StudyGame {
         let participant = sim_core::protocol::clean_name(participant)
             .map_err(|e| format!("the participant's id: {e}"))?;
         let cars: Vec<&str> = BUILTIN_CARS.iter().map(|(n, _)| *n).collect();
+        // Only `file`'s track is known: an experiment on another is refused, naming it.
         let e: Experiment = parse(&format!("{name}.toml"), source, &[&file.name], &cars)?;
-        if e.track != file.name {
-            return Err(format!(
-                "the experiment is on `{}`, not `{}`",
-                e.track, file.name
-            ));
-        }
         let car = builtin_car(&e.car)?;
         let traffic = builtin_car(&e.traffic.car)?;
         let mut run = Run::new(
@@ -115,19 +110,7 @@ impl StudyGame {
         let me = run.participant();
         let mut trace = Trace::default();
         trace.follow(Some(me), run.grid().race().go());
-        let names = run
-            .grid()
-            .entrants()
-            .iter()
-            .enumerate()
-            .map(|(k, c)| {
-                if c.id == me {
-                    participant.clone()
-                } else {
-                    format!("traffic {k}")
-                }
-            })
-            .collect();
+        let names = run.names(&participant);
         Ok(StudyGame {
             run,
             name: name.to_string(),
