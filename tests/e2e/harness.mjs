@@ -97,8 +97,9 @@ export async function measureShadow(page, shot = 'shadow') {
   return { sky, shadow, lit, grain, unshadowed, probe };
 }
 
-/** A PNG screenshot as `{ width, height, at(x, y) }`, `at` taking fractions of the size and
- * giving [r, g, b] in 0..255. pngjs decodes it (to RGBA, whatever the file's colour type). */
+/** A PNG screenshot as `{ width, height, data, at(x, y) }`: `data` its RGBA bytes row by
+ * row, `at` taking fractions of the size and giving [r, g, b] in 0..255. pngjs decodes it
+ * (to RGBA, whatever the file's colour type). */
 export function decodePng(buf) {
   const { width, height, data } = PNG.sync.read(buf);
   const at = (fx, fy) => {
@@ -107,7 +108,7 @@ export function decodePng(buf) {
     const i = (y * width + x) * 4;
     return [data[i], data[i + 1], data[i + 2]];
   };
-  return { width, height, at };
+  return { width, height, data, at };
 }
 
 /** Mean luminance of a 5x5 pixel patch around a point given in fractions. */

@@ -2,7 +2,9 @@
 // run starts when they say so, the detection task's red light shows in the picture where its
 // visual angle puts it and is answered with the space bar, and at the end the run goes to the
 // server, which races it again and gives its rows in the results CSV. A condition's
-// restricted visual field blacks out the picture's edges.
+// restricted visual field blacks out the picture's edges, a late picture is as many frames
+// late as the condition says, and a blurred one is the sharp one blurred by the condition's
+// visual angle.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { mkdtempSync, writeFileSync } from 'node:fs';
@@ -36,6 +38,12 @@ name = "baseline"
 [[conditions]]
 name = "narrow"
 visual = { field_deg = 6, contrast = 0.8 }
+[[conditions]]
+name = "late"
+visual = { latency_frames = 3 }
+[[conditions]]
+name = "blurred"
+visual = { blur_arcmin = 20 }
 `;
 
 let server, browser, page;
@@ -152,4 +160,140 @@ test('a restricted visual field blacks out the edges of the picture and not its 
     assert.ok(luminance(png, fx, fy) < 2, `black at ${fx}, ${fy}: ${luminance(png, fx, fy)}`);
   }
   assert.ok(luminance(png, 0.5, 0.5) > 20, `the centre shows: ${luminance(png, 0.5, 0.5)}`);
+});
+
+// Opens the run of `condition` on its instructions (the simulation holds still there, so
+// every load shows the same picture), holds the page's loop and draws `frames` frames:
+// the picture is settled and the loop draws only when the test says.
+async function heldRun(condition, frames = 6) {
+  await page.goto(`${server.url}/?experiment=short&participant=P9&condition=${condition}`);
+  await page.evaluate(() => window.hempster.ready);
+  await page.locator('#study').waitFor({ state: 'visible' });
+  await page.evaluate(() => window.hempster.hold(true));
+  await page.evaluate((n) => window.hempster.step(n), frames);
+}
+
+const shoot = async (name) => {
+  const shot = await page.locator('#view').screenshot();
+  if (process.env.E2E_SHOTS) writeFileSync(`${process.env.E2E_SHOTS}/study-${name}.png`, shot);
+  return decodePng(shot);
+};
+
+// Mean absolute difference of two pictures of one size, per channel, 0..255.
+function difference(a, b) {
+  let sum = 0;
+  for (let i = 0; i < a.data.length; i += 4) {
+    for (let c = 0; c < 3; c++) sum += Math.abs(a.data[i + c] - b.data[i + c]);
+  }
+  return sum / (a.width * a.height * 3);
+}
+
+test('a late condition shows the picture as many frames late as it says', async () => {
+  for (const [condition, late] of [['baseline', 0], ['late', 3]]) {
+    await heldRun(condition);
+    const before = await shoot(`${condition}-before`);
+    // The sun goes down to the horizon: the whole sky changes in the next scene drawn.
+    await page.evaluate(() => window.hempster.sun(0.98, 0.0, 0.2));
+    const seen = [];
+    for (let k = 1; k <= late + 1; k++) {
+      await page.evaluate(() => window.hempster.step(1));
+      seen.push(+difference(before, await shoot(`${condition}-${k}`)).toFixed(2));
+    }
+    // The first `late` frames still show the old sun; the one after shows the new.
+    const want = seen.map((_, k) => k < late);
+    assert.deepEqual(seen.map((d) => d < 0.5), want, `${condition}: differences from the picture before, frame by frame: ${seen}`);
+    assert.ok(seen[late] > 5, `${condition}: the new sun shows: ${seen}`);
+    await page.evaluate(() => window.hempster.hold(false));
+  }
+});
+
+// `png` blurred as the participant's view blurs: 5 x 5 taps `sigma` px apart, each read
+// between pixels as a GPU's linear filter does, weighted by a Gaussian of `sigma`, in linear
+// colour when the screen's format is sRGB (the picture's textures then hold linear colour).
+function blurred(png, sigma, srgb) {
+  const { width, height, data } = png;
+  const toLinear = (v) => (srgb ? ((v / 255 + 0.055) / 1.055) ** 2.4 * 255 : v);
+  const fromLinear = (v) => (srgb ? (1.055 * (v / 255) ** (1 / 2.4) - 0.055) * 255 : v);
+  const lin = new Float64Array(width * height * 3);
+  for (let i = 0; i < width * height; i++) {
+    for (let c = 0; c < 3; c++) lin[i * 3 + c] = toLinear(data[i * 4 + c]);
+  }
+  const px = (x, y, c) => lin[(Math.min(height - 1, Math.max(0, y)) * width + Math.min(width - 1, Math.max(0, x))) * 3 + c];
+  const sample = (x, y, c) => {
+    const x0 = Math.floor(x);
+    const y0 = Math.floor(y);
+    const fx = x - x0;
+    const fy = y - y0;
+    return (px(x0, y0, c) * (1 - fx) + px(x0 + 1, y0, c) * fx) * (1 - fy) + (px(x0, y0 + 1, c) * (1 - fx) + px(x0 + 1, y0 + 1, c) * fx) * fy;
+  };
+  const out = new Uint8Array(data.length);
+  for (let y = 0; y < height; y++) {
+    for (let x = 0; x < width; x++) {
+      const sum = [0, 0, 0];
+      let weights = 0;
+      for (let j = -2; j <= 2; j++) {
+        for (let i = -2; i <= 2; i++) {
+          const w = Math.exp(-(i * i + j * j) / 2);
+          for (let c = 0; c < 3; c++) sum[c] += sample(x + i * sigma, y + j * sigma, c) * w;
+          weights += w;
+        }
+      }
+      for (let c = 0; c < 3; c++) out[(y * width + x) * 4 + c] = Math.round(fromLinear(sum[c] / weights));
+    }
+  }
+  return { width, height, data: out };
+}
+
+test('a blurred condition shows the sharp picture blurred by its visual angle', async () => {
+  await heldRun('baseline');
+  const sharp = await shoot('sharp');
+  const srgb = (await state(page)).gpu_srgb;
+  // The instructions' panel is over the picture, sharp in both: compare the picture only
+  // where no tap reaches it or its shadow (30 px blurred, 8 px down).
+  const view = await page.locator('#view').boundingBox();
+  const panel = await page.locator('#study').boundingBox();
+  await heldRun('blurred');
+  const blur = await shoot('blurred');
+  assert.equal(difference(sharp, await shoot('blurred-again')), difference(sharp, blur), 'the held picture holds');
+  // 20 minutes of arc on the default screen (53 cm wide at 65 cm): tan(1/3 deg) 65 / 53 of
+  // the picture's width.
+  const sigma = Math.tan((20 / 60) * Math.PI / 180) * 65 / 53 * sharp.width;
+  const scale = sharp.width / view.width;
+  const margin = 2 * 1.6 * sigma + 3;
+  const outside = (x, y) => {
+    const px = view.x + x / scale;
+    const py = view.y + y / scale;
+    const m = margin / scale + 40;
+    return px < panel.x - m || px > panel.x + panel.width + m || py < panel.y - m || py > panel.y + panel.height + m;
+  };
+  // Root mean square difference from the blurred picture, over the picture outside the
+  // panel and away from the picture's edges.
+  const error = (png) => {
+    let sum = 0;
+    let n = 0;
+    for (let y = Math.ceil(margin); y < blur.height - margin; y++) {
+      for (let x = Math.ceil(margin); x < blur.width - margin; x++) {
+        if (!outside(x, y)) continue;
+        for (let c = 0; c < 3; c++) {
+          const i = (y * blur.width + x) * 4 + c;
+          sum += (png.data[i] - blur.data[i]) ** 2;
+          n++;
+        }
+      }
+    }
+    assert.ok(n > 20000, `enough of the picture is outside the panel: ${n / 3} px`);
+    return Math.sqrt(sum / n);
+  };
+  const errors = {
+    sharp: error(sharp),
+    half: error(blurred(sharp, sigma * 0.6, srgb)),
+    right: error(blurred(sharp, sigma, srgb)),
+    double: error(blurred(sharp, sigma * 1.6, srgb)),
+  };
+  const said = JSON.stringify({ sigma, srgb, errors });
+  // The blur is the condition's: nearer the picture shown than the sharp picture, or one
+  // blurred by 0.6 or 1.6 times as much.
+  assert.ok(errors.right < 0.5 * errors.sharp, said);
+  assert.ok(errors.right < errors.half && errors.right < errors.double, said);
+  assert.ok(errors.right < 0.5, said);
 });

@@ -8,7 +8,7 @@
 // `window.hempster` is the automation API: `ready` (a Promise, resolved on the first frame
 // drawn), `state()`, `drawn()` (the state of the last frame drawn), `input` (what the page
 // is sending), `audio()`, `telemetry()` (what the telemetry panel plots) and
-// `toggleTelemetry()`, and the picture tests' handles.
+// `toggleTelemetry()`, and the picture tests' handles (`pause`, `hold` and `step`, ...).
 import init, { Page, load_track, replay_track, limits as rustLimits } from './pkg/web_client.js';
 import { Sound } from './audio.js';
 import { $, clock, fetchWithProgress, saveFile, show } from './ui.js';
@@ -26,6 +26,8 @@ let page = null;
 let mode = 'menu';
 let socket = null;
 let drawn = null;
+// The loop's handles (`play.js`), once a game runs.
+let loop = null;
 // The telemetry panel over the game being played.
 let tm = null;
 let tickHz = 120;
@@ -61,6 +63,10 @@ window.hempster = {
   // A run of an experiment: its measures so far, as the server works them out.
   studyResults: () => (mode === 'study' ? JSON.parse(page.study_results()) : null),
   shadows: (on) => page?.set_shadows(on),
+  // For tests of the picture's timing: hold the loop (no frame is drawn), and draw `n`
+  // frames now; `step` resolves when they are drawn.
+  hold: (on) => loop?.hold(on),
+  step: (n) => loop?.step(n),
   sun: (x, y, z) => page?.set_sun(x, y, z),
   probe: () => (mode === 'local' ? JSON.parse(page.probe()) : null),
   audio: () => sound.state(),
@@ -115,7 +121,7 @@ function play(hooks) {
   // The lap of the followed car in progress (or at a replay's place).
   $('tm-csv-lap').onclick = () => tm.download(Math.max(1, tm.latestLap(drawn)));
   if (display.telemetry) tm.toggle(true);
-  run(page, sound, {
+  loop = run(page, sound, {
     fail,
     first: (s) => { mark('first_frame'); resolveReady({ backend: s.gpu, firstFrameMs: phases.first_frame, phases }); },
     ...hooks,

@@ -9,12 +9,17 @@ import { sizeCanvas } from './settings.js';
 // its track there), `after()` (the socket's flush), `stopped()` (true: the loop ends),
 // `frame(s)` (each frame's state, once shown; false ends the loop), `first(s)` (the first
 // frame past connecting), `fail(message)`, `over` (the results panel's extra buttons when
-// a local race is over, by id); `sound` plays the followed car.
+// a local race is over, by id); `sound` plays the followed car. Gives the tests' handles on
+// the loop: `hold(on)` (animation frames draw nothing while held) and `step(n)` (draws `n`
+// frames now, one after another: a test counts the frames a picture takes to show).
 export function run(page, sound, hooks) {
   let last = performance.now();
   let first = true;
-  const frame = async (now) => {
-    if (hooks.stopped?.()) return;
+  let held = false;
+  let ended = false;
+  // One frame at `now`; false when the loop has ended.
+  const once = async (now) => {
+    if (ended || hooks.stopped?.()) return false;
     try {
       const dt = Math.min((now - last) / 1000, 0.25);
       last = now;
@@ -28,15 +33,25 @@ export function run(page, sound, hooks) {
       const s = JSON.parse(page.state(now));
       banner('gpu-status', s.gpu_message);
       present(s, sound, hooks);
-      if (hooks.frame?.(s) === false) return;
+      if (hooks.frame?.(s) === false) return false;
       if (first && s.phase !== 'connecting') { first = false; hooks.first?.(s); }
     } catch (e) {
       hooks.fail(String(e.message || e));
-      return;
+      return false;
     }
+    return true;
+  };
+  const frame = async (now) => {
+    if (!held && !(await once(now))) { ended = true; return; }
     requestAnimationFrame(frame);
   };
   requestAnimationFrame(frame);
+  return {
+    hold: (on) => { held = on; },
+    step: async (n = 1) => {
+      for (let k = 0; k < n; k++) if (!(await once(performance.now()))) ended = true;
+    },
+  };
 }
 
 // Results stay up (online, the room is already back in its lobby) until dismissed.

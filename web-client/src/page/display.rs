@@ -421,6 +421,7 @@ impl Display {
         };
         v["gpu_error"] = serde_json::json!(self.last_error);
         v["gpu_frames"] = serde_json::json!(self.drawn_frames);
+        v["gpu_srgb"] = serde_json::json!(self.renderer.as_ref().map(|r| r.srgb()));
     }
 }
 

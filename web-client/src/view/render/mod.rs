@@ -390,6 +390,12 @@ impl Renderer {
         self.config.width as f32 / self.config.height.max(1) as f32
     }
 
+    /// Whether the screen's format is sRGB: the picture's textures then hold linear colour,
+    /// otherwise the passes write display-encoded colour.
+    pub fn srgb(&self) -> bool {
+        self.config.format.is_srgb()
+    }
+
     pub fn resize(&mut self, width: u32, height: u32) {
         if width == 0 || height == 0 || (width == self.config.width && height == self.config.height)
         {
