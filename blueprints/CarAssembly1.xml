@@ -2,7 +2,7 @@
 <HH>
 <Blueprint type="assembly" name="CarAssembly1">
 
-    <Car name="Body" file="Cars/Blueprints/p917.xml" />
+    <Car name="Body" file="Cars/Blueprints/p917.xml" model="p917" />
 
     <Wheels>
         <Wheel

@@ -4,7 +4,7 @@
      seed's format (appendix 7.5.1); the extensions are in its car and wheel files. -->
 <Blueprint type="assembly" name="Hatch">
 
-    <Car name="Body" file="Cars/Blueprints/hatch.xml" />
+    <Car name="Body" file="Cars/Blueprints/hatch.xml" model="hatch" />
 
     <Wheels>
         <Wheel

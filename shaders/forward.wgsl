@@ -1,19 +1,27 @@
 // The forward pass: the track and the cars in their glTF metallic-roughness materials
 // (base colour, metallic-roughness and normal textures), lit by the sun (GGX specular and
 // Lambert diffuse, with the cascaded shadow map, 3x3 filtered) and by the sky (its table,
-// also for reflections), seen through the atmosphere. The same entry points draw the
-// transparent pass (glass) with blending on.
+// also for reflections), seen through the atmosphere. Car paint has a clear coat over it
+// (KHR_materials_clearcoat: a second, smooth GGX lobe on the geometric normal), and a
+// light gives off its emission while on. The same entry points draw the transparent pass
+// (glass) with blending on.
 
 struct Model {
     model: mat4x4<f32>,
     // Multiplies the vertex colour; its alpha is the draw's opacity (below 1: glass).
     tint: vec4<f32>,
+    // x: how much of the material's emission it gives off (a light on: 1).
+    glow: vec4<f32>,
 };
 
 struct MaterialUniforms {
     base_color: vec4<f32>,
     // x: metallic, y: roughness, z: normal scale.
     params: vec4<f32>,
+    // x: the clear coat's strength (0: none), y: its roughness.
+    coat: vec4<f32>,
+    // rgb: emission when on, 1 as bright as white paint in full sun.
+    emissive: vec4<f32>,
 };
 
 @group(0) @binding(1) var shadow_map: texture_depth_2d_array;
@@ -147,6 +155,21 @@ fn fs(in: VOut) -> @location(0) vec4<f32> {
     let env_f = f0 + (max(vec3<f32>(1.0 - rough), f0) - f0) * pow(1.0 - ndv, 5.0);
     let env = sky_radiance(r) * env_f * (1.0 - rough) * (1.0 - rough);
     var c = sun * ndl * lit * (diffuse + PI * specular) + ambient * base * (1.0 - metallic) + env;
+    // The clear coat: a smooth dielectric layer over the base (on the geometric normal: the
+    // lacquer is flat over any flakes), taking its Fresnel share of the light from it.
+    let coat = material.coat.x;
+    if (coat > 0.0) {
+        let cr = clamp(material.coat.y, 0.03, 1.0);
+        let ca = cr * cr;
+        let cndl = max(dot(geometric, l), 0.0);
+        let cndv = max(dot(geometric, v), 1e-3);
+        let fv = (0.04 + 0.96 * pow(1.0 - cndv, 5.0)) * coat;
+        let fh = fresnel(vec3<f32>(0.04), max(dot(v, h), 0.0)).x * coat;
+        let cspec = fh * ggx(max(dot(geometric, h), 0.0), ca) * visibility(cndl, cndv, ca);
+        let cenv = sky_radiance(reflect(-v, geometric)) * fv * (1.0 - cr) * (1.0 - cr);
+        c = c * (1.0 - fv) + sun * cndl * lit * PI * cspec + cenv;
+    }
+    c += material.emissive.rgb * model.glow.x * frame.sun.w * 0.12;
     c = aerial(c, length(in.rel), -v);
     var out = finish(c);
     out.a = model.tint.a;

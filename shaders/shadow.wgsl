@@ -4,6 +4,7 @@
 struct Model {
     model: mat4x4<f32>,
     tint: vec4<f32>,
+    glow: vec4<f32>,
 };
 
 struct Cascade {

@@ -22,6 +22,8 @@ pub struct CarInfo {
     pub name: String,
     /// The blueprint's own name (e.g. `CarAssembly1`).
     pub blueprint: String,
+    /// The car model it is drawn from (`/cars/NAME.glb`), where the server has it.
+    pub model: Option<String>,
 }
 
 #[derive(Debug, Default)]
@@ -32,6 +34,8 @@ pub struct Catalog {
     pub track_data: BTreeMap<String, Arc<Track>>,
     /// Their glTF files, for the browsers (`/tracks/NAME.glb`).
     pub track_files: BTreeMap<String, bytes::Bytes>,
+    /// The car models by name, for the browsers (`/cars/NAME.glb`).
+    pub model_files: BTreeMap<String, bytes::Bytes>,
 }
 
 impl Catalog {
@@ -99,14 +103,24 @@ impl Catalog {
         catalog
     }
 
-    /// The cars compiled into sim-core (the seed's 917 and the hatchback).
+    /// The cars compiled into sim-core (the seed's 917 and the hatchback), and their
+    /// models.
     pub fn add_builtin_cars(&mut self) {
+        for (name, bytes) in sim_core::model::BUILTIN_MODELS {
+            self.model_files
+                .insert(name.to_string(), bytes::Bytes::from_static(bytes));
+        }
         let source = sim_core::blueprint::builtin_source();
         for (name, path) in sim_core::blueprint::BUILTIN_CARS {
             if let Ok(loaded) = sim_core::blueprint::load_assembly(&source, path) {
+                let model = loaded
+                    .assembly
+                    .model
+                    .filter(|m| self.model_files.contains_key(m));
                 self.cars.push(CarInfo {
                     name: name.to_string(),
                     blueprint: loaded.assembly.name,
+                    model,
                 });
             }
         }
@@ -155,6 +169,19 @@ mod tests {
         assert_eq!(names(&builtin), names(&folder));
         assert_eq!(builtin.track("ring").unwrap().grid_slots, 64);
         assert_eq!(builtin.cars.len(), 2);
+        // Each built-in car has its model, and the model fits its blueprint.
+        for car in &builtin.cars {
+            let model = car.model.as_deref().expect("a model");
+            let read = sim_core::model::read(model, &builtin.model_files[model]).unwrap();
+            let vehicle = sim_core::vehicle::Vehicle::of_assembly(
+                &sim_core::blueprint::builtin_car(&car.name).unwrap(),
+            );
+            assert_eq!(
+                sim_core::model::check(&read, &vehicle),
+                Vec::<String>::new(),
+                "{model}"
+            );
+        }
         // Both keep the files for the browsers, byte for byte.
         assert_eq!(
             builtin.track_files.keys().collect::<Vec<_>>(),

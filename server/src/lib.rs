@@ -58,6 +58,7 @@ pub fn app(state: AppState) -> Router {
         .route("/api/results", get(results))
         .route("/api/servers", get(servers))
         .route("/tracks/{file}", get(track_file))
+        .route("/cars/{file}", get(car_file))
         .merge(replays::api::routes())
         .merge(experiments::api::routes())
         .fallback(web::serve)
@@ -70,23 +71,44 @@ async fn track_file(
     axum::extract::Path(file): axum::extract::Path<String>,
     headers: axum::http::HeaderMap,
 ) -> axum::response::Response {
-    let bytes = file
-        .strip_suffix(".glb")
-        .and_then(|name| state.catalog.track_files.get(name));
-    match bytes {
+    let files = &state.catalog.track_files;
+    glb_file(&state, &headers, "tracks", &file, files, "no such track").await
+}
+
+/// `GET /cars/NAME.glb`: a car model's glTF file, for the browser's picture.
+async fn car_file(
+    State(state): State<AppState>,
+    axum::extract::Path(file): axum::extract::Path<String>,
+    headers: axum::http::HeaderMap,
+) -> axum::response::Response {
+    let files = &state.catalog.model_files;
+    glb_file(&state, &headers, "cars", &file, files, "no such car model").await
+}
+
+/// `file` (`NAME.glb`) of `files`, served from `folder/` (gzipped where the browser
+/// takes it), or 404 saying `missing`.
+async fn glb_file(
+    state: &AppState,
+    headers: &axum::http::HeaderMap,
+    folder: &str,
+    file: &str,
+    files: &std::collections::BTreeMap<String, bytes::Bytes>,
+    missing: &'static str,
+) -> axum::response::Response {
+    match file.strip_suffix(".glb").and_then(|name| files.get(name)) {
         Some(b) => {
             web::file_response(
                 &state.gzip,
-                &headers,
-                &format!("tracks/{file}"),
-                // The catalog's tracks do not change while the server runs.
+                headers,
+                &format!("{folder}/{file}"),
+                // The catalog's files do not change while the server runs.
                 0,
                 "model/gltf-binary",
                 b.clone(),
             )
             .await
         }
-        None => (axum::http::StatusCode::NOT_FOUND, "no such track").into_response(),
+        None => (axum::http::StatusCode::NOT_FOUND, missing).into_response(),
     }
 }
 

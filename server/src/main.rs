@@ -31,9 +31,13 @@ enum Command {
     /// every error.
     Check {
         /// Blueprint XML files (assemblies, cars, wheels), tracks (.glb) and experiments
-        /// (.toml).
+        /// (.toml); with `--model`, the one assembly the model is drawn for.
         #[arg(required = true)]
         files: Vec<PathBuf>,
+        /// A car model (.glb) to check against the assembly: its body and wheel nodes, each
+        /// wheel's place on its suspension and its size, and its scale.
+        #[arg(long, value_name = "CAR.glb")]
+        model: Option<PathBuf>,
     },
     /// Run a headless scenario on flat ground or a track, or a whole race.
     Sim(SimArgs),
@@ -342,7 +346,11 @@ fn parse_offset(s: &str) -> Result<DVec3, String> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Check { files } => check(&files),
+        Command::Check { files, model: None } => check(&files),
+        Command::Check {
+            files,
+            model: Some(model),
+        } => check_model(&model, &files),
         Command::Sim(args) => sim(args).map(|()| true),
         Command::Serve(args) => serve(args).map(|()| true),
         Command::Bot(args) => bots(args).map(|()| true),
@@ -409,13 +417,20 @@ fn serve(args: ServeArgs) -> Result<()> {
     state.keep_replays(args.data_dir.join("replays"), retention)?;
     state.web = hempster::web::WebFiles::new(Some(args.web.clone()));
     state.experiments = args.experiments.clone();
-    let tracks = state
+    let files = state
         .catalog
         .track_files
         .iter()
         .map(|(name, bytes)| (format!("tracks/{name}.glb"), bytes.clone()))
+        .chain(
+            state
+                .catalog
+                .model_files
+                .iter()
+                .map(|(name, bytes)| (format!("cars/{name}.glb"), bytes.clone())),
+        )
         .collect();
-    state.gzip.warm(&state.web, tracks);
+    state.gzip.warm(&state.web, files);
     let runtime = tokio::runtime::Runtime::new().context("starting the runtime")?;
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::bind((args.bind, args.port))
@@ -564,6 +579,46 @@ fn check(files: &[PathBuf]) -> Result<bool> {
         eprintln!("{errors} error(s)");
     }
     Ok(errors == 0)
+}
+
+/// Checks car model `model` against the one assembly in `files`: prints what is wrong,
+/// each naming the model's file; true when nothing is.
+fn check_model(model: &std::path::Path, files: &[PathBuf]) -> Result<bool> {
+    let [blueprint] = files else {
+        bail!(
+            "--model checks a model against one assembly blueprint; {} files given",
+            files.len()
+        );
+    };
+    let shown = model.display().to_string();
+    let bytes = std::fs::read(model).with_context(|| format!("reading {shown}"))?;
+    let loaded = match load_assembly(&FsSource, &blueprint.to_string_lossy()) {
+        Ok(loaded) => loaded,
+        Err(diagnostics) => {
+            for d in &diagnostics {
+                eprintln!("{d}");
+            }
+            return Ok(false);
+        }
+    };
+    let read = match sim_core::model::read(&shown, &bytes) {
+        Ok(read) => read,
+        Err(e) => {
+            eprintln!("{e}");
+            return Ok(false);
+        }
+    };
+    let vehicle = sim_core::vehicle::Vehicle::of_assembly(&loaded.assembly);
+    let problems = sim_core::model::check(&read, &vehicle);
+    for p in &problems {
+        eprintln!("{shown}: error: {p}");
+    }
+    if problems.is_empty() {
+        println!("{shown} fits {}", blueprint.display());
+    } else {
+        eprintln!("{} error(s)", problems.len());
+    }
+    Ok(problems.is_empty())
 }
 
 /// Prints what is wrong with a track file; returns the number of errors.

@@ -80,6 +80,54 @@ fn check_lists_every_error_with_file_line_and_column_and_exits_1() {
 }
 
 #[test]
+fn check_model_accepts_the_shipped_models_against_their_blueprints() {
+    for (model, blueprint) in [
+        ("assets/cars/p917.glb", "blueprints/CarAssembly1.xml"),
+        ("assets/cars/hatch.glb", "blueprints/Hatch.xml"),
+    ] {
+        let out = hempster_ok(&["check", "--model", model, blueprint]);
+        let said = String::from_utf8_lossy(&out.stdout);
+        assert_eq!(said.trim(), format!("{model} fits {blueprint}"));
+    }
+}
+
+#[test]
+fn check_model_refuses_a_model_without_wheel_nodes_naming_them() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let shipped = std::fs::read(root.join("assets/cars/p917.glb")).unwrap();
+    let mut model = sim_core::model::read("p917.glb", &shipped).unwrap();
+    model
+        .parts
+        .retain(|p| p.kind != sim_core::model::PartKind::Wheel);
+    let file = scratch("wheelless.glb");
+    std::fs::write(&file, sim_core::model::authoring::glb::write(&model)).unwrap();
+    let name = file.to_str().unwrap();
+    let out = hempster(&["check", "--model", name, "blueprints/CarAssembly1.xml"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(&format!("{name}: error: no wheel nodes")),
+        "{err}"
+    );
+    for wheel in ["Wheel_FL", "Wheel_FR", "Wheel_RL", "Wheel_RR"] {
+        assert!(err.contains(&format!("`{wheel}`")), "{err}");
+    }
+    // The hatch's blueprint against the 917's model: its wheels are elsewhere.
+    let out = hempster(&[
+        "check",
+        "--model",
+        "assets/cars/p917.glb",
+        "blueprints/Hatch.xml",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("`Wheel_RL` is at") && err.contains("from its suspension's travel"),
+        "{err}"
+    );
+}
+
+#[test]
 fn check_of_a_missing_file_is_an_error_not_a_panic() {
     let out = hempster(&["check", "no/such/file.xml"]);
     assert_eq!(out.status.code(), Some(1));

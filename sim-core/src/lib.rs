@@ -22,6 +22,8 @@
 //! - [`telemetry`]: per-tick figures of a car, CSV rows and lap summaries.
 //! - [`experiment`]: experiment files, their runs with traffic and events, and the
 //!   measures of the participant's driving.
+//! - [`model`]: the glTF models cars are drawn from: reading, checking them against their
+//!   blueprint, and the generator of the shipped ones ([`glb`] writes binary glTF).
 //! - [`headless`]: scenarios and the benchmark workload.
 //!
 //! Each part's modules are also re-exported here (`sim_core::tyre` is
@@ -31,9 +33,11 @@
 pub mod blueprint;
 pub mod digest;
 pub mod experiment;
+pub mod glb;
 pub mod headless;
 pub mod ids;
 pub mod input;
+pub mod model;
 pub mod net;
 pub mod race;
 pub mod random;

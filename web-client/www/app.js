@@ -9,7 +9,7 @@
 // drawn), `state()`, `drawn()` (the state of the last frame drawn), `input` (what the page
 // is sending), `audio()`, `telemetry()` (what the telemetry panel plots) and
 // `toggleTelemetry()`, and the picture tests' handles (`pause`, `hold` and `step`, ...).
-import init, { Page, load_track, replay_track, limits as rustLimits } from './pkg/web_client.js';
+import init, { Page, load_car_model, load_track, replay_track, limits as rustLimits } from './pkg/web_client.js';
 import { Sound } from './audio.js';
 import { $, clock, fetchWithProgress, saveFile, show } from './ui.js';
 import { display, gpu, sizeCanvas, timeOfDay } from './settings.js';
@@ -37,10 +37,25 @@ const phases = {};
 const mark = (name) => { phases[name] = Math.round(performance.now()); };
 const ready = new Promise((ok, fail) => { resolveReady = ok; rejectReady = fail; });
 ready.catch(() => {});
-const wasm = init({ module_or_path: new URL('./pkg/web_client_bg.wasm', import.meta.url) }).then(() => {
+// The cars' models (`/cars/NAME.glb`), fetched beside the module and kept in it once it
+// runs: every game draws its cars from them. A model that does not come is said on the
+// console, and its cars are drawn as boxes.
+const carModels = fetch('/api/cars')
+  .then((r) => (r.ok ? r.json() : []))
+  .then((cars) => Promise.all([...new Set(cars.map((c) => c.model).filter(Boolean))].map((name) =>
+    fetch(`/cars/${encodeURIComponent(name)}.glb`)
+      .then((r) => (r.ok ? r.arrayBuffer() : Promise.reject(new Error(`HTTP ${r.status}`))))
+      .then((b) => [name, new Uint8Array(b)])
+      .catch((e) => { console.warn(`car model ${name}: ${e.message || e}`); return null; }))))
+  .catch(() => []);
+const wasm = init({ module_or_path: new URL('./pkg/web_client_bg.wasm', import.meta.url) }).then(async () => {
   mark('module');
   const limits = JSON.parse(rustLimits());
   tickHz = limits.tick_hz;
+  for (const [name, bytes] of (await carModels).filter(Boolean)) {
+    try { load_car_model(name, bytes); } catch (e) { console.warn(`car model ${name}: ${e.message || e}`); }
+  }
+  mark('car_models');
   return limits;
 });
 

@@ -5,6 +5,7 @@
 //! - `cargo xtask bench`: the criterion tick benchmark, native vs WASM tick cost, the
 //!   server under load, the browser's frame times and a soak test (`bench soak` alone).
 //! - `cargo xtask tracks`: regenerates the shipped tracks from their source files.
+//! - `cargo xtask cars`: regenerates the shipped cars' models from their source files.
 //! - `cargo xtask run [-- ARGS]`: builds the web client and the server, runs `hempster serve`.
 //! - `cargo xtask dist`: the release binary with the web client embedded, checked.
 //! - `cargo xtask web`: only the web client, into `target/web`, for `hempster serve --web`.
@@ -12,6 +13,7 @@
 //! Every step runs in the workspace root and fails fast with a non-zero exit.
 
 mod bench;
+mod cars;
 mod dist;
 mod run;
 mod test;
@@ -34,7 +36,8 @@ commands:
   test    formatting, clippy (host and wasm32), cargo test, WASM determinism
   bench   criterion tick benchmark, native vs WASM cost per tick, the server under load,
           then a 10-minute soak (`bench soak [--minutes N]`: only the soak)
-  tracks  regenerate assets/tracks/*.glb from assets/tracks/src/*.json";
+  tracks  regenerate assets/tracks/*.glb from assets/tracks/src/*.json
+  cars    regenerate assets/cars/*.glb from assets/cars/src/*.json";
 
 fn main() -> ExitCode {
     match run_command(std::env::args().nth(1).as_deref()) {
@@ -54,6 +57,7 @@ fn run_command(command: Option<&str>) -> Result<ExitCode> {
         Some("test") => test::run(&ws)?,
         Some("bench") => bench::run(&ws)?,
         Some("tracks") => tracks::run(&ws)?,
+        Some("cars") => cars::run(&ws)?,
         Some("dist") => dist::run(&ws)?,
         Some("web") => {
             wasm::ensure_target(&ws)?;
@@ -80,6 +84,19 @@ pub struct Workspace {
 }
 
 impl Workspace {
+    /// The `.json` sources in `folder` (relative to the root), sorted: what the generators
+    /// (`tracks`, `cars`) build from.
+    fn sources(&self, folder: &str) -> Result<Vec<PathBuf>> {
+        let dir = self.root.join(folder);
+        let mut sources: Vec<_> = std::fs::read_dir(&dir)
+            .with_context(|| format!("reading {}", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|e| e == "json"))
+            .collect();
+        sources.sort();
+        Ok(sources)
+    }
+
     fn locate() -> Result<Self> {
         #[derive(Deserialize)]
         struct Metadata {

@@ -7,14 +7,7 @@ use sim_core::track::authoring::{self, generate};
 use sim_core::track::check::check;
 
 pub fn run(ws: &Workspace) -> Result<()> {
-    let src_dir = ws.root.join("assets/tracks/src");
-    let mut sources: Vec<_> = std::fs::read_dir(&src_dir)
-        .with_context(|| format!("reading {}", src_dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "json"))
-        .collect();
-    sources.sort();
-    for path in sources {
+    for path in ws.sources("assets/tracks/src")? {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(&path).with_context(|| format!("reading {name}"))?;
         let src = generate::parse(&name, &text).map_err(anyhow::Error::msg)?;

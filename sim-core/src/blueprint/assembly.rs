@@ -102,10 +102,25 @@ impl Loader<'_> {
         let mut car_ok = false;
         let mut car_file = String::new();
         let mut body = String::new();
+        let mut model = None;
         if let Some(node) = car_node {
-            ctx.check_attributes(node, &["name", "file"]);
+            ctx.check_attributes(node, &["name", "file", "model"]);
             ctx.children(node, &[]);
             body = ctx.req_str(node, "name").unwrap_or_default().to_owned();
+            if let Some(attr) = node.attribute_node("model") {
+                let name = attr.value();
+                if crate::model::valid_name(name) {
+                    model = Some(name.to_string());
+                } else {
+                    ctx.error_at(
+                        Ctx::at_value(&attr),
+                        format!(
+                            "`model` of <Car> names a car model (`/cars/NAME.glb`): 1 to 64 letters, digits, `_` or `-`, not `{}`",
+                            shown(name)
+                        ),
+                    );
+                }
+            }
             if let Some(file) = ctx.required_attr(node, "file") {
                 match resolve(self.source, ctx.file, file.value()) {
                     Ok((found, text)) => {
@@ -255,6 +270,7 @@ impl Loader<'_> {
             body,
             car,
             wheels,
+            model,
         })
     }
 

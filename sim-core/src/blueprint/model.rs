@@ -18,6 +18,9 @@ pub struct Assembly {
     pub car: CarBlueprint,
     /// One entry per `<Wheel>` of the assembly, in file order, each joined to its suspension.
     pub wheels: Vec<WheelAssembly>,
+    /// `<Car model>`: the car model it is drawn from (`/cars/NAME.glb` on the server; see
+    /// [`crate::model`]); None draws a plain box.
+    pub model: Option<String>,
 }
 
 impl Assembly {
@@ -26,8 +29,24 @@ impl Assembly {
     /// digest drive the same. Every float is hashed by its exact value (Rust prints the
     /// shortest text that reads back to the same bits).
     pub fn digest(&self) -> u64 {
+        // The model is how the car looks, not how it drives: the digest is of the rest,
+        // printed as the assembly was before it had a model (so recorded digests hold).
+        #[derive(Debug)]
+        #[allow(dead_code)]
+        struct Assembly<'a> {
+            name: &'a String,
+            body: &'a String,
+            car: &'a CarBlueprint,
+            wheels: &'a Vec<WheelAssembly>,
+        }
+        let drives = Assembly {
+            name: &self.name,
+            body: &self.body,
+            car: &self.car,
+            wheels: &self.wheels,
+        };
         let mut d = crate::digest::Digest::default();
-        d.bytes(format!("{self:?}").as_bytes());
+        d.bytes(format!("{drives:?}").as_bytes());
         d.finish()
     }
 }

@@ -1227,3 +1227,30 @@ fn a_bad_convex_hull_is_an_error_at_its_points() {
     let d = the_error(&car_errors(&text), "so `halfextents` must be left out");
     assert_eq!((d.line, d.column), after(&text, r#"halfextents=""#));
 }
+
+#[test]
+fn an_assembly_names_its_car_model_and_a_bad_name_is_an_error_at_the_value() {
+    assert_eq!(
+        load_builtin("CarAssembly1.xml").assembly.model.as_deref(),
+        Some("p917")
+    );
+    let bad = r#"model="p917 car.glb""#;
+    let source = builtin_with("CarAssembly1.xml", r#"model="p917""#, bad, false);
+    let diags = load_assembly(&source, "CarAssembly1.xml").unwrap_err();
+    let d = the_error(&diags, "`model` of <Car> names a car model");
+    assert!(d.message.contains("not `p917 car.glb`"), "{d}");
+    let text = source.files.get("CarAssembly1.xml").unwrap();
+    let (line, column) = after(text, r#"model=""#);
+    assert_eq!(at(&d), ("CarAssembly1.xml", line, column), "{d}");
+}
+
+#[test]
+fn a_car_model_does_not_change_how_the_car_drives() {
+    // The model is how a car looks: the digest (what replays check) leaves it out.
+    let mut assembly = load_builtin("CarAssembly1.xml").assembly;
+    let digest = assembly.digest();
+    assembly.model = None;
+    assert_eq!(assembly.digest(), digest);
+    assembly.body = "Chassis".into();
+    assert_ne!(assembly.digest(), digest);
+}

@@ -11,22 +11,8 @@ pub type Warnings = Vec<String>;
 /// Reads a track from `.glb` bytes. Errors name `file`; structural problems (no drive line,
 /// an open one, ...) are left to [`super::check::check`] so that all of them are reported.
 pub fn read(file: &str, bytes: &[u8]) -> Result<(Track, Warnings), String> {
-    let gltf = gltf::Gltf::from_slice(bytes)
-        .map_err(|e| format!("{file}: not a valid glTF binary: {e}"))?;
-    let blob = gltf.blob.as_deref();
-    let buffers: Vec<&[u8]> = gltf
-        .document
-        .buffers()
-        .map(|b| match b.source() {
-            gltf::buffer::Source::Bin => {
-                blob.ok_or_else(|| format!("{file}: the BIN chunk is missing"))
-            }
-            gltf::buffer::Source::Uri(uri) => Err(format!(
-                "{file}: buffer {} refers to `{uri}`; tracks must be self-contained .glb",
-                b.index()
-            )),
-        })
-        .collect::<Result<_, _>>()?;
+    let gltf = crate::glb::open(file, bytes)?;
+    let buffers = crate::glb::buffers(file, &gltf, "tracks")?;
     let mut track = Track::default();
     let mut warnings = Vec::new();
     let mut slots = Vec::new();

@@ -108,6 +108,8 @@ pub struct Vehicle {
     /// Id of the body; the wheels' ids follow it.
     pub id: EntityId,
     pub name: String,
+    /// The car model it is drawn from (the assembly's `<Car model>`); None: a plain box.
+    pub model: Option<String>,
     pub engine: Engine,
     pub gearbox: Gearbox,
     pub clutch: Clutch,
@@ -233,6 +235,7 @@ impl Vehicle {
         let mut vehicle = Vehicle {
             id: ids[0],
             name: car.name.clone(),
+            model: assembly.model.clone(),
             engine: Engine::new(&car.engine),
             gearbox: Gearbox::new(&car.gearbox),
             clutch: Clutch::new(&car.clutch),

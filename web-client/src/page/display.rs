@@ -11,7 +11,7 @@
 
 use crate::camera::Camera;
 use crate::loading::Picture;
-use crate::mesh::CarModel;
+use crate::mesh::{CarModel, Place};
 use crate::render::{Api, CarPose, Renderer, material};
 use crate::scenery::Scenery;
 use std::cell::RefCell;
@@ -422,6 +422,29 @@ impl Display {
         v["gpu_error"] = serde_json::json!(self.last_error);
         v["gpu_frames"] = serde_json::json!(self.drawn_frames);
         v["gpu_srgb"] = serde_json::json!(self.renderer.as_ref().map(|r| r.srgb()));
+        v["models"] = self
+            .cars
+            .iter()
+            .map(|m| {
+                let count = |f: fn(&Place) -> bool| m.parts.iter().filter(|p| f(&p.place)).count();
+                let mut wheels: Vec<usize> = m
+                    .parts
+                    .iter()
+                    .filter_map(|p| match p.place {
+                        Place::Wheel(k) => Some(k),
+                        _ => None,
+                    })
+                    .collect();
+                wheels.dedup();
+                serde_json::json!({
+                    "file": m.file,
+                    "wheels": wheels.len(),
+                    "lights": count(|p| matches!(p, Place::Light(_))),
+                    "glass": count(|p| *p == Place::Glass),
+                    "triangles": m.parts.iter().map(|p| p.vertices.len() / 3).sum::<usize>(),
+                })
+            })
+            .collect();
     }
 }
 

@@ -73,3 +73,10 @@ async fn decode(bytes: &[u8], mime: &str) -> Result<web_sys::ImageBitmap, JsValu
         window.create_image_bitmap_with_blob_and_image_bitmap_options(&blob, &bitmap_options)?;
     Ok(JsFuture::from(promise).await?.unchecked_into())
 }
+
+/// Keeps car model `glb` (`/cars/NAME.glb`) as `name`: every car whose blueprint names it
+/// is drawn from it from now on. Refused, with the reason, when it is not a car model.
+#[wasm_bindgen]
+pub fn load_car_model(name: &str, glb: &[u8]) -> Result<(), JsError> {
+    crate::models::load(name, glb).map_err(|e| JsError::new(&e))
+}

@@ -6,7 +6,7 @@ use super::{Game, Scene};
 use crate::game::LocalGame;
 use crate::hud::HudState;
 use crate::loading::LoadedTrack;
-use crate::mesh::{car_model, wheel_pose, wheel_poses};
+use crate::mesh::{Lights, car_model, wheel_pose, wheel_poses};
 use crate::render::CarPose;
 use crate::telemetry::Trace;
 use glam::{DVec3, Vec3};
@@ -31,6 +31,8 @@ pub struct LocalPlay {
     paused: bool,
     /// The player's body box (centre, half extents) and the ground's height, body frame.
     footprint: (Vec3, Vec3, f32),
+    /// Where the player's car's brake lights are, body frame (for the picture tests).
+    brake_lights: Vec<Vec3>,
     /// The track raced on and its file's digest (a ghost's replay must be of it).
     track_data: Track,
     digest: u64,
@@ -70,14 +72,11 @@ impl LocalPlay {
             .vehicle(game.grid().cars()[game.player()].id)
             .expect("spawned");
         let model = car_model(vehicle, PLAYER_PAINT);
-        let (mut lo, mut hi) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
-        for v in &model.body {
-            lo = lo.min(Vec3::from_array(v.position));
-            hi = hi.max(Vec3::from_array(v.position));
-        }
+        let (lo, hi) = model.body_bounds();
         let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);
         let ground = model.hubs.iter().map(|h| h.z).fold(f32::MAX, f32::min) - radius;
         let footprint = ((lo + hi) / 2.0, (hi - lo) / 2.0, ground);
+        let brake_lights = model.light_centres(sim_core::model::Light::Brake);
         Ok(LocalPlay {
             game,
             track: name,
@@ -85,6 +84,7 @@ impl LocalPlay {
             owed: 0.0,
             paused: false,
             footprint,
+            brake_lights,
             track_data,
             digest,
             ghost: None,
@@ -164,10 +164,12 @@ impl LocalPlay {
         };
         let lit = Vec3::new(centre.x + side * (half.x + 1.5), centre.y, ground);
         let at = |p: Vec3| screen(position + (rot * p).as_dvec3());
+        let brake_lights: Vec<[f64; 2]> = self.brake_lights.iter().map(|&p| at(p)).collect();
         serde_json::json!({
             "shadow": at(shadow),
             "lit": at(lit),
             "car": at(centre),
+            "brake_lights": brake_lights,
         })
         .to_string()
     }
@@ -220,6 +222,7 @@ pub(super) fn grid_scene(grid: &Grid, models: &[usize], followed: usize) -> Scen
                 rotation: world.body_frame(id)?.rotation,
                 wheels: wheel_poses(world.vehicle(id)?),
                 opacity: 1.0,
+                lights: Lights::of(world.vehicle(id)?),
             })
         })
         .collect();
@@ -255,6 +258,7 @@ impl Game for LocalPlay {
                     .map(|(k, &[length, steer, spin])| wheel_pose(vehicle, k, length, steer, spin))
                     .collect(),
                 opacity: GHOST_OPACITY,
+                lights: Lights::default(),
             });
         }
         Ok(scene)

@@ -171,6 +171,7 @@ impl Game for OnlinePlay {
                 rotation: pose.rotation,
                 wheels: wheels(&self.client, *id, pose, vehicle, *spin),
                 opacity: 1.0,
+                lights: crate::mesh::Lights::default(),
             });
         }
         Ok(Scene { cars, followed })

@@ -103,6 +103,7 @@ impl Game for StudyPlay {
                     rotation,
                     wheels: Vec::new(),
                     opacity: 1.0,
+                    lights: crate::mesh::Lights::default(),
                 }),
         );
         Ok(scene)

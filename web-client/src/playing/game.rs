@@ -365,6 +365,55 @@ mod tests {
     }
 
     #[test]
+    fn brake_lights_come_on_with_the_brake_and_reverse_lights_in_reverse() {
+        use crate::mesh::Lights;
+        let mut game = LocalGame::new(&ring(), "hatch", 0, 1).unwrap();
+        let me = game.grid().cars()[game.player()].id;
+        let lights = |g: &LocalGame| Lights::of(g.grid().world().vehicle(me).unwrap());
+        let go = DriverInput {
+            throttle: 1.0,
+            ..DriverInput::default()
+        };
+        for _ in 0..4 * TICK_HZ {
+            game.step(go);
+        }
+        assert_eq!(
+            lights(&game),
+            Lights::default(),
+            "driving on: no brake or reverse light"
+        );
+        let brake = DriverInput {
+            brake: 1.0,
+            ..DriverInput::default()
+        };
+        game.step(brake);
+        assert!(lights(&game).brake && !lights(&game).reverse);
+        // Stopped, then two shifts down (to neutral, to reverse): the reverse lights, and
+        // the brake's off.
+        for _ in 0..6 * TICK_HZ {
+            game.step(brake);
+        }
+        for _ in 0..2 {
+            game.step(DriverInput {
+                shift: -1,
+                ..DriverInput::default()
+            });
+            for _ in 0..TICK_HZ {
+                game.step(DriverInput::default());
+            }
+        }
+        let gearbox = game.grid().world().vehicle(me).unwrap().state.gearbox;
+        assert_eq!(
+            lights(&game),
+            Lights {
+                reverse: true,
+                ..Lights::default()
+            },
+            "{gearbox:?}"
+        );
+    }
+
+    #[test]
     fn the_player_starts_last_and_drives_only_by_its_inputs() {
         let mut game = LocalGame::new(&ring(), "hatch", 3, 2).unwrap();
         let s = game.state();

@@ -1,10 +1,11 @@
 //! What the renderer draws, as plain vertex data: meshes with an `f64` origin in the world
 //! and `f32` vertices relative to it (the GPU gets the origin minus the camera, so the
 //! picture is as steady 20 km out as at the origin; the track's come from
-//! [`crate::scenery`]), and the cars as a body, a glass house and a wheel, sized from the
-//! vehicle.
+//! [`crate::scenery`]), and the cars: their car model's parts where the page has it (see
+//! [`crate::models`]), else a box, a glass house and wheels sized from the vehicle.
 
 use glam::{DVec3, Vec3};
+use sim_core::model::{CarModel as FileModel, Light, Material, PartKind};
 use sim_core::vehicle::Vehicle;
 
 /// One vertex: position, normal, colour (rgb multiplies the material's base colour; a, its
@@ -44,33 +45,15 @@ pub struct Mesh {
     pub vertices: Vec<Vertex>,
 }
 
-/// A box of half extents `half` around `centre`, in `color`.
+/// A box of half extents `half` around `centre`, in `color` (the car models' box, as
+/// vertices three a triangle).
 pub fn cuboid(centre: Vec3, half: Vec3, color: [f32; 4]) -> Vec<Vertex> {
-    let mut out = Vec::with_capacity(36);
-    for axis in 0..3 {
-        for sign in [-1.0f32, 1.0] {
-            let mut n = Vec3::ZERO;
-            n[axis] = sign;
-            let (u, v) = match axis {
-                0 => (Vec3::Y, Vec3::Z),
-                1 => (Vec3::Z, Vec3::X),
-                _ => (Vec3::X, Vec3::Y),
-            };
-            // Counter-clockwise seen from outside.
-            let (u, v) = if sign > 0.0 { (u, v) } else { (v, u) };
-            let corner = |a: f32, b: f32| centre + (n + u * a + v * b) * half;
-            let quad = [
-                corner(-1.0, -1.0),
-                corner(1.0, -1.0),
-                corner(1.0, 1.0),
-                corner(-1.0, 1.0),
-            ];
-            for k in [0, 1, 2, 0, 2, 3] {
-                out.push(Vertex::plain(quad[k], n, color));
-            }
-        }
-    }
-    out
+    let mut prim = sim_core::model::Primitive::default();
+    sim_core::model::authoring::body::cuboid(&mut prim, centre, half);
+    prim.indices
+        .iter()
+        .map(|&i| Vertex::plain(prim.positions[i as usize], prim.normals[i as usize], color))
+        .collect()
 }
 
 /// A wheel: a 16-sided cylinder of `radius` and `width` about the x axis, centred on the
@@ -116,14 +99,160 @@ pub fn wheel(radius: f32, width: f32) -> Vec<Vertex> {
     out
 }
 
-/// A car as drawn: body and glass in the body frame, and where its wheels are.
+/// A car as drawn: its parts in the body frame (a wheel's round its centre), the materials
+/// they use, and where its wheels are.
 #[derive(Clone, Debug)]
 pub struct CarModel {
-    pub body: Vec<Vertex>,
-    pub glass: Vec<Vertex>,
-    pub wheel: Vec<Vertex>,
+    /// The car model file it is drawn from (None: the built-in box).
+    pub file: Option<String>,
+    pub parts: Vec<ModelPart>,
+    /// Index 0 is [`vertex_material`]: the built-in models' colours are in their vertices.
+    pub materials: Vec<Material>,
     /// Each wheel's hub in the body frame at the static ride height.
     pub hubs: Vec<Vec3>,
+}
+
+/// Triangles of one part in one material.
+#[derive(Clone, Debug)]
+pub struct ModelPart {
+    pub place: Place,
+    /// Index into [`CarModel::materials`].
+    pub material: usize,
+    /// Three a triangle.
+    pub vertices: Vec<Vertex>,
+}
+
+/// Where a part goes on the car.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Place {
+    Body,
+    /// See-through, after everything solid.
+    Glass,
+    /// With wheel `k` of the vehicle: steered, spun and on its suspension.
+    Wheel(usize),
+    /// Glows while its light is on.
+    Light(Light),
+}
+
+/// Which of a car's lights are on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Lights {
+    pub brake: bool,
+    pub reverse: bool,
+    /// Head and tail lights.
+    pub head: bool,
+}
+
+impl Lights {
+    /// The brake and reverse lights `vehicle` shows now: its driver on the brake, its
+    /// gearbox in reverse.
+    pub fn of(vehicle: &Vehicle) -> Lights {
+        Lights {
+            brake: vehicle.input.brake > BRAKE_LIGHT_AT,
+            reverse: vehicle.state.gearbox.gear < 0,
+            head: false,
+        }
+    }
+
+    /// Whether `light` is on.
+    pub fn on(&self, light: Light) -> bool {
+        match light {
+            Light::Brake => self.brake,
+            Light::Reverse => self.reverse,
+            Light::Head | Light::Tail => self.head,
+        }
+    }
+}
+
+/// The brake pedal's travel (0 to 1) past which the brake lights come on.
+pub const BRAKE_LIGHT_AT: f32 = 0.05;
+
+/// The material of the built-in models: white, not metallic, its roughness 1 (the
+/// vertices' colour and roughness are what shows).
+pub fn vertex_material() -> Material {
+    Material {
+        name: "vertex colour".into(),
+        metallic: 0.0,
+        ..Material::default()
+    }
+}
+
+impl CarModel {
+    /// The lowest and highest corner of everything but the wheels, body frame, m.
+    pub fn body_bounds(&self) -> (Vec3, Vec3) {
+        self.parts
+            .iter()
+            .filter(|p| !matches!(p.place, Place::Wheel(_)))
+            .flat_map(|p| p.vertices.iter())
+            .fold(
+                (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN)),
+                |(lo, hi), v| {
+                    let p = Vec3::from_array(v.position);
+                    (lo.min(p), hi.max(p))
+                },
+            )
+    }
+
+    /// The middle of each of the model's `light`s, left and right apart (body frame, m).
+    pub fn light_centres(&self, light: Light) -> Vec<Vec3> {
+        [-1.0f32, 1.0]
+            .iter()
+            .filter_map(|&side| {
+                let points: Vec<Vec3> = self
+                    .parts
+                    .iter()
+                    .filter(|p| p.place == Place::Light(light))
+                    .flat_map(|p| p.vertices.iter().map(|v| Vec3::from_array(v.position)))
+                    .filter(|p| p.x * side > 0.0)
+                    .collect();
+                (!points.is_empty()).then(|| points.iter().sum::<Vec3>() / points.len() as f32)
+            })
+            .collect()
+    }
+
+    /// The model of `vehicle` drawn from `model` (a file's, see [`sim_core::model`]), its
+    /// paint in `paint`; a wheel of the model the vehicle lacks is left out.
+    pub fn from_file(model: &FileModel, vehicle: &Vehicle, paint: [f32; 3]) -> CarModel {
+        let mut materials = model.materials.clone();
+        for m in &mut materials {
+            if m.name == sim_core::model::PAINT {
+                m.base_color = [paint[0], paint[1], paint[2], m.base_color[3]];
+            }
+        }
+        let mut parts = Vec::new();
+        for part in &model.parts {
+            let place = match part.kind {
+                PartKind::Body => Place::Body,
+                PartKind::Glass => Place::Glass,
+                PartKind::Light(l) => Place::Light(l),
+                PartKind::Wheel => match vehicle.wheels.iter().position(|w| w.name == part.name) {
+                    Some(k) => Place::Wheel(k),
+                    None => continue,
+                },
+            };
+            for prim in &part.primitives {
+                let vertices = prim
+                    .indices
+                    .iter()
+                    .map(|&i| {
+                        let i = i as usize;
+                        Vertex::plain(prim.positions[i], prim.normals[i], [1.0; 4])
+                    })
+                    .collect();
+                parts.push(ModelPart {
+                    place,
+                    material: prim.material,
+                    vertices,
+                });
+            }
+        }
+        CarModel {
+            file: vehicle.model.clone(),
+            parts,
+            materials,
+            hubs: rest_hubs(vehicle),
+        }
+    }
 }
 
 /// One wheel as drawn: its centre in the body frame, its steering angle about the joint
@@ -157,14 +286,24 @@ pub fn wheel_poses(vehicle: &Vehicle) -> Vec<WheelPose> {
         .collect()
 }
 
-/// A body box spanning the wheels (plus overhangs), a glass house on it, and the wheels of
-/// `vehicle`, in `paint`.
-pub fn car_model(vehicle: &Vehicle, paint: [f32; 3]) -> CarModel {
-    let hubs: Vec<Vec3> = vehicle
+/// Each wheel's hub in the body frame, a little into its travel (where the built-in box
+/// sits on them).
+fn rest_hubs(vehicle: &Vehicle) -> Vec<Vec3> {
+    vehicle
         .wheels
         .iter()
         .map(|w| w.suspension.mount + w.suspension.axis * w.suspension.spring_length * 0.8)
-        .collect();
+        .collect()
+}
+
+/// The model of `vehicle` in `paint`: its car model (the assembly's `<Car model>`) where the
+/// page has loaded it ([`crate::models`]), else a body box spanning the wheels (plus
+/// overhangs) with a glass house on it.
+pub fn car_model(vehicle: &Vehicle, paint: [f32; 3]) -> CarModel {
+    if let Some(model) = vehicle.model.as_deref().and_then(crate::models::get) {
+        return CarModel::from_file(&model, vehicle, paint);
+    }
+    let hubs = rest_hubs(vehicle);
     let (mut lo, mut hi) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
     for h in &hubs {
         lo = lo.min(*h);
@@ -181,10 +320,35 @@ pub fn car_model(vehicle: &Vehicle, paint: [f32; 3]) -> CarModel {
         Vec3::new(half.x * 0.8, half.y * 0.4, 0.25),
         [0.1, 0.14, 0.18, 0.05],
     );
+    let mut parts = vec![
+        ModelPart {
+            place: Place::Body,
+            material: 0,
+            vertices: body,
+        },
+        ModelPart {
+            place: Place::Glass,
+            material: 1,
+            vertices: glass,
+        },
+    ];
+    let drawn = wheel(radius, width);
+    parts.extend((0..hubs.len()).map(|k| ModelPart {
+        place: Place::Wheel(k),
+        material: 0,
+        vertices: drawn.clone(),
+    }));
     CarModel {
-        body,
-        glass,
-        wheel: wheel(radius, width),
+        file: None,
+        parts,
+        materials: vec![
+            vertex_material(),
+            Material {
+                base_color: [1.0, 1.0, 1.0, 0.45],
+                blend: true,
+                ..vertex_material()
+            },
+        ],
         hubs,
     }
 }
@@ -266,9 +430,13 @@ pub fn speed_sign(kmh: f32) -> CarModel {
         }
     }
     CarModel {
-        body,
-        glass: Vec::new(),
-        wheel: Vec::new(),
+        file: None,
+        parts: vec![ModelPart {
+            place: Place::Body,
+            material: 0,
+            vertices: body,
+        }],
+        materials: vec![vertex_material()],
         hubs: Vec::new(),
     }
 }
@@ -298,7 +466,15 @@ mod tests {
         let assembly = sim_core::blueprint::builtin_car("p917").unwrap();
         let model = car_model(&Vehicle::of_assembly(&assembly), [0.8, 0.1, 0.1]);
         assert_eq!(model.hubs.len(), 4);
-        assert_eq!(model.body.len(), 36);
+        // No model loaded: the box, its glass house and a wheel at each hub.
+        assert_eq!(model.parts[0].vertices.len(), 36);
+        let wheels: Vec<Place> = model
+            .parts
+            .iter()
+            .map(|p| p.place)
+            .filter(|p| matches!(p, Place::Wheel(_)))
+            .collect();
+        assert_eq!(wheels, (0..4).map(Place::Wheel).collect::<Vec<_>>());
         // Front wheels ahead of the rear ones (+y forward), left and right apart.
         let ys: Vec<f32> = model.hubs.iter().map(|h| h.y).collect();
         assert!(
@@ -311,7 +487,8 @@ mod tests {
     #[test]
     fn a_speed_sign_shows_its_number_in_seven_segment_digits_on_both_faces() {
         let black = |m: &CarModel| {
-            m.body
+            m.parts[0]
+                .vertices
                 .iter()
                 .filter(|v| v.color[0] < 0.1 && v.color[1] < 0.1)
                 .count()
@@ -321,10 +498,12 @@ mod tests {
         assert_eq!(black(&speed_sign(120.0)), 13 * 2 * 2 * 3);
         assert_eq!(black(&speed_sign(30.0)), 11 * 2 * 2 * 3);
         let sign = speed_sign(60.0);
-        assert!(sign.glass.is_empty() && sign.wheel.is_empty() && sign.hubs.is_empty());
+        assert!(
+            sign.parts.len() == 1 && sign.parts[0].place == Place::Body && sign.hubs.is_empty()
+        );
         // Its face is at the top of the post, 2 m up, 0.8 m across.
-        let top = sign
-            .body
+        let top = sign.parts[0]
+            .vertices
             .iter()
             .map(|v| v.position[2])
             .fold(f32::MIN, f32::max);

@@ -1,8 +1,10 @@
-//! What the picture is made of: the [`camera`], car [`mesh`]es, the [`scenery`] read from a
-//! track's glTF, the [`sun`], and the wgpu passes that draw them ([`render`], WASM only).
+//! What the picture is made of: the [`camera`], car [`mesh`]es from the car [`models`] the
+//! page loaded, the [`scenery`] read from a track's glTF, the [`sun`], and the wgpu passes
+//! that draw them ([`render`], WASM only).
 
 pub mod camera;
 pub mod mesh;
+pub mod models;
 #[cfg(target_arch = "wasm32")]
 pub mod render;
 pub mod scenery;

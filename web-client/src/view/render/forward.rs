@@ -179,7 +179,7 @@ impl ForwardPass {
             for (pipeline, list) in [(&self.opaque, *opaque), (&self.transparent, *transparent)] {
                 pass.set_pipeline(pipeline);
                 for (mesh, offset) in list {
-                    let Some(material) = materials.groups.get(mesh.material) else {
+                    let Some(material) = materials.get(mesh.material) else {
                         continue;
                     };
                     pass.set_bind_group(1, *draw_group, &[*offset]);

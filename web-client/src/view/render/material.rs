@@ -1,8 +1,8 @@
 //! Materials on the GPU: each glTF metallic-roughness material of the scenery as a bind
 //! group (its factors, and its base colour, metallic-roughness and normal textures, with
-//! 1x1 stand-ins where it has none), and material 0 for the built-in car models, whose
-//! colour and roughness are in their vertices. Textures come from images the browser
-//! decoded, with their mipmaps made on the GPU.
+//! 1x1 stand-ins where it has none), and each car's materials (factors only: clear coat
+//! and emission too). Textures come from images the browser decoded, with their mipmaps
+//! made on the GPU.
 
 use super::mipmap::{MipmapPass, levels};
 use super::{bytes_of, sampler_entry, texture_entry, uniform_entry};
@@ -16,6 +16,17 @@ pub struct MaterialUniforms {
     pub base_color: [f32; 4],
     /// x: metallic, y: roughness, z: normal scale, w: unused.
     pub params: [f32; 4],
+    /// x: the clear coat's strength, y: its roughness.
+    pub coat: [f32; 4],
+    /// rgb: the light given off when on (1: as bright as white paint in full sun).
+    pub emissive: [f32; 4],
+}
+
+/// Which bind group of [`Materials`] a mesh is drawn in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MaterialId {
+    Scenery(usize),
+    Car(usize),
 }
 
 /// A decoded image for a texture: what the browser made of the file's bytes.
@@ -30,8 +41,10 @@ pub struct Materials {
     /// White (colour and roughness multiply by 1) and flat (the normal straight out).
     white: wgpu::TextureView,
     flat: wgpu::TextureView,
-    /// Group 0 is the vertex-colour material; scenery material k is group k + 1.
-    pub groups: Vec<wgpu::BindGroup>,
+    /// The scenery's materials, in its order.
+    groups: Vec<wgpu::BindGroup>,
+    /// Every car's materials, as [`Materials::add_car`] made them.
+    cars: Vec<wgpu::BindGroup>,
 }
 
 impl Materials {
@@ -78,24 +91,38 @@ impl Materials {
                 )
                 .create_view(&Default::default())
         };
-        let mut materials = Materials {
+        Materials {
             layout,
             sampler,
             white: pixel("white texture", [255; 4]),
             flat: pixel("flat normal texture", [128, 128, 255, 255]),
             groups: Vec::new(),
-        };
-        let vertex = Material {
-            name: "vertex colour".into(),
-            metallic: 0.0,
-            ..Material::default()
-        };
-        let group = materials.group(device, &vertex, [None, None, None]);
-        materials.groups.push(group);
-        materials
+            cars: Vec::new(),
+        }
     }
 
-    /// Replaces the scenery's materials (keeping the vertex-colour one): `pictures` are
+    /// The bind group of `id`.
+    pub fn get(&self, id: MaterialId) -> Option<&wgpu::BindGroup> {
+        match id {
+            MaterialId::Scenery(k) => self.groups.get(k),
+            MaterialId::Car(k) => self.cars.get(k),
+        }
+    }
+
+    /// A car's material `m` (its factors); its id.
+    pub fn add_car(&mut self, device: &wgpu::Device, m: &sim_core::model::Material) -> MaterialId {
+        let uniforms = MaterialUniforms {
+            base_color: m.base_color,
+            params: [m.metallic, m.roughness, 1.0, 0.0],
+            coat: [m.clearcoat, m.clearcoat_roughness, 0.0, 0.0],
+            emissive: [m.emissive[0], m.emissive[1], m.emissive[2], 0.0],
+        };
+        let group = self.group(device, &m.name, &uniforms, [None, None, None]);
+        self.cars.push(group);
+        MaterialId::Car(self.cars.len() - 1)
+    }
+
+    /// Replaces the scenery's materials: `pictures` are
     /// the scenery's images decoded, in order (`None` for one the browser could not read:
     /// its materials go without that texture).
     pub fn set(
@@ -117,12 +144,19 @@ impl Materials {
             })
             .collect();
         queue.submit([encoder.finish()]);
-        self.groups.truncate(1);
+        self.groups.clear();
         for m in materials {
             let get = |i: Option<usize>| i.and_then(|i| views.get(i)?.as_ref());
+            let uniforms = MaterialUniforms {
+                base_color: m.base_color,
+                params: [m.metallic, m.roughness, m.normal_scale, 0.0],
+                coat: [0.0; 4],
+                emissive: [0.0; 4],
+            };
             let group = self.group(
                 device,
-                m,
+                &m.name,
+                &uniforms,
                 [
                     get(m.base_color_texture),
                     get(m.metallic_roughness_texture),
@@ -136,16 +170,13 @@ impl Materials {
     fn group(
         &self,
         device: &wgpu::Device,
-        m: &Material,
+        name: &str,
+        uniforms: &MaterialUniforms,
         [base, mr, normal]: [Option<&wgpu::TextureView>; 3],
     ) -> wgpu::BindGroup {
-        let uniforms = MaterialUniforms {
-            base_color: m.base_color,
-            params: [m.metallic, m.roughness, m.normal_scale, 0.0],
-        };
         let buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("material uniforms"),
-            contents: bytes_of(&uniforms),
+            contents: bytes_of(uniforms),
             usage: wgpu::BufferUsages::UNIFORM,
         });
         fn texture(binding: u32, view: &wgpu::TextureView) -> wgpu::BindGroupEntry<'_> {
@@ -155,7 +186,7 @@ impl Materials {
             }
         }
         device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(&format!("material {}", m.name)),
+            label: Some(&format!("material {name}")),
             layout: &self.layout,
             entries: &[
                 wgpu::BindGroupEntry {

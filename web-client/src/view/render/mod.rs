@@ -11,7 +11,7 @@ pub mod shadow;
 pub mod sky;
 
 use crate::camera::{Camera, cascade, sphere_visible};
-use crate::mesh::{CarModel, Mesh, Vertex};
+use crate::mesh::{CarModel, Lights, Mesh, Place, Vertex};
 use glam::{DVec3, Mat4, Quat, Vec3};
 use wgpu::util::DeviceExt;
 
@@ -42,6 +42,8 @@ pub struct FrameUniforms {
 pub struct DrawUniforms {
     pub model: [[f32; 4]; 4],
     pub tint: [f32; 4],
+    /// x: how much of its material's emission the draw gives off (a light on: 1).
+    pub glow: [f32; 4],
 }
 
 fn bytes_of<T: Copy>(v: &T) -> &[u8] {
@@ -57,7 +59,7 @@ fn slice_bytes<T: Copy>(v: &[T]) -> &[u8] {
 /// and a sphere round its vertices (centre relative to `origin`, m) for culling.
 pub struct GpuMesh {
     pub origin: DVec3,
-    pub material: usize,
+    pub material: material::MaterialId,
     pub buffer: wgpu::Buffer,
     pub count: u32,
     pub centre: Vec3,
@@ -68,7 +70,7 @@ pub fn upload(
     device: &wgpu::Device,
     label: &str,
     origin: DVec3,
-    material: usize,
+    material: material::MaterialId,
     vertices: &[Vertex],
 ) -> GpuMesh {
     let (mut lo, mut hi) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
@@ -103,11 +105,9 @@ pub const VERTEX_LAYOUT: wgpu::VertexBufferLayout<'static> = wgpu::VertexBufferL
     ],
 };
 
-/// A car's GPU meshes.
+/// A car's GPU meshes: each part's, where it goes, and (glass) its opacity.
 pub struct GpuCar {
-    pub body: GpuMesh,
-    pub glass: GpuMesh,
-    pub wheel: GpuMesh,
+    pub parts: Vec<(GpuMesh, Place, f32)>,
 }
 
 /// What one frame shows: each car's pose and its wheels' travel, steer and spin.
@@ -120,16 +120,19 @@ pub struct CarPose {
     /// 1 for a car; below, see-through (a ghost), drawn blended after every solid thing
     /// and casting no shadow.
     pub opacity: f32,
+    /// Which of its lights are on.
+    pub lights: Lights,
 }
 
-/// One draw in the list: which mesh, its camera-relative matrix, tint.
+/// One draw in the list: which mesh (a track chunk, or a car's part).
 #[derive(Clone, Copy)]
 pub enum MeshRef {
     Track(usize),
-    Body(usize),
-    Glass(usize),
-    Wheel(usize),
+    Car(usize, usize),
 }
+
+/// One draw: its mesh, camera-relative matrix, tint and glow.
+type Draw = (MeshRef, Mat4, [f32; 4], f32);
 
 pub struct Renderer {
     /// Kept: the browser invalidates a surface whose instance was collected.
@@ -356,7 +359,6 @@ impl Renderer {
             materials,
             pictures,
         );
-        // Scenery material k is bind group k + 1 (0 is the cars' vertex colours).
         self.track = meshes
             .iter()
             .map(|m| {
@@ -364,7 +366,7 @@ impl Renderer {
                     &self.device,
                     "track chunk",
                     m.origin,
-                    m.material + 1,
+                    material::MaterialId::Scenery(m.material),
                     &m.vertices,
                 )
             })
@@ -373,11 +375,29 @@ impl Renderer {
 
     /// Adds a car model; returns its index for [`CarPose::model`].
     pub fn add_car(&mut self, model: &CarModel) -> usize {
-        self.cars.push(GpuCar {
-            body: upload(&self.device, "car body", DVec3::ZERO, 0, &model.body),
-            glass: upload(&self.device, "car glass", DVec3::ZERO, 0, &model.glass),
-            wheel: upload(&self.device, "wheel", DVec3::ZERO, 0, &model.wheel),
-        });
+        let ids: Vec<material::MaterialId> = model
+            .materials
+            .iter()
+            .map(|m| self.materials.add_car(&self.device, m))
+            .collect();
+        let parts = model
+            .parts
+            .iter()
+            .filter(|p| !p.vertices.is_empty())
+            .filter_map(|p| {
+                let id = *ids.get(p.material)?;
+                let label = match p.place {
+                    Place::Body => "car body",
+                    Place::Glass => "car glass",
+                    Place::Wheel(_) => "wheel",
+                    Place::Light(_) => "car light",
+                };
+                let alpha = model.materials[p.material].base_color[3];
+                let mesh = upload(&self.device, label, DVec3::ZERO, id, &p.vertices);
+                Some((mesh, p.place, alpha))
+            })
+            .collect();
+        self.cars.push(GpuCar { parts });
         self.cars.len() - 1
     }
 
@@ -470,19 +490,25 @@ impl Renderer {
         self.queue
             .write_buffer(&self.frame_buffer, 0, bytes_of(&uniforms));
 
-        // The draw list: every track chunk, then each car's body, wheels and glass.
-        let mut draws: Vec<(MeshRef, Mat4, [f32; 4])> = Vec::new();
+        // The draw list: every track chunk, then each car's body, lights and wheels, then
+        // every car's glass. Head and tail lights are on once the sun is low.
+        let dusk = self.sun.z < 0.17;
+        let mut draws: Vec<Draw> = Vec::new();
         for (k, m) in self.track.iter().enumerate() {
             draws.push((
                 MeshRef::Track(k),
                 Mat4::from_translation(camera.relative(m.origin)),
                 [1.0; 4],
+                0.0,
             ));
         }
         // Solid cars, then (blended) see-through ones, then every car's glass.
-        let car_draws = |draws: &mut Vec<(MeshRef, Mat4, [f32; 4])>, see_through: bool| {
+        let car_draws = |draws: &mut Vec<Draw>, see_through: bool, glass: bool| {
             for pose in poses {
-                if self.cars.get(pose.model).is_none() || (pose.opacity < 1.0) != see_through {
+                let Some(car) = self.cars.get(pose.model) else {
+                    continue;
+                };
+                if !glass && (pose.opacity < 1.0) != see_through {
                     continue;
                 }
                 let tint = if see_through {
@@ -492,31 +518,49 @@ impl Renderer {
                 };
                 let body =
                     Mat4::from_rotation_translation(pose.rotation, camera.relative(pose.position));
-                draws.push((MeshRef::Body(pose.model), body, tint));
-                for wheel in &pose.wheels {
-                    let m = body
-                        * Mat4::from_translation(wheel.hub)
-                        * Mat4::from_rotation_z(wheel.steer)
-                        * Mat4::from_rotation_x(-wheel.spin);
-                    draws.push((MeshRef::Wheel(pose.model), m, tint));
+                let lights = Lights {
+                    head: pose.lights.head || dusk,
+                    ..pose.lights
+                };
+                for (k, (_, place, alpha)) in car.parts.iter().enumerate() {
+                    let at = MeshRef::Car(pose.model, k);
+                    match *place {
+                        Place::Glass if glass => {
+                            let a = alpha * pose.opacity.min(1.0);
+                            draws.push((at, body, [1.0, 1.0, 1.0, a], 0.0));
+                        }
+                        Place::Glass => {}
+                        _ if glass => {}
+                        Place::Body => draws.push((at, body, tint, 0.0)),
+                        Place::Light(light) => {
+                            let glow = if lights.on(light) { 1.0 } else { 0.0 };
+                            draws.push((at, body, tint, glow));
+                        }
+                        Place::Wheel(w) => {
+                            let Some(wheel) = pose.wheels.get(w) else {
+                                continue;
+                            };
+                            let m = body
+                                * Mat4::from_translation(wheel.hub)
+                                * Mat4::from_rotation_z(wheel.steer)
+                                * Mat4::from_rotation_x(-wheel.spin);
+                            draws.push((at, m, tint, 0.0));
+                        }
+                    }
                 }
             }
         };
-        car_draws(&mut draws, false);
+        car_draws(&mut draws, false, false);
         let opaque = draws.len();
-        car_draws(&mut draws, true);
-        for pose in poses {
-            let body =
-                Mat4::from_rotation_translation(pose.rotation, camera.relative(pose.position));
-            let alpha = 0.45 * pose.opacity.min(1.0);
-            draws.push((MeshRef::Glass(pose.model), body, [1.0, 1.0, 1.0, alpha]));
-        }
+        car_draws(&mut draws, true, false);
+        car_draws(&mut draws, false, true);
         draws.truncate(MAX_DRAWS);
         let mut staging = vec![0u8; draws.len() * DRAW_STRIDE as usize];
-        for (k, (_, m, tint)) in draws.iter().enumerate() {
+        for (k, (_, m, tint, glow)) in draws.iter().enumerate() {
             let u = DrawUniforms {
                 model: m.to_cols_array_2d(),
                 tint: *tint,
+                glow: [*glow, 0.0, 0.0, 0.0],
             };
             let at = k * DRAW_STRIDE as usize;
             staging[at..at + std::mem::size_of::<DrawUniforms>()].copy_from_slice(bytes_of(&u));
@@ -525,9 +569,7 @@ impl Renderer {
         let meshes = |r: MeshRef| -> Option<&GpuMesh> {
             match r {
                 MeshRef::Track(k) => self.track.get(k),
-                MeshRef::Body(k) => self.cars.get(k).map(|c| &c.body),
-                MeshRef::Glass(k) => self.cars.get(k).map(|c| &c.glass),
-                MeshRef::Wheel(k) => self.cars.get(k).map(|c| &c.wheel),
+                MeshRef::Car(car, part) => self.cars.get(car)?.parts.get(part).map(|p| &p.0),
             }
         };
         // Each draw with its bounding sphere, camera-relative; the camera's view and each
@@ -535,8 +577,8 @@ impl Renderer {
         let all: Vec<(&GpuMesh, u32, Vec3, bool)> = draws
             .iter()
             .enumerate()
-            .filter_map(|(k, (r, m, _))| {
-                // A model without glass or wheels (a road sign) has empty meshes.
+            .filter_map(|(k, (r, m, _, _))| {
+                // An empty mesh draws nothing.
                 let mesh = meshes(*r).filter(|m| m.count > 0)?;
                 Some((
                     mesh,
