@@ -34,10 +34,11 @@ test('the page loads and draws with WebGPU', async () => {
   assert.equal(s.mode, 'local');
   assert.equal(s.cars.length, 4);
   assert.equal(s.cars[s.player].name, 'You');
-  // The view is culled: of the ring's 78 chunk meshes and the 4 cars' 24 parts the chase
-  // camera on the grid draws some, not all.
-  console.log(`draws after culling: ${s.draws}`);
-  assert.ok(s.draws > 10 && s.draws < 78 + 24, `${s.draws} draws`);
+  // The view is culled: of the ring's 78 chunk meshes and the 4 cars' parts (a draw
+  // each) the chase camera on the grid draws some, not all.
+  const parts = s.models.reduce((n, m) => n + m.parts, 0);
+  console.log(`draws after culling: ${s.draws} of ${78 + parts}`);
+  assert.ok(s.draws > 10 && s.draws < 78 + parts, `${s.draws} draws of ${78 + parts}`);
 });
 
 test('a screenshot has sky at the top and the car\'s shadow darker than the lit road beside it', async () => {

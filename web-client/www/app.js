@@ -11,7 +11,7 @@
 // `toggleTelemetry()`, and the picture tests' handles (`pause`, `hold` and `step`, ...).
 import init, { Page, load_car_model, load_track, replay_track, limits as rustLimits } from './pkg/web_client.js';
 import { Sound } from './audio.js';
-import { $, clock, fetchWithProgress, saveFile, show } from './ui.js';
+import { $, clock, fetchWithProgress, minimapFor, saveFile, show } from './ui.js';
 import { display, gpu, sizeCanvas, timeOfDay } from './settings.js';
 import { input, listenKeys } from './controls.js';
 import { connect } from './net.js';
@@ -129,6 +129,7 @@ function fail(message) {
 // The page's settings for any game, its telemetry panel, then the loop.
 function play(hooks) {
   page.set_time_of_day(timeOfDay);
+  minimapFor(page);
   page.set_shadows(display.shadows);
   tm = new Telemetry(page, mode, tickHz, (tick) => page.seek(tick));
   $('tm-close').onclick = () => tm.toggle(false);

@@ -1,6 +1,6 @@
 // A replay's timeline: play and pause, the speed, a slider to jump anywhere, the clock, and
 // the standings, each a car to follow. Drawn each frame from the page's state (`timeline`).
-import { $, clock } from './ui.js';
+import { $, clock, standings } from './ui.js';
 
 // Wires the timeline's controls to `page` (a `Page.playback`).
 export function timeline(page) {
@@ -52,16 +52,5 @@ export function showTimeline(s, hz) {
   // Not while the slider is held.
   if (document.activeElement !== seek) seek.value = String(s.tick);
   $('tl-time').textContent = `${clock((s.tick - t.start) / hz)} / ${clock((t.end - t.start) / hz)}`;
-  const order = s.cars.map((c, k) => ({ c, k })).sort((a, b) => (a.c.rank || 99) - (b.c.rank || 99));
-  const items = order.map(({ c, k }) => `${k}|${c.name}|${k === s.player}`);
-  const list = $('tl-standings');
-  if (list.dataset.items !== items.join(',')) {
-    list.dataset.items = items.join(',');
-    // Names are text, never markup.
-    list.replaceChildren(...order.map(({ c, k }) => {
-      const li = Object.assign(document.createElement('li'), { textContent: c.name, className: k === s.player ? 'followed' : '' });
-      li.dataset.car = String(k);
-      return li;
-    }));
-  }
+  standings($('tl-standings'), s);
 }

@@ -6,7 +6,7 @@
 // web-client/src/page/mod.rs): every tick of a local race or a replay, and once a frame
 // online. Live, the plots show the last `WINDOW_S` seconds; over a replay they span the whole
 // race with the playback's place as a line, and a click on a plot jumps there.
-import { $, saveFile } from './ui.js';
+import { $, saveFile, trackOutline } from './ui.js';
 
 // Seconds a live plot spans, and the g-g diagram's trail.
 const WINDOW_S = 30;
@@ -362,27 +362,7 @@ export class Telemetry {
 function drawMap(canvas, tm, by) {
   const line = tm.page.drive_line();
   if (!line.length) return;
-  if (!tm.bounds) {
-    let [x0, y0, x1, y1] = [Infinity, Infinity, -Infinity, -Infinity];
-    for (let i = 0; i < line.length; i += 2) {
-      x0 = Math.min(x0, line[i]); x1 = Math.max(x1, line[i]);
-      y0 = Math.min(y0, line[i + 1]); y1 = Math.max(y1, line[i + 1]);
-    }
-    tm.bounds = { x0, y0, x1, y1 };
-  }
-  const { x0, y0, x1, y1 } = tm.bounds;
-  const w = canvas.width;
-  const h = canvas.height;
-  const scale = Math.min((w - 16) / Math.max(1, x1 - x0), (h - 16) / Math.max(1, y1 - y0));
-  const px = (x) => 8 + (x - x0) * scale;
-  const py = (y) => h - 8 - (y - y0) * scale;
-  const ctx = canvas.getContext('2d', { willReadFrequently: true });
-  ctx.clearRect(0, 0, w, h);
-  ctx.strokeStyle = '#555';
-  ctx.lineWidth = 6;
-  ctx.beginPath();
-  for (let i = 0; i < line.length; i += 2) ctx[i ? 'lineTo' : 'moveTo'](px(line[i]), py(line[i + 1]));
-  ctx.stroke();
+  const { ctx, px, py } = trackOutline(canvas, line, tm);
   const xs = tm.col('x');
   const ys = tm.col('y');
   const values = tm.col(by);

@@ -19,8 +19,99 @@ export const clock = (s) => {
   return `${m}:${(s - m * 60).toFixed(3).padStart(6, '0')}`;
 };
 
-// The followed car's dials and the race's clock.
+// A car's standing behind the leader as the tower shows it.
+function gapText(c) {
+  if (c.laps_down != null) return `+${c.laps_down} lap${c.laps_down === 1 ? '' : 's'}`;
+  if (c.gap_s != null) return `+${c.gap_s.toFixed(3)}`;
+  return c.rank === 1 ? 'Leader' : '';
+}
+
+// The cars of `s` in race order in `list`, one line a car (its place, name and gap to the
+// leader), the followed one marked; each line's `data-car` is the car's index in `s.cars`.
+export function standings(list, s) {
+  const order = s.cars.map((c, k) => ({ c, k })).sort((a, b) => (a.c.rank || 99) - (b.c.rank || 99));
+  const rows = order.map(({ c, k }) => [k, c.rank || '', c.name, gapText(c), k === s.player]);
+  const key = JSON.stringify(rows);
+  if (list.dataset.items === key) return;
+  list.dataset.items = key;
+  // Names are text, never markup.
+  const span = (className, textContent) => Object.assign(document.createElement('span'), { className, textContent });
+  list.replaceChildren(...rows.map(([k, place, name, gap, followed]) => {
+    const li = document.createElement('li');
+    li.className = followed ? 'followed' : '';
+    li.dataset.car = String(k);
+    li.append(span('place', String(place)), span('name', name), span('gap', gap));
+    return li;
+  }));
+}
+
+// The drive line `line` (x, y pairs, world m) on `canvas`, fitted once into `fit` (an
+// object that keeps the bounds), `width` px wide in `colour`: the 2D context and the
+// world-to-canvas mapping.
+export function trackOutline(canvas, line, fit, width = 6, colour = '#555') {
+  if (!fit.bounds) {
+    let [x0, y0, x1, y1] = [Infinity, Infinity, -Infinity, -Infinity];
+    for (let i = 0; i < line.length; i += 2) {
+      x0 = Math.min(x0, line[i]); x1 = Math.max(x1, line[i]);
+      y0 = Math.min(y0, line[i + 1]); y1 = Math.max(y1, line[i + 1]);
+    }
+    fit.bounds = { x0, y0, x1, y1 };
+  }
+  const { x0, y0, x1, y1 } = fit.bounds;
+  const w = canvas.width;
+  const h = canvas.height;
+  const scale = Math.min((w - 16) / Math.max(1, x1 - x0), (h - 16) / Math.max(1, y1 - y0));
+  // Centred in the canvas.
+  const ox = (w - (x1 - x0) * scale) / 2;
+  const oy = (h - (y1 - y0) * scale) / 2;
+  const px = (x) => ox + (x - x0) * scale;
+  const py = (y) => h - oy - (y - y0) * scale;
+  const ctx = canvas.getContext('2d', { willReadFrequently: true });
+  ctx.clearRect(0, 0, w, h);
+  ctx.strokeStyle = colour;
+  ctx.lineWidth = width;
+  ctx.lineJoin = 'round';
+  ctx.beginPath();
+  for (let i = 0; i < line.length; i += 2) ctx[i ? 'lineTo' : 'moveTo'](px(line[i]), py(line[i + 1]));
+  ctx.closePath();
+  ctx.stroke();
+  return { ctx, px, py };
+}
+
+// The minimap's page (its drive line) and fit, set when a game starts.
+const minimapState = { page: null, line: [], fit: {} };
+export function minimapFor(page) {
+  Object.assign(minimapState, { page, line: [], fit: {} });
+}
+
+/** The followed car's colour on the minimap, and the others'. */
+const MINIMAP_COLOURS = { followed: '#ff3b2e', other: '#f2f2f2' };
+
+// Every car of `s` as a dot on the track's outline, the followed car's larger and red.
+function minimap(s) {
+  const m = minimapState;
+  if (!m.line.length) m.line = m.page?.drive_line() ?? [];
+  const canvas = $('minimap');
+  canvas.hidden = !m.line.length;
+  if (!m.line.length) return;
+  const { ctx, px, py } = trackOutline(canvas, m.line, m.fit, 4, '#9a9a9a');
+  const dot = (c, r, colour) => {
+    ctx.fillStyle = colour;
+    ctx.beginPath();
+    ctx.arc(px(c.position[0]), py(c.position[1]), r, 0, 2 * Math.PI);
+    ctx.fill();
+  };
+  s.cars.forEach((c, k) => { if (k !== s.player) dot(c, 3.5, MINIMAP_COLOURS.other); });
+  if (s.cars[s.player]) dot(s.cars[s.player], 5, MINIMAP_COLOURS.followed);
+}
+
+// The followed car's dials and the race's clock, the standings tower and the minimap.
 export function hud(s) {
+  // A study's participant sees neither (no race to place in); a replay lists the cars on
+  // its timeline.
+  $('standings').hidden = s.mode === 'study' || s.mode === 'replay';
+  if (!$('standings').hidden) standings($('standings'), s);
+  if (s.mode === 'study') $('minimap').hidden = true; else minimap(s);
   const me = s.cars[s.player];
   $('speed').textContent = Math.round(me.speed_kmh);
   $('rpm').textContent = Math.round(me.rpm / 10) * 10;

@@ -23,6 +23,7 @@ use crate::protocol::{
     ClientMessage, InputFrame, LobbyPlayer, MAX_INPUTS_PER_MESSAGE, Notice, PROTOCOL_VERSION,
     Refusal, ResultRow, ServerMessage, decode_server, encode_client,
 };
+use crate::race::gaps::{Gap, Gaps};
 use crate::snapshot::{CLIENT_HISTORY, CarSnapshot, Pose, SnapshotHistory};
 use crate::tick::{TICK_HZ, Tick};
 use crate::track::Track;
@@ -175,6 +176,8 @@ pub struct NetClient {
     race_laps: u32,
     line: Option<DriveLine>,
     progress: BTreeMap<u32, Progress>,
+    /// The gaps between the cars, from their distances as this client follows them.
+    gaps: Gaps,
     /// The newest snapshot's tick and the page time it arrived, ms.
     clock: Option<(Tick, f64)>,
     track: Option<Track>,
@@ -255,6 +258,7 @@ impl NetClient {
             race_laps: 0,
             line: None,
             progress: BTreeMap::new(),
+            gaps: Gaps::default(),
             clock: None,
             track: None,
             ground: None,
@@ -511,6 +515,7 @@ impl NetClient {
                 self.latest.clear();
                 self.laps.clear();
                 self.progress.clear();
+                self.gaps.clear();
                 self.results.clear();
                 self.unacked.clear();
                 self.stamped_to = 0;
@@ -577,6 +582,11 @@ impl NetClient {
                         p.counter
                             .get_or_insert_with(|| LapCounter::new(line, at))
                             .update(line, at);
+                        if tick >= self.go
+                            && let Some(covered) = self.covered(*id)
+                        {
+                            self.gaps.record(*id, covered, tick);
+                        }
                     }
                 }
                 // Inputs the server has applied need no resending; a late one means more lead.
@@ -964,6 +974,30 @@ impl NetClient {
         })
     }
 
+    /// The distance car `id` has covered as this client follows it, m: its counter's, or,
+    /// for a counter started late, the server's laps and its place on the line.
+    fn covered(&self, id: u32) -> Option<f64> {
+        let p = self.progress.get(&id)?;
+        let counter = p.counter.as_ref()?;
+        Some(match (p.late, &self.line) {
+            (true, Some(line)) => {
+                f64::from(self.laps_done(id)) * line.length() + counter.projection().s
+            }
+            _ => counter.distance(),
+        })
+    }
+
+    /// How car `id` stands against `leader` (the standings tower's gap); None for the
+    /// leader itself and a car not timed yet.
+    pub fn gap(&self, id: u32, leader: u32) -> Option<Gap> {
+        if id == leader {
+            return None;
+        }
+        let lap_m = self.line.as_ref().map_or(0.0, |l| l.length());
+        let (mine, theirs) = (self.covered(id)?, self.covered(leader)?);
+        self.gaps.gap(mine, leader, theirs, lap_m, self.clock?.0)
+    }
+
     /// Car `id`'s laps done, as the server announced them.
     pub fn laps_done(&self, id: u32) -> u32 {
         self.laps.get(&id).copied().unwrap_or(0)
@@ -973,24 +1007,15 @@ impl NetClient {
     /// finishers by their place, then the rest by distance covered along the drive line
     /// (a car never seen moving last).
     pub fn race_order(&self) -> Vec<u32> {
-        let key = |id: u32| match self.progress.get(&id) {
-            Some(Progress {
-                finished: Some(place),
-                ..
-            }) => (0, f64::from(*place)),
-            Some(Progress {
-                counter: Some(counter),
-                late,
-                ..
-            }) => {
-                let distance = match (late, &self.line) {
-                    (true, Some(line)) => {
-                        f64::from(self.laps_done(id)) * line.length() + counter.projection().s
-                    }
-                    _ => counter.distance(),
-                };
-                (1, -distance)
-            }
+        let key = |id: u32| match (self.progress.get(&id), self.covered(id)) {
+            (
+                Some(Progress {
+                    finished: Some(place),
+                    ..
+                }),
+                _,
+            ) => (0, f64::from(*place)),
+            (_, Some(distance)) => (1, -distance),
             _ => (2, 0.0),
         };
         let mut order: Vec<u32> = self

@@ -441,6 +441,7 @@ impl Display {
                     "wheels": wheels.len(),
                     "lights": count(|p| matches!(p, Place::Light(_))),
                     "glass": count(|p| *p == Place::Glass),
+                    "parts": m.parts.len(),
                     "triangles": m.parts.iter().map(|p| p.vertices.len() / 3).sum::<usize>(),
                 })
             })

@@ -31,8 +31,10 @@ pub struct LocalPlay {
     paused: bool,
     /// The player's body box (centre, half extents) and the ground's height, body frame.
     footprint: (Vec3, Vec3, f32),
-    /// Where the player's car's brake lights are, body frame (for the picture tests).
+    /// Where the player's car's brake lights are, and the top of its tail (its highest
+    /// point within 15 cm of its back), body frame (for the picture tests).
     brake_lights: Vec<Vec3>,
+    tail_top: Vec3,
     /// The track raced on and its file's digest (a ghost's replay must be of it).
     track_data: Track,
     digest: u64,
@@ -75,8 +77,21 @@ impl LocalPlay {
         let (lo, hi) = model.body_bounds();
         let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);
         let ground = model.hubs.iter().map(|h| h.z).fold(f32::MAX, f32::min) - radius;
-        let footprint = ((lo + hi) / 2.0, (hi - lo) / 2.0, ground);
+        let footprint = (centre_of(lo, hi), (hi - lo) / 2.0, ground);
         let brake_lights = model.light_centres(sim_core::model::Light::Brake);
+        let body: Vec<Vec3> = model
+            .parts
+            .iter()
+            .filter(|p| p.place == crate::mesh::Place::Body)
+            .flat_map(|p| p.vertices.iter().map(|v| Vec3::from_array(v.position)))
+            .collect();
+        let back = body.iter().map(|p| p.y).fold(f32::MAX, f32::min);
+        let tail_top = body
+            .iter()
+            .filter(|p| p.y < back + 0.15)
+            .copied()
+            .max_by(|a, b| a.z.total_cmp(&b.z))
+            .unwrap_or(centre_of(lo, hi));
         Ok(LocalPlay {
             game,
             track: name,
@@ -85,6 +100,7 @@ impl LocalPlay {
             paused: false,
             footprint,
             brake_lights,
+            tail_top,
             track_data,
             digest,
             ghost: None,
@@ -149,14 +165,14 @@ impl LocalPlay {
         };
         let (centre, half, ground) = self.footprint;
         let rot = frame.rotation;
-        let away = (-Vec3::new(sun.x, sun.y, 0.0)).normalize_or(Vec3::X);
-        let d = rot.inverse() * away;
-        let extent = d.x.abs() * half.x + d.y.abs() * half.y;
-        let shadow = Vec3::new(
-            centre.x + d.x * (extent + 0.3),
-            centre.y + d.y * (extent + 0.3),
-            ground,
-        );
+        // The ground in the shadow of the top of the car's tail: 60 % of the way from under
+        // it to where its shadow ends (a sun behind the car would put that under the car).
+        let sun_body = rot.inverse() * sun;
+        let top = self.tail_top;
+        let reach = (top.z - ground) / sun_body.z.max(0.05);
+        let tip = top - sun_body * reach;
+        let under = Vec3::new(top.x, top.y, ground);
+        let shadow = under + (Vec3::new(tip.x, tip.y, ground) - under) * 0.6;
         let side = if (rot * Vec3::X).dot(sun) > 0.0 {
             1.0
         } else {
@@ -278,4 +294,8 @@ impl Game for LocalPlay {
     fn drive_line(&self) -> Vec<DVec3> {
         self.track_data.drive_line.clone()
     }
+}
+
+fn centre_of(lo: Vec3, hi: Vec3) -> Vec3 {
+    (lo + hi) / 2.0
 }

@@ -8,6 +8,7 @@ use crate::telemetry::{Reference, Trace};
 use sim_core::blueprint::{Assembly, builtin_car};
 use sim_core::input::DriverInput;
 use sim_core::race::Phase;
+use sim_core::race::gaps::Gaps;
 use sim_core::race::{Driver, Grid};
 use sim_core::replay::{Ghost, GhostFrame, Recorder, Replay, TrackRef};
 use sim_core::tick::Tick;
@@ -24,7 +25,7 @@ pub struct LocalGame {
     grid: Grid,
     names: Vec<String>,
     player: usize,
-    knocks: Knocks,
+    watch: Watch,
     /// The player's car drives itself (the autopilots' driver takes it over).
     autopilot: bool,
     notice: Option<String>,
@@ -86,7 +87,7 @@ impl LocalGame {
             grid,
             names,
             player,
-            knocks: Knocks::default(),
+            watch: Watch::default(),
             autopilot: false,
             notice,
             recorder: None,
@@ -192,7 +193,7 @@ impl LocalGame {
         if let Some(r) = &mut self.recorder {
             r.stepped(&self.grid);
         }
-        self.knocks.stepped(&self.grid);
+        self.watch.stepped(&self.grid);
         self.trace.sample(&self.grid);
     }
 
@@ -210,22 +211,30 @@ impl LocalGame {
             autopilot: self.autopilot,
             message: self.notice.clone(),
             ghost: self.ghost_row(),
-            ..grid_state(&self.grid, &self.names, &self.knocks, self.player, "local")
+            ..grid_state(&self.grid, &self.names, &self.watch, self.player, "local")
         }
     }
 }
 
-/// Each car's last knock (fading), by its place in the grid's cars.
+/// What the HUD keeps of a grid tick by tick: each car's last knock (fading), by its place
+/// in the grid's cars, and the gaps between the cars.
 #[derive(Clone, Debug, Default)]
-pub struct Knocks {
+pub struct Watch {
     /// Per car: its velocity a tick ago, and its impact.
     last_velocity: Vec<glam::Vec3>,
     impacts: Vec<f32>,
+    gaps: Gaps,
 }
 
-impl Knocks {
+impl Watch {
     /// Call after every step of `grid`. A car leaving starts the count again.
     pub fn stepped(&mut self, grid: &Grid) {
+        let tick = grid.world().tick();
+        if tick >= grid.race().go() {
+            for s in grid.race().standings() {
+                self.gaps.record(s.car.0, s.distance, tick);
+            }
+        }
         let n = grid.cars().len();
         if self.impacts.len() != n {
             self.last_velocity = vec![glam::Vec3::ZERO; n];
@@ -252,7 +261,7 @@ impl Knocks {
 pub fn grid_state(
     grid: &Grid,
     names: &[String],
-    knocks: &Knocks,
+    watch: &Watch,
     followed: usize,
     mode: &'static str,
 ) -> HudState {
@@ -269,6 +278,8 @@ pub fn grid_state(
             .cloned()
             .unwrap_or_default()
     };
+    let lap_m = grid.line().length();
+    let leader = standings.first();
     let cars = grid
         .cars()
         .iter()
@@ -278,6 +289,12 @@ pub fn grid_state(
             let frame = world.body_frame(id).expect("spawned");
             let vehicle = world.vehicle(id).expect("spawned");
             let standing = standings.iter().find(|s| s.car == id);
+            let gap = standing.zip(leader).and_then(|(s, l)| {
+                let gaps = &watch.gaps;
+                (s.car != l.car)
+                    .then(|| gaps.gap(s.distance, l.car.0, l.distance, lap_m, tick))
+                    .flatten()
+            });
             CarRow {
                 id: id.0,
                 name: name_of(id),
@@ -297,8 +314,11 @@ pub fn grid_state(
                     .unwrap_or(0.0),
                 heading: heading(frame.rotation),
                 slip: slip(vehicle),
-                impact: knocks.of(k),
+                impact: watch.of(k),
+                gap_s: None,
+                laps_down: None,
             }
+            .with_gap(gap)
         })
         .collect();
     let followed = followed.min(grid.cars().len().saturating_sub(1));

@@ -5,6 +5,7 @@
 use serde::Serialize;
 use sim_core::protocol::LobbyPlayer;
 use sim_core::race::ResultRow;
+use sim_core::race::gaps::Gap;
 use sim_core::tick::Tick;
 
 /// One car as the HUD and the automation API see it.
@@ -33,6 +34,23 @@ pub struct CarRow {
     /// give, fading over a few ticks: what the impact sound follows (online, the player's
     /// own car only).
     pub impact: f32,
+    /// Behind the leader (the standings tower): seconds, or whole laps down; both None for
+    /// the leader and a car not yet timed.
+    pub gap_s: Option<f64>,
+    pub laps_down: Option<u32>,
+}
+
+impl CarRow {
+    /// Sets the gap of a car `gap` (from [`sim_core::race::gaps::Gaps::gap`]) behind the
+    /// leader.
+    pub fn with_gap(mut self, gap: Option<Gap>) -> CarRow {
+        (self.gap_s, self.laps_down) = match gap {
+            Some(Gap::Behind(s)) => (Some(s), None),
+            Some(Gap::Laps(n)) => (None, Some(n)),
+            None => (None, None),
+        };
+        self
+    }
 }
 
 /// One line of the classification, with the name the car raced under.

@@ -32,23 +32,28 @@ pub fn hud(client: &NetClient, now_ms: f64, watched: Option<u32>) -> HudState {
             let snap = client.latest(id)?;
             let pose = poses.get(&id).copied().unwrap_or_else(|| snap.pose());
             let mine = (Some(id) == client.you()).then_some(own).flatten();
-            Some(CarRow {
-                id,
-                name: client.name_of(id),
-                speed_kmh: snap.linvel().length() * 3.6,
-                rpm: snap.rpm(),
-                gear: snap.gear,
-                lap: client.laps_done(id),
-                rank: order
-                    .iter()
-                    .position(|&c| c == id)
-                    .map_or(0, |k| k as u32 + 1),
-                position: pose.position.to_world().to_array(),
-                steer: snap.steer(),
-                heading: heading(pose.rotation),
-                slip: mine.map_or(0.0, crate::game::slip),
-                impact: if mine.is_some() { client.impact() } else { 0.0 },
-            })
+            Some(
+                CarRow {
+                    id,
+                    name: client.name_of(id),
+                    speed_kmh: snap.linvel().length() * 3.6,
+                    rpm: snap.rpm(),
+                    gear: snap.gear,
+                    lap: client.laps_done(id),
+                    rank: order
+                        .iter()
+                        .position(|&c| c == id)
+                        .map_or(0, |k| k as u32 + 1),
+                    position: pose.position.to_world().to_array(),
+                    steer: snap.steer(),
+                    heading: heading(pose.rotation),
+                    slip: mine.map_or(0.0, crate::game::slip),
+                    impact: if mine.is_some() { client.impact() } else { 0.0 },
+                    gap_s: None,
+                    laps_down: None,
+                }
+                .with_gap(order.first().and_then(|&leader| client.gap(id, leader))),
+            )
         })
         .collect();
     let player = match client.you() {
@@ -291,6 +296,41 @@ mod tests {
         );
         let s = hud(&o, 1000.0, None);
         assert_eq!(s.cars.iter().map(|c| c.rank).collect::<Vec<_>>(), [2, 1]);
+    }
+
+    #[test]
+    fn a_car_left_on_the_grid_falls_behind_the_leader_by_the_clock() {
+        use sim_core::net::fixtures::standing_off;
+        let track = ring();
+        let mut o = counting_down_as(Want::Join("ABCDE".into()), Some(2), 2, Some(&track));
+        // Go is at 360. Ada drives off at 20 m/s along her slot's heading, a snapshot every
+        // 12 ticks; Bob stays on his slot, behind the line.
+        let heading = track.start_slots[0].heading as f64;
+        let ahead = glam::DVec3::new(-heading.sin(), heading.cos(), 0.0);
+        let mut gaps = Vec::new();
+        for (seq, tick) in (360..=1560).step_by(12).enumerate() {
+            let d = 20.0 * (tick - 360) as f64 / 120.0;
+            let now = tick as f64 * 1000.0 / 120.0;
+            give(
+                &mut o,
+                standing_off(seq as u32 + 1, tick, None, ahead * d),
+                now,
+            );
+            let s = hud(&o, now, None);
+            let bob = s.cars.iter().find(|c| c.id == 2).unwrap();
+            let ada = s.cars.iter().find(|c| c.id == 1).unwrap();
+            assert_eq!(ada.gap_s, None, "the leader has no gap");
+            gaps.push((tick, bob.gap_s));
+        }
+        // Once Ada has crossed the line, Bob's gap is the time since she did: it grows
+        // with the clock, a second a second.
+        let (t0, g0) = gaps[gaps.len() - 51];
+        let (t1, g1) = gaps[gaps.len() - 1];
+        let (g0, g1) = (g0.expect("timed"), g1.expect("timed"));
+        let dt = (t1 - t0) as f64 / 120.0;
+        assert!((g1 - g0 - dt).abs() < 1e-6, "{g0} to {g1} in {dt} s");
+        // And at most the 10 s since Go (Ada was at Bob's distance by then at the latest).
+        assert!(g1 > 5.0 && g1 <= 10.0 + 1e-9, "{g1}");
     }
 
     #[test]

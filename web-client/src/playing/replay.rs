@@ -11,7 +11,7 @@
 //! natively (or in another browser) is checked here, and a difference stops the playback
 //! and says where.
 
-use super::game::{Knocks, grid_state};
+use super::game::{Watch, grid_state};
 use crate::hud::{HudState, MarkerRow, Timeline};
 use crate::telemetry::Trace;
 use sim_core::blueprint::Assembly;
@@ -27,7 +27,7 @@ pub const SPEEDS: (f64, f64) = (0.25, 4.0);
 pub struct ReplayGame {
     player: Replayer,
     names: Vec<String>,
-    knocks: Knocks,
+    watch: Watch,
     /// The followed car's place among the cars still racing.
     followed: usize,
     speed: f64,
@@ -67,7 +67,7 @@ impl ReplayGame {
             survey: None,
             player,
             names,
-            knocks: Knocks::default(),
+            watch: Watch::default(),
             followed: 0,
             speed: 1.0,
             paused: false,
@@ -102,7 +102,7 @@ impl ReplayGame {
     fn step(&mut self) -> bool {
         match self.player.step() {
             Ok(()) => {
-                self.knocks.stepped(self.player.grid());
+                self.watch.stepped(self.player.grid());
                 true
             }
             Err(e) => {
@@ -118,7 +118,7 @@ impl ReplayGame {
         if let Err(e) = self.player.seek(tick) {
             self.failure = Some(e.to_string());
         }
-        self.knocks = Knocks::default();
+        self.watch = Watch::default();
         self.owed = 0.0;
     }
 
@@ -232,7 +232,7 @@ impl ReplayGame {
             ..grid_state(
                 self.player.grid(),
                 &self.names,
-                &self.knocks,
+                &self.watch,
                 self.followed(),
                 "replay",
             )

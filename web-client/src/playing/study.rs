@@ -4,7 +4,7 @@
 //! study, to send to the server. Pure logic, so it is tested natively; the page steps it at
 //! 120 Hz and draws the condition's visual impairment over the picture.
 
-use crate::game::{Knocks, grid_state};
+use crate::game::{Watch, grid_state};
 use crate::hud::HudState;
 use crate::telemetry::Trace;
 use serde::Serialize;
@@ -70,7 +70,7 @@ pub struct StudyGame {
     run: Run,
     name: String,
     participant: String,
-    knocks: Knocks,
+    watch: Watch,
     trace: Trace,
     names: Vec<String>,
     /// The participant answered the detection task: the tick that takes it.
@@ -115,7 +115,7 @@ impl StudyGame {
             run,
             name: name.to_string(),
             participant,
-            knocks: Knocks::default(),
+            watch: Watch::default(),
             trace,
             names,
             answer: None,
@@ -159,7 +159,7 @@ impl StudyGame {
             self.run.answer();
         }
         self.run.step();
-        self.knocks.stepped(self.run.grid());
+        self.watch.stepped(self.run.grid());
         self.trace.sample(self.run.grid());
     }
 
@@ -230,7 +230,7 @@ impl StudyGame {
             stimulus: self.view().stimulus,
             over,
         };
-        let base = grid_state(grid, &self.names, &self.knocks, followed, "study");
+        let base = grid_state(grid, &self.names, &self.watch, followed, "study");
         HudState {
             phase: if over { "over" } else { base.phase },
             // A run has no race to classify.

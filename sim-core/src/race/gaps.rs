@@ -1,0 +1,111 @@
+//! Time gaps between cars, as a standings tower shows them: each car's tick every
+//! [`STEP_M`] of the distance it has covered, so that a car's gap to another ahead is how
+//! long ago the other was where this one is now (the interval timing a race's timing
+//! loops give, at every step of the lap rather than at a few loops).
+
+use crate::tick::{TICK_HZ, Tick};
+use std::collections::BTreeMap;
+
+/// Distance between the marks kept of each car, m: raising it saves memory and makes the
+/// gaps coarser (a gap is interpolated between marks).
+pub const STEP_M: f64 = 10.0;
+
+/// The marks of every car: by car id, the tick it first covered each multiple of
+/// [`STEP_M`].
+#[derive(Clone, Debug, Default)]
+pub struct Gaps {
+    marks: BTreeMap<u32, Vec<Tick>>,
+}
+
+/// Where a car stands against one ahead of it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Gap {
+    /// Seconds behind it.
+    Behind(f64),
+    /// Whole laps down on it.
+    Laps(u32),
+}
+
+impl Gaps {
+    /// Car `car` has covered `distance` m (since it first crossed the line) at `tick`.
+    /// A distance that goes back (a reset) keeps the marks already made.
+    pub fn record(&mut self, car: u32, distance: f64, tick: Tick) {
+        let marks = self.marks.entry(car).or_default();
+        let reached = (distance.max(0.0) / STEP_M).floor() as usize + 1;
+        // A car first seen mid-race (a late snapshot) has its marks up to there at `tick`.
+        while marks.len() < reached {
+            marks.push(tick);
+        }
+    }
+
+    /// When `car` was at `distance` m: between the marks either side, in proportion.
+    fn tick_at(&self, car: u32, distance: f64) -> Option<f64> {
+        let marks = self.marks.get(&car)?;
+        let k = distance.max(0.0) / STEP_M;
+        let i = k.floor() as usize;
+        let (a, b) = (*marks.get(i)?, *marks.get(i + 1)?);
+        Some(a as f64 + (b as f64 - a as f64) * (k - i as f64))
+    }
+
+    /// How a car at `distance` m now (`now`) stands against `ahead`, at `ahead_distance` m
+    /// on a lap of `lap_m` m: whole laps down once that far behind, else the seconds since
+    /// `ahead` was where the car is. None when `ahead` has no marks there (it is behind, or
+    /// came late).
+    pub fn gap(
+        &self,
+        distance: f64,
+        ahead: u32,
+        ahead_distance: f64,
+        lap_m: f64,
+        now: Tick,
+    ) -> Option<Gap> {
+        if lap_m > 0.0 && ahead_distance - distance >= lap_m {
+            return Some(Gap::Laps(
+                ((ahead_distance - distance) / lap_m).floor() as u32
+            ));
+        }
+        let then = self.tick_at(ahead, distance)?;
+        Some(Gap::Behind(
+            (now as f64 - then).max(0.0) / f64::from(TICK_HZ),
+        ))
+    }
+
+    /// Forgets every car (a new race).
+    pub fn clear(&mut self) {
+        self.marks.clear();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tick::seconds;
+
+    #[test]
+    fn a_car_a_second_behind_at_the_same_speed_is_a_second_behind_everywhere() {
+        let mut gaps = Gaps::default();
+        // Both at 50 m/s, car 2 starting 50 m back: it is 1 s behind.
+        for tick in 0..20 * TICK_HZ as Tick {
+            let t = seconds(tick);
+            gaps.record(1, 50.0 * t, tick);
+            gaps.record(2, (50.0 * t - 50.0).max(0.0), tick);
+        }
+        let now = 20 * TICK_HZ as Tick;
+        let (d1, d2) = (50.0 * 20.0, 50.0 * 20.0 - 50.0);
+        match gaps.gap(d2, 1, d1, 3700.0, now) {
+            Some(Gap::Behind(s)) => assert!((s - 1.0).abs() < 0.02, "{s}"),
+            other => panic!("{other:?}"),
+        }
+        // The leader against the car behind it: no marks of the other there yet.
+        assert_eq!(gaps.gap(d1, 2, d2, 3700.0, now), None);
+    }
+
+    #[test]
+    fn a_car_a_lap_and_more_behind_is_laps_down() {
+        let gaps = Gaps::default();
+        assert_eq!(
+            gaps.gap(100.0, 1, 100.0 + 3700.0 * 2.5, 3700.0, 0),
+            Some(Gap::Laps(2))
+        );
+    }
+}
