@@ -79,11 +79,12 @@ test('without WebGPU the race goes on, the page says what is happening, and WebG
   assert.ok(shown.some((t) => /The graphics device was lost: restarting it \(try \d+\)/.test(t)), JSON.stringify(shown));
   assert.ok(shown.some((t) => /Drawing with WebGL2 now/.test(t)), JSON.stringify(shown));
   for (const s of dark) assert.ok(s.shown, `nothing shown at tick ${s.tick} (${s.gpu_status})`);
-  // WebGL2 draws now, on one canvas the page keeps at the window's size.
+  // WebGL2 draws now, on one canvas the page keeps at the window's size (besides the
+  // HUD's minimap, a 2D canvas of its own).
   assert.equal(last.gpu, 'webgl2');
   assert.equal(last.gpu_status, 'webgl2-fallback');
   assert.ok(last.gpu_recoveries > 0);
-  const canvases = await page.evaluate(() => [...document.querySelectorAll('canvas')].map((c) => [c.id, c.width, c.height]));
+  const canvases = await page.evaluate(() => [...document.querySelectorAll('canvas:not(#minimap)')].map((c) => [c.id, c.width, c.height]));
   assert.deepEqual(canvases, [['view', 800, 450]]);
   const png = await page.screenshot();
   if (process.env.E2E_SHOTS) (await import('node:fs')).writeFileSync(`${process.env.E2E_SHOTS}/gpu-fallback.png`, png);
