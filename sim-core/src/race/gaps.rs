@@ -38,13 +38,23 @@ impl Gaps {
         }
     }
 
-    /// When `car` was at `distance` m: between the marks either side, in proportion.
-    fn tick_at(&self, car: u32, distance: f64) -> Option<f64> {
+    /// When `car` was at `distance` m: between the marks either side, in proportion, or
+    /// between the last mark and `now` when the car (at `car_distance` now) has not reached
+    /// the next mark yet.
+    fn tick_at(&self, car: u32, distance: f64, car_distance: f64, now: Tick) -> Option<f64> {
         let marks = self.marks.get(&car)?;
         let k = distance.max(0.0) / STEP_M;
         let i = k.floor() as usize;
-        let (a, b) = (*marks.get(i)?, *marks.get(i + 1)?);
-        Some(a as f64 + (b as f64 - a as f64) * (k - i as f64))
+        let a = *marks.get(i)? as f64;
+        let (b, span) = match marks.get(i + 1) {
+            Some(&b) => (b as f64, STEP_M),
+            None if car_distance > i as f64 * STEP_M => {
+                (now as f64, car_distance - i as f64 * STEP_M)
+            }
+            None => return None,
+        };
+        let along = (distance.max(0.0) - i as f64 * STEP_M).min(span);
+        Some(a + (b - a) * along / span)
     }
 
     /// How a car at `distance` m now (`now`) stands against `ahead`, at `ahead_distance` m
@@ -64,7 +74,7 @@ impl Gaps {
                 ((ahead_distance - distance) / lap_m).floor() as u32
             ));
         }
-        let then = self.tick_at(ahead, distance)?;
+        let then = self.tick_at(ahead, distance, ahead_distance, now)?;
         Some(Gap::Behind(
             (now as f64 - then).max(0.0) / f64::from(TICK_HZ),
         ))
@@ -98,6 +108,20 @@ mod tests {
         }
         // The leader against the car behind it: no marks of the other there yet.
         assert_eq!(gaps.gap(d1, 2, d2, 3700.0, now), None);
+    }
+
+    #[test]
+    fn a_car_close_behind_within_one_step_has_its_gap() {
+        let mut gaps = Gaps::default();
+        // The leader at 10 m/s reaches 104 m at tick 1248; the other is 3 m behind it, in
+        // the same 10 m step: the leader was there 0.3 s ago.
+        for tick in 0..=1248 {
+            gaps.record(1, 10.0 * seconds(tick), tick);
+        }
+        match gaps.gap(101.0, 1, 104.0, 3700.0, 1248) {
+            Some(Gap::Behind(s)) => assert!((s - 0.3).abs() < 0.01, "{s}"),
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]
