@@ -77,7 +77,8 @@ impl LocalPlay {
         let (lo, hi) = model.body_bounds();
         let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);
         let ground = model.hubs.iter().map(|h| h.z).fold(f32::MAX, f32::min) - radius;
-        let footprint = (centre_of(lo, hi), (hi - lo) / 2.0, ground);
+        let centre = (lo + hi) / 2.0;
+        let footprint = (centre, (hi - lo) / 2.0, ground);
         let brake_lights = model.light_centres(sim_core::model::Light::Brake);
         let body: Vec<Vec3> = model
             .parts
@@ -91,7 +92,7 @@ impl LocalPlay {
             .filter(|p| p.y < back + 0.15)
             .copied()
             .max_by(|a, b| a.z.total_cmp(&b.z))
-            .unwrap_or(centre_of(lo, hi));
+            .unwrap_or(centre);
         Ok(LocalPlay {
             game,
             track: name,
@@ -294,8 +295,4 @@ impl Game for LocalPlay {
     fn drive_line(&self) -> Vec<DVec3> {
         self.track_data.drive_line.clone()
     }
-}
-
-fn centre_of(lo: Vec3, hi: Vec3) -> Vec3 {
-    (lo + hi) / 2.0
 }

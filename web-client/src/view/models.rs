@@ -23,8 +23,3 @@ pub fn load(name: &str, bytes: &[u8]) -> Result<(), String> {
 pub fn get(name: &str) -> Option<Rc<CarModel>> {
     MODELS.with(|m| m.borrow().get(name).cloned())
 }
-
-/// The names of the loaded models.
-pub fn names() -> Vec<String> {
-    MODELS.with(|m| m.borrow().keys().cloned().collect())
-}
