@@ -10,8 +10,8 @@
 //!   client ([`online`]), a replay played back ([`replay`]), a run of an experiment
 //!   ([`study`]), the one state each gives the page ([`hud`]) and the followed car's
 //!   [`telemetry`].
-//! - [`view`]: [`camera`], [`mesh`], the loaded car [`models`], [`scenery`], [`sun`] and
-//!   the render passes ([`render`]).
+//! - [`view`]: [`camera`], [`mesh`] (and its coarser [`lod`]s), the loaded car [`models`],
+//!   [`scenery`], [`sun`] and the render passes ([`render`]).
 //! - [`page`] (wasm32): `Page` over a game trait, its [`display`] and track [`loading`].
 //!
 //! It also exposes sim-core to JavaScript for the WASM determinism test (`run_scenario`),
@@ -27,7 +27,7 @@ pub use page::{display, loading};
 pub use playing::{game, hud, online, replay, study, telemetry};
 #[cfg(target_arch = "wasm32")]
 pub use view::render;
-pub use view::{camera, mesh, models, scenery, sun};
+pub use view::{camera, lod, mesh, models, scenery, sun};
 
 use sim_core::bench::Fleet;
 use wasm_bindgen::prelude::*;

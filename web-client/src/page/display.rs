@@ -400,7 +400,8 @@ impl Display {
     /// `gpu_try` (tries in this episode of losses), `gpu_retry_in_ms` (until the next try,
     /// null unless waiting for it), `gpu_error` (why the last renderer went or try failed),
     /// `gpu_frames` (frames drawn), `textures` (the track's images on the GPU), `shadows`
-    /// and `draws` (what the last frame drew after culling).
+    /// and `draws` and `triangles` (what the last frame drew after culling and the cars'
+    /// levels of detail).
     pub fn describe(&self, v: &mut serde_json::Value) {
         let textures = self
             .scenery
@@ -409,6 +410,7 @@ impl Display {
         v["textures"] = serde_json::json!(textures);
         v["shadows"] = serde_json::json!(self.shadows);
         v["draws"] = serde_json::json!(self.renderer.as_ref().map_or(0, |r| r.drawn));
+        v["triangles"] = serde_json::json!(self.renderer.as_ref().map_or(0, |r| r.triangles));
         v["fps"] = serde_json::json!((self.fps * 10.0).round() / 10.0);
         v["gpu"] = serde_json::json!(self.renderer.as_ref().map_or(api_name(self.api), |r| r.api));
         v["gpu_recoveries"] = serde_json::json!(self.recoveries);

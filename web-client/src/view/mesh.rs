@@ -36,6 +36,38 @@ impl Vertex {
     }
 }
 
+/// `vertices` (three a triangle) as each distinct vertex once and the triangles' indices
+/// into them: what the GPU draws, its vertex shader run once a vertex rather than three
+/// times a triangle (a model read from glTF and expanded comes back to its own indices).
+pub fn indexed(vertices: &[Vertex]) -> (Vec<Vertex>, Vec<u32>) {
+    let bits = |v: &Vertex| -> [u32; 16] {
+        let mut out = [0; 16];
+        let all = v
+            .position
+            .iter()
+            .chain(&v.normal)
+            .chain(&v.color)
+            .chain(&v.uv)
+            .chain(&v.tangent);
+        for (o, f) in out.iter_mut().zip(all) {
+            *o = f.to_bits();
+        }
+        out
+    };
+    let mut seen = std::collections::HashMap::new();
+    let mut unique = Vec::new();
+    let indices = vertices
+        .iter()
+        .map(|v| {
+            *seen.entry(bits(v)).or_insert_with(|| {
+                unique.push(*v);
+                unique.len() as u32 - 1
+            })
+        })
+        .collect();
+    (unique, indices)
+}
+
 /// Triangles around `origin` (world m) in one material; vertices are relative to it.
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
@@ -459,6 +491,16 @@ mod tests {
             let d = (p[0] - centre).dot(n);
             assert!((d - (Vec3::new(1.0, 2.0, 0.5) * n.abs()).length()).abs() < 1e-5);
         }
+    }
+
+    #[test]
+    fn a_mesh_indexed_draws_the_same_triangles_from_its_distinct_vertices() {
+        let b = cuboid(Vec3::ZERO, Vec3::ONE, [1.0; 4]);
+        let (unique, indices) = indexed(&b);
+        // Six faces of four corners (a corner's normal differs face to face).
+        assert_eq!((unique.len(), indices.len()), (24, 36));
+        let back: Vec<Vertex> = indices.iter().map(|&i| unique[i as usize]).collect();
+        assert_eq!(back, b);
     }
 
     #[test]

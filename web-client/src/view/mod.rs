@@ -1,8 +1,9 @@
 //! What the picture is made of: the [`camera`], car [`mesh`]es from the car [`models`] the
-//! page loaded, the [`scenery`] read from a track's glTF, the [`sun`], and the wgpu passes
+//! page loaded (coarser far away, [`lod`]), the [`scenery`] read from a track's glTF, the [`sun`], and the wgpu passes
 //! that draw them ([`render`], WASM only).
 
 pub mod camera;
+pub mod lod;
 pub mod mesh;
 pub mod models;
 #[cfg(target_arch = "wasm32")]

@@ -8,8 +8,11 @@ use glam::Vec3;
 
 /// Points round each section.
 pub const RING: usize = 40;
-/// Spacing of the sections the loft is made of, m (between the source's, interpolated).
-pub const STEP_M: f32 = 0.05;
+/// Spacing of the sections the loft is made of, m (between the source's, interpolated),
+/// where nothing is cut: raising it draws fewer triangles for a coarser profile.
+pub const STEP_M: f32 = 0.12;
+/// Spacing of the sections across a wheel's arch, m, so that the arch is round.
+pub const ARCH_STEP_M: f32 = 0.06;
 
 /// A wheel's arch: the body is cut away within `radius` of `centre` (m, heights above the
 /// road) outside the floor.
@@ -86,11 +89,34 @@ fn ring_point(s: &Section, j: usize) -> Vec3 {
 pub fn loft(sections: &[Section], arches: &[Arch], tub: f32) -> Loft {
     let mut keys = sections.to_vec();
     keys.sort_by(|a, b| b.y.total_cmp(&a.y));
-    let (front, back) = (keys[0].y, keys[keys.len() - 1].y);
-    let count = ((front - back) / STEP_M).ceil().max(1.0) as usize;
-    let stations: Vec<Section> = (0..=count)
-        .map(|i| section_at(&keys, front - (front - back) * i as f32 / count as f32))
-        .collect();
+    let front = keys[0].y;
+    // Every source section, and between them steps of STEP_M, finer across an arch (and
+    // a little either side of it, where the cut begins).
+    let near_arch = |y: f32| {
+        arches
+            .iter()
+            .any(|a| (y - a.centre.y).abs() < a.radius + ARCH_STEP_M)
+    };
+    let mut ys = vec![front];
+    for pair in keys.windows(2) {
+        let (from, to) = (pair[0].y, pair[1].y);
+        let mut y = from;
+        while y > to {
+            let step = if near_arch(y) || near_arch(y - STEP_M) {
+                ARCH_STEP_M
+            } else {
+                STEP_M
+            };
+            // The last step to a source section is evened out with the one before it.
+            let left = y - to;
+            let n = (left / step).ceil().max(1.0);
+            y = if n <= 1.0 { to } else { y - left / n };
+            ys.push(y);
+        }
+    }
+    ys.dedup();
+    let count = ys.len() - 1;
+    let stations: Vec<Section> = ys.iter().map(|&y| section_at(&keys, y)).collect();
     let mut loft = Loft::default();
     for s in &stations {
         for j in 0..RING {

@@ -7,8 +7,10 @@ use super::materials::{DISC, RIM, RUBBER};
 use crate::model::Primitive;
 use glam::{Quat, Vec2, Vec3};
 
-/// Steps round the axle.
-pub const SEGMENTS: usize = 32;
+/// Steps round the axle: raising it rounds the wheel for more triangles.
+pub const SEGMENTS: usize = 24;
+/// Steps across the tyre's section, bead to bead.
+pub const TYRE_STEPS: usize = 10;
 
 /// A wheel of tyre `radius` and `width` (m), its rim `rim` of the radius, with `spokes`.
 pub fn wheel(radius: f32, width: f32, rim: f32, spokes: u32, left: bool) -> Vec<Primitive> {
@@ -21,11 +23,11 @@ pub fn wheel(radius: f32, width: f32, rim: f32, spokes: u32, left: bool) -> Vec<
     let centre = Vec2::new(0.0, (r + bead) / 2.0);
     let (a, b) = (half, (r - bead) / 2.0);
     let signed = |v: f32| v.signum() * v.abs().powf(0.5);
-    let tyre_profile: Vec<Vec2> = (0..=16)
+    let tyre_profile: Vec<Vec2> = (0..=TYRE_STEPS)
         .map(|k| {
             let psi = -std::f32::consts::FRAC_PI_2
                 + 0.45
-                + (std::f32::consts::TAU - 0.9) * k as f32 / 16.0;
+                + (std::f32::consts::TAU - 0.9) * k as f32 / TYRE_STEPS as f32;
             centre + Vec2::new(a * signed(psi.cos()), b * signed(psi.sin()))
         })
         .collect();

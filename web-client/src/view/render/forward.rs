@@ -184,8 +184,7 @@ impl ForwardPass {
                     };
                     pass.set_bind_group(1, *draw_group, &[*offset]);
                     pass.set_bind_group(2, material, &[]);
-                    pass.set_vertex_buffer(0, mesh.buffer.slice(..));
-                    pass.draw(0..mesh.count, 0..1);
+                    mesh.draw(&mut pass);
                 }
             }
         }

@@ -55,17 +55,30 @@ fn slice_bytes<T: Copy>(v: &[T]) -> &[u8] {
     unsafe { std::slice::from_raw_parts(v.as_ptr().cast::<u8>(), std::mem::size_of_val(v)) }
 }
 
-/// A vertex buffer, what it holds, its material's bind group in [`material::Materials`],
-/// and a sphere round its vertices (centre relative to `origin`, m) for culling.
+/// A vertex buffer and its index buffer, its material's bind group in
+/// [`material::Materials`], and a sphere round its vertices (centre relative to `origin`,
+/// m) for culling.
 pub struct GpuMesh {
     pub origin: DVec3,
     pub material: material::MaterialId,
     pub buffer: wgpu::Buffer,
+    pub index: wgpu::Buffer,
+    /// Indices: three a triangle.
     pub count: u32,
     pub centre: Vec3,
     pub radius: f32,
 }
 
+impl GpuMesh {
+    /// Draws it in `pass` (its pipeline and bind groups already set).
+    pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>) {
+        pass.set_vertex_buffer(0, self.buffer.slice(..));
+        pass.set_index_buffer(self.index.slice(..), wgpu::IndexFormat::Uint32);
+        pass.draw_indexed(0..self.count, 0, 0..1);
+    }
+}
+
+/// `vertices` (three a triangle) on the GPU, indexed ([`crate::mesh::indexed`]).
 pub fn upload(
     device: &wgpu::Device,
     label: &str,
@@ -83,17 +96,22 @@ pub fn upload(
     } else {
         ((lo + hi) / 2.0, (hi - lo).length() / 2.0)
     };
+    let (unique, indices) = crate::mesh::indexed(vertices);
+    let buffer = |contents: &[u8], usage| {
+        device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents,
+            usage,
+        })
+    };
     GpuMesh {
         origin,
         material,
         centre,
         radius,
-        buffer: device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some(label),
-            contents: slice_bytes(vertices),
-            usage: wgpu::BufferUsages::VERTEX,
-        }),
-        count: vertices.len() as u32,
+        buffer: buffer(slice_bytes(&unique), wgpu::BufferUsages::VERTEX),
+        index: buffer(slice_bytes(&indices), wgpu::BufferUsages::INDEX),
+        count: indices.len() as u32,
     }
 }
 
@@ -107,7 +125,15 @@ pub const VERTEX_LAYOUT: wgpu::VertexBufferLayout<'static> = wgpu::VertexBufferL
 
 /// A car's GPU meshes: each part's, where it goes, and (glass) its opacity.
 pub struct GpuCar {
-    pub parts: Vec<(GpuMesh, Place, f32)>,
+    pub parts: Vec<GpuPart>,
+}
+
+/// One part of a car: its meshes from the model's own to the coarsest
+/// ([`crate::lod`]; a light has only its own), where it goes and its opacity.
+pub struct GpuPart {
+    pub levels: Vec<GpuMesh>,
+    pub place: Place,
+    pub alpha: f32,
 }
 
 /// What one frame shows: each car's pose and its wheels' travel, steer and spin.
@@ -166,6 +192,8 @@ pub struct Renderer {
     pub api: &'static str,
     /// Draws the last frame's camera view took (after culling).
     pub drawn: usize,
+    /// Triangles those draws held (after the cars' levels of detail).
+    pub triangles: usize,
 }
 
 /// Which browser graphics API to draw with.
@@ -341,6 +369,7 @@ impl Renderer {
             lost,
             api: if webgpu { "webgpu" } else { "webgl2" },
             drawn: 0,
+            triangles: 0,
         })
     }
 
@@ -393,8 +422,15 @@ impl Renderer {
                     Place::Light(_) => "car light",
                 };
                 let alpha = model.materials[p.material].base_color[3];
-                let mesh = upload(&self.device, label, DVec3::ZERO, id, &p.vertices);
-                Some((mesh, p.place, alpha))
+                let levels = std::iter::once(p.vertices.clone())
+                    .chain(crate::lod::coarser(p))
+                    .map(|v| upload(&self.device, label, DVec3::ZERO, id, &v))
+                    .collect();
+                Some(GpuPart {
+                    levels,
+                    place: p.place,
+                    alpha,
+                })
             })
             .collect();
         self.cars.push(GpuCar { parts });
@@ -522,9 +558,10 @@ impl Renderer {
                     head: pose.lights.head || dusk,
                     ..pose.lights
                 };
-                for (k, (_, place, alpha)) in car.parts.iter().enumerate() {
+                for (k, part) in car.parts.iter().enumerate() {
+                    let (place, alpha) = (part.place, part.alpha);
                     let at = MeshRef::Car(pose.model, k);
-                    match *place {
+                    match place {
                         Place::Glass if glass => {
                             let a = alpha * pose.opacity.min(1.0);
                             draws.push((at, body, [1.0, 1.0, 1.0, a], 0.0));
@@ -566,38 +603,56 @@ impl Renderer {
             staging[at..at + std::mem::size_of::<DrawUniforms>()].copy_from_slice(bytes_of(&u));
         }
         self.queue.write_buffer(&self.draw_buffer, 0, &staging);
-        let meshes = |r: MeshRef| -> Option<&GpuMesh> {
+        // A draw's meshes, finest first (a track chunk has one).
+        let meshes = |r: MeshRef| -> Option<&[GpuMesh]> {
             match r {
-                MeshRef::Track(k) => self.track.get(k),
-                MeshRef::Car(car, part) => self.cars.get(car)?.parts.get(part).map(|p| &p.0),
+                MeshRef::Track(k) => self.track.get(k).map(std::slice::from_ref),
+                MeshRef::Car(car, part) => self
+                    .cars
+                    .get(car)?
+                    .parts
+                    .get(part)
+                    .map(|p| p.levels.as_slice()),
             }
         };
         // Each draw with its bounding sphere, camera-relative; the camera's view and each
-        // cascade draw only those that reach into them.
-        let all: Vec<(&GpuMesh, u32, Vec3, bool)> = draws
+        // cascade draw only those that reach into them, the view at the level of detail
+        // its distance asks for, a cascade's shadows coarser.
+        let all: Vec<(&[GpuMesh], u32, Vec3, bool)> = draws
             .iter()
             .enumerate()
             .filter_map(|(k, (r, m, _, _))| {
+                let levels = meshes(*r)?;
                 // An empty mesh draws nothing.
-                let mesh = meshes(*r).filter(|m| m.count > 0)?;
+                let mesh = levels.first().filter(|m| m.count > 0)?;
                 Some((
-                    mesh,
+                    levels,
                     k as u32 * DRAW_STRIDE as u32,
                     m.transform_point3(mesh.centre),
                     k < opaque,
                 ))
             })
             .collect();
-        let seen = |clip: &Mat4, opaque: bool| -> Vec<(&GpuMesh, u32)> {
+        let pixels = self.config.height as f32 / (2.0 * (camera.fov_y / 2.0).tan());
+        let seen = |clip: &Mat4, opaque: bool, least: usize| -> Vec<(&GpuMesh, u32)> {
             all.iter()
-                .filter(|(mesh, _, centre, o)| {
-                    *o == opaque && sphere_visible(clip, *centre, mesh.radius)
+                .filter(|(levels, _, centre, o)| {
+                    *o == opaque && sphere_visible(clip, *centre, levels[0].radius)
                 })
-                .map(|(mesh, offset, _, _)| (*mesh, *offset))
+                .filter_map(|(levels, offset, centre, _)| {
+                    let level = crate::lod::level(centre.length(), pixels).max(least);
+                    let mesh = &levels[level.min(levels.len() - 1)];
+                    (mesh.count > 0).then_some((mesh, *offset))
+                })
                 .collect()
         };
-        let (solid, glass) = (seen(&view_proj, true), seen(&view_proj, false));
+        let (solid, glass) = (seen(&view_proj, true, 0), seen(&view_proj, false, 0));
         self.drawn = solid.len() + glass.len();
+        self.triangles = solid
+            .iter()
+            .chain(&glass)
+            .map(|(m, _)| m.count as usize / 3)
+            .sum();
 
         let view = frame
             .texture
@@ -609,7 +664,7 @@ impl Renderer {
             });
         for (k, m) in cascades.iter().enumerate() {
             let casters = if self.shadows {
-                seen(m, true)
+                seen(m, true, k + 1)
             } else {
                 Vec::new()
             };

@@ -162,8 +162,7 @@ impl ShadowPass {
             pass.set_bind_group(0, &self.cascade_groups[k], &[]);
             for (mesh, offset) in list {
                 pass.set_bind_group(1, draw_group, &[*offset]);
-                pass.set_vertex_buffer(0, mesh.buffer.slice(..));
-                pass.draw(0..mesh.count, 0..1);
+                mesh.draw(&mut pass);
             }
         }
         encoder.pop_debug_group();
