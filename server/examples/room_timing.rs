@@ -36,6 +36,7 @@ fn main() {
                 blueprint: if k % 2 == 0 { "p917" } else { "hatch" }.into(),
                 person: None,
                 name: format!("Autopilot {}", k + 1),
+                aids: None,
             })
             .collect();
         // The room records its race as it goes: the digest is the file's in a room.

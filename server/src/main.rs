@@ -308,6 +308,10 @@ struct SimArgs {
     /// Move the whole scenario, ground included, to X,Y,Z metres.
     #[arg(long, value_parser = parse_offset, allow_hyphen_values = true)]
     offset: Option<DVec3>,
+    /// The car's driver aids, a comma list of `abs`, `traction` and `automatic` (or
+    /// `none`); those left out are off. Without it: the blueprint's gearbox, no others.
+    #[arg(long, value_parser = parse_aids)]
+    aids: Option<sim_core::aids::Aids>,
     /// Write per-tick telemetry to this CSV file.
     #[arg(long)]
     csv: Option<PathBuf>,
@@ -317,6 +321,28 @@ struct SimArgs {
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
+}
+
+fn parse_aids(s: &str) -> Result<sim_core::aids::Aids, String> {
+    let mut aids = sim_core::aids::Aids {
+        abs: false,
+        traction: false,
+        automatic: false,
+    };
+    for part in s.split(',').map(str::trim) {
+        match part {
+            "abs" => aids.abs = true,
+            "traction" => aids.traction = true,
+            "automatic" => aids.automatic = true,
+            "none" => {}
+            other => {
+                return Err(format!(
+                    "unknown aid `{other}` (abs, traction, automatic or none)"
+                ));
+            }
+        }
+    }
+    Ok(aids)
 }
 
 /// Largest `--offset` coordinate accepted, m.
@@ -710,6 +736,9 @@ fn sim(args: SimArgs) -> Result<()> {
         .map(|f| load_car(f))
         .collect::<Result<Vec<_>>>()?;
     if args.scenario == "race" {
+        if args.aids.is_some() {
+            bail!("--aids is for one car's scenario: a race's cars are its autopilots");
+        }
         let Some(track) = args.track.as_deref() else {
             bail!("the race scenario needs --track NAME");
         };
@@ -782,6 +811,7 @@ fn sim(args: SimArgs) -> Result<()> {
         radius: args.radius,
         offset: args.offset.unwrap_or(DVec3::ZERO),
         laps: args.laps,
+        aids: args.aids,
     };
     let mut csv = match &args.csv {
         Some(file) => {

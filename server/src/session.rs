@@ -7,6 +7,7 @@
 //! room's client and car ids onto the grid's cars and the race's events onto messages.
 
 use glam::IVec3;
+use sim_core::aids::Aids;
 use sim_core::blueprint::builtin_car;
 use sim_core::ids::EntityId;
 use sim_core::input_log::InputLog;
@@ -32,6 +33,8 @@ pub struct Entry {
     pub person: Option<u32>,
     /// Its driver's name, as the lobby shows it (for the replay).
     pub name: String,
+    /// The driver aids its person chose (None: the blueprint's gearbox, no others).
+    pub aids: Option<Aids>,
 }
 
 /// A car of the grid, as the room knows it.
@@ -76,7 +79,15 @@ impl Session {
                 (a, driver)
             })
             .collect();
-        let grid = Grid::new(track, laps, &drivers)?;
+        let mut grid = Grid::new(track, laps, &drivers)?;
+        for (e, id) in entries
+            .iter()
+            .zip(grid.cars().iter().map(|c| c.id).collect::<Vec<_>>())
+        {
+            if let Some(aids) = e.aids {
+                grid.set_aids(id, aids);
+            }
+        }
         let seats: Vec<Seat> = entries
             .iter()
             .zip(grid.cars())
@@ -134,6 +145,14 @@ impl Session {
         match self.driven_by(client) {
             Some(id) => self.grid.schedule(id, first, frames),
             None => 0,
+        }
+    }
+
+    /// The car `client` drives (or that is parked for them) drives with `aids` from the next
+    /// tick on.
+    pub fn set_aids(&mut self, client: u32, aids: Aids) {
+        if let Some(seat) = self.seats.iter().find(|s| s.person == Some(client)) {
+            self.grid.set_aids(seat.id, aids);
         }
     }
 
@@ -285,6 +304,7 @@ mod tests {
             blueprint: "hatch".into(),
             person: Some(client),
             name: format!("Player {client}"),
+            aids: None,
         }
     }
 
@@ -294,6 +314,7 @@ mod tests {
             blueprint: "p917".into(),
             person: None,
             name: "Autopilot 1".into(),
+            aids: None,
         }
     }
 
@@ -347,6 +368,54 @@ mod tests {
         let cars = sim_core::replay::builtin_cars(&back).unwrap();
         let verified = sim_core::replay::verify(&back, &ring(), ring_digest(), &cars).unwrap();
         assert_eq!(verified.ticks, 2400);
+    }
+
+    #[test]
+    fn a_persons_driver_aids_are_on_their_car_from_the_grid_on_and_in_the_replay() {
+        use sim_core::race::CarChange;
+        let abs_only = Aids {
+            abs: true,
+            traction: false,
+            automatic: true,
+        };
+        let chosen = Entry {
+            aids: Some(abs_only),
+            ..person(0, 1)
+        };
+        let mut s = new(&[chosen, bot(1)]);
+        let aids_of = |s: &Session, k: usize| {
+            let id = s.grid.cars()[k].id;
+            s.grid.world().vehicle(id).unwrap().aids()
+        };
+        assert_eq!(aids_of(&s, 0), abs_only);
+        // The bot drives with the blueprint's automatic and nothing else.
+        assert!(!aids_of(&s, 1).abs && aids_of(&s, 1).automatic);
+        for t in 0..600u64 {
+            if t == 400 {
+                s.set_aids(1, Aids::ALL);
+                // Not a person of this race: nothing changes.
+                s.set_aids(9, Aids::ALL);
+            }
+            s.push_inputs(1, t, &[frame(255)]);
+            s.step();
+        }
+        assert_eq!(aids_of(&s, 0), Aids::ALL);
+        let replay = s.replay();
+        let aids: Vec<(u64, CarChange)> = replay
+            .changes
+            .iter()
+            .filter(|c| matches!(c.change, CarChange::Aids(_)))
+            .map(|c| (c.tick, c.change))
+            .collect();
+        assert_eq!(
+            aids,
+            [
+                (0, CarChange::Aids(abs_only)),
+                (400, CarChange::Aids(Aids::ALL))
+            ]
+        );
+        let cars = sim_core::replay::builtin_cars(&replay).unwrap();
+        sim_core::replay::verify(&replay, &ring(), ring_digest(), &cars).unwrap();
     }
 
     fn frame(throttle: u8) -> InputFrame {

@@ -429,6 +429,13 @@ impl Connection {
                 })
                 .await
             }
+            ClientMessage::SetAids { aids } => {
+                self.tell_room(RoomCommand::SetAids {
+                    client: self.client,
+                    aids,
+                })
+                .await
+            }
             ClientMessage::Ack { snapshot } => {
                 if let Some(room) = &self.room {
                     // Like inputs: a busy room may lose an ack; the next one replaces it.

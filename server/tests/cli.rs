@@ -135,6 +135,44 @@ fn check_of_a_missing_file_is_an_error_not_a_panic() {
 }
 
 #[test]
+fn sim_with_abs_stops_shorter_than_on_locked_tyres_and_an_unknown_aid_is_named() {
+    let brake = |aids: &[&str]| {
+        let v = sim_json(
+            &[
+                &[
+                    "--car",
+                    "blueprints/CarAssembly1.xml",
+                    "--scenario",
+                    "brake",
+                ][..],
+                aids,
+            ]
+            .concat(),
+        );
+        v["braking_distance_m"].as_f64().unwrap()
+    };
+    // From 100 km/h: locked (µ 1.2) about 32.8 m with the brakes' build-up; held near the
+    // peak (µ 1.5) no shorter than 26.2 m.
+    let (locked, abs) = (brake(&[]), brake(&["--aids", "abs"]));
+    assert!(
+        abs < locked * 0.95 && abs > 26.2,
+        "{abs} m with ABS, {locked} m without"
+    );
+    let out = hempster(&[
+        "sim",
+        "--car",
+        "blueprints/CarAssembly1.xml",
+        "--scenario",
+        "brake",
+        "--aids",
+        "abs,turbo",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("unknown aid `turbo`"), "{err}");
+}
+
+#[test]
 fn sim_json_has_the_promised_fields() {
     let v = sim_json(&[
         "--car",

@@ -8,8 +8,8 @@
 //! the browser client all run this same crate.
 //!
 //! By part:
-//! - [`vehicle`]: the vehicle model and its engine, gearbox, drivetrain, suspension, tyre
-//!   and aerodynamics.
+//! - [`vehicle`]: the vehicle model and its engine, gearbox, drivetrain, suspension, tyre,
+//!   aerodynamics and driver aids.
 //! - [`blueprint`]: the XML blueprints cars are loaded from.
 //! - [`track`]: tracks read from glTF, their surfaces, checks and authoring.
 //! - [`world`]: the physical world that steps the cars on a track; [`tick`] its clock,
@@ -57,4 +57,4 @@ pub use headless::{bench, scenario};
 pub const SIM_VERSION: u32 = 1;
 pub use net::{client, input_log, interpolation, prediction, protocol, snapshot};
 pub use race::{autopilot, impairment, progress, traffic};
-pub use vehicle::{aero, curve, drivetrain, engine, gearbox, suspension, tyre};
+pub use vehicle::{aero, aids, curve, drivetrain, engine, gearbox, suspension, tyre};

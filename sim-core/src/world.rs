@@ -445,6 +445,17 @@ impl World {
         }
     }
 
+    /// Car `id` drives with `aids` from the next tick on; false if there is no such car.
+    pub fn set_aids(&mut self, id: EntityId, aids: crate::aids::Aids) -> bool {
+        match self.car_index(id) {
+            Some(i) => {
+                self.cars[i].vehicle.set_aids(aids);
+                true
+            }
+            None => false,
+        }
+    }
+
     /// Each wheel's joint length, m, for `vehicle` with its body at `position` turned by
     /// `rotation`: the ray cast along each joint axis that the physics makes, onto the fixed
     /// world, less the tyre radius, within the travel limits (fully drooped where nothing is

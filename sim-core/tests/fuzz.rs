@@ -181,6 +181,12 @@ fn client_corpus() -> Vec<(ClientMessage, ConnectionPhase)> {
             },
             ConnectionPhase::Racing,
         ),
+        (
+            M::SetAids {
+                aids: sim_core::aids::Aids::ALL,
+            },
+            ConnectionPhase::Player,
+        ),
     ];
     // Every variant is there: the match stops compiling when a variant is added (add it
     // above, and to the count), and the count of names says none is missing.
@@ -197,7 +203,8 @@ fn client_corpus() -> Vec<(ClientMessage, ConnectionPhase)> {
         | M::Ack { .. }
         | M::Leave
         | M::Ping { .. }
-        | M::Mark { .. } => 13,
+        | M::Mark { .. }
+        | M::SetAids { .. } => 14,
     };
     let mut names: Vec<&str> = corpus.iter().map(|(m, _)| m.name()).collect();
     names.sort_unstable();

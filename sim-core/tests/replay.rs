@@ -1,12 +1,13 @@
 //! Replays: a 16-car race on the ring with every kind of driver recorded, raced again from
 //! the file and verified; seeking; and every kind of damaged or edited file refused.
 
+use sim_core::aids::Aids;
 use sim_core::autopilot::{Autopilot, AutopilotTuning, CarView};
 use sim_core::blueprint::{Assembly, builtin_car};
 use sim_core::ids::EntityId;
 use sim_core::progress::DriveLine;
 use sim_core::protocol::InputFrame;
-use sim_core::race::{Driver, Grid, Phase};
+use sim_core::race::{CarChange, Driver, Grid, Phase};
 use sim_core::replay::{
     self, FORMAT_VERSION, HEAD_BYTES, MAX_REPLAY_BYTES, Recorder, Replay, ReplayError, Replayer,
     TrackRef,
@@ -103,6 +104,23 @@ fn record() -> Recorded {
                 far_batch.clear();
             }
         }
+        // The person's driver aids: all on from the start, the automatic off for four
+        // seconds (the car holds its gear), then on again.
+        if t == 0 {
+            grid.set_aids(ids[0], Aids::ALL);
+        }
+        if t == s(10) {
+            grid.set_aids(
+                ids[0],
+                Aids {
+                    automatic: false,
+                    ..Aids::ALL
+                },
+            );
+        }
+        if t == s(14) {
+            grid.set_aids(ids[0], Aids::ALL);
+        }
         if t == s(20) {
             grid.park(ids[1], t + s(30));
         }
@@ -170,6 +188,12 @@ fn a_sixteen_car_race_recorded_verifies_by_racing_it_again() {
     let verified = verify(&replay).unwrap();
     assert_eq!(verified.ticks, replay.end());
     assert_eq!(verified.keyframes, replay.keyframes.len());
+    // The aids' changes are in it, and raced again without them the race goes otherwise.
+    let aids = |c: &sim_core::race::Change| matches!(c.change, CarChange::Aids(_));
+    assert_eq!(replay.changes.iter().filter(|c| aids(c)).count(), 3);
+    let mut without = replay.clone();
+    without.changes.retain(|c| !aids(c));
+    assert!(verify(&without).is_err(), "the aids changed nothing");
     // The end's keyframe is the race's last digest.
     let last = rec.digests.last().unwrap();
     if last.0 == replay.end() {
@@ -240,13 +264,14 @@ fn reencoded(edit: impl FnOnce(&mut Replay)) -> Replay {
 
 #[test]
 fn older_files_read_as_ones_without_markers_or_study_and_markers_survive_the_file() {
-    // Version 2 is version 3 without the study at the body's end (None: one byte), version
-    // 1 is version 2 without the marker list (empty: one byte).
+    // Version 3 is version 4 whose changes include no driver aids (its body reads as it
+    // is), version 2 is version 3 without the study at the body's end (None: one byte),
+    // version 1 is version 2 without the marker list (empty: one byte).
     let replay = &recorded().replay;
     assert!(replay.markers.is_empty() && replay.study.is_none());
-    let v3 = replay.encode();
+    let v4 = replay.encode();
     let older = |version: u16, cut: usize| {
-        let body = &v3[HEAD_BYTES..v3.len() - cut];
+        let body = &v4[HEAD_BYTES..v4.len() - cut];
         let mut file = replay::MAGIC.to_vec();
         file.extend(version.to_le_bytes());
         file.extend((body.len() as u32).to_le_bytes());
@@ -254,8 +279,8 @@ fn older_files_read_as_ones_without_markers_or_study_and_markers_survive_the_fil
         file.extend(body);
         file
     };
-    let (v1, v2) = (older(1, 2), older(2, 1));
-    for file in [&v1, &v2] {
+    let (v1, v2, v3) = (older(1, 2), older(2, 1), older(3, 0));
+    for file in [&v1, &v2, &v3] {
         assert_eq!(&Replay::decode(file).unwrap(), replay);
         assert!(verify(&Replay::decode(file).unwrap()).is_ok());
     }
@@ -324,13 +349,13 @@ fn older_files_read_as_ones_without_markers_or_study_and_markers_survive_the_fil
         matches!(Replay::decode(&bad.encode()), Err(ReplayError::Corrupt(why)) if why.contains("outside the race"))
     );
     // A version this build does not read says which it reads.
-    let mut v9 = v3.clone();
+    let mut v9 = v4.clone();
     v9[4] = 9;
     assert!(
         Replay::decode(&v9)
             .unwrap_err()
             .to_string()
-            .contains("reads versions 1 to 3")
+            .contains("reads versions 1 to 4")
     );
 }
 

@@ -37,14 +37,7 @@ fn scenario(
     scenario: Scenario,
     ticks: Option<u32>,
 ) -> (Value, Vec<Telemetry>) {
-    let mut log = Vec::new();
-    let config = Config {
-        scenario,
-        ticks,
-        ..Config::default()
-    };
-    let report = run(assembly, &config, |t| log.push(t.clone())).expect("runs");
-    (report, log)
+    with_aids(assembly, scenario, None, ticks)
 }
 
 fn num(v: &Value, key: &str) -> f64 {
@@ -438,4 +431,139 @@ fn memory_and_file_sources_agree() {
     .assembly;
     assert_eq!(fs, car("p917"));
     let _ = MemorySource::default();
+}
+
+fn with_aids(
+    assembly: &Assembly,
+    scenario: Scenario,
+    aids: Option<sim_core::aids::Aids>,
+    ticks: Option<u32>,
+) -> (Value, Vec<Telemetry>) {
+    let config = Config {
+        scenario,
+        aids,
+        ticks,
+        ..Config::default()
+    };
+    let mut log = Vec::new();
+    let report = run(assembly, &config, |t| log.push(t.clone())).expect("runs");
+    (report, log)
+}
+
+/// Full throttle from the first tick on.
+fn flat_out() -> Vec<ScriptRow> {
+    vec![ScriptRow {
+        tick: 0,
+        input: DriverInput {
+            throttle: 1.0,
+            ..Default::default()
+        },
+    }]
+}
+
+#[test]
+fn abs_keeps_the_wheels_from_locking_and_stops_no_longer() {
+    use sim_core::aids::Aids;
+    // ABS alone: the automatic's downshifts would add engine braking of their own.
+    let abs = Aids {
+        abs: true,
+        traction: false,
+        automatic: false,
+    };
+    for (name, peak) in [("p917", 0.15f32), ("hatch", 0.12)] {
+        let (plain, plain_log) = with_aids(&car(name), Scenario::Brake, None, None);
+        let (aided, aided_log) = with_aids(&car(name), Scenario::Brake, Some(abs), None);
+        // Above 5 m/s (ABS lets go below 2) the most a wheel slips under ABS:
+        // the brake is gone at twice the tyre's peak slip, so no wheel gets far past that.
+        let worst = |log: &[Telemetry]| {
+            log.iter()
+                .filter(|t| t.velocity.length() > 5.0 && t.input.brake > 0.5)
+                .flat_map(|t| t.wheels.iter().map(|w| w.slip_ratio))
+                .fold(0.0f32, f32::min)
+        };
+        let (locked, eased) = (worst(&plain_log), worst(&aided_log));
+        assert!(
+            eased > -2.5 * peak,
+            "{name}: a wheel slipped {eased} under ABS"
+        );
+        assert!(locked < eased, "{name}: without ABS {locked}, with {eased}");
+        // Held at the peak rather than sliding, the car stops at least as short, and still
+        // within the friction bound of the test above.
+        let (d, d_abs) = (
+            num(&plain, "braking_distance_m"),
+            num(&aided, "braking_distance_m"),
+        );
+        eprintln!("{name}: {d} m locked ({locked}), {d_abs} m with ABS ({eased})");
+        assert!(
+            d_abs <= d * 1.01,
+            "{name}: {d_abs} m with ABS against {d} m"
+        );
+    }
+}
+
+#[test]
+fn traction_control_stops_full_throttle_in_first_spinning_the_wheels() {
+    use sim_core::aids::Aids;
+    // The hatch from rest on full throttle: without traction control its front wheels spin
+    // up far past the road speed; with it the slip stays near the tyre's peak (0.12) and
+    // the car pulls away at least as fast. How much faster the tread runs than the road,
+    // m/s: the slip ratio times the speed it is divided by (at least the tyre model's
+    // 1 m/s floor).
+    let full = flat_out();
+    let run_with = |aids| {
+        with_aids(
+            &car("hatch"),
+            Scenario::Script(full.clone()),
+            Some(Aids {
+                traction: aids,
+                ..Aids::ALL
+            }),
+            Some(360),
+        )
+        .1
+    };
+    let (plain, aided) = (run_with(false), run_with(true));
+    let spin = |log: &[Telemetry]| {
+        log[..240]
+            .iter()
+            .flat_map(|t| {
+                let v = t.velocity.length().max(1.0);
+                t.wheels.iter().map(move |w| w.slip_ratio * v)
+            })
+            .fold(0.0f32, f32::max)
+    };
+    let (spun, held) = (spin(&plain), spin(&aided));
+    eprintln!("tread over road: {spun} m/s without traction control, {held} m/s with");
+    assert!(spun > 5.0, "without traction control: {spun} m/s");
+    assert!(held < 1.5, "with traction control: {held} m/s");
+    let speed = |log: &[Telemetry]| log[240].velocity.length();
+    assert!(
+        speed(&aided) >= speed(&plain) * 0.95,
+        "2 s on: {} m/s with traction control, {} without",
+        speed(&aided),
+        speed(&plain)
+    );
+}
+
+#[test]
+fn the_automatic_aid_shifts_a_manual_car_and_manual_holds_an_automatic_one() {
+    use sim_core::aids::Aids;
+    let full = flat_out();
+    let gears = |name: &str, automatic: bool| -> Vec<i8> {
+        let aids = Aids {
+            automatic,
+            ..Aids::ALL
+        };
+        let script = Scenario::Script(full.clone());
+        let (_, log) = with_aids(&car(name), script, Some(aids), Some(120 * 12));
+        log.iter().map(|t| t.gear).collect()
+    };
+    for name in ["p917", "hatch"] {
+        // Both blueprints say `autogears="1"`. A car starts in neutral: the automatic
+        // takes first on the throttle and goes up through the box (12 s is past 150 km/h
+        // in either car); the aid off, the box stays in neutral until asked.
+        let auto = gears(name, true);
+        assert!(*auto.iter().max().unwrap() >= 3, "{name}: {auto:?}");
+        assert!(gears(name, false).iter().all(|&g| g == 0), "{name}");
+    }
 }

@@ -172,14 +172,27 @@ test('the HUD clock runs through a lap, the best lap shows after it, and the rac
   assert.match(best, /^\d+:\d\d\.\d{3}$/);
   assert.ok(Math.abs(seconds(best) - lapped.best_lap_s) < 0.002, `${best} vs ${lapped.best_lap_s}`);
   await page.waitForSelector('#results:not([hidden])', { timeout: 240000 });
-  const rows = await page.$$eval('#results-list li', (li) => li.map((l) => l.textContent));
-  assert.equal(rows.length, 2, rows.join(' | '));
-  // Both finished, each with its time: "Name: m:ss.mmm, best m:ss.mmm".
-  for (const row of rows) assert.match(row, /^(You|Autopilot 1): \d+:\d\d\.\d{3}, best \d+:\d\d\.\d{3}$/, row);
-  assert.ok(rows.some((r) => r.startsWith('You: ')));
+  const rows = await page.$$eval('#results-list li', (li) => li.map((l) => ({
+    line: l.firstChild.textContent, laps: l.querySelector('.laps')?.textContent ?? '',
+  })));
+  assert.equal(rows.length, 2, JSON.stringify(rows));
+  // Both finished, each with its time: "Name: m:ss.mmm, best m:ss.mmm", and under it both
+  // its laps: "lap 1 m:ss.mmm · lap 2 m:ss.mmm".
+  for (const { line, laps } of rows) {
+    assert.match(line, /^(You|Autopilot 1): \d+:\d\d\.\d{3}, best \d+:\d\d\.\d{3}$/, line);
+    assert.match(laps, /^lap 1 \d+:\d\d\.\d{3} · lap 2 \d+:\d\d\.\d{3}$/, laps);
+  }
+  assert.ok(rows.some((r) => r.line.startsWith('You: ')));
   const s = await state(page);
   assert.equal(s.phase, 'over');
   assert.deepEqual(s.results.map((r) => r.place).sort(), [1, 2]);
+  // The laps make the race: from Go to the flag is the two laps together, and the best is
+  // the quicker.
+  for (const r of s.results) {
+    const [a, b] = r.lap_times_s;
+    assert.ok(Math.abs(a + b - r.total_s) < 1e-6, `${a} + ${b} vs ${r.total_s}`);
+    assert.equal(r.best_lap_s, Math.min(a, b));
+  }
   // Behind the results the race holds still while pictures go on being drawn.
   const later = await waitFrames(page, 10);
   assert.equal(later.tick, s.tick, 'the scene is frozen');

@@ -12,7 +12,7 @@
 import init, { Page, load_car_model, load_track, replay_track, limits as rustLimits } from './pkg/web_client.js';
 import { Sound } from './audio.js';
 import { $, clock, fetchWithProgress, minimapFor, saveFile, show } from './ui.js';
-import { display, gpu, sizeCanvas, timeOfDay } from './settings.js';
+import { applyDriving, display, gpu, sizeCanvas, timeOfDay } from './settings.js';
 import { input, listenKeys } from './controls.js';
 import { connect } from './net.js';
 import { run } from './play.js';
@@ -97,7 +97,18 @@ listenKeys(() => page, {
   autopilot: () => { if (mode === 'local') page.set_autopilot(!JSON.parse(page.state(now())).autopilot); },
   telemetry: () => tm?.toggle(),
   mark: () => { if (mode === 'online') openMark(); },
+  // Esc: a local race pauses (and goes on again), anything else goes back to the menu.
+  menu: () => {
+    if (mode !== 'local') { location.search = ''; return; }
+    const s = JSON.parse(page.state(now()));
+    if (s.phase === 'over') { location.search = ''; return; }
+    page.player_pause(!s.paused);
+  },
 });
+$('pause-resume').onclick = () => page?.player_pause(false);
+// Again from the grid: the page loads the same race anew.
+$('pause-restart').onclick = () => location.reload();
+$('pause-menu').onclick = () => { location.search = ''; };
 
 // A marker of the moment M was pressed, about the car followed, with the note typed.
 function openMark() {
@@ -180,6 +191,7 @@ async function startLocal({ track, car, ai, laps, autopilot, name, ghost }) {
   page = await Page.local(canvas, gpu, loaded, car, number(ai, 5, limits.opponents), number(laps, 3, limits.laps),
     (name || 'Driver').slice(0, limits.name_chars));
   mode = 'local';
+  applyDriving(page);
   mark('client');
   if (autopilot) page.set_autopilot(true);
   if (ghostLap) {
@@ -297,6 +309,7 @@ async function startOnline({ name, car, kind, arg, laps }) {
   const token = kind !== 'create' && saved?.room === arg ? String(saved.token || '') : '';
   page = await Page.online(canvas, gpu, name, car, kind, arg, laps, token);
   mode = 'online';
+  if (kind !== 'spectate') applyDriving(page);
   socket = connect(page, fail);
   $('lobby-start').onclick = () => { page.start(); socket.flush(); };
   // A spectator follows another car with , and . (the telemetry with it).

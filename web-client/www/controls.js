@@ -10,8 +10,8 @@ const padGears = new Map();
 const pressed = (action) => keys[action].some((k) => held.has(k));
 
 // The keys of the race: gears and the camera on the press; `page()` is the page playing
-// (none in the menu), `actions` what the page does for the autopilot, the telemetry panel and the
-// menu.
+// (none in the menu), `actions` what the page does for the autopilot, the telemetry panel,
+// a marker and the menu key (a local race pauses on it).
 export function listenKeys(page, actions) {
   addEventListener('keydown', (e) => {
     // Typing a note is not driving.
@@ -23,7 +23,7 @@ export function listenKeys(page, actions) {
     if (keys.autopilot.includes(e.code) && !e.repeat) actions.autopilot();
     if (keys.telemetry.includes(e.code) && !e.repeat) actions.telemetry();
     if (keys.mark.includes(e.code) && !e.repeat) { e.preventDefault(); actions.mark(); return; }
-    if (keys.menu.includes(e.code)) location.search = '';
+    if (keys.menu.includes(e.code) && !e.repeat) actions.menu();
     if (Object.values(keys).flat().includes(e.code)) e.preventDefault();
   });
   addEventListener('keyup', (e) => held.delete(e.code));
@@ -38,8 +38,9 @@ function flyCamera(page, dt) {
 }
 
 // Reads the controls for a frame `dt` s long and hands them to `page`. Keyboard steering
-// moves towards full lock at 2.5/s and back faster, like a hand on a wheel; a gamepad's
-// axis is taken as it is.
+// moves towards full lock at 2.5/s and back faster, like a hand on a wheel; the page eases
+// a key's pedal in tick by tick (sim-core's PedalRamp: full in a fifth of a second); a
+// gamepad's axes are taken as they are.
 export function drive(page, dt) {
   flyCamera(page, dt);
   const want = (pressed('left') ? 1 : 0) - (pressed('right') ? 1 : 0);
@@ -47,12 +48,16 @@ export function drive(page, dt) {
   input.steering += Math.max(-rate * dt, Math.min(rate * dt, want - input.steering));
   input.throttle = pressed('throttle') ? 1 : 0;
   input.brake = pressed('brake') ? 1 : 0;
+  // A pad's pedal pressed makes these a foot's, not keys to ease in.
+  let keys = true;
   input.handbrake = pressed('handbrake') ? 1 : 0;
   for (const pad of gamepads()) {
     const steer = value(pad, padMap.steer);
     if (steer !== 0) input.steering = steer;
-    input.throttle = Math.max(input.throttle, value(pad, padMap.throttle));
-    input.brake = Math.max(input.brake, value(pad, padMap.brake));
+    const [throttle, brake] = [value(pad, padMap.throttle), value(pad, padMap.brake)];
+    if (throttle > 0 || brake > 0) keys = false;
+    input.throttle = Math.max(input.throttle, throttle);
+    input.brake = Math.max(input.brake, brake);
     if (value(pad, padMap.handbrake) > 0.5) input.handbrake = 1;
     // Gears on the press, not while held.
     const was = padGears.get(pad.index) || {};
@@ -61,6 +66,6 @@ export function drive(page, dt) {
     if (now.down && !was.down) input.shift = -1;
     padGears.set(pad.index, now);
   }
-  page.set_input(input.steering, input.throttle, input.brake, input.handbrake, input.shift);
+  page.set_input(input.steering, input.throttle, input.brake, input.handbrake, input.shift, keys);
   input.shift = 0;
 }

@@ -62,6 +62,13 @@ function present(s, sound, hooks) {
   // A study's run holds still on its instructions until the participant starts it.
   if (s.study && !s.study.started) { sound.hush(true); return; }
   if (s.phase === 'countdown') resultsDismissed = false;
+  // A local race paused: quiet behind its pause panel.
+  if (s.paused && s.phase !== 'over') {
+    sound.hush(true);
+    if ($('pause').hidden) { show('pause'); $('hud').hidden = true; }
+    return;
+  }
+  if (!$('pause').hidden) show(null);
   if (s.phase === 'over') {
     // A local race holds still behind its results, and is quiet.
     sound.hush(true);

@@ -27,6 +27,18 @@ export const timeOfDay = (() => {
   return m ? Math.min(24, Number(m[1]) + Number(m[2]) / 60) : 16;
 })();
 
+// Driving settings: the driver aids (sim-core's, so a replay has them too), all on at
+// first: a keyboard's pedals are on or off, and the aids make them drivable.
+const DEFAULT_DRIVING = { abs: true, traction: true, automatic: true };
+export const driving = (() => {
+  try {
+    const d = { ...DEFAULT_DRIVING, ...JSON.parse(localStorage.getItem('hempster.driving') || '{}') };
+    return { abs: d.abs !== false, traction: d.traction !== false, automatic: d.automatic !== false };
+  } catch { return { ...DEFAULT_DRIVING }; }
+})();
+// The aids on `page`'s player's car, as the settings have them.
+export const applyDriving = (page) => page.set_aids(driving.abs, driving.traction, driving.automatic);
+
 // Keys: action -> key codes.
 const DEFAULT_KEYS = {
   throttle: ['ArrowUp', 'KeyW'], brake: ['ArrowDown', 'KeyS'],
@@ -136,6 +148,14 @@ export function settingsPanels() {
     localStorage.setItem('hempster.display', JSON.stringify(display));
   };
   for (const id of ['display-gpu', 'display-shadows', 'display-scale', 'display-telemetry']) $(id).onchange = saveDisplay;
+  for (const aid of ['abs', 'traction', 'automatic']) {
+    const box = $(`driving-${aid}`);
+    box.checked = driving[aid];
+    box.onchange = () => {
+      driving[aid] = box.checked;
+      localStorage.setItem('hempster.driving', JSON.stringify(driving));
+    };
+  }
 }
 
 // The canvas's pixels: the window's (up to twice its CSS size on dense screens) times the

@@ -4,7 +4,7 @@ export const $ = (id) => document.getElementById(id);
 
 // One panel at a time (or none, over the race).
 export function show(id) {
-  for (const p of ['menu', 'loading', 'error', 'lobby', 'results', 'study']) $(p).hidden = p !== id;
+  for (const p of ['menu', 'loading', 'error', 'lobby', 'results', 'study', 'pause']) $(p).hidden = p !== id;
 }
 
 // A banner shows while `text` is set.
@@ -161,8 +161,18 @@ export function results(list, note, buttons) {
     $(id).onclick = onclick;
   }
   $('results-menu').onclick = () => { location.search = ''; };
-  $('results-list').replaceChildren(...list.map((r) => Object.assign(document.createElement('li'),
-    { textContent: `${r.name}: ${r.finished ? clock(r.total_s) : `${r.laps} laps, not finished`}${r.best_lap_s ? `, best ${clock(r.best_lap_s)}` : ''}` })));
+  // Each car's line, and under it every lap it completed.
+  $('results-list').replaceChildren(...list.map((r) => {
+    const li = Object.assign(document.createElement('li'),
+      { textContent: `${r.name}: ${r.finished ? clock(r.total_s) : `${r.laps} laps, not finished`}${r.best_lap_s ? `, best ${clock(r.best_lap_s)}` : ''}` });
+    if (r.lap_times_s?.length) {
+      li.append(Object.assign(document.createElement('div'), {
+        className: 'laps',
+        textContent: r.lap_times_s.map((t, k) => `lap ${k + 1} ${clock(t)}`).join(' · '),
+      }));
+    }
+    return li;
+  }));
 }
 
 // A download with its progress on the loading panel.

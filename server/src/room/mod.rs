@@ -90,6 +90,11 @@ pub enum RoomCommand {
         car: u32,
         note: String,
     },
+    /// A player's driver aids, for the race running and the races after.
+    SetAids {
+        client: u32,
+        aids: sim_core::aids::Aids,
+    },
     /// The connection with `outbox` leaves (a newer connection of the same client, back
     /// after a reload, stays).
     Leave {
@@ -180,6 +185,8 @@ struct Member {
     outbox: Outbox,
     /// The newest snapshot of this race the client acknowledged.
     acked: Option<u32>,
+    /// The driver aids this player asked for (None: none asked, the blueprint's gearbox).
+    aids: Option<sim_core::aids::Aids>,
 }
 
 struct Room {
@@ -382,6 +389,8 @@ impl Room {
                     ready: false,
                     outbox: outbox.clone(),
                     acked: None,
+                    // The client says again after joining.
+                    aids: None,
                 };
                 let waiting = self.members.iter().filter(|m| m.waiting.is_some()).count();
                 let spectators = self
@@ -512,6 +521,15 @@ impl Room {
                 note,
             } => {
                 self.mark(client, tick, car, &note);
+                false
+            }
+            RoomCommand::SetAids { client, aids } => {
+                if let Some(m) = self.members.iter_mut().find(|m| m.client == client) {
+                    m.aids = Some(aids);
+                    if let Some(running) = self.race.as_mut() {
+                        running.session.set_aids(client, aids);
+                    }
+                }
                 false
             }
             RoomCommand::Leave { client, outbox } => {

@@ -181,6 +181,7 @@ impl Room {
                     blueprint: car.clone(),
                     person: Some(m.client),
                     name: m.name.clone(),
+                    aids: m.aids,
                 })
             })
             .chain(self.bots.iter().enumerate().map(|(k, (id, car))| Entry {
@@ -188,6 +189,7 @@ impl Room {
                 blueprint: car.clone(),
                 person: None,
                 name: bot_name(k),
+                aids: None,
             }))
             .collect();
         let file = TrackRef {

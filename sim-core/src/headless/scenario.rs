@@ -185,6 +185,9 @@ pub struct Config {
     pub track: Option<Track>,
     /// Laps the `lap` scenario drives.
     pub laps: u32,
+    /// The driver aids the car drives with (None: the blueprint's gearbox, no ABS or
+    /// traction control).
+    pub aids: Option<crate::aids::Aids>,
 }
 
 impl Default for Config {
@@ -197,6 +200,7 @@ impl Default for Config {
             offset: DVec3::ZERO,
             track: None,
             laps: 1,
+            aids: None,
         }
     }
 }
@@ -233,6 +237,9 @@ pub fn run(
         return Err("the lap scenario needs a track (--track NAME)".into());
     }
     let id = world.spawn(assembly, spawn);
+    if let Some(aids) = config.aids {
+        world.set_aids(id, aids);
+    }
     let ticks = config
         .ticks
         .unwrap_or_else(|| config.scenario.default_ticks());

@@ -15,7 +15,7 @@
 //! What a person reads of it (the HUD, words for a refusal) is the page's.
 
 use crate::ids::EntityId;
-use crate::input::DriverInput;
+use crate::input::{DriverInput, TickInput};
 use crate::interpolation::InterpolationBuffer;
 use crate::prediction::{Correction, Other, Prediction};
 use crate::progress::{DriveLine, LapCounter};
@@ -167,6 +167,10 @@ pub struct NetClient {
     players: Vec<LobbyPlayer>,
     you: Option<u32>,
     ready_sent: bool,
+    /// The driver aids this player chose ([`NetClient::set_aids`]), and whether the server
+    /// of this connection has heard them.
+    aids: Option<crate::aids::Aids>,
+    aids_sent: bool,
     grid: Vec<u32>,
     go: Tick,
     history: SnapshotHistory,
@@ -249,6 +253,8 @@ impl NetClient {
             players: Vec::new(),
             you: None,
             ready_sent: false,
+            aids: None,
+            aids_sent: false,
             grid: Vec::new(),
             go: 0,
             history: SnapshotHistory::new(CLIENT_HISTORY),
@@ -319,7 +325,29 @@ impl NetClient {
     /// (the server gives a parked car back to its driver).
     pub fn reconnected(&mut self) {
         self.outgoing.clear();
+        self.aids_sent = false;
         self.hello();
+    }
+
+    /// This player's car drives with `aids`: the server hears it once in a room (again after
+    /// a reconnection), and the prediction applies it at once.
+    pub fn set_aids(&mut self, aids: crate::aids::Aids) {
+        self.aids = Some(aids);
+        self.aids_sent = false;
+        self.send_aids();
+        if let (Some(world), Some(me)) = (self.world.as_mut(), self.me) {
+            world.set_aids(me, aids);
+        }
+    }
+
+    fn send_aids(&mut self) {
+        if let Some(aids) = self.aids
+            && !self.aids_sent
+            && self.you.is_some()
+        {
+            self.aids_sent = true;
+            self.send(&ClientMessage::SetAids { aids });
+        }
     }
 
     /// The room code this client is in, to come back to (the page puts it in its URL so
@@ -373,6 +401,9 @@ impl NetClient {
         let assembly = crate::blueprint::builtin_car(self.car_of(me).unwrap_or(&self.car))?;
         let mut world = World::on_track(track)?;
         let id = world.spawn(&assembly, Spawn::on_slot(slot, 0.0));
+        if let Some(aids) = self.aids {
+            world.set_aids(id, aids);
+        }
         let now = self.clock.map_or(self.go, |(tick, _)| tick);
         world.set_tick(now);
         self.awaiting_sync = now > self.go;
@@ -487,6 +518,7 @@ impl NetClient {
                 }
                 self.players = players;
                 self.you = you;
+                self.send_aids();
                 if !self.phase.in_race() {
                     self.phase = ClientPhase::Lobby;
                 }
@@ -797,7 +829,7 @@ impl NetClient {
     /// client has the track, and queues them with any the server has not applied yet.
     /// The first tick stamped takes `input`'s gear request ([`DriverInput::take_tick`]):
     /// when none was due, it is still there for the next call. Returns whether any was.
-    pub fn step(&mut self, now_ms: f64, input: &mut DriverInput) -> bool {
+    pub fn step(&mut self, now_ms: f64, input: &mut impl TickInput) -> bool {
         if self.reconnecting || self.awaiting_sync || self.you.is_none() || !self.phase.in_race() {
             return false;
         }
@@ -1179,6 +1211,51 @@ mod tests {
             "contiguous from the server's tick, the stale ones dropped"
         );
         assert_eq!(frames.len() as Tick, c.lead(), "{frames:?}");
+    }
+
+    #[test]
+    fn a_players_aids_reach_the_server_once_in_a_room_again_after_a_reconnection_and_the_prediction_at_once()
+     {
+        use crate::aids::Aids;
+        let aids_sent = |c: &mut NetClient| -> Vec<Aids> {
+            sent(c)
+                .into_iter()
+                .filter_map(|m| match m {
+                    ClientMessage::SetAids { aids } => Some(aids),
+                    _ => None,
+                })
+                .collect()
+        };
+        let abs_only = Aids {
+            abs: true,
+            traction: false,
+            automatic: true,
+        };
+        // Chosen before the room: sent when the lobby gives this player a car, once.
+        let mut c = NetClient::new("Ada", "p917", Want::Join("ABCDE".into()));
+        c.set_aids(abs_only);
+        assert!(aids_sent(&mut c).is_empty());
+        give(&mut c, lobby(1, &[(1, "Ada"), (2, "Bob")], Some(1)), 0.0);
+        assert_eq!(aids_sent(&mut c), [abs_only]);
+        give(&mut c, lobby(1, &[(1, "Ada"), (2, "Bob")], Some(1)), 0.0);
+        assert!(aids_sent(&mut c).is_empty(), "said twice");
+        // A new socket: said again to the server of that connection.
+        c.reconnected();
+        give(&mut c, lobby(1, &[(1, "Ada"), (2, "Bob")], Some(1)), 0.0);
+        assert_eq!(aids_sent(&mut c), [abs_only]);
+        // In the race the predicted car has them from its spawn, and a change at once.
+        let mut o = on_the_grid(&ring());
+        o.set_aids(abs_only);
+        assert!(o.step(0.0, &mut DriverInput::default()));
+        let aids_of = |o: &NetClient| {
+            o.prediction()
+                .and_then(|(w, me)| w.vehicle(me))
+                .map(|v| v.aids())
+        };
+        assert_eq!(aids_of(&o), Some(abs_only));
+        o.set_aids(Aids::ALL);
+        assert_eq!(aids_of(&o), Some(Aids::ALL));
+        assert_eq!(aids_sent(&mut o), [abs_only, Aids::ALL]);
     }
 
     #[test]

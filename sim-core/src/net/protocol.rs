@@ -18,7 +18,7 @@ use crate::tick::Tick;
 use serde::{Deserialize, Serialize};
 
 /// Bumped on every incompatible change to either enum.
-pub const PROTOCOL_VERSION: u16 = 5;
+pub const PROTOCOL_VERSION: u16 = 6;
 /// Largest frame a client may send, bytes: a hello or a full input batch fits many times.
 pub const MAX_CLIENT_FRAME: usize = 1024;
 /// Largest frame the server sends, bytes (a 64-car snapshot or a long room list).
@@ -142,6 +142,11 @@ pub enum ClientMessage {
         tick: Tick,
         car: u32,
         note: String,
+    },
+    /// The driver aids this player's car drives with, from the server's next tick on (and
+    /// in every race after, until changed). Recorded in the race's replay.
+    SetAids {
+        aids: crate::aids::Aids,
     },
 }
 
@@ -346,6 +351,7 @@ impl ClientMessage {
             ClientMessage::Leave => "Leave",
             ClientMessage::Ping { .. } => "Ping",
             ClientMessage::Mark { .. } => "Mark",
+            ClientMessage::SetAids { .. } => "SetAids",
         }
     }
 
@@ -364,6 +370,8 @@ impl ClientMessage {
             M::Inputs { .. } => phase == P::Racing,
             M::Ack { .. } => matches!(phase, P::Racing | P::Spectator),
             M::Mark { .. } => matches!(phase, P::Racing | P::Spectator),
+            // A player waiting out a race watches it: its aids are for the next.
+            M::SetAids { .. } => matches!(phase, P::Player | P::Racing | P::Spectator),
         }
     }
 

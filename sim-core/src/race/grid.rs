@@ -177,6 +177,8 @@ pub enum CarChange {
     Order(TrafficOrder),
     /// [`Grid::impair`]: an impairment on the car's inputs from then on.
     Impair(MotorImpairment),
+    /// [`Grid::set_aids`]: the driver aids it drives with from then on (replay format 4).
+    Aids(crate::aids::Aids),
 }
 
 impl CarChange {
@@ -469,6 +471,16 @@ impl Grid {
             c.impaired = Some(Impaired::new(impairment));
             self.note(id, CarChange::Impair(impairment));
         }
+    }
+
+    /// From the next tick on, car `id` drives with `aids`. A car's aids are its driver's
+    /// choice (the menu's settings); setting the ones it has already notes nothing.
+    pub fn set_aids(&mut self, id: EntityId, aids: crate::aids::Aids) {
+        if self.car(id).is_none() || self.world.vehicle(id).map(|v| v.aids()) == Some(aids) {
+            return;
+        }
+        self.world.set_aids(id, aids);
+        self.note(id, CarChange::Aids(aids));
     }
 
     /// Schedules inputs for ticks `first..` of a [`Driver::Scheduled`] car; the ones for

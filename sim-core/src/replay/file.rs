@@ -17,9 +17,10 @@ use std::fmt;
 /// The first bytes of every replay file.
 pub const MAGIC: [u8; 4] = *b"HRP\0";
 /// The layout of the body; raised whenever [`Replay`]'s shape changes.
-pub const FORMAT_VERSION: u16 = 3;
+pub const FORMAT_VERSION: u16 = 4;
 /// The oldest format version read: version 1 is version 2 without its markers, version 2
-/// is version 3 without its study.
+/// is version 3 without its study, and version 3 is version 4 with no change of a car's
+/// driver aids ([`crate::race::CarChange::Aids`]): its body reads as it is.
 pub const OLDEST_FORMAT_VERSION: u16 = 1;
 /// Most markers a replay holds.
 pub const MAX_MARKERS: usize = 10_000;

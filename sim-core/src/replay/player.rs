@@ -359,5 +359,6 @@ fn apply(grid: &mut Grid, id: EntityId, change: CarChange) {
             grid.order(id, order);
         }
         CarChange::Impair(impairment) => grid.impair(id, impairment),
+        CarChange::Aids(aids) => grid.set_aids(id, aids),
     }
 }

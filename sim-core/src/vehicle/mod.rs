@@ -19,9 +19,11 @@
 //! - [`suspension`]: the prismatic joint with its roll axis, spring, dampers and stops.
 //! - [`tyre`]: the rigid ring clamped by the steady-state slip model.
 //! - [`aero`]: drag and lift.
+//! - [`aids`]: anti-lock brakes, traction control and the automatic.
 //! - [`curve`]: the piecewise-linear curves the parts are tabulated with.
 
 pub mod aero;
+pub mod aids;
 pub mod curve;
 pub mod drivetrain;
 pub mod engine;
@@ -30,6 +32,7 @@ pub mod suspension;
 pub mod tyre;
 
 use crate::aero::Aero;
+use crate::aids::{AidTuning, Aids};
 use crate::blueprint::Assembly;
 use crate::digest::Digest;
 use crate::drivetrain::{Clutch, Differential, SpinWheel, solve_spin};
@@ -129,6 +132,10 @@ pub struct Vehicle {
     pub inertia: Vec3,
     pub state: VehicleState,
     pub input: DriverInput,
+    /// ABS and traction control as set ([`Vehicle::set_aids`]); whether the gearbox is
+    /// automatic is its own [`Gearbox::auto`].
+    aids: Aids,
+    pub aid_tuning: AidTuning,
 }
 
 /// The chassis as the vehicle model sees it during one tick.
@@ -254,6 +261,12 @@ impl Vehicle {
             inertia,
             state,
             input: DriverInput::default(),
+            aids: Aids {
+                abs: false,
+                traction: false,
+                automatic: car.gearbox.auto,
+            },
+            aid_tuning: AidTuning::default(),
         };
         vehicle.restart();
         vehicle
@@ -370,6 +383,20 @@ impl Vehicle {
         })
     }
 
+    /// The aids it drives with: none but the blueprint's automatic until set.
+    pub fn aids(&self) -> Aids {
+        Aids {
+            automatic: self.gearbox.auto,
+            ..self.aids
+        }
+    }
+
+    /// Drives with `aids` from the next tick on (a setting: [`Vehicle::restart`] keeps it).
+    pub fn set_aids(&mut self, aids: Aids) {
+        self.aids = aids;
+        self.gearbox.auto = aids.automatic;
+    }
+
     /// One tick of the vehicle model. `ground[i]` is the road under wheel `i` (None: in
     /// the air). Returns the impulse to apply to the chassis before rapier steps.
     pub fn step(
@@ -399,7 +426,28 @@ impl Vehicle {
         let gear = self.state.gearbox.gear;
         let shifting = self.state.gearbox.shift_left > 0.0;
         let ratio = self.gearbox.total_ratio(gear);
-        let driver_throttle = if shifting { 0.0 } else { input.throttle };
+        // Traction control eases the throttle by the most spinning driven wheel.
+        let traction = if self.aids.traction {
+            self.wheels
+                .iter()
+                .zip(&self.state.wheels)
+                .zip(&self.drive_share)
+                .filter(|((_, s), share)| **share > 0.0 && s.contact)
+                .map(|((w, s), _)| {
+                    self.aid_tuning
+                        .throttle_share(s.tyre.slip_ratio, w.tyre.longitudinal.peak_slip)
+                })
+                .fold(1.0f32, f32::min)
+        } else {
+            1.0
+        };
+        let driver_throttle = if shifting {
+            0.0
+        } else if traction < 1.0 {
+            input.throttle * traction
+        } else {
+            input.throttle
+        };
 
         // Per-wheel quantities that hold for the whole tick.
         let n = self.wheels.len();
@@ -414,6 +462,7 @@ impl Vehicle {
             let outward = body.rotation * (steer * Vec3::X) * susp.hub_side;
             let hit = ground.get(i).copied().flatten();
             let normal = hit.map_or(up, |h| h.normal);
+
             let fwd = (heading - normal * normal.dot(heading)).normalize_or(heading);
             frames[i] = WheelFrame {
                 mount,
@@ -427,6 +476,8 @@ impl Vehicle {
                 hit,
                 brake: susp.brake_torque
                     * (susp.brake * input.brake + susp.hand_brake * input.handbrake),
+                foot_brake: susp.brake_torque * susp.brake * input.brake,
+                hand_brake: susp.brake_torque * susp.hand_brake * input.handbrake,
             };
         }
 
@@ -501,11 +552,23 @@ impl Vehicle {
                     s.rate = 0.0;
                 }
 
+                // ABS eases the foot brake of a wheel locking now (its slip this substep).
+                // Without it the sum is the one a car without aids has always had, to the bit.
+                let brake = if self.aids.abs && s.contact {
+                    let share = self.aid_tuning.brake_share(
+                        s.tyre.slip_ratio,
+                        w.tyre.longitudinal.peak_slip,
+                        car_speed,
+                    );
+                    f.foot_brake * share + f.hand_brake
+                } else {
+                    f.brake
+                };
                 spins[i] = SpinWheel {
                     omega: s.omega,
                     inertia: susp.wheel_inertia,
                     torque: -s.tyre.fx * w.tyre.radius,
-                    brake: f.brake + rolling,
+                    brake: brake + rolling,
                     drive_share: self.drive_share[i],
                 };
             }
@@ -580,7 +643,11 @@ struct WheelFrame {
     fwd: Vec3,
     left: Vec3,
     hit: Option<GroundHit>,
+    /// Brake torque, N·m: both brakes', and apart the pedal's (which ABS eases) and the
+    /// handbrake's.
     brake: f32,
+    foot_brake: f32,
+    hand_brake: f32,
 }
 
 /// Diagonal of a point mass's inertia about an origin `offset` away, kg·m².

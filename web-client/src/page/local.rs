@@ -11,7 +11,7 @@ use crate::render::CarPose;
 use crate::telemetry::Trace;
 use glam::{DVec3, Vec3};
 use sim_core::blueprint::builtin_car;
-use sim_core::input::DriverInput;
+use sim_core::input::{PedalRamp, TickInput};
 use sim_core::race::Grid;
 use sim_core::replay::{Ghost, Replay, Replayer, TrackRef, builtin_cars};
 use sim_core::tick::TICK_HZ;
@@ -29,6 +29,8 @@ pub struct LocalPlay {
     owed: f64,
     /// The simulation holds still (automation: the same picture frame after frame).
     paused: bool,
+    /// The player paused the race (the pause panel).
+    player_paused: bool,
     /// The player's body box (centre, half extents) and the ground's height, body frame.
     footprint: (Vec3, Vec3, f32),
     /// Where the player's car's brake lights are, and the top of its tail (its highest
@@ -99,6 +101,7 @@ impl LocalPlay {
             models,
             owed: 0.0,
             paused: false,
+            player_paused: false,
             footprint,
             brake_lights,
             tail_top,
@@ -147,8 +150,20 @@ impl LocalPlay {
         self.game.set_autopilot(on);
     }
 
+    pub fn set_aids(&mut self, aids: sim_core::aids::Aids) {
+        self.game.set_aids(aids);
+    }
+
+    pub fn aids(&self) -> Option<sim_core::aids::Aids> {
+        self.game.aids()
+    }
+
     pub fn pause(&mut self, paused: bool) {
         self.paused = paused;
+    }
+
+    pub fn player_pause(&mut self, paused: bool) {
+        self.player_paused = paused;
     }
 
     /// The race so far as a replay file's bytes.
@@ -252,9 +267,13 @@ pub(super) fn grid_scene(grid: &Grid, models: &[usize], followed: usize) -> Scen
 }
 
 impl Game for LocalPlay {
-    fn advance(&mut self, _now_ms: f64, dt: f64, input: &mut DriverInput) {
+    fn advance(&mut self, _now_ms: f64, dt: f64, input: &mut PedalRamp) {
         let tick = 1.0 / f64::from(TICK_HZ);
-        self.owed = if self.paused { 0.0 } else { self.owed + dt };
+        self.owed = if self.paused || self.player_paused {
+            0.0
+        } else {
+            self.owed + dt
+        };
         while self.owed >= tick {
             self.game.step(input.take_tick());
             self.owed -= tick;
@@ -284,6 +303,7 @@ impl Game for LocalPlay {
     fn hud(&self, _now_ms: f64) -> HudState {
         HudState {
             track: Some(self.track.clone()),
+            paused: self.player_paused,
             ..self.game.state()
         }
     }

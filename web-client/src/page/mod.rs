@@ -25,7 +25,7 @@ use glam::{DVec3, Quat};
 use local::LocalPlay;
 use online::OnlinePlay;
 use replay::ReplayPlay;
-use sim_core::input::DriverInput;
+use sim_core::input::{DriverInput, PedalRamp};
 use study::StudyPlay;
 use wasm_bindgen::prelude::*;
 
@@ -42,8 +42,9 @@ pub struct Scene {
 /// What the page plays.
 pub trait Game {
     /// Runs on to page time `now_ms`, `dt` s after the last frame, the player driving with
-    /// `input`; the first tick run takes its gear request ([`DriverInput::take_tick`]).
-    fn advance(&mut self, now_ms: f64, dt: f64, input: &mut DriverInput);
+    /// `input`, tick by tick ([`sim_core::input::TickInput`]); the first tick run takes
+    /// its gear request.
+    fn advance(&mut self, now_ms: f64, dt: f64, input: &mut PedalRamp);
     /// The cars to draw at `now_ms` (models made in `display` as they are first needed),
     /// their wheels turned on by `dt` s.
     fn scene(&mut self, display: &mut Display, now_ms: f64, dt: f64) -> Result<Scene, String>;
@@ -73,7 +74,8 @@ pub struct Page {
     playing: Playing,
     display: Display,
     camera: Camera,
-    input: DriverInput,
+    /// The controls, a keyboard's pedals eased in tick by tick.
+    input: PedalRamp,
     /// Page time of the last frame, ms.
     last_ms: Option<f64>,
 }
@@ -183,16 +185,29 @@ impl Page {
     }
 
     /// The game as JSON: its [`HudState`] and the picture's fields
-    /// ([`Display::describe`]), the camera and the controls.
+    /// ([`Display::describe`]), the camera, the controls and the aids the player's car
+    /// drives with (`{abs, traction, automatic}`, or null: no car of the player's, or
+    /// none predicted yet).
     pub fn state(&self, now_ms: f64) -> String {
         let hud = game_ref(&self.playing).hud(now_ms);
         let mut v = serde_json::to_value(hud).expect("plain data");
         self.display.describe(&mut v);
         v["camera"] = serde_json::json!(self.camera.mode.name());
+        let (want, (throttle, brake)) = (self.input.want, self.input.pedals());
         v["input"] = serde_json::json!({
-            "steering": self.input.steering, "throttle": self.input.throttle,
-            "brake": self.input.brake, "handbrake": self.input.handbrake,
+            "steering": want.steering, "throttle": throttle, "brake": brake,
+            "handbrake": want.handbrake, "keys": self.input.ease,
         });
+        let aids = match &self.playing {
+            Playing::Local(p) => p.aids(),
+            Playing::Online(p) => p
+                .client
+                .prediction()
+                .and_then(|(world, me)| world.vehicle(me))
+                .map(|v| v.aids()),
+            Playing::Replay(_) | Playing::Study(_) => None,
+        };
+        v["aids"] = serde_json::json!(aids);
         v.to_string()
     }
 
@@ -256,7 +271,8 @@ impl Page {
     }
 
     /// The controls from now on (steering -1..1, positive left; pedals 0..1; `shift` -1, 0
-    /// or +1 applies once, kept until a tick takes it).
+    /// or +1 applies once, kept until a tick takes it). `keys`: the pedals are keys (on or
+    /// off), eased in tick by tick ([`PedalRamp`]) except in a study.
     pub fn set_input(
         &mut self,
         steering: f32,
@@ -264,13 +280,15 @@ impl Page {
         brake: f32,
         handbrake: f32,
         shift: i8,
+        keys: bool,
     ) {
-        let shift = if self.input.shift != 0 {
-            self.input.shift
+        let shift = if self.input.want.shift != 0 {
+            self.input.want.shift
         } else {
             shift
         };
-        self.input = DriverInput {
+        self.input.ease = keys;
+        self.input.want = DriverInput {
             steering,
             throttle,
             brake,
@@ -312,6 +330,22 @@ impl Page {
     /// Sun shadows on or off.
     pub fn set_shadows(&mut self, on: bool) {
         self.display.set_shadows(on);
+    }
+
+    /// The player's car drives with these aids from the next tick on (locally and online;
+    /// a replay's or a study's cars keep theirs): anti-lock brakes, traction control and
+    /// automatic gears.
+    pub fn set_aids(&mut self, abs: bool, traction: bool, automatic: bool) {
+        let aids = sim_core::aids::Aids {
+            abs,
+            traction,
+            automatic,
+        };
+        match &mut self.playing {
+            Playing::Local(p) => p.set_aids(aids),
+            Playing::Online(p) => p.client.set_aids(aids),
+            Playing::Replay(_) | Playing::Study(_) => {}
+        }
     }
 
     // The local game's own.
@@ -372,6 +406,13 @@ impl Page {
     /// Holds the simulation still (or lets it go on); the picture keeps being drawn.
     pub fn pause(&mut self, paused: bool) -> Result<(), JsError> {
         self.local_game()?.pause(paused);
+        Ok(())
+    }
+
+    /// The player pauses the local race (or goes on): the simulation holds still and the
+    /// state says `paused` (the page shows its pause panel).
+    pub fn player_pause(&mut self, paused: bool) -> Result<(), JsError> {
+        self.local_game()?.player_pause(paused);
         Ok(())
     }
 
@@ -554,7 +595,7 @@ impl Page {
             playing,
             display,
             camera: Camera::new(),
-            input: DriverInput::default(),
+            input: PedalRamp::default(),
             last_ms: None,
         }
     }

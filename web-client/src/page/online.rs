@@ -12,7 +12,7 @@ use crate::render::CarPose;
 use crate::telemetry::Trace;
 use sim_core::blueprint::builtin_car;
 use sim_core::client::{NetClient, Want};
-use sim_core::input::DriverInput;
+use sim_core::input::PedalRamp;
 use sim_core::vehicle::Vehicle;
 use std::collections::BTreeMap;
 
@@ -128,7 +128,7 @@ impl OnlinePlay {
 }
 
 impl Game for OnlinePlay {
-    fn advance(&mut self, now_ms: f64, _dt: f64, input: &mut DriverInput) {
+    fn advance(&mut self, now_ms: f64, _dt: f64, input: &mut PedalRamp) {
         self.client.step(now_ms, input);
         if self.client.phase().in_race()
             && let Some(id) = self.followed()

@@ -8,7 +8,7 @@ use crate::hud::HudState;
 use crate::loading::LoadedTrack;
 use crate::replay::ReplayGame;
 use crate::telemetry::Trace;
-use sim_core::input::DriverInput;
+use sim_core::input::PedalRamp;
 
 /// Page time the survey of the followed car's race takes a frame at most, ms.
 const SURVEY_MS: f64 = 8.0;
@@ -45,7 +45,7 @@ impl ReplayPlay {
 }
 
 impl Game for ReplayPlay {
-    fn advance(&mut self, _now_ms: f64, dt: f64, _input: &mut DriverInput) {
+    fn advance(&mut self, _now_ms: f64, dt: f64, _input: &mut PedalRamp) {
         self.game.advance(dt);
         // The survey for the plots, within its share of the frame.
         let ticks = (self.survey_rate * SURVEY_MS).clamp(10.0, 12_000.0) as u32;

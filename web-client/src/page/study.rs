@@ -12,7 +12,7 @@ use crate::render::CarPose;
 use crate::study::{ParticipantView, StudyGame};
 use crate::telemetry::Trace;
 use glam::DVec3;
-use sim_core::input::DriverInput;
+use sim_core::input::{PedalRamp, TickInput};
 use sim_core::replay::TrackRef;
 use sim_core::tick::TICK_HZ;
 
@@ -76,7 +76,9 @@ impl StudyPlay {
 }
 
 impl Game for StudyPlay {
-    fn advance(&mut self, _now_ms: f64, dt: f64, input: &mut DriverInput) {
+    fn advance(&mut self, _now_ms: f64, dt: f64, input: &mut PedalRamp) {
+        // A participant's pedals reach the car as pressed: the measures time them.
+        input.ease = false;
         let tick = 1.0 / f64::from(TICK_HZ);
         self.owed = if self.game.started() {
             self.owed + dt

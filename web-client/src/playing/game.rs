@@ -178,6 +178,18 @@ impl LocalGame {
         self.autopilot
     }
 
+    /// The player's car drives with `aids` from the next tick on (kept in the replay).
+    pub fn set_aids(&mut self, aids: sim_core::aids::Aids) {
+        let me = self.grid.cars()[self.player].id;
+        self.grid.set_aids(me, aids);
+    }
+
+    /// The aids the player's car drives with.
+    pub fn aids(&self) -> Option<sim_core::aids::Aids> {
+        let me = self.grid.cars()[self.player].id;
+        self.grid.world().vehicle(me).map(|v| v.aids())
+    }
+
     /// One 120 Hz tick with the player's controls (ignored while the autopilot drives).
     /// Once the race is over the scene holds still behind the results.
     pub fn step(&mut self, input: DriverInput) {

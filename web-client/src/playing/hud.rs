@@ -62,6 +62,8 @@ pub struct ResultLine {
     pub laps: u32,
     pub total_s: Option<f64>,
     pub best_lap_s: Option<f64>,
+    /// Every lap it completed, in order, s.
+    pub lap_times_s: Vec<f64>,
 }
 
 impl ResultLine {
@@ -75,6 +77,7 @@ impl ResultLine {
             laps: r.laps,
             total_s: r.total.map(seconds),
             best_lap_s: r.best.map(seconds),
+            lap_times_s: r.lap_times.iter().map(|&t| seconds(t)).collect(),
         }
     }
 }
@@ -107,6 +110,8 @@ pub struct HudState {
     pub results: Vec<ResultLine>,
     /// The player's car is driving itself (local).
     pub autopilot: bool,
+    /// The local race is paused (the pause panel is up).
+    pub paused: bool,
     /// The race rules warn the followed car that it drives the wrong way.
     pub wrong_way: bool,
     /// Something to tell the player: the field cut to the track's grid (local), the latest
@@ -193,6 +198,7 @@ impl HudState {
             cars: Vec::new(),
             results: Vec::new(),
             autopilot: false,
+            paused: false,
             wrong_way: false,
             message: None,
             track: None,

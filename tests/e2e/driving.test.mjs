@@ -1,0 +1,97 @@
+// Driving settings a person chooses in the menu: the driver aids, kept by the browser and on
+// the car in the race; and the keyboard's throttle eased in tick by tick, as the telemetry
+// file the panel saves shows it.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { readFile } from 'node:fs/promises';
+import { startServer, launch, state, waitFor, waitFrames, waitTicks } from './harness.mjs';
+
+let server, browser;
+
+before(async () => {
+  server = await startServer();
+  browser = await launch();
+});
+
+after(async () => {
+  await browser?.close();
+  server?.stop();
+});
+
+test('the driving aids are chosen in the settings, kept by the browser and on the car, and the keys ease the throttle in', async () => {
+  const context = await browser.newContext({ viewport: { width: 480, height: 270 }, acceptDownloads: true });
+  const page = await context.newPage();
+  page.on('pageerror', (e) => console.log('page error:', e.message));
+  await page.goto(server.url);
+  // All on at first; traction control turned off by its box.
+  for (const aid of ['abs', 'traction', 'automatic']) {
+    assert.equal(await page.isChecked(`#driving-${aid}`), true, aid);
+  }
+  assert.match(await page.textContent('#driving-settings'), /Traction control/);
+  await page.uncheck('#driving-traction');
+  // Kept: the menu after a reload shows it so.
+  await page.reload();
+  await page.locator('#driving-traction').waitFor({ state: 'visible' });
+  assert.equal(await page.isChecked('#driving-traction'), false);
+  assert.equal(await page.isChecked('#driving-abs'), true);
+
+  // A race: the player's car drives with ABS and the automatic, without traction control.
+  await page.goto(`${server.url}/?play=local&ai=0&laps=1`);
+  await page.evaluate(() => window.hempster.ready);
+  const s = await waitFor(page, 'the start', (x) => x.phase === 'racing', 120000);
+  assert.deepEqual(s.aids, { abs: true, traction: false, automatic: true });
+  // Full throttle on the key from Go: the car's throttle comes in over 0.2 s (24 ticks).
+  await page.keyboard.down('ArrowUp');
+  const pressed = (await state(page)).tick;
+  await waitTicks(page, 120);
+  const held = await state(page);
+  assert.equal(held.input.throttle, 1);
+  assert.equal(held.input.keys, true);
+  await page.keyboard.press('KeyT');
+  await page.locator('#tm-csv').waitFor({ state: 'visible' });
+  const [download] = await Promise.all([page.waitForEvent('download'), page.click('#tm-csv')]);
+  const [head, ...rows] = (await readFile(await download.path(), 'utf8')).trim().split('\n');
+  const column = head.split(',').indexOf('throttle');
+  const throttle = rows.map((r) => Number(r.split(',')[column]));
+  const on = throttle.findIndex((t) => t > 0);
+  assert.ok(on >= 0 && on >= pressed - 40, `throttle from sample ${on} (the key at tick ${pressed})`);
+  // A 24th a tick, quantized as the network's frames are (to 1/255): 0.04 then 0.08...
+  assert.ok(throttle[on] < 0.06, `the first tick's throttle ${throttle[on]}`);
+  const full = throttle.findIndex((t, k) => k > on && t >= 0.999);
+  assert.ok(full - on >= 22 && full - on <= 25, `full after ${full - on} ticks`);
+  for (let k = on; k < full; k++) assert.ok(throttle[k + 1] >= throttle[k], `eased, never back: ${throttle.slice(on, full + 1)}`);
+  await context.close();
+});
+
+test('Esc pauses a local race behind its panel, Esc or Resume goes on, Restart starts it again from the grid', async () => {
+  const page = await browser.newPage({ viewport: { width: 480, height: 270 } });
+  page.on('pageerror', (e) => console.log('page error:', e.message));
+  await page.goto(`${server.url}/?play=local&ai=1&laps=1`);
+  await page.evaluate(() => window.hempster.ready);
+  await waitFor(page, 'the start', (x) => x.phase === 'racing' && x.tick > 400, 120000);
+  await page.keyboard.press('Escape');
+  await page.locator('#pause').waitFor({ state: 'visible' });
+  assert.match(await page.textContent('#pause'), /Paused/);
+  const held = await waitFor(page, 'paused', (x) => x.paused);
+  // Held: frames go on being drawn, the race clock does not.
+  const later = await waitFrames(page, 6);
+  assert.equal(later.tick, held.tick);
+  assert.equal(await page.isVisible('#hud'), false);
+  await page.keyboard.press('Escape');
+  await page.locator('#pause').waitFor({ state: 'hidden' });
+  await waitFor(page, 'the race going on', (x) => !x.paused && x.tick > held.tick + 60);
+  assert.equal(await page.isVisible('#hud'), true);
+  // Paused again, Resume goes on; Restart is the same race from its countdown.
+  await page.keyboard.press('Escape');
+  await page.click('#pause-resume');
+  await page.locator('#pause').waitFor({ state: 'hidden' });
+  await page.keyboard.press('Escape');
+  const before = await waitFor(page, 'paused', (x) => x.paused);
+  await page.click('#pause-restart');
+  await page.waitForURL(/play=local/);
+  await page.evaluate(() => window.hempster.ready);
+  const again = await state(page);
+  assert.equal(again.phase, 'countdown');
+  assert.ok(again.tick < before.tick && !again.paused, `${again.tick} vs ${before.tick}`);
+  await page.close();
+});
