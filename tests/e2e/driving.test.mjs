@@ -95,3 +95,42 @@ test('Esc pauses a local race behind its panel, Esc or Resume goes on, Restart s
   assert.ok(again.tick < before.tick && !again.paused, `${again.tick} vs ${before.tick}`);
   await page.close();
 });
+
+test('the game settings are kept: speed in mph on the HUD, the field of view, the volume', async () => {
+  const context = await browser.newContext({ viewport: { width: 480, height: 270 } });
+  const page = await context.newPage();
+  page.on('pageerror', (e) => console.log('page error:', e.message));
+  await page.goto(server.url);
+  await page.selectOption('#game-units', 'mph');
+  await page.fill('#game-fov', '80');
+  await page.dispatchEvent('#game-fov', 'change');
+  await page.fill('#game-volume', '20');
+  await page.dispatchEvent('#game-volume', 'change');
+  await page.reload();
+  await page.locator('#game-units').waitFor({ state: 'visible' });
+  assert.equal(await page.inputValue('#game-units'), 'mph');
+  assert.equal(await page.inputValue('#game-fov'), '80');
+  assert.equal(await page.inputValue('#game-volume'), '20');
+  await page.goto(`${server.url}/?play=local&ai=0&laps=1`);
+  await page.evaluate(() => window.hempster.ready);
+  await waitFor(page, 'the start', (x) => x.phase === 'racing', 120000);
+  // Standing on the grid the view is the chosen 80 degrees; driving, it widens.
+  const standing = await state(page);
+  assert.equal(Math.round(standing.base_fov_deg), 80);
+  assert.ok(Math.abs(standing.fov_deg - 80) < 0.5, `${standing.fov_deg}`);
+  await page.keyboard.down('ArrowUp');
+  const moving = await waitFor(page, '60 km/h', (x) => x.cars[x.player].speed_kmh > 60, 120000);
+  await page.keyboard.up('ArrowUp');
+  assert.ok(moving.fov_deg > 81, `at ${moving.cars[moving.player].speed_kmh} km/h: ${moving.fov_deg} degrees`);
+  // The HUD's speed in mph, as the frame drew it.
+  const { text, unit, s } = await page.evaluate(() => ({
+    text: document.getElementById('speed').textContent,
+    unit: document.getElementById('speed-unit').textContent,
+    s: window.hempster.drawn(),
+  }));
+  assert.equal(unit, 'mph');
+  assert.equal(Number(text), Math.round(s.cars[s.player].speed_kmh / 1.609344));
+  // The sound (started by the key) plays at a fifth of full volume.
+  assert.equal((await page.evaluate(() => window.hempster.audio())).volume, 0.2);
+  await context.close();
+});

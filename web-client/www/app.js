@@ -12,7 +12,7 @@
 import init, { Page, load_car_model, load_track, replay_track, limits as rustLimits } from './pkg/web_client.js';
 import { Sound } from './audio.js';
 import { $, clock, fetchWithProgress, minimapFor, saveFile, show } from './ui.js';
-import { applyDriving, display, gpu, sizeCanvas, timeOfDay } from './settings.js';
+import { applyDriving, applyGame, display, gpu, sizeCanvas, timeOfDay } from './settings.js';
 import { input, listenKeys } from './controls.js';
 import { connect } from './net.js';
 import { run } from './play.js';
@@ -140,6 +140,7 @@ function fail(message) {
 // The page's settings for any game, its telemetry panel, then the loop.
 function play(hooks) {
   page.set_time_of_day(timeOfDay);
+  applyGame(page, sound);
   minimapFor(page);
   page.set_shadows(display.shadows);
   tm = new Telemetry(page, mode, tickHz, (tick) => page.seek(tick));

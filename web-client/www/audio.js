@@ -21,6 +21,15 @@ export class Sound {
     this.lastImpact = 0;
     // Car id -> its voice (oscillators, gain, panner).
     this.voices = new Map();
+    // The master volume (0 to 1) the settings give; muted is 0.
+    this.volume = 0.5;
+  }
+
+  /** The settings' master volume, 0 to 1 (0: muted). */
+  setVolume(v) {
+    this.volume = Math.max(0, Math.min(1, v));
+    this.level.volume = this.volume;
+    if (this.ctx && !this.level.hushed) this.master.gain.setTargetAtTime(this.volume, this.ctx.currentTime, 0.05);
   }
 
   /** Starts the context (call from a user gesture). */
@@ -32,7 +41,7 @@ export class Sound {
     const ctx = new AudioContext();
     this.ctx = ctx;
     const master = ctx.createGain();
-    master.gain.value = 0.5;
+    master.gain.value = this.level.hushed ? 0 : this.volume;
     master.connect(ctx.destination);
 
     this.filter = ctx.createBiquadFilter();
@@ -180,7 +189,7 @@ export class Sound {
   /** Silence (`on`) between races, or the cars heard again. */
   hush(on) {
     this.level.hushed = on;
-    if (this.ctx) this.master.gain.setTargetAtTime(on ? 0 : 0.5, this.ctx.currentTime, 0.1);
+    if (this.ctx) this.master.gain.setTargetAtTime(on ? 0 : this.volume, this.ctx.currentTime, 0.1);
   }
 
   /** What is playing, for `window.hempster.audio()`. */

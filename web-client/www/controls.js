@@ -1,7 +1,7 @@
 // The player's controls, from the keyboard and any gamepad: `input` is what goes to the
 // game each frame (`shift` is a press: the page clears it once handed over, and the game
 // keeps it until a tick takes it).
-import { gamepads, keys, padMap } from './settings.js';
+import { game, gamepads, keys, padMap } from './settings.js';
 import { value } from './pad.js';
 
 export const input = { steering: 0, throttle: 0, brake: 0, handbrake: 0, shift: 0 };
@@ -23,6 +23,9 @@ export function listenKeys(page, actions) {
     if (keys.autopilot.includes(e.code) && !e.repeat) actions.autopilot();
     if (keys.telemetry.includes(e.code) && !e.repeat) actions.telemetry();
     if (keys.mark.includes(e.code) && !e.repeat) { e.preventDefault(); actions.mark(); return; }
+    if (keys.fullscreen.includes(e.code) && !e.repeat) {
+      if (document.fullscreenElement) document.exitFullscreen(); else document.documentElement.requestFullscreen?.().catch(() => {});
+    }
     if (keys.menu.includes(e.code) && !e.repeat) actions.menu();
     if (Object.values(keys).flat().includes(e.code)) e.preventDefault();
   });
@@ -44,7 +47,7 @@ function flyCamera(page, dt) {
 export function drive(page, dt) {
   flyCamera(page, dt);
   const want = (pressed('left') ? 1 : 0) - (pressed('right') ? 1 : 0);
-  const rate = want === 0 ? 5 : 2.5;
+  const rate = (want === 0 ? 5 : 2.5) * game.sensitivity;
   input.steering += Math.max(-rate * dt, Math.min(rate * dt, want - input.steering));
   input.throttle = pressed('throttle') ? 1 : 0;
   input.brake = pressed('brake') ? 1 : 0;
@@ -52,8 +55,8 @@ export function drive(page, dt) {
   let keys = true;
   input.handbrake = pressed('handbrake') ? 1 : 0;
   for (const pad of gamepads()) {
-    const steer = value(pad, padMap.steer);
-    if (steer !== 0) input.steering = steer;
+    const steer = value(pad, padMap.steer, game.deadZone) * game.sensitivity;
+    if (steer !== 0) input.steering = Math.max(-1, Math.min(1, steer));
     const [throttle, brake] = [value(pad, padMap.throttle), value(pad, padMap.brake)];
     if (throttle > 0 || brake > 0) keys = false;
     input.throttle = Math.max(input.throttle, throttle);

@@ -42,12 +42,15 @@ export function describe(b) {
 }
 
 /** The action's value on `pad`: -1..1 for steering (positive left), else 0..1. */
-export function value(pad, b) {
+// `deadZone`: a centred axis's reading within it is 0, and the rest of its travel is
+// stretched to reach 1 (the settings' steering dead zone; the default is DEAD_ZONE).
+export function value(pad, b, deadZone = DEAD_ZONE) {
   if (Number.isInteger(b.button)) return pad.buttons[b.button]?.value ?? 0;
   const v = pad.axes[b.axis] ?? 0;
   if ('invert' in b) {
     const s = b.invert ? -v : v;
-    return Math.abs(s) > DEAD_ZONE ? s : 0;
+    if (Math.abs(s) <= deadZone) return 0;
+    return deadZone <= DEAD_ZONE ? s : Math.sign(s) * (Math.abs(s) - deadZone) / (1 - deadZone);
   }
   const span = b.to - b.from;
   return span === 0 ? 0 : Math.max(0, Math.min(1, (v - b.from) / span));

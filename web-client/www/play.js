@@ -3,7 +3,7 @@
 // state (`present`): the HUD over the race, the lobby, the results, and the sound.
 import { $, banner, hud, lobby, results, show } from './ui.js';
 import { drive, input } from './controls.js';
-import { sizeCanvas } from './settings.js';
+import { sizeCanvas, speedIn } from './settings.js';
 
 // Runs `page`. `hooks`: `before(now)` (awaited first in each frame: the online game loads
 // its track there), `after()` (the socket's flush), `stopped()` (true: the loop ends),
@@ -94,7 +94,7 @@ function present(s, sound, hooks) {
     banner('hud-notice', s.mode === 'local' && s.message && (s.phase === 'countdown' || (s.cars[s.player].lap === 0 && s.lap_time_s < 10)) ? s.message : '');
     // The followed car: this player's, or a spectator's first.
     if (s.player != null) {
-      hud(s);
+      hud(s, speedIn);
       listen(s, s.cars[s.player], s.autopilot || s.you == null ? 0.5 : input.throttle, sound);
     }
   }

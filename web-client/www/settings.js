@@ -39,12 +39,38 @@ export const driving = (() => {
 // The aids on `page`'s player's car, as the settings have them.
 export const applyDriving = (page) => page.set_aids(driving.abs, driving.traction, driving.automatic);
 
+// Game settings: units, field of view, the master volume (and mute), the steering's
+// sensitivity (how fast the keys turn the wheel, and a pad's axis scaled) and a pad's
+// dead zone.
+const DEFAULT_GAME = { units: 'kmh', fov: 60, volume: 50, mute: false, sensitivity: 1, deadZone: 0.08 };
+const within = (v, lo, hi, d) => (Number.isFinite(v) ? Math.max(lo, Math.min(hi, v)) : d);
+export const game = (() => {
+  try {
+    const g = { ...DEFAULT_GAME, ...JSON.parse(localStorage.getItem('hempster.game') || '{}') };
+    return {
+      units: g.units === 'mph' ? 'mph' : 'kmh',
+      fov: within(Number(g.fov), 40, 100, 60),
+      volume: within(Number(g.volume), 0, 100, 50),
+      mute: g.mute === true,
+      sensitivity: within(Number(g.sensitivity), 0.5, 2, 1),
+      deadZone: within(Number(g.deadZone), 0, 0.5, 0.08),
+    };
+  } catch { return { ...DEFAULT_GAME }; }
+})();
+// A speed in m/s as the settings' units show it: [number, unit].
+export const speedIn = (kmh) => (game.units === 'mph' ? [kmh / 1.609344, 'mph'] : [kmh, 'km/h']);
+// The game settings on `page` and `sound`.
+export function applyGame(page, sound) {
+  page?.set_fov(game.fov);
+  sound?.setVolume(game.mute ? 0 : game.volume / 100);
+}
+
 // Keys: action -> key codes.
 const DEFAULT_KEYS = {
   throttle: ['ArrowUp', 'KeyW'], brake: ['ArrowDown', 'KeyS'],
   left: ['ArrowLeft', 'KeyA'], right: ['ArrowRight', 'KeyD'],
   handbrake: ['Space'], down: ['KeyQ'], up: ['KeyE'], camera: ['KeyC'], menu: ['Escape'],
-  autopilot: ['KeyP'], telemetry: ['KeyT'], mark: ['KeyM'],
+  autopilot: ['KeyP'], telemetry: ['KeyT'], mark: ['KeyM'], fullscreen: ['KeyF'],
   // The free camera: I / K ahead and back, J / L turn, U / O down and up.
   flyAhead: ['KeyI'], flyBack: ['KeyK'], flyLeft: ['KeyJ'], flyRight: ['KeyL'], flyUp: ['KeyO'], flyDown: ['KeyU'],
 };
@@ -58,7 +84,7 @@ try {
 
 const LABELS = {
   throttle: 'Throttle', brake: 'Brake', left: 'Steer left', right: 'Steer right', handbrake: 'Handbrake',
-  down: 'Gear down', up: 'Gear up', camera: 'Camera', autopilot: 'Autopilot drives (local game)', telemetry: 'Telemetry panel', mark: 'Mark a moment (watching online)', flyAhead: 'Free camera ahead', flyBack: 'Free camera back',
+  down: 'Gear down', up: 'Gear up', camera: 'Camera', autopilot: 'Autopilot drives (local game)', telemetry: 'Telemetry panel', fullscreen: 'Full screen', mark: 'Mark a moment (watching online)', flyAhead: 'Free camera ahead', flyBack: 'Free camera back',
   flyLeft: 'Free camera left', flyRight: 'Free camera right', flyUp: 'Free camera up', flyDown: 'Free camera down',
 };
 
@@ -121,8 +147,10 @@ addEventListener('keydown', (e) => {
   showBindings();
 }, true);
 
-// The menu's settings panels.
-export function settingsPanels() {
+// The menu's settings panels; `changed` is called when a game setting changes.
+let onGameChange = null;
+export function settingsPanels(changed) {
+  onGameChange = changed;
   showBindings();
   showPad();
   $('pad-reset').onclick = () => {
@@ -148,6 +176,16 @@ export function settingsPanels() {
     localStorage.setItem('hempster.display', JSON.stringify(display));
   };
   for (const id of ['display-gpu', 'display-shadows', 'display-scale', 'display-telemetry']) $(id).onchange = saveDisplay;
+  const fields = { units: 'game-units', fov: 'game-fov', volume: 'game-volume', mute: 'game-mute', sensitivity: 'game-sensitivity', deadZone: 'game-deadzone' };
+  for (const [key, id] of Object.entries(fields)) {
+    const el = $(id);
+    if (el.type === 'checkbox') el.checked = game[key]; else el.value = String(game[key]);
+    el.onchange = () => {
+      game[key] = el.type === 'checkbox' ? el.checked : key === 'units' ? el.value : Number(el.value);
+      localStorage.setItem('hempster.game', JSON.stringify(game));
+      onGameChange?.();
+    };
+  }
   for (const aid of ['abs', 'traction', 'automatic']) {
     const box = $(`driving-${aid}`);
     box.checked = driving[aid];

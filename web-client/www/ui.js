@@ -105,15 +105,18 @@ function minimap(s) {
   if (s.cars[s.player]) dot(s.cars[s.player], 5, MINIMAP_COLOURS.followed);
 }
 
-// The followed car's dials and the race's clock, the standings tower and the minimap.
-export function hud(s) {
+// The followed car's dials (its speed as `speedIn` gives it: [number, unit]) and the race's
+// clock, the standings tower and the minimap.
+export function hud(s, speedIn) {
   // A study's participant sees neither (no race to place in); a replay lists the cars on
   // its timeline.
   $('standings').hidden = s.mode === 'study' || s.mode === 'replay';
   if (!$('standings').hidden) standings($('standings'), s);
   if (s.mode === 'study') $('minimap').hidden = true; else minimap(s);
   const me = s.cars[s.player];
-  $('speed').textContent = Math.round(me.speed_kmh);
+  const [speed, unit] = speedIn(me.speed_kmh);
+  $('speed').textContent = Math.round(speed);
+  $('speed-unit').textContent = unit;
   $('rpm').textContent = Math.round(me.rpm / 10) * 10;
   $('gear').textContent = me.gear === 0 ? 'N' : me.gear < 0 ? 'R' : me.gear;
   $('lap').textContent = `${Math.min(me.lap + 1, s.laps)}/${s.laps}`;

@@ -193,6 +193,8 @@ impl Page {
         let mut v = serde_json::to_value(hud).expect("plain data");
         self.display.describe(&mut v);
         v["camera"] = serde_json::json!(self.camera.mode.name());
+        v["fov_deg"] = serde_json::json!(self.camera.fov_y.to_degrees());
+        v["base_fov_deg"] = serde_json::json!(self.camera.base_fov_y.to_degrees());
         let (want, (throttle, brake)) = (self.input.want, self.input.pedals());
         v["input"] = serde_json::json!({
             "steering": want.steering, "throttle": throttle, "brake": brake,
@@ -296,6 +298,13 @@ impl Page {
             shift,
         }
         .sanitized();
+    }
+
+    /// The field of view at rest, degrees vertically (40 to 100; the settings'): the
+    /// chase and cockpit cameras widen it with speed.
+    pub fn set_fov(&mut self, degrees: f32) {
+        let degrees = if degrees.is_finite() { degrees } else { 60.0 };
+        self.camera.base_fov_y = degrees.clamp(40.0, 100.0).to_radians();
     }
 
     /// The next camera (chase, cockpit, free); its name.

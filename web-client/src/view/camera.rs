@@ -42,8 +42,14 @@ pub struct Camera {
     pub eye: DVec3,
     /// Unit view direction.
     pub forward: Vec3,
-    /// Vertical field of view, rad.
+    /// Vertical field of view, rad: [`Camera::base_fov_y`] widened with the followed car's
+    /// speed.
     pub fov_y: f32,
+    /// The vertical field of view at rest, rad (the settings' field of view).
+    pub base_fov_y: f32,
+    /// The followed car's position the last frame and its speed since, m/s.
+    last: Option<DVec3>,
+    pub speed: f64,
     /// The free camera's yaw and pitch, rad.
     pub yaw: f32,
     pub pitch: f32,
@@ -54,6 +60,11 @@ pub struct Camera {
 pub const CHASE_BACK: f64 = 7.0;
 pub const CHASE_UP: f64 = 2.4;
 pub const CHASE_RATE: f64 = 6.0;
+/// How much wider the view is at [`SPEED_FOV_AT`] and above, rad (10 degrees): the road
+/// rushing past the edges is much of what speed looks like. Raising it exaggerates speed.
+pub const SPEED_FOV: f32 = 10.0 * std::f32::consts::PI / 180.0;
+/// The speed at which the view is widest, m/s (250 km/h).
+pub const SPEED_FOV_AT: f64 = 250.0 / 3.6;
 
 impl Camera {
     pub fn new() -> Camera {
@@ -62,6 +73,9 @@ impl Camera {
             eye: DVec3::ZERO,
             forward: Vec3::Y,
             fov_y: 60f32.to_radians(),
+            base_fov_y: 60f32.to_radians(),
+            last: None,
+            speed: 0.0,
             yaw: 0.0,
             pitch: -0.2,
         }
@@ -69,6 +83,19 @@ impl Camera {
 
     /// Follows a car at `position` with body rotation `rotation` over `dt` seconds.
     pub fn follow(&mut self, position: DVec3, rotation: glam::Quat, dt: f64) {
+        // The speed from frame to frame, eased over a few frames (a jump, a reset, is not
+        // speed).
+        if let Some(last) = self.last
+            && dt > 0.0
+        {
+            let v = last.distance(position) / dt;
+            let v = if v > 150.0 { self.speed } else { v };
+            let k = 1.0 - (-4.0 * dt).exp();
+            self.speed += (v - self.speed) * k;
+        }
+        self.last = Some(position);
+        let fast = (self.speed / SPEED_FOV_AT).clamp(0.0, 1.0) as f32;
+        self.fov_y = self.base_fov_y + SPEED_FOV * fast;
         let forward = (rotation * Vec3::Y).as_dvec3();
         let flat = DVec3::new(forward.x, forward.y, 0.0).normalize_or(DVec3::Y);
         match self.mode {
@@ -229,6 +256,34 @@ mod tests {
         assert!(ndc.x.abs() < 0.01 && ndc.y < 0.0 && ndc.y > -0.9, "{ndc}");
         // Reversed depth: nearer is larger, inside 0..1.
         assert!(ndc.z > 0.0 && ndc.z < 1.0);
+    }
+
+    #[test]
+    fn the_view_widens_with_speed_from_its_base_to_ten_degrees_more() {
+        let mut cam = Camera::new();
+        cam.base_fov_y = 70f32.to_radians();
+        let q = glam::Quat::IDENTITY;
+        // Standing: the base field of view.
+        for _ in 0..10 {
+            cam.follow(DVec3::ZERO, q, 0.1);
+        }
+        assert!((cam.fov_y - 70f32.to_radians()).abs() < 1e-6);
+        // 40 m/s for 3 s (eased over a quarter of a second): 40 / 69.4 of the 10 degrees.
+        let mut p = DVec3::ZERO;
+        for _ in 0..30 {
+            p.y += 4.0;
+            cam.follow(p, q, 0.1);
+        }
+        let wider = (cam.fov_y - cam.base_fov_y).to_degrees();
+        assert!((wider - 10.0 * 40.0 / 69.44).abs() < 0.1, "{wider}");
+        // A reset 1 km away is not speed; and no faster than 250 km/h widens it more.
+        cam.follow(p + DVec3::new(1000.0, 0.0, 0.0), q, 0.1);
+        assert!(((cam.fov_y - cam.base_fov_y).to_degrees() - wider).abs() < 1e-3);
+        for _ in 0..60 {
+            p.y += 12.0;
+            cam.follow(p + DVec3::new(1000.0, 0.0, 0.0), q, 0.1);
+        }
+        assert!(((cam.fov_y - cam.base_fov_y).to_degrees() - 10.0).abs() < 1e-3);
     }
 
     #[test]
