@@ -429,6 +429,19 @@ impl Connection {
                 })
                 .await
             }
+            ClientMessage::SetCar { car, paint } => {
+                if !self.state.catalog.has_car(&car) {
+                    self.reply(ServerMessage::Refused(Refusal::UnknownCar))
+                        .await;
+                    return Ok(());
+                }
+                self.tell_room(RoomCommand::SetCar {
+                    client: self.client,
+                    car,
+                    paint,
+                })
+                .await
+            }
             ClientMessage::SetAids { aids } => {
                 self.tell_room(RoomCommand::SetAids {
                     client: self.client,

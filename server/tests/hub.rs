@@ -164,6 +164,38 @@ async fn players_create_join_ready_and_the_host_role_passes_on() {
     assert!(bob_row.ready && !bob_row.host && bob_row.car == "hatch");
     lobby(&mut bob).await;
 
+    // Each car has the room's paint for its id until its player chooses; Bob chooses the
+    // 917 in green, and Ada's lobby says so. An unknown car is refused, his kept.
+    let bob_row = |players: &[sim_core::protocol::LobbyPlayer]| {
+        players
+            .iter()
+            .find(|p| Some(p.id) == bob_id)
+            .cloned()
+            .unwrap()
+    };
+    let defaults = sim_core::protocol::DEFAULT_PAINTS;
+    assert_eq!(
+        bob_row(&players).paint,
+        defaults[bob_id.unwrap() as usize % 8]
+    );
+    let green = ClientMessage::SetCar {
+        car: "p917".into(),
+        paint: [0, 255, 0],
+    };
+    send(&mut bob, &green).await;
+    let row = bob_row(&lobby(&mut ada).await.1);
+    assert_eq!((row.car.as_str(), row.paint), ("p917", [0, 255, 0]));
+    lobby(&mut bob).await;
+    let unknown = ClientMessage::SetCar {
+        car: "tractor".into(),
+        paint: [1, 2, 3],
+    };
+    send(&mut bob, &unknown).await;
+    assert_eq!(
+        recv(&mut bob).await,
+        ServerMessage::Refused(Refusal::UnknownCar)
+    );
+
     // Only the host starts.
     send(&mut bob, &ClientMessage::Start).await;
     assert_eq!(

@@ -187,6 +187,13 @@ fn client_corpus() -> Vec<(ClientMessage, ConnectionPhase)> {
             },
             ConnectionPhase::Player,
         ),
+        (
+            M::SetCar {
+                car: "hatch".into(),
+                paint: [255, 0, 128],
+            },
+            ConnectionPhase::Player,
+        ),
     ];
     // Every variant is there: the match stops compiling when a variant is added (add it
     // above, and to the count), and the count of names says none is missing.
@@ -204,7 +211,8 @@ fn client_corpus() -> Vec<(ClientMessage, ConnectionPhase)> {
         | M::Leave
         | M::Ping { .. }
         | M::Mark { .. }
-        | M::SetAids { .. } => 14,
+        | M::SetAids { .. }
+        | M::SetCar { .. } => 15,
     };
     let mut names: Vec<&str> = corpus.iter().map(|(m, _)| m.name()).collect();
     names.sort_unstable();
@@ -608,6 +616,7 @@ fn server_corpus() -> Vec<ServerMessage> {
                 ready: true,
                 host: true,
                 bot: false,
+                paint: [204, 20, 9],
             }],
             you: Some(0),
         },

@@ -106,16 +106,22 @@ test('the game settings are kept: speed in mph on the HUD, the field of view, th
   await page.dispatchEvent('#game-fov', 'change');
   await page.fill('#game-volume', '20');
   await page.dispatchEvent('#game-volume', 'change');
+  await page.fill('#paint', '#3366ff');
+  await page.dispatchEvent('#paint', 'change');
   await page.reload();
   await page.locator('#game-units').waitFor({ state: 'visible' });
   assert.equal(await page.inputValue('#game-units'), 'mph');
   assert.equal(await page.inputValue('#game-fov'), '80');
   assert.equal(await page.inputValue('#game-volume'), '20');
+  assert.equal(await page.inputValue('#paint'), '#3366ff');
   await page.goto(`${server.url}/?play=local&ai=0&laps=1`);
   await page.evaluate(() => window.hempster.ready);
   await waitFor(page, 'the start', (x) => x.phase === 'racing', 120000);
-  // Standing on the grid the view is the chosen 80 degrees; driving, it widens.
+  // Standing on the grid the view is the chosen 80 degrees; driving, it widens. The car is
+  // in the menu's colour: sRGB #3366ff is linear (0.033, 0.133, 1).
   const standing = await state(page);
+  const [r, g, b] = standing.models[standing.player].paint;
+  assert.ok(Math.abs(r - 0.0331) < 0.002 && Math.abs(g - 0.1329) < 0.002 && Math.abs(b - 1) < 1e-6, `${[r, g, b]}`);
   assert.equal(Math.round(standing.base_fov_deg), 80);
   assert.ok(Math.abs(standing.fov_deg - 80) < 0.5, `${standing.fov_deg}`);
   await page.keyboard.down('ArrowUp');

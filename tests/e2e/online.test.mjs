@@ -39,16 +39,34 @@ test('two pages race in one room and a third watches both cars move', async () =
   assert.match(code, /^[A-Z0-9]{5}$/);
   const bob = await open('bob', `room=${code}&name=${encodeURIComponent('<b>Bob</b>')}&car=hatch`);
   await waitFor(ada, 'Bob in the lobby, ready', (s) => s.players.some((p) => p.name === '<b>Bob</b>' && p.ready));
-  const cy = await open('cy', `room=${code}&spectate=1&name=Cy`);
+  // Cy finds the room in the menu's list and watches it by its link.
+  const cy = await open('cy', '');
+  await cy.fill('#name', 'Cy');
+  await cy.locator('#rooms li', { hasText: code }).locator('a', { hasText: 'watch' }).click();
+  await cy.waitForURL(/spectate=1/);
   await waitFor(cy, 'the spectator in the room', (s) => s.phase === 'lobby' && s.you === null);
   // A name with markup shows as text: no <b> element in the lobby list.
   assert.ok((await ada.textContent('#lobby-players')).includes('<b>Bob</b>'));
   assert.equal(await ada.evaluate(() => document.querySelectorAll('#lobby-players b').length), 0);
+  // Bob chooses another car and colour in the lobby; Ada's lobby shows them, and the race
+  // gives him that car.
+  assert.equal(await cy.isVisible('#lobby-choice'), false);
+  await bob.locator('#lobby-car option[value="p917"]').waitFor({ state: 'attached' });
+  await bob.selectOption('#lobby-car', 'p917');
+  await bob.fill('#lobby-paint', '#00ff00');
+  await bob.dispatchEvent('#lobby-paint', 'change');
+  const chosen = await waitFor(ada, 'Bob in his new car and colour', (s) => s.players.some((p) => p.name === '<b>Bob</b>' && p.car === 'p917' && p.paint.join() === '0,255,0'));
+  const bobId = chosen.players.find((p) => p.name === '<b>Bob</b>').id;
+  await ada.waitForFunction(() => [...document.querySelectorAll('#lobby-players li')]
+    .some((li) => li.textContent.includes('<b>Bob</b> — p917') && li.querySelector('.swatch').style.background === 'rgb(0, 255, 0)'));
   // Only the host has the start button.
   assert.equal(await bob.isVisible('#lobby-start'), false);
   await ada.click('#lobby-start');
   for (const p of [ada, bob, cy]) await waitFor(p, 'the countdown', (s) => s.phase === 'countdown' || s.phase === 'racing');
   const starts = Object.fromEntries((await state(cy)).cars.map((c) => [c.id, c.position]));
+  // Both cars are 917s now, and Bob's keeps its colour for everyone.
+  assert.ok((await state(ada)).players.find((p) => p.id === bobId).paint.join() === '0,255,0');
+
   await ada.keyboard.down('ArrowUp');
   await bob.keyboard.down('ArrowUp');
   const dist = (a, b) => Math.hypot(a[0] - b[0], a[1] - b[1]);

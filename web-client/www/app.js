@@ -12,7 +12,7 @@
 import init, { Page, load_car_model, load_track, replay_track, limits as rustLimits } from './pkg/web_client.js';
 import { Sound } from './audio.js';
 import { $, clock, fetchWithProgress, minimapFor, saveFile, show } from './ui.js';
-import { applyDriving, applyGame, display, gpu, sizeCanvas, timeOfDay } from './settings.js';
+import { applyDriving, applyGame, display, gpu, paint, sizeCanvas, timeOfDay } from './settings.js';
 import { input, listenKeys } from './controls.js';
 import { connect } from './net.js';
 import { run } from './play.js';
@@ -193,6 +193,7 @@ async function startLocal({ track, car, ai, laps, autopilot, name, ghost }) {
     (name || 'Driver').slice(0, limits.name_chars));
   mode = 'local';
   applyDriving(page);
+  page.set_car(car, paint.get());
   mark('client');
   if (autopilot) page.set_autopilot(true);
   if (ghostLap) {
@@ -310,7 +311,23 @@ async function startOnline({ name, car, kind, arg, laps }) {
   const token = kind !== 'create' && saved?.room === arg ? String(saved.token || '') : '';
   page = await Page.online(canvas, gpu, name, car, kind, arg, laps, token);
   mode = 'online';
-  if (kind !== 'spectate') applyDriving(page);
+  if (kind !== 'spectate') {
+    applyDriving(page);
+    page.set_car(car, paint.get());
+    // The lobby's choice of car and colour, for the next race.
+    $('lobby-paint').value = paint.get();
+    fetch('/api/cars').then((r) => r.json()).then((cars) => {
+      $('lobby-car').replaceChildren(...cars.map((c) => new Option(c.name, c.name)));
+      $('lobby-car').value = car;
+    }).catch(() => {});
+    const choose = () => {
+      paint.set($('lobby-paint').value);
+      page.set_car($('lobby-car').value, $('lobby-paint').value);
+      socket.flush();
+    };
+    $('lobby-car').onchange = choose;
+    $('lobby-paint').onchange = choose;
+  }
   socket = connect(page, fail);
   $('lobby-start').onclick = () => { page.start(); socket.flush(); };
   // A spectator follows another car with , and . (the telemetry with it).

@@ -2,7 +2,7 @@
 // the network, and the settings panels. Its fields keep to the page's limits (from Rust:
 // `limits()`).
 import { $, clock, show } from './ui.js';
-import { settingsPanels } from './settings.js';
+import { paint, settingsPanels } from './settings.js';
 
 // Shows the menu; `limits` as `limits()` gives them, `fail(message)` when the server does
 // not answer, `openReplay(bytes)` plays a replay file chosen here.
@@ -14,6 +14,8 @@ export async function menu(limits, fail, openReplay) {
   $('laps').min = String(limits.laps[0]);
   $('laps').max = String(limits.laps[1]);
   $('ai').min = String(limits.opponents[0]);
+  $('paint').value = paint.get();
+  $('paint').addEventListener('change', () => paint.set($('paint').value));
   $('replay-file').addEventListener('change', async () => {
     const file = $('replay-file').files[0];
     if (file) openReplay(new Uint8Array(await file.arrayBuffer()));
@@ -49,8 +51,15 @@ export async function menu(limits, fail, openReplay) {
     for (const c of cars) $('car').append(new Option(c.name, c.name));
     for (const r of rooms) {
       const li = document.createElement('li');
-      // Names and codes are text, never markup.
-      li.textContent = `${r.code}: ${r.track}, ${r.players}/${r.max_players} players${r.racing ? ', racing' : ''}`;
+      // Names and codes are text, never markup; each room joined or watched by its links.
+      li.append(`${r.code}: ${r.track}, ${r.players}/${r.max_players} players${r.racing ? ', racing' : ''} `);
+      const to = (extra) => {
+        const a = link('#', extra.spectate ? 'watch' : 'join');
+        a.className = 'room-link';
+        a.onclick = (e) => { e.preventDefault(); go({ room: r.code, ...extra }); };
+        return a;
+      };
+      li.append(to({}), ' ', to({ spectate: '1' }));
       $('rooms').append(li);
     }
     if (!rooms.length) $('rooms').append(Object.assign(document.createElement('li'), { textContent: 'none' }));

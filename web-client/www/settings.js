@@ -65,6 +65,12 @@ export function applyGame(page, sound) {
   sound?.setVolume(game.mute ? 0 : game.volume / 100);
 }
 
+// The player's paint (`#rrggbb`), kept from the menu's colour field.
+export const paint = {
+  get: () => (/^#[0-9a-f]{6}$/i.test(localStorage.getItem('hempster.paint') || '') ? localStorage.getItem('hempster.paint') : '#cc1409'),
+  set: (hex) => localStorage.setItem('hempster.paint', hex),
+};
+
 // Keys: action -> key codes.
 const DEFAULT_KEYS = {
   throttle: ['ArrowUp', 'KeyW'], brake: ['ArrowDown', 'KeyS'],

@@ -141,12 +141,22 @@ export function lobby(s) {
   $('lobby-code').textContent = s.room || '';
   $('lobby-track').textContent = `Track ${s.track || ''}`;
   const list = $('lobby-players');
-  const items = s.players.map((p) => `${p.name}${p.host ? ' (host)' : ''}${p.bot ? ' (autopilot)' : ''} — ${p.car}${p.ready || p.host ? ', ready' : ''}`);
+  const items = s.players.map((p) => ({
+    text: `${p.name}${p.host ? ' (host)' : ''}${p.bot ? ' (autopilot)' : ''} — ${p.car}${p.ready || p.host ? ', ready' : ''}`,
+    paint: `rgb(${p.paint.map(Number).join(', ')})`,
+  }));
   if (list.dataset.items !== JSON.stringify(items)) {
     list.dataset.items = JSON.stringify(items);
-    // Names are text, never markup.
-    list.replaceChildren(...items.map((t) => Object.assign(document.createElement('li'), { textContent: t })));
+    // Names are text, never markup; each car's paint a swatch before it.
+    list.replaceChildren(...items.map(({ text, paint }) => {
+      const li = document.createElement('li');
+      const swatch = Object.assign(document.createElement('span'), { className: 'swatch' });
+      swatch.style.background = paint;
+      li.append(swatch, text);
+      return li;
+    }));
   }
+  $('lobby-choice').hidden = s.you == null;
   $('lobby-start').hidden = !s.host;
   $('lobby-message').textContent = s.message || (s.host ? 'Start when everyone is ready.' : 'Waiting for the host to start.');
 }

@@ -17,7 +17,7 @@
 use crate::budget::{Budget, Pace, TickStats};
 use crate::session::{Entry, Session};
 use crate::store::{RaceRecord, ResultRecord, Store};
-use sim_core::protocol::InputFrame;
+use sim_core::protocol::{DEFAULT_PAINTS, InputFrame};
 use sim_core::protocol::{
     LobbyPlayer, Notice, ROOM_CODE_ALPHABET, ROOM_CODE_LEN, Refusal, RoomSummary, ServerMessage,
     unique_name,
@@ -90,6 +90,12 @@ pub enum RoomCommand {
         car: u32,
         note: String,
     },
+    /// A player's car and paint for the next race (a catalogued car: the socket checked).
+    SetCar {
+        client: u32,
+        car: String,
+        paint: [u8; 3],
+    },
     /// A player's driver aids, for the race running and the races after.
     SetAids {
         client: u32,
@@ -101,6 +107,11 @@ pub enum RoomCommand {
         client: u32,
         outbox: Outbox,
     },
+}
+
+/// The paint of car `id` until its player chooses one.
+fn paint_of(id: u32) -> [u8; 3] {
+    DEFAULT_PAINTS[id as usize % DEFAULT_PAINTS.len()]
 }
 
 /// A room's address.
@@ -187,6 +198,8 @@ struct Member {
     acked: Option<u32>,
     /// The driver aids this player asked for (None: none asked, the blueprint's gearbox).
     aids: Option<sim_core::aids::Aids>,
+    /// The paint this player chose (None: the room's for the car's id).
+    paint: Option<[u8; 3]>,
 }
 
 struct Room {
@@ -391,6 +404,7 @@ impl Room {
                     acked: None,
                     // The client says again after joining.
                     aids: None,
+                    paint: None,
                 };
                 let waiting = self.members.iter().filter(|m| m.waiting.is_some()).count();
                 let spectators = self
@@ -523,6 +537,23 @@ impl Room {
                 self.mark(client, tick, car, &note);
                 false
             }
+            RoomCommand::SetCar { client, car, paint } => {
+                let racing = self.race.is_some();
+                match self.members.iter_mut().find(|m| m.client == client) {
+                    Some(m) => {
+                        m.paint = Some(paint);
+                        match (&mut m.car, &mut m.waiting) {
+                            // A player waiting out a race drives it in the next.
+                            (_, Some(waiting)) => *waiting = car,
+                            // The car of a race running stays as it is.
+                            (Some((_, now)), None) if !racing => *now = car,
+                            _ => {}
+                        }
+                        true
+                    }
+                    None => false,
+                }
+            }
             RoomCommand::SetAids { client, aids } => {
                 if let Some(m) = self.members.iter_mut().find(|m| m.client == client) {
                     m.aids = Some(aids);
@@ -615,6 +646,7 @@ impl Room {
                     ready: m.ready,
                     host: host == Some(m.client),
                     bot: false,
+                    paint: m.paint.unwrap_or(paint_of(*id)),
                 })
             })
             .chain(
@@ -628,6 +660,7 @@ impl Room {
                         ready: true,
                         host: false,
                         bot: true,
+                        paint: paint_of(*id),
                     }),
             )
             .collect();

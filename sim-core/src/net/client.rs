@@ -171,6 +171,10 @@ pub struct NetClient {
     /// of this connection has heard them.
     aids: Option<crate::aids::Aids>,
     aids_sent: bool,
+    /// The paint this player chose ([`NetClient::set_car`]), and whether the server of this
+    /// connection has heard the choice.
+    paint: Option<[u8; 3]>,
+    car_sent: bool,
     grid: Vec<u32>,
     go: Tick,
     history: SnapshotHistory,
@@ -255,6 +259,8 @@ impl NetClient {
             ready_sent: false,
             aids: None,
             aids_sent: false,
+            paint: None,
+            car_sent: false,
             grid: Vec::new(),
             go: 0,
             history: SnapshotHistory::new(CLIENT_HISTORY),
@@ -326,7 +332,31 @@ impl NetClient {
     pub fn reconnected(&mut self) {
         self.outgoing.clear();
         self.aids_sent = false;
+        self.car_sent = false;
         self.hello();
+    }
+
+    /// This player's car (a built-in blueprint's name) and paint (sRGB) for the next race:
+    /// the server hears it in the lobby (again after a reconnection).
+    pub fn set_car(&mut self, car: &str, paint: [u8; 3]) {
+        self.car = car.to_string();
+        self.paint = Some(paint);
+        self.car_sent = false;
+        self.send_car();
+    }
+
+    fn send_car(&mut self) {
+        if let Some(paint) = self.paint
+            && !self.car_sent
+            && self.you.is_some()
+            && !self.phase.in_race()
+        {
+            self.car_sent = true;
+            self.send(&ClientMessage::SetCar {
+                car: self.car.clone(),
+                paint,
+            });
+        }
     }
 
     /// This player's car drives with `aids`: the server hears it once in a room (again after
@@ -519,6 +549,7 @@ impl NetClient {
                 self.players = players;
                 self.you = you;
                 self.send_aids();
+                self.send_car();
                 if !self.phase.in_race() {
                     self.phase = ClientPhase::Lobby;
                 }
@@ -1128,6 +1159,11 @@ impl NetClient {
             .map(|p| p.car.as_str())
     }
 
+    /// Car `id`'s paint as the lobby gave it (sRGB).
+    pub fn paint_of(&self, id: u32) -> Option<[u8; 3]> {
+        self.players.iter().find(|p| p.id == id).map(|p| p.paint)
+    }
+
     /// Car `id`'s name: the one it raced under, even after its driver left.
     pub fn name_of(&self, id: u32) -> String {
         self.names
@@ -1256,6 +1292,32 @@ mod tests {
         o.set_aids(Aids::ALL);
         assert_eq!(aids_of(&o), Some(Aids::ALL));
         assert_eq!(aids_sent(&mut o), [abs_only, Aids::ALL]);
+    }
+
+    #[test]
+    fn a_car_and_paint_chosen_reach_the_server_in_the_lobby_not_during_a_race() {
+        let cars_sent = |c: &mut NetClient| -> Vec<(String, [u8; 3])> {
+            sent(c)
+                .into_iter()
+                .filter_map(|m| match m {
+                    ClientMessage::SetCar { car, paint } => Some((car, paint)),
+                    _ => None,
+                })
+                .collect()
+        };
+        let mut c = NetClient::new("Ada", "p917", Want::Join("ABCDE".into()));
+        c.set_car("hatch", [0, 255, 0]);
+        assert!(cars_sent(&mut c).is_empty(), "before the room");
+        give(&mut c, lobby(1, &[(1, "Ada")], Some(1)), 0.0);
+        assert_eq!(cars_sent(&mut c), [("hatch".to_string(), [0, 255, 0])]);
+        give(&mut c, lobby(1, &[(1, "Ada")], Some(1)), 0.0);
+        assert!(cars_sent(&mut c).is_empty(), "said twice");
+        // Chosen during a race: said in the lobby after it.
+        give(&mut c, countdown(), 0.0);
+        c.set_car("p917", [1, 2, 3]);
+        assert!(cars_sent(&mut c).is_empty(), "during the race");
+        // The room paints a car as its lobby says.
+        assert_eq!(c.paint_of(1), Some(crate::protocol::DEFAULT_PAINTS[1]));
     }
 
     #[test]

@@ -50,6 +50,7 @@ pub fn lobby(laps: u8, players: &[(u32, &str)], you: Option<u32>) -> ServerMessa
                 ready: true,
                 host: id == 1,
                 bot: false,
+                paint: crate::protocol::DEFAULT_PAINTS[id as usize % 8],
             })
             .collect(),
         you,

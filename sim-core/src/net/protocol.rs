@@ -48,6 +48,18 @@ pub const MAX_MARKS_PER_RACE: u32 = 100;
 /// Most laps and players a room may be created with.
 pub const MAX_LAPS: u8 = 50;
 pub const MAX_PLAYERS: u8 = 64;
+/// The paints a room gives its cars until their players choose (sRGB), in joining order:
+/// red, white, blue, yellow, green, orange, black, silver.
+pub const DEFAULT_PAINTS: [[u8; 3]; 8] = [
+    [204, 20, 9],
+    [232, 232, 236],
+    [26, 64, 180],
+    [235, 190, 20],
+    [20, 120, 50],
+    [230, 110, 10],
+    [24, 24, 28],
+    [150, 155, 165],
+];
 
 /// One tick's controls on the wire.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -148,6 +160,12 @@ pub enum ClientMessage {
     SetAids {
         aids: crate::aids::Aids,
     },
+    /// In the lobby, this player's car (a built-in blueprint's name) and its paint (sRGB)
+    /// for the next race; a player waiting out a race chooses for the one after it.
+    SetCar {
+        car: String,
+        paint: [u8; 3],
+    },
 }
 
 /// Why the server turned a request (or a whole connection) down.
@@ -207,6 +225,8 @@ pub struct LobbyPlayer {
     pub host: bool,
     /// Filled by the server's autopilot, not a person.
     pub bot: bool,
+    /// The car's paint, sRGB.
+    pub paint: [u8; 3],
 }
 
 /// What the server sends.
@@ -352,6 +372,7 @@ impl ClientMessage {
             ClientMessage::Ping { .. } => "Ping",
             ClientMessage::Mark { .. } => "Mark",
             ClientMessage::SetAids { .. } => "SetAids",
+            ClientMessage::SetCar { .. } => "SetCar",
         }
     }
 
@@ -372,6 +393,8 @@ impl ClientMessage {
             M::Mark { .. } => matches!(phase, P::Racing | P::Spectator),
             // A player waiting out a race watches it: its aids are for the next.
             M::SetAids { .. } => matches!(phase, P::Player | P::Racing | P::Spectator),
+            // The car is chosen between races (a waiting player watches as a spectator).
+            M::SetCar { .. } => matches!(phase, P::Player | P::Spectator),
         }
     }
 
@@ -405,6 +428,7 @@ impl ClientMessage {
                 validate_code(code)?;
                 asset_name("car", car)
             }
+            ClientMessage::SetCar { car, .. } => asset_name("car", car),
             ClientMessage::Spectate { code } => validate_code(code),
             ClientMessage::Inputs { frames, .. } => {
                 if frames.is_empty() || frames.len() > MAX_INPUTS_PER_MESSAGE {
@@ -1049,6 +1073,7 @@ mod tests {
                     ready: true,
                     host: true,
                     bot: false,
+                    paint: [12, 200, 255],
                 }],
                 you: Some(0),
             },

@@ -170,6 +170,17 @@ impl Display {
         self.cars.len() - 1
     }
 
+    /// Car model `k` is `model` from now on (a new paint).
+    pub fn set_car(&mut self, k: usize, model: CarModel) {
+        if k >= self.cars.len() {
+            return;
+        }
+        if let Some(renderer) = self.working() {
+            renderer.set_car(k, &model);
+        }
+        self.cars[k] = model;
+    }
+
     /// One frame `dt` s after the last: counts it, and draws it if there is a renderer.
     /// Without one (the device lost) it tries for a new one when the next try is due; it
     /// never fails, so that the race goes on without a picture.
@@ -445,6 +456,12 @@ impl Display {
                     "glass": count(|p| *p == Place::Glass),
                     "parts": m.parts.len(),
                     "triangles": m.parts.iter().map(|p| p.vertices.len() / 3).sum::<usize>(),
+                    // The paint's base colour (linear), where the model has a `Paint`.
+                    "paint": m
+                        .materials
+                        .iter()
+                        .find(|x| x.name == sim_core::model::PAINT)
+                        .map(|x| [x.base_color[0], x.base_color[1], x.base_color[2]]),
                 })
             })
             .collect();

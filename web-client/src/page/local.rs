@@ -6,12 +6,13 @@ use super::{Game, Scene};
 use crate::game::LocalGame;
 use crate::hud::HudState;
 use crate::loading::LoadedTrack;
-use crate::mesh::{Lights, car_model, wheel_pose, wheel_poses};
+use crate::mesh::{Lights, car_model, paint, wheel_pose, wheel_poses};
 use crate::render::CarPose;
 use crate::telemetry::Trace;
 use glam::{DVec3, Vec3};
 use sim_core::blueprint::builtin_car;
 use sim_core::input::{PedalRamp, TickInput};
+use sim_core::protocol::DEFAULT_PAINTS;
 use sim_core::race::Grid;
 use sim_core::replay::{Ghost, Replay, Replayer, TrackRef, builtin_cars};
 use sim_core::tick::TICK_HZ;
@@ -75,7 +76,7 @@ impl LocalPlay {
         let vehicle = world
             .vehicle(game.grid().cars()[game.player()].id)
             .expect("spawned");
-        let model = car_model(vehicle, PLAYER_PAINT);
+        let model = car_model(vehicle, paint(PLAYER_PAINT));
         let (lo, hi) = model.body_bounds();
         let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);
         let ground = model.hubs.iter().map(|h| h.z).fold(f32::MAX, f32::min) - radius;
@@ -150,6 +151,15 @@ impl LocalPlay {
         self.game.set_autopilot(on);
     }
 
+    /// The player's car in `srgb` from now on.
+    pub fn set_paint(&mut self, display: &mut Display, srgb: [u8; 3]) {
+        let me = self.game.player();
+        let id = self.game.grid().cars()[me].id;
+        if let Some(vehicle) = self.game.grid().world().vehicle(id) {
+            display.set_car(self.models[me], car_model(vehicle, paint(srgb)));
+        }
+    }
+
     pub fn set_aids(&mut self, aids: sim_core::aids::Aids) {
         self.game.set_aids(aids);
     }
@@ -210,10 +220,11 @@ impl LocalPlay {
 /// How solid a ghost looks, 0 to 1.
 const GHOST_OPACITY: f32 = 0.4;
 
-/// The paint of the player's car (the others alternate white and blue).
-const PLAYER_PAINT: [f32; 3] = [0.8, 0.08, 0.05];
+/// The paint of the player's car until the menu's is set: the first of the rooms'.
+const PLAYER_PAINT: [u8; 3] = DEFAULT_PAINTS[0];
 
-/// A model on `display` for every car of `grid`, in grid order (the `player`th in red).
+/// A model on `display` for every car of `grid`, in grid order: the `player`th in the
+/// first of the rooms' paints, the others in the rest in turn.
 pub(super) fn car_models(display: &mut Display, grid: &Grid, player: Option<usize>) -> Vec<usize> {
     let world = grid.world();
     grid.cars()
@@ -221,14 +232,12 @@ pub(super) fn car_models(display: &mut Display, grid: &Grid, player: Option<usiz
         .enumerate()
         .map(|(k, car)| {
             let vehicle = world.vehicle(car.id).expect("spawned");
-            let paint = if Some(k) == player {
+            let srgb = if Some(k) == player {
                 PLAYER_PAINT
-            } else if k % 2 == 0 {
-                [0.9, 0.9, 0.92]
             } else {
-                [0.1, 0.25, 0.7]
+                DEFAULT_PAINTS[1 + k % (DEFAULT_PAINTS.len() - 1)]
             };
-            display.add_car(car_model(vehicle, paint))
+            display.add_car(car_model(vehicle, paint(srgb)))
         })
         .collect()
 }

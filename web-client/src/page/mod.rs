@@ -341,6 +341,19 @@ impl Page {
         self.display.set_shadows(on);
     }
 
+    /// The player's car in `paint` (`#rrggbb`), and online `car` for the next race (the
+    /// lobby's choice; the local race keeps its car). An unreadable colour changes nothing.
+    pub fn set_car(&mut self, car: String, paint: String) {
+        let Some(srgb) = crate::mesh::parse_paint(&paint) else {
+            return;
+        };
+        match &mut self.playing {
+            Playing::Local(p) => p.set_paint(&mut self.display, srgb),
+            Playing::Online(p) => p.client.set_car(&car, srgb),
+            Playing::Replay(_) | Playing::Study(_) => {}
+        }
+    }
+
     /// The player's car drives with these aids from the next tick on (locally and online;
     /// a replay's or a study's cars keep theirs): anti-lock brakes, traction control and
     /// automatic gears.

@@ -140,7 +140,6 @@ impl Game for OnlinePlay {
     fn scene(&mut self, display: &mut Display, now_ms: f64, dt: f64) -> Result<Scene, String> {
         let poses = self.client.poses(now_ms);
         let grid = self.client.grid();
-        let you = self.client.you();
         let follow = self.followed();
         let mut cars = Vec::with_capacity(poses.len());
         let mut followed = None;
@@ -149,11 +148,11 @@ impl Game for OnlinePlay {
                 .iter()
                 .find(|(c, _)| c == id)
                 .map_or("p917", |(_, b)| b.as_str());
-            let paint = if Some(*id) == you {
-                [0.8, 0.08, 0.05]
-            } else {
-                [0.1, 0.25, 0.7]
-            };
+            let paint = crate::mesh::paint(
+                self.client
+                    .paint_of(*id)
+                    .unwrap_or(sim_core::protocol::DEFAULT_PAINTS[*id as usize % 8]),
+            );
             let model = self.model(display, blueprint, paint)?;
             let vehicle = &self.vehicles[blueprint];
             let radius = vehicle.wheels.first().map_or(0.3, |w| w.tyre.radius);

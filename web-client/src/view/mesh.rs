@@ -196,6 +196,29 @@ impl Lights {
     }
 }
 
+/// A paint given as sRGB bytes (a colour picker's, the protocol's) in the linear colour a
+/// material takes.
+pub fn paint(srgb: [u8; 3]) -> [f32; 3] {
+    srgb.map(|c| {
+        let c = f32::from(c) / 255.0;
+        if c <= 0.04045 {
+            c / 12.92
+        } else {
+            libm::powf((c + 0.055) / 1.055, 2.4)
+        }
+    })
+}
+
+/// `#rrggbb` (a colour input's value) as sRGB bytes.
+pub fn parse_paint(hex: &str) -> Option<[u8; 3]> {
+    let hex = hex.strip_prefix('#')?;
+    if hex.len() != 6 || !hex.is_ascii() {
+        return None;
+    }
+    let byte = |k: usize| u8::from_str_radix(&hex[k..k + 2], 16).ok();
+    Some([byte(0)?, byte(2)?, byte(4)?])
+}
+
 /// The brake pedal's travel (0 to 1) past which the brake lights come on.
 pub const BRAKE_LIGHT_AT: f32 = 0.05;
 
@@ -501,6 +524,18 @@ mod tests {
         assert_eq!((unique.len(), indices.len()), (24, 36));
         let back: Vec<Vertex> = indices.iter().map(|&i| unique[i as usize]).collect();
         assert_eq!(back, b);
+    }
+
+    #[test]
+    fn a_paint_is_read_from_its_hex_and_made_linear() {
+        assert_eq!(parse_paint("#cc1409"), Some([204, 20, 9]));
+        assert_eq!(parse_paint("#CC1409"), Some([204, 20, 9]));
+        for bad in ["cc1409", "#cc140", "#cc14099", "#gg1409", "#é1409"] {
+            assert_eq!(parse_paint(bad), None, "{bad}");
+        }
+        // sRGB 0.5 is linear 0.214; the ends stay where they are.
+        let [a, b, c] = paint([128, 0, 255]);
+        assert!((a - 0.2158).abs() < 1e-3 && b == 0.0 && (c - 1.0).abs() < 1e-6);
     }
 
     #[test]

@@ -404,6 +404,20 @@ impl Renderer {
 
     /// Adds a car model; returns its index for [`CarPose::model`].
     pub fn add_car(&mut self, model: &CarModel) -> usize {
+        let car = self.gpu_car(model);
+        self.cars.push(car);
+        self.cars.len() - 1
+    }
+
+    /// Car model `k` is `model` from now on (a new paint).
+    pub fn set_car(&mut self, k: usize, model: &CarModel) {
+        let car = self.gpu_car(model);
+        if let Some(old) = self.cars.get_mut(k) {
+            *old = car;
+        }
+    }
+
+    fn gpu_car(&mut self, model: &CarModel) -> GpuCar {
         let ids: Vec<material::MaterialId> = model
             .materials
             .iter()
@@ -433,8 +447,7 @@ impl Renderer {
                 })
             })
             .collect();
-        self.cars.push(GpuCar { parts });
-        self.cars.len() - 1
+        GpuCar { parts }
     }
 
     pub fn is_lost(&self) -> bool {
