@@ -171,6 +171,18 @@ test('the HUD clock runs through a lap, the best lap shows after it, and the rac
   const best = await page.textContent('#best-lap');
   assert.match(best, /^\d+:\d\d\.\d{3}$/);
   assert.ok(Math.abs(seconds(best) - lapped.best_lap_s) < 0.002, `${best} vs ${lapped.best_lap_s}`);
+  // One lap done: it is the last lap too, and its three sectors (timed from the line, the
+  // lap from Go) make up all of it but the run from the grid to the line, to within a
+  // tick or two (each sector's ends are interpolated between 10 m marks).
+  await page.waitForFunction((b) => document.getElementById('last-lap').textContent === b, best);
+  const [s1, s2, s3] = lapped.sectors.last;
+  assert.ok(s1 > 0 && s2 > 0 && s3 > 0, JSON.stringify(lapped.sectors));
+  const sum = s1 + s2 + s3;
+  assert.ok(sum <= lapped.last_lap_s + 0.02 && sum > 0.9 * lapped.last_lap_s, `sectors ${sum} s of a ${lapped.last_lap_s} s lap`);
+  // The second lap's first sector shows against the best of the first.
+  const split = await waitFor(page, 'the second lap\'s first sector', (s) => s.sectors.current.length >= 1, 240000);
+  await page.waitForFunction(() => /^S1 \d+\.\d\d( best| \+\d+\.\d\d) · S2 /.test(document.getElementById('sectors').textContent));
+  assert.equal(split.sectors.last.length, 3);
   await page.waitForSelector('#results:not([hidden])', { timeout: 240000 });
   const rows = await page.$$eval('#results-list li', (li) => li.map((l) => ({
     line: l.firstChild.textContent, laps: l.querySelector('.laps')?.textContent ?? '',

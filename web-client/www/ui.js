@@ -105,6 +105,18 @@ function minimap(s) {
   if (s.cars[s.player]) dot(s.cars[s.player], 5, MINIMAP_COLOURS.followed);
 }
 
+// The followed car's sectors of the lap in progress: each it has finished, against its best
+// in that sector (`best` when it is the best).
+function sectors(splits) {
+  const text = [0, 1, 2].map((k) => {
+    const now = splits.current[k];
+    if (now == null) return `S${k + 1} -`;
+    const best = splits.best[k];
+    return `S${k + 1} ${now.toFixed(2)}${now <= best ? ' best' : ` +${(now - best).toFixed(2)}`}`;
+  }).join(' · ');
+  if ($('sectors').textContent !== text) $('sectors').textContent = text;
+}
+
 // The followed car's dials (its speed as `speedIn` gives it: [number, unit]) and the race's
 // clock, the standings tower and the minimap.
 export function hud(s, speedIn) {
@@ -123,6 +135,8 @@ export function hud(s, speedIn) {
   $('position').textContent = `${me.rank}/${s.cars.length}${s.autopilot ? ' · autopilot' : ''}${s.you == null ? ' (watching)' : ''}`;
   $('lap-time').textContent = clock(s.phase === 'countdown' ? 0 : s.lap_time_s);
   $('best-lap').textContent = clock(s.best_lap_s);
+  $('last-lap').textContent = clock(s.last_lap_s);
+  sectors(s.sectors);
   $('countdown').textContent = s.phase === 'countdown' ? Math.ceil(s.countdown_s) : '';
   $('wrong-way').hidden = !s.wrong_way;
   // The lap delta to a ghost: + behind it, − ahead.

@@ -140,6 +140,8 @@ struct Progress {
     /// Tick its lap in progress started, and its best lap, ticks.
     lap_started: Tick,
     best: Option<Tick>,
+    /// Its last lap, ticks.
+    last: Option<Tick>,
     finished: Option<u32>,
 }
 
@@ -150,6 +152,7 @@ impl Progress {
             late: false,
             lap_started: go,
             best: None,
+            last: None,
             finished: None,
         }
     }
@@ -734,6 +737,7 @@ impl NetClient {
                     .or_insert_with(|| Progress::new(self.go));
                 p.lap_started += time;
                 p.best = Some(p.best.map_or(time, |b| b.min(time)));
+                p.last = Some(time);
             }
             ServerMessage::Finished { id, place, .. } => {
                 self.progress
@@ -1059,6 +1063,21 @@ impl NetClient {
         let lap_m = self.line.as_ref().map_or(0.0, |l| l.length());
         let (mine, theirs) = (self.covered(id)?, self.covered(leader)?);
         self.gaps.gap(mine, leader, theirs, lap_m, self.clock?.0)
+    }
+
+    /// Car `id`'s sector times so far ([`Gaps::sectors`]), from the distances the snapshots
+    /// gave it.
+    pub fn sectors(&self, id: u32) -> Vec<Vec<f64>> {
+        let lap_m = self.line.as_ref().map_or(0.0, |l| l.length());
+        match (self.covered(id), self.clock) {
+            (Some(d), Some((now, _))) => self.gaps.sectors(id, lap_m, d, now),
+            _ => vec![Vec::new()],
+        }
+    }
+
+    /// Car `id`'s last lap, ticks, as the server announced it.
+    pub fn last_lap(&self, id: u32) -> Option<Tick> {
+        self.progress.get(&id).and_then(|p| p.last)
     }
 
     /// Car `id`'s laps done, as the server announced them.

@@ -10,6 +10,9 @@ use std::collections::BTreeMap;
 /// gaps coarser (a gap is interpolated between marks).
 pub const STEP_M: f64 = 10.0;
 
+/// Sectors a lap is timed in: equal lengths of the drive line from the start line.
+pub const SECTORS: usize = 3;
+
 /// The marks of every car: by car id, the tick it first covered each multiple of
 /// [`STEP_M`].
 #[derive(Clone, Debug, Default)]
@@ -80,6 +83,35 @@ impl Gaps {
         ))
     }
 
+    /// Car `car`'s sector times, s, at `car_distance` m now (`now`) on a lap of `lap_m` m:
+    /// one list per lap begun (the last the lap in progress), each of the [`SECTORS`] it has
+    /// finished. Lap 1 is timed from where the car first crossed the line, so its first
+    /// sector lacks the run from the grid that its lap time has.
+    pub fn sectors(&self, car: u32, lap_m: f64, car_distance: f64, now: Tick) -> Vec<Vec<f64>> {
+        let mut laps = vec![Vec::new()];
+        if lap_m <= 0.0 {
+            return laps;
+        }
+        let sector_m = lap_m / SECTORS as f64;
+        let Some(mut from) = self.tick_at(car, 0.0, car_distance, now) else {
+            return laps;
+        };
+        let passed = (car_distance.max(0.0) / sector_m).floor() as usize;
+        for k in 1..=passed {
+            let Some(at) = self.tick_at(car, k as f64 * sector_m, car_distance, now) else {
+                break;
+            };
+            if let Some(lap) = laps.last_mut() {
+                lap.push((at - from) / f64::from(TICK_HZ));
+            }
+            if k % SECTORS == 0 {
+                laps.push(Vec::new());
+            }
+            from = at;
+        }
+        laps
+    }
+
     /// Forgets every car (a new race).
     pub fn clear(&mut self) {
         self.marks.clear();
@@ -122,6 +154,32 @@ mod tests {
             Some(Gap::Behind(s)) => assert!((s - 0.3).abs() < 0.01, "{s}"),
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn sectors_are_timed_at_each_third_of_the_lap_as_the_car_passes_it() {
+        // A 900 m lap: 20 m/s through the first two laps' first sector (300 m, 15 s), 30 m/s
+        // elsewhere (10 s); now 2.5 laps on.
+        let mut gaps = Gaps::default();
+        let (mut d, mut tick) = (0.0f64, 0 as Tick);
+        while d < 2250.0 {
+            gaps.record(1, d, tick);
+            let in_first = d % 900.0 < 300.0 && d < 1800.0;
+            d += if in_first { 20.0 } else { 30.0 } / f64::from(TICK_HZ);
+            tick += 1;
+        }
+        let laps = gaps.sectors(1, 900.0, d, tick);
+        assert_eq!(laps.len(), 3, "{laps:?}");
+        let want = [vec![15.0, 10.0, 10.0], vec![15.0, 10.0, 10.0], vec![10.0]];
+        for (lap, want) in laps.iter().zip(&want) {
+            assert_eq!(lap.len(), want.len(), "{laps:?}");
+            for (s, w) in lap.iter().zip(want) {
+                assert!((s - w).abs() < 0.02, "{laps:?}");
+            }
+        }
+        // Nothing recorded, or no lap length: the lap in progress, no sector done.
+        assert_eq!(gaps.sectors(7, 900.0, 100.0, tick), vec![Vec::<f64>::new()]);
+        assert_eq!(gaps.sectors(1, 0.0, d, tick), vec![Vec::<f64>::new()]);
     }
 
     #[test]

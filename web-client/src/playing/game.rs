@@ -3,7 +3,7 @@
 //! tested natively; the page steps it at 120 Hz and reads its [`HudState`] for the HUD and
 //! for `window.hempster.state()`.
 
-use crate::hud::{CarRow, GhostRow, HudState, ResultLine};
+use crate::hud::{CarRow, GhostRow, HudState, ResultLine, Splits};
 use crate::telemetry::{Reference, Trace};
 use sim_core::blueprint::{Assembly, builtin_car};
 use sim_core::input::DriverInput;
@@ -355,6 +355,11 @@ pub fn grid_state(
         you: me.map(|id| id.0),
         lap_time_s: seconds(tick.saturating_sub(grid.race().go() + done)),
         best_lap_s: mine.and_then(|r| r.best).map(seconds),
+        last_lap_s: mine.and_then(|r| r.lap_times.last().copied()).map(seconds),
+        sectors: me
+            .and_then(|id| standings.iter().find(|s| s.car == id))
+            .map(|s| Splits::of(&watch.gaps.sectors(s.car.0, lap_m, s.distance, tick)))
+            .unwrap_or_default(),
         cars,
         results,
         wrong_way: grid.cars().get(followed).is_some_and(|c| c.wrong_way),

@@ -105,6 +105,10 @@ pub struct HudState {
     /// The followed car's lap in progress and its best lap, s.
     pub lap_time_s: f64,
     pub best_lap_s: Option<f64>,
+    /// The followed car's last lap completed, s.
+    pub last_lap_s: Option<f64>,
+    /// The followed car's sector times.
+    pub sectors: Splits,
     pub cars: Vec<CarRow>,
     /// The classification (local: so far, final once `phase` is `over`).
     pub results: Vec<ResultLine>,
@@ -139,6 +143,41 @@ pub struct HudState {
     pub markers: Vec<MarkerRow>,
     /// A run of an experiment (the study mode only).
     pub study: Option<crate::study::StudyRow>,
+}
+
+/// A car's sectors ([`sim_core::race::gaps::SECTORS`] a lap), s: those of the lap in
+/// progress it has finished, those of its last lap, and its best time in each.
+#[derive(Clone, Debug, Default, Serialize, PartialEq)]
+pub struct Splits {
+    pub current: Vec<f64>,
+    pub last: Vec<f64>,
+    pub best: Vec<f64>,
+}
+
+impl Splits {
+    /// From every lap's sectors, the last the lap in progress
+    /// ([`sim_core::race::gaps::Gaps::sectors`]).
+    pub fn of(laps: &[Vec<f64>]) -> Splits {
+        let mut best: Vec<f64> = Vec::new();
+        for lap in laps {
+            for (k, &t) in lap.iter().enumerate() {
+                match best.get_mut(k) {
+                    Some(b) => *b = b.min(t),
+                    None => best.push(t),
+                }
+            }
+        }
+        let n = laps.len();
+        Splits {
+            current: laps.last().cloned().unwrap_or_default(),
+            last: if n >= 2 {
+                laps[n - 2].clone()
+            } else {
+                Vec::new()
+            },
+            best,
+        }
+    }
 }
 
 /// A moment marked, as the timeline lists it.
@@ -195,6 +234,8 @@ impl HudState {
             you: None,
             lap_time_s: 0.0,
             best_lap_s: None,
+            last_lap_s: None,
+            sectors: Splits::default(),
             cars: Vec::new(),
             results: Vec::new(),
             autopilot: false,
@@ -214,5 +255,21 @@ impl HudState {
             markers: Vec::new(),
             study: None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn splits_give_the_lap_in_progress_the_last_lap_and_the_best_of_each_sector() {
+        let laps = vec![vec![30.0, 20.0, 25.0], vec![29.0, 21.0, 24.5], vec![31.0]];
+        let s = Splits::of(&laps);
+        assert_eq!(s.current, [31.0]);
+        assert_eq!(s.last, [29.0, 21.0, 24.5]);
+        assert_eq!(s.best, [29.0, 20.0, 24.5]);
+        // Before the line: nothing to show.
+        assert_eq!(Splits::of(&[Vec::new()]), Splits::default());
     }
 }

@@ -91,6 +91,10 @@ pub fn hud(client: &NetClient, now_ms: f64, watched: Option<u32>) -> HudState {
         player,
         lap_time_s: followed.map_or(0.0, |id| client.lap_time_s(id, now_ms)),
         best_lap_s: followed.and_then(|id| client.best_lap(id)).map(seconds),
+        last_lap_s: followed.and_then(|id| client.last_lap(id)).map(seconds),
+        sectors: followed
+            .map(|id| crate::hud::Splits::of(&client.sectors(id)))
+            .unwrap_or_default(),
         cars,
         message: client.message().map(told_text),
         corrections,
