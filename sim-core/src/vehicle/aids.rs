@@ -2,9 +2,10 @@
 //! car: anti-lock brakes ease a wheel's brake as it locks, traction control eases the
 //! throttle as a driven wheel spins, and the automatic picks the gear.
 //!
-//! Each reads only the car's state at the start of the tick (each wheel's slip ratio from
-//! the last substep, the gearbox), so the aids are as deterministic as the rest of the
-//! model: a replay of a car with aids, or a server predicting one, gets the same tick. Which
+//! Each reads only the car's own state: ABS each wheel's slip ratio each substep, traction
+//! control the driven wheels' at the start of the tick, the automatic the gearbox; so the
+//! aids are as deterministic as the rest of the model: a replay of a car with aids, or a
+//! server predicting one, gets the same tick. Which
 //! aids a car has is a setting changed between ticks (a race notes it as a change, see
 //! [`crate::race::CarChange::Aids`]).
 
