@@ -52,13 +52,13 @@ export function drive(page, dt) {
   input.throttle = pressed('throttle') ? 1 : 0;
   input.brake = pressed('brake') ? 1 : 0;
   // A pad's pedal pressed makes these a foot's, not keys to ease in.
-  let keys = true;
+  let fromKeys = true;
   input.handbrake = pressed('handbrake') ? 1 : 0;
   for (const pad of gamepads()) {
     const steer = value(pad, padMap.steer, game.deadZone) * game.sensitivity;
     if (steer !== 0) input.steering = Math.max(-1, Math.min(1, steer));
     const [throttle, brake] = [value(pad, padMap.throttle), value(pad, padMap.brake)];
-    if (throttle > 0 || brake > 0) keys = false;
+    if (throttle > 0 || brake > 0) fromKeys = false;
     input.throttle = Math.max(input.throttle, throttle);
     input.brake = Math.max(input.brake, brake);
     if (value(pad, padMap.handbrake) > 0.5) input.handbrake = 1;
@@ -69,6 +69,6 @@ export function drive(page, dt) {
     if (now.down && !was.down) input.shift = -1;
     padGears.set(pad.index, now);
   }
-  page.set_input(input.steering, input.throttle, input.brake, input.handbrake, input.shift, keys);
+  page.set_input(input.steering, input.throttle, input.brake, input.handbrake, input.shift, fromKeys);
   input.shift = 0;
 }
