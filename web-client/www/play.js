@@ -88,6 +88,9 @@ function present(s, sound, hooks) {
     sound.hush(true);
     lobby(s);
   } else if (s.phase === 'countdown' || s.phase === 'racing') {
+    // A field of a panel now hidden (the lobby's car or colour) keeps the keys otherwise:
+    // the race would not hear them (regression: the lobby's colour input had the focus).
+    if (document.activeElement?.closest?.('.panel')) document.activeElement.blur();
     show(null);
     $('hud').hidden = false;
     // A field cut to the track's grid is said at the start.
