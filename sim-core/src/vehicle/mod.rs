@@ -441,12 +441,11 @@ impl Vehicle {
         } else {
             1.0
         };
+        // Without traction control the share is 1, and x · 1 is x to the bit.
         let driver_throttle = if shifting {
             0.0
-        } else if traction < 1.0 {
-            input.throttle * traction
         } else {
-            input.throttle
+            input.throttle * traction
         };
 
         // Per-wheel quantities that hold for the whole tick.
