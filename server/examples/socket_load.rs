@@ -242,7 +242,7 @@ async fn main() {
             && c.players().iter().filter(|p| p.ready).count() == cars as usize - 1
     })
     .await;
-    client.start();
+    client.start(true);
     metrics.tick_log.as_ref().unwrap().lock().unwrap().clear();
     let seen = watch(ws, client, clock, seconds).await;
     let _ = bots.wait();
@@ -261,7 +261,7 @@ async fn main() {
         hosts.push((ws, client, clock));
     }
     for (ws, client, _) in &mut hosts {
-        client.start();
+        client.start(true);
         bot::send(ws, client).await.expect("the server is up");
     }
     metrics.tick_log.as_ref().unwrap().lock().unwrap().clear();

@@ -219,6 +219,7 @@ async fn bot(config: BotConfig, name: String, mut role: Role) -> Result<BotStats
     let limits = car_limits(&config.car)?;
     let (mut ws, mut client, clock) = connect(&config.url, &name, &config.car, want).await?;
     let mut pilot: Option<(Autopilot, DriveLine)> = None;
+    let mut asked_ready = false;
     let mut decoded = 0;
     loop {
         let wait = deadline.map_or(Duration::from_secs(3600), |d| {
@@ -253,14 +254,29 @@ async fn bot(config: BotConfig, name: String, mut role: Role) -> Result<BotStats
                 && people().filter(|p| !p.host).all(|p| p.ready)
             {
                 *started = true;
-                client.start();
+                client.start(false);
             }
         }
-        if client.phase().in_race() && pilot.is_none() {
-            let track = client.track_name().unwrap_or_default().to_string();
+        // The room's track (again when its host changes it): the autopilot's line, and the
+        // room hears the bot has it loaded.
+        if let Some(track) = client.wanted_track().map(str::to_string) {
             let line = load_line(&config.tracks, &track)?;
             let autopilot = Autopilot::new(line.clone(), limits, AutopilotTuning::default());
             pilot = Some((autopilot, line));
+            client.mark_loaded();
+        }
+        // A guest is ready in every lobby (the room forgets it after each race).
+        if let Role::Guest = role
+            && client.phase() == ClientPhase::Lobby
+        {
+            let me = client.players().iter().find(|p| Some(p.id) == client.you());
+            if me.is_some_and(|p| !p.ready) && !asked_ready {
+                asked_ready = true;
+                client.set_ready(true);
+            }
+        }
+        if client.phase().in_race() {
+            asked_ready = false;
         }
         // A new snapshot: the autopilot drives from it.
         let stats = client.stats();

@@ -11,7 +11,9 @@
 
 use crate::AppState;
 
-use crate::room::{Outbox, Owner, RoomCommand, RoomConfig, RoomHandle, RoomLimits};
+use crate::room::{
+    Membership, Outbox, Owner, RoomCommand, RoomConfig, RoomHandle, RoomLimits, RoomTrack,
+};
 use axum::extract::ws::{CloseFrame, Message, WebSocket, close_code};
 use futures_util::{SinkExt, StreamExt};
 use sim_core::protocol::{
@@ -20,7 +22,7 @@ use sim_core::protocol::{
 };
 use std::net::SocketAddr;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use tokio::sync::oneshot;
 
 /// Messages queued for one client before it counts as a slow consumer: a second of
@@ -116,7 +118,7 @@ pub async fn serve(socket: WebSocket, state: AppState, peer: SocketAddr) {
         phase: ConnectionPhase::Connected,
         name: String::new(),
         room: None,
-        seat: Arc::new(AtomicBool::new(false)),
+        membership: Arc::default(),
         outbox,
         state,
     };
@@ -222,17 +224,23 @@ struct Connection {
     phase: ConnectionPhase,
     name: String,
     room: Option<RoomHandle>,
-    /// Whether the room gave this client a car (a joiner during a race gets one after).
-    seat: Arc<AtomicBool>,
+    /// What the room says of this client: its car (a joiner during a race gets one after),
+    /// its removal.
+    membership: Arc<Membership>,
     outbox: Outbox,
     state: AppState,
 }
 
 impl Connection {
-    /// A player drives while the room races, and is back in the lobby after.
+    /// A player drives while the room races, and is back in the lobby after; one the host
+    /// removed is in no room.
     fn refresh_phase(&mut self) {
+        if self.room.is_some() && self.membership.removed() {
+            self.room = None;
+            self.phase = ConnectionPhase::Lobby;
+        }
         let racing = self.room.as_ref().is_some_and(RoomHandle::racing);
-        let seated = self.seat.load(Ordering::Relaxed);
+        let seated = self.membership.seated();
         self.phase = match self.phase {
             ConnectionPhase::Player if racing => ConnectionPhase::Racing,
             ConnectionPhase::Racing if !racing => ConnectionPhase::Player,
@@ -312,30 +320,20 @@ impl Connection {
                 max_players,
                 car,
             } => {
-                let refusal = if self.state.catalog.track(&track).is_none() {
-                    Some(Refusal::UnknownTrack)
-                } else if !self.state.catalog.has_car(&car) {
-                    Some(Refusal::UnknownCar)
-                } else {
-                    None
+                let Some((track, max_players)) = self.room_track(&track, max_players) else {
+                    self.reply(ServerMessage::Refused(Refusal::UnknownTrack))
+                        .await;
+                    return Ok(());
                 };
-                if let Some(r) = refusal {
-                    self.reply(ServerMessage::Refused(r)).await;
+                if !self.state.catalog.has_car(&car) {
+                    self.reply(ServerMessage::Refused(Refusal::UnknownCar))
+                        .await;
                     return Ok(());
                 }
-                let slots = self.state.catalog.track(&track).map_or(0, |t| t.grid_slots);
-                let max_players = max_players
-                    .min(self.state.limits.max_players)
-                    .min(slots.min(u8::MAX as usize) as u8);
-                let (track_data, track_digest) = self
-                    .state
-                    .catalog
-                    .track_with_digest(&track)
-                    .unwrap_or_else(|| (self.state.catalog.track_data[&track].clone(), 0));
                 let config = RoomConfig {
-                    track: track_data,
-                    track_digest,
-                    track_name: track,
+                    track: track.track,
+                    track_digest: track.digest,
+                    track_name: track.name,
                     laps,
                     max_players,
                     time_scale: self.state.limits.time_scale,
@@ -386,9 +384,52 @@ impl Connection {
                 })
                 .await
             }
-            ClientMessage::Start => {
+            ClientMessage::Start { force } => {
                 self.tell_room(RoomCommand::Start {
                     client: self.client,
+                    force,
+                })
+                .await
+            }
+            ClientMessage::Loaded { track } => {
+                self.tell_room(RoomCommand::Loaded {
+                    client: self.client,
+                    track,
+                })
+                .await
+            }
+            ClientMessage::SetRoom {
+                track,
+                laps,
+                max_players,
+            } => match self.room_track(&track, max_players) {
+                Some((track, max_players)) => {
+                    self.tell_room(RoomCommand::SetRoom {
+                        client: self.client,
+                        track,
+                        laps,
+                        max_players,
+                    })
+                    .await
+                }
+                None => {
+                    self.reply(ServerMessage::Refused(Refusal::UnknownTrack))
+                        .await
+                }
+            },
+            ClientMessage::Remove { id } => {
+                self.tell_room(RoomCommand::Remove {
+                    client: self.client,
+                    id,
+                })
+                .await
+            }
+            ClientMessage::Chat { text } => {
+                // Decoding checked that some text is left once cleaned.
+                let text = protocol::clean_chat(&text).map_err(|e| e.to_string())?;
+                self.tell_room(RoomCommand::Chat {
+                    client: self.client,
+                    text,
                 })
                 .await
             }
@@ -465,7 +506,7 @@ impl Connection {
     async fn join(&mut self, room: RoomHandle, car: Option<String>) {
         let (reply, answer) = oneshot::channel();
         // A fresh seat for each room joined: an old room cannot seat this client anew.
-        self.seat = Arc::new(AtomicBool::new(false));
+        self.membership = Arc::default();
         let sent = room
             .commands
             .send(RoomCommand::Join {
@@ -473,7 +514,7 @@ impl Connection {
                 name: self.name.clone(),
                 car,
                 outbox: self.outbox.clone(),
-                seat: self.seat.clone(),
+                membership: self.membership.clone(),
                 reply,
             })
             .await;
@@ -494,6 +535,26 @@ impl Connection {
                     .await
             }
         }
+    }
+
+    /// The catalogue's track `name`, and `max_players` kept to the server's limit and the
+    /// track's grid; `None` for a track the server does not have.
+    fn room_track(&self, name: &str, max_players: u8) -> Option<(RoomTrack, u8)> {
+        let slots = self.state.catalog.track(name)?.grid_slots;
+        let max_players = max_players
+            .min(self.state.limits.max_players)
+            .min(slots.min(u8::MAX as usize) as u8);
+        let catalog = &self.state.catalog;
+        let (track, digest) = match catalog.track_with_digest(name) {
+            Some(found) => found,
+            None => (catalog.track_data.get(name)?.clone(), 0),
+        };
+        let track = RoomTrack {
+            name: name.to_string(),
+            track,
+            digest,
+        };
+        Some((track, max_players))
     }
 
     async fn tell_room(&self, command: RoomCommand) {

@@ -31,7 +31,7 @@ async fn race(ws: &mut Ws, code: &mut Option<String>) {
         send(ws, &ClientMessage::SetBots { count: 1 }).await;
         lobby(ws).await;
     }
-    send(ws, &ClientMessage::Start).await;
+    send(ws, &ClientMessage::Start { force: true }).await;
     loop {
         if let ServerMessage::Countdown { .. } = recv(ws).await {
             return;

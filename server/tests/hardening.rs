@@ -388,7 +388,7 @@ async fn a_player_joining_during_a_race_watches_it_and_drives_in_the_next() {
     // An autopilot to finish the race (Ada stands on the grid).
     send(&mut ada, &ClientMessage::SetBots { count: 1 }).await;
     lobby(&mut ada).await;
-    send(&mut ada, &ClientMessage::Start).await;
+    send(&mut ada, &ClientMessage::Start { force: true }).await;
     let (mut bob, _) = welcomed(addr, "Bob").await;
     send(&mut bob, &join(&code, "hatch")).await;
     // Told so, and in the lobby without a car; snapshots come as to a spectator.
@@ -645,7 +645,7 @@ async fn a_heavy_room_runs_slow_past_the_budget_and_the_light_room_beside_it_doe
             send(&mut ws, &ClientMessage::SetBots { count: bots }).await;
             lobby(&mut ws).await;
         }
-        send(&mut ws, &ClientMessage::Start).await;
+        send(&mut ws, &ClientMessage::Start { force: true }).await;
         // Read all it is sent, so it is never closed as a slow client.
         tokio::spawn(async move { while let Some(Ok(_)) = ws.next().await {} });
     }
@@ -802,7 +802,7 @@ async fn five_heavy_rooms_leave_a_bystander_at_full_speed() {
         .await;
         lobby(&mut ws).await;
         send(&mut ws, &ClientMessage::SetBots { count: 63 }).await;
-        send(&mut ws, &ClientMessage::Start).await;
+        send(&mut ws, &ClientMessage::Start { force: true }).await;
         // Read everything it is sent, so it is never closed as a slow client.
         hosts.push(tokio::spawn(async move {
             while let Some(Ok(_)) = ws.next().await {}
@@ -823,7 +823,7 @@ async fn five_heavy_rooms_leave_a_bystander_at_full_speed() {
     let (mut me, _) = welcomed(addr, "Bystander").await;
     send(&mut me, &create_laps("p917", 50)).await;
     lobby(&mut me).await;
-    send(&mut me, &ClientMessage::Start).await;
+    send(&mut me, &ClientMessage::Start { force: true }).await;
     // Past the countdown's first second.
     let mut first = None;
     while first.is_none() {

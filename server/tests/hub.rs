@@ -197,7 +197,7 @@ async fn players_create_join_ready_and_the_host_role_passes_on() {
     );
 
     // Only the host starts.
-    send(&mut bob, &ClientMessage::Start).await;
+    send(&mut bob, &ClientMessage::Start { force: true }).await;
     assert_eq!(
         recv(&mut bob).await,
         ServerMessage::Refused(Refusal::NotHost)
@@ -308,7 +308,7 @@ async fn a_client_that_never_reads_is_dropped_and_the_room_goes_on() {
 
     // The race sends everyone 60 snapshots a second, the slow one included. Ada's own
     // snapshots must keep flowing all along.
-    send(&mut ada, &ClientMessage::Start).await;
+    send(&mut ada, &ClientMessage::Start { force: true }).await;
     let deadline = tokio::time::Instant::now() + Duration::from_secs(20);
     while tokio::time::Instant::now() < deadline {
         for _ in 0..30 {
@@ -353,7 +353,7 @@ async fn a_race_runs_from_the_hosts_start_to_results_for_everyone_watching() {
     lobby(&mut ada).await;
     lobby(&mut bob).await;
 
-    send(&mut ada, &ClientMessage::Start).await;
+    send(&mut ada, &ClientMessage::Start { force: true }).await;
     for ws in [&mut ada, &mut bob, &mut cy] {
         assert_eq!(
             recv(ws).await,
@@ -510,7 +510,7 @@ async fn a_driver_who_reconnects_with_the_session_token_gets_the_car_back() {
     let (code, ..) = lobby(&mut ada).await;
     send(&mut ada, &ClientMessage::SetBots { count: 1 }).await;
     lobby(&mut ada).await;
-    send(&mut ada, &ClientMessage::Start).await;
+    send(&mut ada, &ClientMessage::Start { force: true }).await;
     assert!(matches!(
         recv(&mut ada).await,
         ServerMessage::Countdown { .. }
@@ -593,7 +593,7 @@ async fn bots_join_over_the_network_and_drive_from_snapshots() {
             break;
         }
     }
-    send(&mut host, &ClientMessage::Start).await;
+    send(&mut host, &ClientMessage::Start { force: true }).await;
     let grid = match recv(&mut host).await {
         ServerMessage::Countdown { grid, .. } => grid,
         other => panic!("{other:?}"),
@@ -709,7 +709,7 @@ async fn the_host_fills_empty_slots_with_autopilot_drivers() {
         ServerMessage::Refused(Refusal::NotHost)
     );
     // The bot races: people first on the grid, then the bot.
-    send(&mut ada, &ClientMessage::Start).await;
+    send(&mut ada, &ClientMessage::Start { force: true }).await;
     match recv(&mut ada).await {
         ServerMessage::Countdown { grid, .. } => assert_eq!(grid.len(), 3),
         other => panic!("{other:?}"),
@@ -778,7 +778,7 @@ async fn snapshots_go_out_sixty_times_a_second_not_forty() {
     let (mut host, _) = welcomed(addr, "Host").await;
     send(&mut host, &create("hatch")).await;
     lobby(&mut host).await;
-    send(&mut host, &ClientMessage::Start).await;
+    send(&mut host, &ClientMessage::Start { force: true }).await;
     loop {
         if let ServerMessage::Countdown { .. } = recv(&mut host).await {
             break;
@@ -881,7 +881,7 @@ async fn a_driver_back_mid_race_hears_the_grid_and_the_laps_so_far_and_keeps_the
     let (code, ..) = lobby(&mut ada).await;
     send(&mut ada, &ClientMessage::SetBots { count: 1 }).await;
     lobby(&mut ada).await;
-    send(&mut ada, &ClientMessage::Start).await;
+    send(&mut ada, &ClientMessage::Start { force: true }).await;
     let (go, grid) = match recv(&mut ada).await {
         ServerMessage::Countdown { go, grid, .. } => (go, grid),
         other => panic!("{other:?}"),

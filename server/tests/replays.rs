@@ -78,7 +78,7 @@ async fn every_race_a_room_runs_is_kept_listed_and_verifies_when_downloaded() {
     let (mut cy, _) = welcomed(addr, "Cy").await;
     send(&mut cy, &ClientMessage::Spectate { code }).await;
     lobby(&mut cy).await;
-    send(&mut ada, &ClientMessage::Start).await;
+    send(&mut ada, &ClientMessage::Start { force: true }).await;
     // Ada drives off the grid for a while, then walks away: her car is parked and leaves.
     // Her inputs go a quarter of a second ahead of the server's tick (a room at 100 times
     // real time steps past an input sent for its present tick before it arrives), until

@@ -12,9 +12,9 @@ use proptest::prelude::*;
 use proptest::sample::Index;
 use proptest::test_runner::FileFailurePersistence;
 use sim_core::protocol::{
-    ClientMessage, ConnectionPhase, InputFrame, LobbyPlayer, MAX_CLIENT_FRAME,
-    MAX_INPUTS_PER_MESSAGE, MAX_NAME_CHARS, MAX_NOTE_CHARS, Notice, PROTOCOL_VERSION, Refusal,
-    ResultRow, RoomSummary, ServerMessage, decode_client, decode_server, encode_client,
+    ClientMessage, ConnectionPhase, InputFrame, LobbyPlayer, MAX_CHAT_CHARS, MAX_CLIENT_FRAME,
+    MAX_INPUTS_PER_MESSAGE, MAX_LAPS, MAX_NAME_CHARS, MAX_NOTE_CHARS, Notice, PROTOCOL_VERSION,
+    Refusal, ResultRow, RoomSummary, ServerMessage, decode_client, decode_server, encode_client,
     encode_server,
 };
 use sim_core::snapshot::{BitWriter, CarSnapshot, MAX_BASELINE_AGE, SnapshotCars, SnapshotHistory};
@@ -133,7 +133,35 @@ fn client_corpus() -> Vec<(ClientMessage, ConnectionPhase)> {
         ),
         (M::Ready { ready: true }, ConnectionPhase::Player),
         (M::Ready { ready: false }, ConnectionPhase::Player),
-        (M::Start, ConnectionPhase::Player),
+        (M::Start { force: false }, ConnectionPhase::Player),
+        (M::Start { force: true }, ConnectionPhase::Player),
+        (
+            M::Loaded {
+                track: "long_road".into(),
+            },
+            ConnectionPhase::Spectator,
+        ),
+        (
+            M::SetRoom {
+                track: "ring".into(),
+                laps: MAX_LAPS,
+                max_players: 1,
+            },
+            ConnectionPhase::Player,
+        ),
+        (M::Remove { id: u32::MAX }, ConnectionPhase::Player),
+        (
+            M::Chat {
+                text: "<b>gg</b> \u{202e}".into(),
+            },
+            ConnectionPhase::Racing,
+        ),
+        (
+            M::Chat {
+                text: "é".repeat(MAX_CHAT_CHARS),
+            },
+            ConnectionPhase::Spectator,
+        ),
         (M::SetBots { count: 0 }, ConnectionPhase::Player),
         (M::SetBots { count: 255 }, ConnectionPhase::Player),
         (
@@ -204,7 +232,11 @@ fn client_corpus() -> Vec<(ClientMessage, ConnectionPhase)> {
         | M::JoinRoom { .. }
         | M::Spectate { .. }
         | M::Ready { .. }
-        | M::Start
+        | M::Start { .. }
+        | M::Loaded { .. }
+        | M::SetRoom { .. }
+        | M::Remove { .. }
+        | M::Chat { .. }
         | M::SetBots { .. }
         | M::Inputs { .. }
         | M::Ack { .. }
@@ -212,7 +244,7 @@ fn client_corpus() -> Vec<(ClientMessage, ConnectionPhase)> {
         | M::Ping { .. }
         | M::Mark { .. }
         | M::SetAids { .. }
-        | M::SetCar { .. } => 15,
+        | M::SetCar { .. } => 19,
     };
     let mut names: Vec<&str> = corpus.iter().map(|(m, _)| m.name()).collect();
     names.sort_unstable();
@@ -597,6 +629,7 @@ fn server_corpus() -> Vec<ServerMessage> {
         ServerMessage::Refused(Refusal::Protocol("name: too long".into())),
         ServerMessage::Refused(Refusal::Limit("rooms".into())),
         ServerMessage::Refused(Refusal::RoomFull),
+        ServerMessage::Refused(Refusal::Removed),
         ServerMessage::Rooms(vec![RoomSummary {
             code: "K7M2Q".into(),
             track: "ring".into(),
@@ -617,8 +650,15 @@ fn server_corpus() -> Vec<ServerMessage> {
                 host: true,
                 bot: false,
                 paint: [204, 20, 9],
+                loaded: true,
             }],
             you: Some(0),
+            max_players: 8,
+            starting: true,
+        },
+        ServerMessage::Chat {
+            from: "<i>Ada</i>".into(),
+            text: "é".repeat(MAX_CHAT_CHARS),
         },
         ServerMessage::Countdown {
             now: 10,
@@ -652,6 +692,7 @@ fn server_corpus() -> Vec<ServerMessage> {
             name: "Ada (2)".into(),
         }),
         ServerMessage::Notice(Notice::WatchingUntilRaceEnds),
+        ServerMessage::Notice(Notice::Removed),
         ServerMessage::Marked {
             tick: 4000,
             car: 2,

@@ -38,6 +38,9 @@ test('two pages race in one room and a third watches both cars move', async () =
   const code = hosted.room;
   assert.match(code, /^[A-Z0-9]{5}$/);
   const bob = await open('bob', `room=${code}&name=${encodeURIComponent('<b>Bob</b>')}&car=hatch`);
+  // Bob says he is ready with the lobby's button.
+  await waitFor(bob, 'Bob in the lobby', (s) => s.phase === 'lobby' && s.you != null);
+  await bob.click('#lobby-ready');
   await waitFor(ada, 'Bob in the lobby, ready', (s) => s.players.some((p) => p.name === '<b>Bob</b>' && p.ready));
   // Cy finds the room in the menu's list and watches it by its link.
   const cy = await open('cy', '');

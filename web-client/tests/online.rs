@@ -85,10 +85,15 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
     assert!(hud(&host, 0.0, None).host);
     let mut bob = NetClient::new("<b>Bob</b>", "hatch", Want::Join(code.clone()));
     let mut ws_b = connect(addr).await;
-    // Bob is made ready by his client; the host sees both.
+    // Bob says he is ready once in the lobby; the host sees both.
+    let mut asked = false;
     loop {
         pump(&mut ws_a, &mut host, t0, short).await;
         pump(&mut ws_b, &mut bob, t0, short).await;
+        if !asked && bob.you().is_some() {
+            asked = true;
+            bob.set_ready(true);
+        }
         let s = hud(&host, 0.0, None);
         if s.players.len() == 2 && s.players.iter().any(|p| p.name == "<b>Bob</b>" && p.ready) {
             break;
@@ -98,7 +103,7 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
     assert_eq!(bob.track_name(), Some("ring"));
     host.set_track(ring()).unwrap();
     bob.set_track(ring()).unwrap();
-    host.start();
+    host.start(false);
     // The countdown (3 s) and 4 s of racing, both flat out, at about 120 Hz of page frames.
     let mut full = DriverInput {
         throttle: 1.0,
@@ -207,8 +212,8 @@ async fn two_players_each_see_the_other_drive_and_predict_their_own_car() {
     );
 }
 
-/// A room on the ring with a client a name in `names`, the first hosting, all ready, the
-/// track loaded; the sockets in the same order.
+/// A room on the ring with a client a name in `names`, the first hosting, the others
+/// ready, the track loaded; the sockets in the same order.
 async fn room(
     addr: std::net::SocketAddr,
     t0: Instant,
@@ -233,9 +238,14 @@ async fn room(
         clients.push(NetClient::new(name, "p917", Want::Join(code.clone())));
         sockets.push(connect(addr).await);
     }
+    let mut asked = vec![false; names.len()];
     loop {
-        for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
+        for (k, (ws, c)) in sockets.iter_mut().zip(clients.iter_mut()).enumerate() {
             pump(ws, c, t0, short).await;
+            if k > 0 && !asked[k] && c.you().is_some() {
+                asked[k] = true;
+                c.set_ready(true);
+            }
         }
         let s = hud(&clients[0], 0.0, None);
         if s.players.len() == names.len() && s.players.iter().all(|p| p.ready || p.host) {
@@ -259,7 +269,7 @@ async fn push(predict_others: bool) -> [(u32, f64); 2] {
     for c in &mut clients {
         c.set_predict_others(predict_others);
     }
-    clients[0].start();
+    clients[0].start(false);
     let full = DriverInput {
         throttle: 1.0,
         ..Default::default()
@@ -315,7 +325,7 @@ async fn a_player_who_reloads_mid_race_drives_on_in_the_same_car_and_place() {
     let addr = server().await;
     let t0 = Instant::now();
     let (mut clients, mut sockets, code) = room(addr, t0, &["Ada", "Bob"]).await;
-    clients[0].start();
+    clients[0].start(false);
     let full = DriverInput {
         throttle: 1.0,
         ..Default::default()
@@ -491,7 +501,7 @@ async fn corrections_over_a_lossy_link(predict_others: bool) {
     for c in &mut clients {
         c.set_predict_others(predict_others);
     }
-    clients[0].start();
+    clients[0].start(false);
     let mut pilots: Vec<Option<Autopilot>> = vec![None, None];
     let line = DriveLine::new(ring().drive_line.clone());
     let minute = 60.0;

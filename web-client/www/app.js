@@ -329,7 +329,7 @@ async function startOnline({ name, car, kind, arg, laps }) {
     $('lobby-paint').onchange = choose;
   }
   socket = connect(page, fail);
-  $('lobby-start').onclick = () => { page.start(); socket.flush(); };
+  lobbyControls(page, () => socket.flush());
   // A spectator follows another car with , and . (the telemetry with it).
   if (kind === 'spectate') {
     addEventListener('keydown', (e) => {
@@ -338,13 +338,13 @@ async function startOnline({ name, car, kind, arg, laps }) {
       if (e.code === 'Period') page.follow_next(1);
     });
   }
-  let loadingTrack = false;
   play({
     stopped: () => socket.over,
+    // The room's track, and again whenever its host changes it (the page drops one that
+    // was changed while it loaded, and fetches the new one).
     before: async () => {
       const want = page.wanted_track();
-      if (want && !loadingTrack) {
-        loadingTrack = true;
+      if (want) {
         const glb = await fetchWithProgress(`/tracks/${encodeURIComponent(want)}.glb`, `Track ${want}`);
         page.set_track(await load_track(want, glb));
       }
@@ -357,6 +357,33 @@ async function startOnline({ name, car, kind, arg, laps }) {
       if (s.phase === 'refused') { fail(s.message || 'Refused.'); socket.close(); return false; }
       return true;
     },
+  });
+}
+
+// The lobby's buttons and fields: ready, start (and start now), the host's settings and
+// removals, and the chat; `flush` sends what they queued.
+function lobbyControls(page, flush) {
+  const act = (f) => (e) => { e?.preventDefault?.(); f(); flush(); };
+  $('lobby-start').onclick = act(() => page.start());
+  $('lobby-force').onclick = act(() => page.force_start());
+  $('lobby-ready').onclick = act(() => {
+    const s = JSON.parse(page.state(now()));
+    page.set_ready(!s.players.find((p) => p.id === s.you)?.ready);
+  });
+  fetch('/api/tracks').then((r) => r.json()).then((tracks) => {
+    $('lobby-track-choice').replaceChildren(...tracks.map((t) => new Option(t.name, t.name)));
+  }).catch(() => {});
+  const settings = act(() => page.set_room($('lobby-track-choice').value,
+    Number($('lobby-laps').value) || 1, Number($('lobby-max').value) || 1));
+  for (const id of ['lobby-track-choice', 'lobby-laps', 'lobby-max']) $(id).onchange = settings;
+  $('lobby-bots').onchange = act(() => page.set_bots(Math.max(0, Number($('lobby-bots').value) || 0)));
+  $('lobby-players').onclick = (e) => {
+    if (e.target instanceof HTMLButtonElement && e.target.classList.contains('remove')) act(() => page.remove_player(Number(e.target.value)))();
+  };
+  $('chat-form').onsubmit = act(() => {
+    const text = $('chat-text').value.trim();
+    if (text) page.say(text);
+    $('chat-text').value = '';
   });
 }
 

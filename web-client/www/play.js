@@ -93,8 +93,11 @@ function present(s, sound, hooks) {
     if (document.activeElement?.closest?.('.panel')) document.activeElement.blur();
     show(null);
     $('hud').hidden = false;
-    // A field cut to the track's grid is said at the start.
-    banner('hud-notice', s.mode === 'local' && s.message && (s.phase === 'countdown' || (s.cars[s.player].lap === 0 && s.lap_time_s < 10)) ? s.message : '');
+    // A field cut to the track's grid is said at the start; online, a player who joined
+    // during the race is told he watches it.
+    const cut = s.mode === 'local' && s.message && (s.phase === 'countdown' || (s.cars[s.player].lap === 0 && s.lap_time_s < 10));
+    const watching = s.mode === 'online' && s.you == null && s.watching_until_next;
+    banner('hud-notice', cut || watching ? s.message : '');
     // The followed car: this player's, or a spectator's first.
     if (s.player != null) {
       hud(s, speedIn);

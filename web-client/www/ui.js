@@ -148,31 +148,68 @@ export function hud(s, speedIn) {
   }
 }
 
-// The room's lobby: its code, track and players, and the host's start button.
+// The room's lobby: its code, settings (the host's to change), players (the host may
+// remove one), this player's ready button, the start (which may wait for players to load
+// the track) and the chat.
 export function lobby(s) {
   show('lobby');
   $('hud').hidden = true;
   $('lobby-code').textContent = s.room || '';
-  $('lobby-track').textContent = `Track ${s.track || ''}`;
+  const people = s.players.filter((p) => !p.bot).length;
+  const bots = s.players.length - people;
+  $('lobby-track').textContent = `Track ${s.track || ''} · ${s.laps} lap${s.laps === 1 ? '' : 's'} · ${s.players.length} of ${s.max_players} players${bots ? ` (${bots} autopilot${bots === 1 ? '' : 's'})` : ''}`;
+  // The host's fields follow the room, except the one being edited.
+  $('lobby-settings').hidden = !s.host;
+  if (s.host) {
+    const set = (id, v) => { if (document.activeElement !== $(id) && $(id).value !== String(v)) $(id).value = String(v); };
+    set('lobby-track-choice', s.track);
+    set('lobby-laps', s.laps);
+    set('lobby-max', s.max_players);
+    set('lobby-bots', bots);
+  }
   const list = $('lobby-players');
   const items = s.players.map((p) => ({
-    text: `${p.name}${p.host ? ' (host)' : ''}${p.bot ? ' (autopilot)' : ''} — ${p.car}${p.ready || p.host ? ', ready' : ''}`,
+    id: p.id,
+    text: `${p.name}${p.host ? ' (host)' : ''}${p.bot ? ' (autopilot)' : ''} — ${p.car}${p.ready && !p.bot ? ', ready' : ''}${p.loaded || p.bot ? '' : ', loading the track'}`,
     paint: `rgb(${p.paint.map(Number).join(', ')})`,
+    removable: s.host && p.id !== s.you,
   }));
   if (list.dataset.items !== JSON.stringify(items)) {
     list.dataset.items = JSON.stringify(items);
     // Names are text, never markup; each car's paint a swatch before it.
-    list.replaceChildren(...items.map(({ text, paint }) => {
+    list.replaceChildren(...items.map(({ id, text, paint, removable }) => {
       const li = document.createElement('li');
       const swatch = Object.assign(document.createElement('span'), { className: 'swatch' });
       swatch.style.background = paint;
       li.append(swatch, text);
+      if (removable) li.append(Object.assign(document.createElement('button'), { className: 'remove', textContent: 'Remove', value: String(id) }));
       return li;
     }));
   }
   $('lobby-choice').hidden = s.you == null;
+  const me = s.players.find((p) => p.id === s.you);
+  $('lobby-ready').hidden = !me || s.host;
+  $('lobby-ready').textContent = me?.ready ? 'Not ready' : 'Ready';
   $('lobby-start').hidden = !s.host;
-  $('lobby-message').textContent = s.message || (s.host ? 'Start when everyone is ready.' : 'Waiting for the host to start.');
+  $('lobby-force').hidden = !(s.host && s.starting);
+  const loading = s.players.filter((p) => !p.loaded && !p.bot).map((p) => p.name);
+  const waiting = s.starting ? `Starting once ${loading.join(', ') || 'everyone'} ${loading.length === 1 ? 'has' : 'have'} loaded the track.` : null;
+  $('lobby-message').textContent = waiting || s.message || (s.host ? 'Start when everyone is ready.' : me?.ready ? 'Ready: waiting for the host to start.' : 'Press Ready when you are; the host starts the race.');
+  chat(s.chat);
+}
+
+// The room's chat, one line a message: the sender and the text, each as text.
+function chat(lines) {
+  const list = $('chat-lines');
+  const key = JSON.stringify(lines);
+  if (list.dataset.lines === key) return;
+  list.dataset.lines = key;
+  list.replaceChildren(...lines.map(({ from, text }) => {
+    const li = document.createElement('li');
+    li.append(Object.assign(document.createElement('span'), { className: 'from', textContent: `${from}:` }), text);
+    return li;
+  }));
+  list.scrollTop = list.scrollHeight;
 }
 
 // The results panel: one line a car, with the name it raced under; `buttons` maps the

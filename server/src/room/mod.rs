@@ -2,14 +2,17 @@
 //! a room [`RoomCommand`]s and get [`ServerMessage`]s back on their own outbox; nothing
 //! outside the task touches the room.
 //!
-//! In its lobby, players join with a name and a car or watch as spectators, mark themselves
-//! ready, and leave; the host's role passes to the longest-present player when the host
-//! leaves, and the room closes when the last member goes. When the host starts, the room
-//! builds a [`Session`] and steps it on its own clock at 120 Hz, hearing inputs and
-//! telling everyone the countdown, laps, finishes and results; then it is a lobby again.
+//! In its lobby, players join with a name and a car or watch as spectators, choose their
+//! car, mark themselves ready, say when they have the track loaded, chat, and leave; the
+//! host changes the track, laps, player limit and bots and may remove a player; the host's
+//! role passes to the longest-present player when the host leaves, and the room closes
+//! when the last member goes. When the host starts (once every player has the track
+//! loaded, or at once when forced), the room builds a [`Session`] and steps it on its own
+//! clock at 120 Hz, hearing inputs and telling everyone the countdown, laps, finishes and
+//! results; then it is a lobby again.
 //!
 //! - this module: the commands, the handle, and the task with its lobby (members, ready,
-//!   host, spectators, bots).
+//!   host, spectators, bots, settings, chat).
 //! - `rooms`: the registry ([`Rooms`]) of open rooms and their codes.
 //! - `race`: starting a race, its clock and snapshots, catching up, storing results.
 //! - `outbox`: a connection's outbox and why it was closed.
@@ -17,16 +20,15 @@
 use crate::budget::{Budget, Pace, TickStats};
 use crate::session::{Entry, Session};
 use crate::store::{RaceRecord, ResultRecord, Store};
-use sim_core::protocol::{DEFAULT_PAINTS, InputFrame};
 use sim_core::protocol::{
-    LobbyPlayer, Notice, ROOM_CODE_ALPHABET, ROOM_CODE_LEN, Refusal, RoomSummary, ServerMessage,
-    unique_name,
+    CHAT_BURST, CHAT_HISTORY, CHAT_REFILL_MS, DEFAULT_PAINTS, InputFrame, LobbyPlayer, Notice,
+    ROOM_CODE_ALPHABET, ROOM_CODE_LEN, Refusal, RoomSummary, ServerMessage, unique_name,
 };
 use sim_core::replay::TrackRef;
 use sim_core::snapshot::{SERVER_HISTORY, SnapshotHistory};
 use sim_core::tick::{TICK_HZ, Tick};
 use sim_core::track::Track;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::net::IpAddr;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -54,17 +56,41 @@ pub enum RoomCommand {
         name: String,
         car: Option<String>,
         outbox: Outbox,
-        /// Set by the room once this member has a car (at once, or when the race it joined
-        /// during ends): the socket's phase follows it.
-        seat: Arc<AtomicBool>,
+        /// What the room says of this member to its socket (its car, its removal).
+        membership: Arc<Membership>,
         reply: oneshot::Sender<Result<Option<u32>, Refusal>>,
     },
     Ready {
         client: u32,
         ready: bool,
     },
+    /// The host starts the race, when every player has loaded the track or at once.
     Start {
         client: u32,
+        force: bool,
+    },
+    /// A player has the track `track` loaded.
+    Loaded {
+        client: u32,
+        track: String,
+    },
+    /// The host changes the next race's track (one the socket found in the catalogue),
+    /// laps and player limit (already within the server's and the track's).
+    SetRoom {
+        client: u32,
+        track: RoomTrack,
+        laps: u8,
+        max_players: u8,
+    },
+    /// The host removes the player (or autopilot) with car `id`.
+    Remove {
+        client: u32,
+        id: u32,
+    },
+    /// A member's chat line, cleaned by the socket.
+    Chat {
+        client: u32,
+        text: String,
     },
     /// The host asks for `count` autopilot drivers.
     SetBots {
@@ -107,6 +133,74 @@ pub enum RoomCommand {
         client: u32,
         outbox: Outbox,
     },
+}
+
+/// What a room tells a member's socket outside its messages, read before each frame:
+/// whether it has a car (its phase follows it: a player who joined during a race gets one
+/// when it ends) and whether the host removed it (it is then in no room).
+#[derive(Debug, Default)]
+pub struct Membership {
+    seated: AtomicBool,
+    removed: AtomicBool,
+}
+
+impl Membership {
+    pub fn seated(&self) -> bool {
+        self.seated.load(Ordering::Relaxed)
+    }
+
+    pub fn removed(&self) -> bool {
+        self.removed.load(Ordering::Relaxed)
+    }
+
+    fn seat(&self, seated: bool) {
+        self.seated.store(seated, Ordering::Relaxed);
+    }
+}
+
+/// A track a room races on: its name, the track, and its file's digest (as replays name
+/// it).
+#[derive(Clone, Debug)]
+pub struct RoomTrack {
+    pub name: String,
+    pub track: Arc<Track>,
+    pub digest: u64,
+}
+
+/// How many chat lines a member may still send: [`CHAT_BURST`] at most, one more every
+/// [`CHAT_REFILL_MS`].
+#[derive(Clone, Copy, Debug)]
+struct ChatAllowance {
+    lines: u32,
+    since: Instant,
+}
+
+impl ChatAllowance {
+    fn new() -> ChatAllowance {
+        ChatAllowance {
+            lines: CHAT_BURST,
+            since: Instant::now(),
+        }
+    }
+
+    /// Takes one line if one is left now.
+    fn take(&mut self, now: Instant) -> bool {
+        let refill = Duration::from_millis(CHAT_REFILL_MS);
+        let earned =
+            (now.saturating_duration_since(self.since).as_millis() / refill.as_millis()) as u32;
+        if earned > 0 {
+            self.lines = (self.lines + earned).min(CHAT_BURST);
+            self.since += refill * earned;
+        }
+        if self.lines == CHAT_BURST {
+            self.since = now;
+        }
+        if self.lines == 0 {
+            return false;
+        }
+        self.lines -= 1;
+        true
+    }
 }
 
 /// The paint of car `id` until its player chooses one.
@@ -190,9 +284,12 @@ struct Member {
     /// The car a player who joined during a race drives in the next one; meanwhile a
     /// spectator.
     waiting: Option<String>,
-    /// Whether this member has a car: the socket's phase follows it.
-    seat: Arc<AtomicBool>,
+    /// What its socket reads of its membership.
+    membership: Arc<Membership>,
     ready: bool,
+    /// Whether it has the room's current track loaded.
+    loaded: bool,
+    chat: ChatAllowance,
     outbox: Outbox,
     /// The newest snapshot of this race the client acknowledged.
     acked: Option<u32>,
@@ -223,6 +320,12 @@ struct Room {
     lobby_due: bool,
     /// Since when no member has been here (parked cars or bots may still race).
     empty_since: Option<Instant>,
+    /// The host started; the race waits for every player's track.
+    starting: bool,
+    /// Clients the host removed: they may not join again.
+    removed: BTreeSet<u32>,
+    /// The latest chat lines, told to whoever joins.
+    chat: VecDeque<ServerMessage>,
 }
 
 /// The lobby goes out at most this often: a flood of ready toggles costs its members a few
@@ -298,6 +401,8 @@ impl Room {
             }
             self.members.retain(|m| !m.outbox.is_closed());
             changed |= !gone.is_empty();
+            // The start waited for a player who has the track now, or left.
+            changed |= self.start_when_loaded();
             if self.members.is_empty() {
                 self.empty_since.get_or_insert_with(Instant::now);
             } else {
@@ -354,9 +459,13 @@ impl Room {
                 name,
                 car,
                 outbox,
-                seat,
+                membership,
                 reply,
             } => {
+                if self.removed.contains(&client) {
+                    let _ = reply.send(Err(Refusal::Removed));
+                    return false;
+                }
                 // The same client on a new connection before its old one closed (a quick
                 // reload): the new one takes over the member, car and all.
                 if let Some(m) = self.members.iter_mut().find(|m| m.client == client)
@@ -364,8 +473,8 @@ impl Room {
                 {
                     m.outbox = outbox;
                     m.acked = None;
-                    seat.store(m.car.is_some(), Ordering::Relaxed);
-                    m.seat = seat;
+                    membership.seat(m.car.is_some());
+                    m.membership = membership;
                     let id = m.car.as_ref().map(|(id, _)| *id);
                     let _ = reply.send(Ok(id));
                     self.catch_up(client);
@@ -398,8 +507,10 @@ impl Room {
                     name: unique.clone(),
                     car,
                     waiting,
-                    seat: seat.clone(),
+                    membership: membership.clone(),
                     ready: false,
+                    loaded: false,
+                    chat: ChatAllowance::new(),
                     outbox: outbox.clone(),
                     acked: None,
                     // The client says again after joining.
@@ -443,7 +554,7 @@ impl Room {
                     }
                 };
                 let joined = result.is_ok();
-                seat.store(matches!(result, Ok(Some(_))), Ordering::Relaxed);
+                membership.seat(matches!(result, Ok(Some(_))));
                 let waits = self
                     .members
                     .last()
@@ -459,6 +570,9 @@ impl Room {
                     if waits {
                         self.send_to(client, ServerMessage::Notice(Notice::WatchingUntilRaceEnds));
                     }
+                    for line in self.chat.clone() {
+                        self.send_to(client, line);
+                    }
                     self.catch_up(client);
                 }
                 joined
@@ -472,17 +586,101 @@ impl Room {
                     _ => false,
                 }
             }
-            RoomCommand::Start { client } => {
-                let result = if self.host() != Some(client) {
-                    Err(Refusal::NotHost)
-                } else if self.race.is_some() {
-                    Err(Refusal::RaceRunning)
-                } else {
-                    self.start_race()
-                };
-                if let Err(refusal) = result {
+            RoomCommand::Start { client, force } => {
+                if let Err(refusal) = self.lobby_host(client) {
+                    self.send_to(client, ServerMessage::Refused(refusal));
+                    return false;
+                }
+                // Started once every player has the track (see `start_when_loaded`), or now.
+                self.starting = !force;
+                if force && let Err(refusal) = self.start_race() {
                     self.send_to(client, ServerMessage::Refused(refusal));
                 }
+                true
+            }
+            RoomCommand::Loaded { client, track } => {
+                let ours = track == self.config.track_name;
+                match self.members.iter_mut().find(|m| m.client == client) {
+                    Some(m) if ours && !m.loaded => {
+                        m.loaded = true;
+                        true
+                    }
+                    _ => false,
+                }
+            }
+            RoomCommand::SetRoom {
+                client,
+                track,
+                laps,
+                max_players,
+            } => {
+                if let Err(refusal) = self.lobby_host(client) {
+                    self.send_to(client, ServerMessage::Refused(refusal));
+                    return false;
+                }
+                if track.name != self.config.track_name {
+                    // Nobody has this one loaded yet.
+                    for m in &mut self.members {
+                        m.loaded = false;
+                    }
+                    self.summary.track = track.name.clone();
+                    self.config.track_name = track.name;
+                    self.config.track = track.track;
+                    self.config.track_digest = track.digest;
+                }
+                self.config.laps = laps;
+                self.summary.laps = laps;
+                // Never fewer seats than people seated: the autopilots give theirs up.
+                let people = self.players() - self.bots.len();
+                let max = (max_players as usize).max(people);
+                self.summary.max_players = max as u8;
+                self.bots.truncate(max - people);
+                // The host starts again under the new settings.
+                self.starting = false;
+                true
+            }
+            RoomCommand::Remove { client, id } => {
+                if let Err(refusal) = self.lobby_host(client) {
+                    self.send_to(client, ServerMessage::Refused(refusal));
+                    return false;
+                }
+                let bots = self.bots.len();
+                self.bots.retain(|(car, _)| *car != id);
+                let Some(k) = self.members.iter().position(|m| {
+                    m.client != client && m.car.as_ref().is_some_and(|(car, _)| *car == id)
+                }) else {
+                    return self.bots.len() != bots;
+                };
+                let m = self.members.remove(k);
+                m.outbox.send(ServerMessage::Notice(Notice::Removed));
+                m.membership.removed.store(true, Ordering::Relaxed);
+                self.removed.insert(m.client);
+                true
+            }
+            RoomCommand::Chat { client, text } => {
+                let now = Instant::now();
+                let Some(m) = self.members.iter_mut().find(|m| m.client == client) else {
+                    return false;
+                };
+                if !m.chat.take(now) {
+                    let why = format!(
+                        "at most {CHAT_BURST} chat lines at once, then one every {} s",
+                        CHAT_REFILL_MS / 1000
+                    );
+                    m.outbox.send(ServerMessage::Refused(Refusal::Limit(why)));
+                    return false;
+                }
+                let line = ServerMessage::Chat {
+                    from: m.name.clone(),
+                    text,
+                };
+                for m in &self.members {
+                    m.outbox.send(line.clone());
+                }
+                if self.chat.len() >= CHAT_HISTORY {
+                    self.chat.pop_front();
+                }
+                self.chat.push_back(line);
                 false
             }
             RoomCommand::SetBots { client, count } => {
@@ -490,6 +688,7 @@ impl Room {
                     self.send_to(client, ServerMessage::Refused(Refusal::NotHost));
                     return false;
                 }
+
                 let people = self.players() - self.bots.len();
                 let room = (self.summary.max_players as usize).saturating_sub(people);
                 let want = (count as usize).min(room);
@@ -614,6 +813,33 @@ impl Room {
         }
     }
 
+    /// Whether `client` may change the lobby: the host, between races.
+    fn lobby_host(&self, client: u32) -> Result<(), Refusal> {
+        if self.host() != Some(client) {
+            Err(Refusal::NotHost)
+        } else if self.race.is_some() {
+            Err(Refusal::RaceRunning)
+        } else {
+            Ok(())
+        }
+    }
+
+    /// The host started and every player has the track now: the race begins (a refusal,
+    /// such as the server's tick budget, goes to the host).
+    fn start_when_loaded(&mut self) -> bool {
+        let waiting = self.members.iter().any(|m| m.car.is_some() && !m.loaded);
+        if !self.starting || self.race.is_some() || waiting {
+            return false;
+        }
+        self.starting = false;
+        if let Err(refusal) = self.start_race()
+            && let Some(host) = self.host()
+        {
+            self.send_to(host, ServerMessage::Refused(refusal));
+        }
+        true
+    }
+
     fn send_to(&mut self, client: u32, message: ServerMessage) {
         if let Some(m) = self.members.iter().find(|m| m.client == client) {
             m.outbox.send(message);
@@ -647,6 +873,7 @@ impl Room {
                     host: host == Some(m.client),
                     bot: false,
                     paint: m.paint.unwrap_or(paint_of(*id)),
+                    loaded: m.loaded,
                 })
             })
             .chain(
@@ -661,6 +888,7 @@ impl Room {
                         host: false,
                         bot: true,
                         paint: paint_of(*id),
+                        loaded: true,
                     }),
             )
             .collect();
@@ -669,8 +897,10 @@ impl Room {
                 code: self.summary.code.clone(),
                 track: self.summary.track.clone(),
                 laps: self.summary.laps,
+                max_players: self.summary.max_players,
                 players: players.clone(),
                 you: m.car.as_ref().map(|(id, _)| *id),
+                starting: self.starting,
             });
         }
     }

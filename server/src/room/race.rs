@@ -163,7 +163,7 @@ impl Room {
                 let car = m.waiting.take().expect("just checked");
                 m.car = Some((self.next_car, car));
                 self.next_car += 1;
-                m.seat.store(true, Ordering::Relaxed);
+                m.membership.seat(true);
                 players += 1;
             }
         }

@@ -90,6 +90,9 @@ impl Rooms {
             lobby_sent: None,
             lobby_due: false,
             empty_since: None,
+            starting: false,
+            removed: BTreeSet::new(),
+            chat: VecDeque::new(),
         };
         tokio::spawn(room.run(rx));
         Ok(handle)

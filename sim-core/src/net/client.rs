@@ -3,8 +3,8 @@
 //! caller moves bytes both ways: [`NetClient::receive`] and [`NetClient::take_outgoing`]),
 //! so it is tested natively against a real server.
 //!
-//! It says hello, creates, joins or watches a room, marks a joining player ready, follows
-//! the lobby, the server's clock and the race (laps, places, ranks), and sends the inputs
+//! It says hello, creates, joins or watches a room, says when the room's track is loaded,
+//! follows the lobby (its settings, players and chat), the server's clock and the race (laps, places, ranks), and sends the inputs
 //! of [`NetClient::step`] stamped [`NetClient::lead`] ticks ahead of its estimate of the
 //! server's clock, resending those not yet applied. Given the track
 //! ([`NetClient::set_track`]) it also predicts the player's own car with sim-core from
@@ -20,8 +20,8 @@ use crate::interpolation::InterpolationBuffer;
 use crate::prediction::{Correction, Other, Prediction};
 use crate::progress::{DriveLine, LapCounter};
 use crate::protocol::{
-    ClientMessage, InputFrame, LobbyPlayer, MAX_INPUTS_PER_MESSAGE, Notice, PROTOCOL_VERSION,
-    Refusal, ResultRow, ServerMessage, decode_server, encode_client,
+    CHAT_HISTORY, ClientMessage, InputFrame, LobbyPlayer, MAX_INPUTS_PER_MESSAGE, Notice,
+    PROTOCOL_VERSION, Refusal, ResultRow, ServerMessage, decode_server, encode_client,
 };
 use crate::race::gaps::{Gap, Gaps};
 use crate::snapshot::{CLIENT_HISTORY, CarSnapshot, Pose, SnapshotHistory};
@@ -30,7 +30,7 @@ use crate::track::Track;
 use crate::world::{Spawn, World};
 use crate::world_space::WorldPosition;
 use glam::{DVec3, IVec3};
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
 /// Remote cars are drawn this far behind the newest snapshot, ticks (50 ms): three
 /// snapshots at 60 Hz, so one lost or late still leaves two to interpolate between.
@@ -169,7 +169,15 @@ pub struct NetClient {
     track_name: Option<String>,
     players: Vec<LobbyPlayer>,
     you: Option<u32>,
-    ready_sent: bool,
+    /// The room's player limit and whether its start waits for tracks to load.
+    max_players: u8,
+    starting: bool,
+    /// The track given to [`NetClient::set_track`] (by the lobby's name for it), and the
+    /// one the server was told is loaded.
+    loaded_track: Option<String>,
+    loaded_sent: Option<String>,
+    /// The room's chat, oldest first: (from, text).
+    chat: VecDeque<(String, String)>,
     /// The driver aids this player chose ([`NetClient::set_aids`]), and whether the server
     /// of this connection has heard them.
     aids: Option<crate::aids::Aids>,
@@ -259,7 +267,11 @@ impl NetClient {
             track_name: None,
             players: Vec::new(),
             you: None,
-            ready_sent: false,
+            max_players: 0,
+            starting: false,
+            loaded_track: None,
+            loaded_sent: None,
+            chat: VecDeque::new(),
             aids: None,
             aids_sent: false,
             paint: None,
@@ -336,6 +348,7 @@ impl NetClient {
         self.outgoing.clear();
         self.aids_sent = false;
         self.car_sent = false;
+        self.loaded_sent = None;
         self.hello();
     }
 
@@ -399,8 +412,11 @@ impl NetClient {
     }
 
     /// The track the room races on (the page fetches `/tracks/NAME.glb` once the lobby
-    /// names it); the prediction needs it from the countdown on.
+    /// names it, and again when the host changes it); the prediction needs it from the
+    /// countdown on, and the server hears that it is loaded.
     pub fn set_track(&mut self, track: Track) -> Result<(), String> {
+        self.loaded_track = self.track_name.clone();
+        self.send_loaded();
         self.line = Some(DriveLine::new(track.drive_line.clone()));
         // One step with no cars builds its query structures (rapier adds colliders to
         // them as it steps): before that a ray finds nothing.
@@ -445,13 +461,84 @@ impl NetClient {
         Ok(())
     }
 
+    /// A client that drives without predicting (a bot, which reads the track's drive line
+    /// itself) has what it needs of the room's track: the server hears it as loaded.
+    pub fn mark_loaded(&mut self) {
+        self.loaded_track = self.track_name.clone();
+        self.send_loaded();
+    }
+
+    fn send_loaded(&mut self) {
+        if self.you.is_some()
+            && self.loaded_track.is_some()
+            && self.loaded_track == self.track_name
+            && self.loaded_sent != self.loaded_track
+        {
+            self.loaded_sent = self.loaded_track.clone();
+            let track = self.loaded_sent.clone().unwrap_or_default();
+            self.send(&ClientMessage::Loaded { track });
+        }
+    }
+
+    /// The room's track, as the lobby names it.
     pub fn track_name(&self) -> Option<&str> {
         self.track_name.as_deref()
     }
 
-    /// The host starts the race.
-    pub fn start(&mut self) {
-        self.send(&ClientMessage::Start);
+    /// The room's track when it is not the one loaded (none yet, or the host changed it):
+    /// the page fetches it and gives it to [`NetClient::set_track`].
+    pub fn wanted_track(&self) -> Option<&str> {
+        self.track_name
+            .as_deref()
+            .filter(|t| self.loaded_track.as_deref() != Some(*t))
+    }
+
+    /// The host starts the race: when every player has the track loaded, or at once when
+    /// `force`d.
+    pub fn start(&mut self, force: bool) {
+        self.send(&ClientMessage::Start { force });
+    }
+
+    /// This player is (or is no longer) ready; the others see it in the lobby.
+    pub fn set_ready(&mut self, ready: bool) {
+        self.send(&ClientMessage::Ready { ready });
+    }
+
+    /// The host sets the next race's track, laps and player limit.
+    pub fn set_room(&mut self, track: &str, laps: u8, max_players: u8) {
+        self.send(&ClientMessage::SetRoom {
+            track: track.to_string(),
+            laps,
+            max_players,
+        });
+    }
+
+    /// The host removes player `id` from the room.
+    pub fn remove(&mut self, id: u32) {
+        self.send(&ClientMessage::Remove { id });
+    }
+
+    /// Says `text` in the room's chat (the server cleans it and tells everyone, this
+    /// client too).
+    pub fn say(&mut self, text: &str) {
+        self.send(&ClientMessage::Chat {
+            text: text.to_string(),
+        });
+    }
+
+    /// The room's chat as heard, oldest first: (from, text).
+    pub fn chat(&self) -> impl Iterator<Item = &(String, String)> {
+        self.chat.iter()
+    }
+
+    /// The room's player limit.
+    pub fn max_players(&self) -> u8 {
+        self.max_players
+    }
+
+    /// The host has started, and the start waits for some players' tracks to load.
+    pub fn starting(&self) -> bool {
+        self.starting
     }
 
     /// The host asks for `count` of the server's autopilots in the room.
@@ -528,7 +615,18 @@ impl NetClient {
                 }
             }
             ServerMessage::Rooms(_) | ServerMessage::Pong { .. } => {}
+            // Removed by the host: the room is gone for this client, as a refusal ends it.
+            ServerMessage::Notice(Notice::Removed) => {
+                self.message = Some(Told::Notice(Notice::Removed));
+                self.phase = ClientPhase::Refused;
+            }
             ServerMessage::Notice(notice) => self.message = Some(Told::Notice(notice)),
+            ServerMessage::Chat { from, text } => {
+                if self.chat.len() >= CHAT_HISTORY {
+                    self.chat.pop_front();
+                }
+                self.chat.push_back((from, text));
+            }
             ServerMessage::WrongWay { id, on } => {
                 if on {
                     self.wrong_way.insert(id);
@@ -542,9 +640,22 @@ impl NetClient {
                 players,
                 you,
                 laps,
+                max_players,
+                starting,
             } => {
                 self.race_laps = u32::from(laps);
+                self.max_players = max_players;
+                self.starting = starting;
                 self.room = Some(code);
+                // The host changed the track: the one loaded is not the room's any more, and
+                // the server forgot who had loaded which (one changed back is said again).
+                if self.track_name.as_ref().is_some_and(|t| *t != track) {
+                    self.track = None;
+                    self.line = None;
+                    self.ground = None;
+                    self.loaded_track = None;
+                    self.loaded_sent = None;
+                }
                 self.track_name = Some(track);
                 for p in &players {
                     self.names.insert(p.id, p.name.clone());
@@ -553,17 +664,12 @@ impl NetClient {
                 self.you = you;
                 self.send_aids();
                 self.send_car();
+                self.send_loaded();
                 if !self.phase.in_race() {
                     self.phase = ClientPhase::Lobby;
                 }
                 // Back in a running race (the countdown came first): predict again.
                 self.prepare_prediction()?;
-                let host = self.is_host();
-                // Ready belongs to the lobby: a player back in a running race drives on.
-                if self.phase == ClientPhase::Lobby && you.is_some() && !host && !self.ready_sent {
-                    self.ready_sent = true;
-                    self.send(&ClientMessage::Ready { ready: true });
-                }
             }
             ServerMessage::Marked {
                 tick,
@@ -758,7 +864,6 @@ impl NetClient {
                 self.phase = ClientPhase::Results;
                 self.world = None;
                 self.others.clear();
-                self.ready_sent = false;
                 self.wrong_way.clear();
             }
         }
@@ -1311,6 +1416,110 @@ mod tests {
         o.set_aids(Aids::ALL);
         assert_eq!(aids_of(&o), Some(Aids::ALL));
         assert_eq!(aids_sent(&mut o), [abs_only, Aids::ALL]);
+    }
+
+    /// The lobby of [`lobby`] on track `track`.
+    fn lobby_on(track: &str) -> ServerMessage {
+        match lobby(1, &[(1, "Ada"), (2, "Bob")], Some(1)) {
+            ServerMessage::Lobby {
+                code,
+                laps,
+                max_players,
+                players,
+                you,
+                starting,
+                ..
+            } => ServerMessage::Lobby {
+                code,
+                track: track.into(),
+                laps,
+                max_players,
+                players,
+                you,
+                starting,
+            },
+            _ => unreachable!(),
+        }
+    }
+
+    #[test]
+    fn the_track_loaded_is_said_once_and_a_track_the_host_changes_is_wanted_and_said_again() {
+        let loaded_sent = |c: &mut NetClient| -> Vec<String> {
+            sent(c)
+                .into_iter()
+                .filter_map(|m| match m {
+                    ClientMessage::Loaded { track } => Some(track),
+                    _ => None,
+                })
+                .collect()
+        };
+        let mut c = NetClient::new("Ada", "p917", Want::Join("ABCDE".into()));
+        give(&mut c, lobby_on("ring"), 0.0);
+        assert_eq!(c.wanted_track(), Some("ring"));
+        assert!(loaded_sent(&mut c).is_empty(), "nothing loaded yet");
+        c.set_track(ring()).unwrap();
+        assert_eq!(c.wanted_track(), None);
+        assert_eq!(loaded_sent(&mut c), ["ring"]);
+        give(&mut c, lobby_on("ring"), 0.0);
+        assert!(loaded_sent(&mut c).is_empty(), "said twice");
+        // The host changes it: the ring is not the room's any more, and nothing predicts on it.
+        give(&mut c, lobby_on("short"), 0.0);
+        assert_eq!(c.wanted_track(), Some("short"));
+        assert!(c.line().is_none());
+        assert!(loaded_sent(&mut c).is_empty());
+        // And back before "short" arrived: the ring is wanted again (and said once loaded).
+        give(&mut c, lobby_on("ring"), 0.0);
+        assert_eq!(c.wanted_track(), Some("ring"));
+        c.set_track(ring()).unwrap();
+        assert_eq!(loaded_sent(&mut c), ["ring"]);
+        // A new socket: the server of that connection hears it again.
+        c.reconnected();
+        give(&mut c, lobby_on("ring"), 0.0);
+        assert_eq!(loaded_sent(&mut c), ["ring"]);
+        // A bot marks it loaded without a track to predict on.
+        let mut bot = NetClient::new("Bot", "p917", Want::Join("ABCDE".into()));
+        give(&mut bot, lobby_on("ring"), 0.0);
+        bot.mark_loaded();
+        assert_eq!(bot.wanted_track(), None);
+        assert_eq!(loaded_sent(&mut bot), ["ring"]);
+    }
+
+    #[test]
+    fn a_player_is_ready_only_when_they_say_so() {
+        let mut c = NetClient::new("Bob", "p917", Want::Join("ABCDE".into()));
+        give(&mut c, lobby(1, &[(1, "Ada"), (2, "Bob")], Some(2)), 0.0);
+        let ready = |c: &mut NetClient| -> Vec<bool> {
+            sent(c)
+                .into_iter()
+                .filter_map(|m| match m {
+                    ClientMessage::Ready { ready } => Some(ready),
+                    _ => None,
+                })
+                .collect()
+        };
+        assert!(ready(&mut c).is_empty());
+        c.set_ready(true);
+        c.set_ready(false);
+        assert_eq!(ready(&mut c), [true, false]);
+    }
+
+    #[test]
+    fn the_chat_keeps_its_latest_lines_and_a_removal_ends_the_room_for_this_client() {
+        let mut c = NetClient::new("Bob", "p917", Want::Join("ABCDE".into()));
+        give(&mut c, lobby(1, &[(1, "Ada"), (2, "Bob")], Some(2)), 0.0);
+        for k in 0..CHAT_HISTORY + 3 {
+            let line = ServerMessage::Chat {
+                from: "Ada".into(),
+                text: format!("line {k}"),
+            };
+            give(&mut c, line, 0.0);
+        }
+        let lines: Vec<&(String, String)> = c.chat().collect();
+        assert_eq!(lines.len(), CHAT_HISTORY);
+        assert_eq!(lines[0].1, "line 3");
+        give(&mut c, ServerMessage::Notice(Notice::Removed), 0.0);
+        assert_eq!(c.phase(), ClientPhase::Refused);
+        assert_eq!(c.message(), Some(&Told::Notice(Notice::Removed)));
     }
 
     #[test]

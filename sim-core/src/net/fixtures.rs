@@ -51,9 +51,12 @@ pub fn lobby(laps: u8, players: &[(u32, &str)], you: Option<u32>) -> ServerMessa
                 host: id == 1,
                 bot: false,
                 paint: crate::protocol::DEFAULT_PAINTS[id as usize % 8],
+                loaded: false,
             })
             .collect(),
         you,
+        max_players: 8,
+        starting: false,
     }
 }
 

@@ -18,7 +18,7 @@ use crate::tick::Tick;
 use serde::{Deserialize, Serialize};
 
 /// Bumped on every incompatible change to either enum.
-pub const PROTOCOL_VERSION: u16 = 6;
+pub const PROTOCOL_VERSION: u16 = 7;
 /// Largest frame a client may send, bytes: a hello or a full input batch fits many times.
 pub const MAX_CLIENT_FRAME: usize = 1024;
 /// Largest frame the server sends, bytes (a 64-car snapshot or a long room list).
@@ -45,6 +45,20 @@ pub const MAX_ASSET_NAME: usize = 64;
 pub const MAX_NOTE_CHARS: usize = 140;
 /// Most markers one member of a room may drop in one race (the rest are dropped, and said).
 pub const MAX_MARKS_PER_RACE: u32 = 100;
+/// Longest chat line, characters (once cleaned as a name is: one line, no invisible
+/// characters).
+pub const MAX_CHAT_CHARS: usize = 200;
+/// Longest raw chat line a client may send, characters: room for some that cleaning
+/// strips, and at 4 bytes each it still fits a client frame.
+pub const MAX_RAW_CHAT_CHARS: usize = MAX_CHAT_CHARS + 50;
+/// Chat lines one member may send at once; raising it lets a burst through before the
+/// rate below holds it.
+pub const CHAT_BURST: u32 = 5;
+/// One more chat line is allowed this often, ms (past the burst): raising it slows a
+/// flood.
+pub const CHAT_REFILL_MS: u64 = 2000;
+/// The latest chat lines a room keeps, and tells whoever joins.
+pub const CHAT_HISTORY: usize = 20;
 /// Most laps and players a room may be created with.
 pub const MAX_LAPS: u8 = 50;
 pub const MAX_PLAYERS: u8 = 64;
@@ -128,8 +142,31 @@ pub enum ClientMessage {
     Ready {
         ready: bool,
     },
-    /// The host starts the race.
-    Start,
+    /// The host starts the race: once every player has loaded the track, or at once when
+    /// `force`d (who has not loaded it then watches the countdown from a loading screen).
+    Start {
+        force: bool,
+    },
+    /// This player has the room's track `track` loaded (and its cars' models): the start
+    /// waits for it.
+    Loaded {
+        track: String,
+    },
+    /// The host changes the next race's track, laps and player limit (between races).
+    SetRoom {
+        track: String,
+        laps: u8,
+        max_players: u8,
+    },
+    /// The host removes player `id` (a car id in the lobby) from the room, between races;
+    /// they may not come back to it.
+    Remove {
+        id: u32,
+    },
+    /// A line for the room's chat (plain text: cleaned as a name is, shown as text).
+    Chat {
+        text: String,
+    },
     /// The host sets how many autopilot drivers fill grid slots (within the player limit).
     SetBots {
         count: u8,
@@ -185,6 +222,8 @@ pub enum Refusal {
     NotHost,
     /// A race is running: join as a spectator or wait for the next one.
     RaceRunning,
+    /// The host removed this client from the room: it may not join it again.
+    Removed,
     /// The frame broke the protocol; the connection closes.
     Protocol(String),
     /// A limit of this server (rooms per client or address, spectators per room, hellos a
@@ -201,6 +240,8 @@ pub enum Notice {
     /// The name was cleaned of invisible characters or taken in the room: this is the one
     /// the others see.
     Renamed { name: String },
+    /// The host removed this player from the room: back to the menu.
+    Removed,
 }
 
 /// A room as the lobby list shows it.
@@ -227,6 +268,8 @@ pub struct LobbyPlayer {
     pub bot: bool,
     /// The car's paint, sRGB.
     pub paint: [u8; 3],
+    /// Whether the player has the room's track loaded (the start waits for it).
+    pub loaded: bool,
 }
 
 /// What the server sends.
@@ -248,9 +291,12 @@ pub enum ServerMessage {
         code: String,
         track: String,
         laps: u8,
+        max_players: u8,
         players: Vec<LobbyPlayer>,
         /// This client's car id, or `None` for a spectator.
         you: Option<u32>,
+        /// The host has started the race, which waits for these players' tracks to load.
+        starting: bool,
     },
     /// The race starts at tick `go`; `now` is the server's tick as this was sent. `grid`
     /// lists the car ids in grid order: the order of the cars in every snapshot.
@@ -300,6 +346,11 @@ pub enum ServerMessage {
         tick: Tick,
     },
     Notice(Notice),
+    /// A line of the room's chat from `from` (a member's name), as the server cleaned it.
+    Chat {
+        from: String,
+        text: String,
+    },
     /// A moment marked in the race (to the room's spectators and to whoever marked it).
     Marked {
         tick: Tick,
@@ -364,7 +415,11 @@ impl ClientMessage {
             ClientMessage::JoinRoom { .. } => "JoinRoom",
             ClientMessage::Spectate { .. } => "Spectate",
             ClientMessage::Ready { .. } => "Ready",
-            ClientMessage::Start => "Start",
+            ClientMessage::Start { .. } => "Start",
+            ClientMessage::Loaded { .. } => "Loaded",
+            ClientMessage::SetRoom { .. } => "SetRoom",
+            ClientMessage::Remove { .. } => "Remove",
+            ClientMessage::Chat { .. } => "Chat",
             ClientMessage::SetBots { .. } => "SetBots",
             ClientMessage::Inputs { .. } => "Inputs",
             ClientMessage::Ack { .. } => "Ack",
@@ -387,7 +442,15 @@ impl ClientMessage {
             M::ListRooms | M::CreateRoom { .. } | M::JoinRoom { .. } | M::Spectate { .. } => {
                 phase == P::Lobby
             }
-            M::Ready { .. } | M::Start | M::SetBots { .. } => phase == P::Player,
+            M::Ready { .. }
+            | M::Start { .. }
+            | M::SetBots { .. }
+            | M::SetRoom { .. }
+            | M::Remove { .. } => phase == P::Player,
+            // A player loads the track in the lobby, or while watching a race it joined
+            // (for the next); one who came back to a running race says it then.
+            M::Loaded { .. } => matches!(phase, P::Player | P::Racing | P::Spectator),
+            M::Chat { .. } => matches!(phase, P::Player | P::Racing | P::Spectator),
             M::Inputs { .. } => phase == P::Racing,
             M::Ack { .. } => matches!(phase, P::Racing | P::Spectator),
             M::Mark { .. } => matches!(phase, P::Racing | P::Spectator),
@@ -408,22 +471,16 @@ impl ClientMessage {
                 max_players,
                 car,
             } => {
-                asset_name("track", track)?;
                 asset_name("car", car)?;
-                if !(1..=MAX_LAPS).contains(laps) {
-                    return Err(ProtocolError::Invalid(
-                        "laps",
-                        format!("{laps} is not in 1..={MAX_LAPS}"),
-                    ));
-                }
-                if !(1..=MAX_PLAYERS).contains(max_players) {
-                    return Err(ProtocolError::Invalid(
-                        "max_players",
-                        format!("{max_players} is not in 1..={MAX_PLAYERS}"),
-                    ));
-                }
-                Ok(())
+                room_settings(track, *laps, *max_players)
             }
+            ClientMessage::SetRoom {
+                track,
+                laps,
+                max_players,
+            } => room_settings(track, *laps, *max_players),
+            ClientMessage::Loaded { track } => asset_name("track", track),
+            ClientMessage::Chat { text } => validate_chat(text),
             ClientMessage::JoinRoom { code, car } => {
                 validate_code(code)?;
                 asset_name("car", car)
@@ -452,6 +509,37 @@ impl ClientMessage {
             _ => Ok(()),
         }
     }
+}
+
+/// A room's track, laps and player limit, as created or changed.
+fn room_settings(track: &str, laps: u8, max_players: u8) -> Result<(), ProtocolError> {
+    asset_name("track", track)?;
+    if !(1..=MAX_LAPS).contains(&laps) {
+        return Err(ProtocolError::Invalid(
+            "laps",
+            format!("{laps} is not in 1..={MAX_LAPS}"),
+        ));
+    }
+    if !(1..=MAX_PLAYERS).contains(&max_players) {
+        return Err(ProtocolError::Invalid(
+            "max_players",
+            format!("{max_players} is not in 1..={MAX_PLAYERS}"),
+        ));
+    }
+    Ok(())
+}
+
+/// A chat line: at most [`MAX_RAW_CHAT_CHARS`] characters as sent, and [`clean_chat`] must
+/// leave some text of it.
+pub fn validate_chat(text: &str) -> Result<(), ProtocolError> {
+    let raw = text.chars().count();
+    if raw > MAX_RAW_CHAT_CHARS {
+        return Err(ProtocolError::Invalid(
+            "chat",
+            format!("too long: {raw} characters, at most {MAX_RAW_CHAT_CHARS} before cleaning"),
+        ));
+    }
+    clean_chat(text).map(|_| ())
 }
 
 /// A marker's note: at most [`MAX_NOTE_CHARS`] characters, none of them control characters
@@ -496,6 +584,17 @@ pub fn validate_name(name: &str) -> Result<(), ProtocolError> {
 /// no base before them are dropped). Refused when nothing is left or more than
 /// [`MAX_NAME_CHARS`] characters are.
 pub fn clean_name(raw: &str) -> Result<String, ProtocolError> {
+    clean_text(raw, "name", MAX_NAME_CHARS)
+}
+
+/// The chat line others see for `raw`: cleaned as [`clean_name`] cleans a name (one line,
+/// no invisible characters, spaces collapsed), refused when empty or longer than
+/// [`MAX_CHAT_CHARS`].
+pub fn clean_chat(raw: &str) -> Result<String, ProtocolError> {
+    clean_text(raw, "chat", MAX_CHAT_CHARS)
+}
+
+fn clean_text(raw: &str, field: &'static str, max: usize) -> Result<String, ProtocolError> {
     use unicode_general_category::{GeneralCategory as G, get_general_category};
     let mut name = String::with_capacity(raw.len());
     // Marks on the last character kept; `None` before the first one.
@@ -528,13 +627,13 @@ pub fn clean_name(raw: &str) -> Result<String, ProtocolError> {
     let count = name.chars().count();
     if count == 0 {
         Err(ProtocolError::Invalid(
-            "name",
+            field,
             "empty once invisible characters are removed".into(),
         ))
-    } else if count > MAX_NAME_CHARS {
+    } else if count > max {
         Err(ProtocolError::Invalid(
-            "name",
-            format!("too long: {count} characters, at most {MAX_NAME_CHARS}"),
+            field,
+            format!("too long: {count} characters, at most {max}"),
         ))
     } else {
         Ok(name)
@@ -739,7 +838,7 @@ mod tests {
 
     #[test]
     fn messages_out_of_phase_are_refused() {
-        let start = encode_client(&ClientMessage::Start);
+        let start = encode_client(&ClientMessage::Start { force: true });
         assert_eq!(
             decode_client(&start, ConnectionPhase::Connected),
             Err(ProtocolError::OutOfPhase(
@@ -896,6 +995,27 @@ mod tests {
                 "{raw:?}"
             );
         }
+    }
+
+    #[test]
+    fn a_chat_line_is_cleaned_as_a_name_is_and_bounded() {
+        assert_eq!(
+            clean_chat(" <script>gg</script>\u{202e}\n  wp ").unwrap(),
+            "<script>gg</script> wp"
+        );
+        assert!(clean_chat("\u{200b}\u{feff}").is_err(), "nothing left");
+        let longest = "é".repeat(MAX_CHAT_CHARS);
+        assert!(validate_chat(&longest).is_ok());
+        assert!(validate_chat(&format!("{longest}x")).is_err());
+        // Invisible characters stripped do not count, up to the raw bound.
+        let padded = format!("{}hi", "\u{200b}".repeat(MAX_RAW_CHAT_CHARS - 2));
+        assert_eq!(clean_chat(&padded).unwrap(), "hi");
+        assert!(validate_chat(&format!("{padded}\u{200b}")).is_err());
+        // The longest line fits a client frame.
+        let msg = ClientMessage::Chat {
+            text: "\u{10348}".repeat(MAX_RAW_CHAT_CHARS),
+        };
+        assert!(encode_client(&msg).len() <= MAX_CLIENT_FRAME);
     }
 
     #[test]
@@ -1074,8 +1194,11 @@ mod tests {
                     host: true,
                     bot: false,
                     paint: [12, 200, 255],
+                    loaded: false,
                 }],
                 you: Some(0),
+                max_players: 16,
+                starting: false,
             },
             ServerMessage::Countdown {
                 now: 10,

@@ -573,20 +573,62 @@ impl Page {
             g.game.start();
             return Ok(());
         }
-        self.online_game()?.client.start();
+        self.online_game()?.client.start(false);
         Ok(())
     }
 
-    /// The track the lobby names, until it is set; the page then fetches it and calls
-    /// [`Page::set_track`].
+    /// The host starts the race now, whoever has not loaded the track yet.
+    pub fn force_start(&mut self) -> Result<(), JsError> {
+        self.online_game()?.client.start(true);
+        Ok(())
+    }
+
+    /// This player is ready (or not) for the next race, as the lobby shows.
+    pub fn set_ready(&mut self, ready: bool) -> Result<(), JsError> {
+        self.online_game()?.client.set_ready(ready);
+        Ok(())
+    }
+
+    /// The host sets the next race's track, laps and player limit.
+    pub fn set_room(&mut self, track: String, laps: u8, max_players: u8) -> Result<(), JsError> {
+        let laps = laps.clamp(1, sim_core::protocol::MAX_LAPS);
+        let max = max_players.clamp(1, sim_core::protocol::MAX_PLAYERS);
+        self.online_game()?.client.set_room(&track, laps, max);
+        Ok(())
+    }
+
+    /// The host sets how many of the server's autopilots race.
+    pub fn set_bots(&mut self, count: u8) -> Result<(), JsError> {
+        self.online_game()?.client.set_bots(count);
+        Ok(())
+    }
+
+    /// The host removes player `id` (a car id of the lobby) from the room.
+    pub fn remove_player(&mut self, id: u32) -> Result<(), JsError> {
+        self.online_game()?.client.remove(id);
+        Ok(())
+    }
+
+    /// Says `text` in the room's chat: one line, cut to the server's limit (which cleans it
+    /// as it cleans names).
+    pub fn say(&mut self, text: String) -> Result<(), JsError> {
+        let text: String = text
+            .chars()
+            .take(sim_core::protocol::MAX_CHAT_CHARS)
+            .collect();
+        if sim_core::protocol::clean_chat(&text).is_ok() {
+            self.online_game()?.client.say(&text);
+        }
+        Ok(())
+    }
+
+    /// The track the lobby names when it is not the one loaded (none yet, or the host
+    /// changed it); the page then fetches it and calls [`Page::set_track`].
     pub fn wanted_track(&mut self) -> Option<String> {
-        let has = self.display.has_track();
         let Playing::Online(game) = &self.playing else {
             return None;
         };
-        (!has)
-            .then(|| game.client.track_name().map(str::to_string))
-            .flatten()
+        game.client.wanted_track().map(str::to_string)
     }
 
     /// The lobby's track, from [`crate::loading::load_track`].

@@ -91,14 +91,11 @@ impl OnlinePlay {
         self.watched = Some(grid[(here + by).rem_euclid(n) as usize].0);
     }
 
-    /// The lobby's track, from [`crate::loading::load_track`].
+    /// The lobby's track, from [`crate::loading::load_track`]; one the host changed from
+    /// while it loaded is dropped (the page fetches the room's next).
     pub fn set_track(&mut self, display: &mut Display, track: LoadedTrack) -> Result<(), String> {
         if Some(track.name.as_str()) != self.client.track_name() {
-            return Err(format!(
-                "the room races on {:?}, not {}",
-                self.client.track_name(),
-                track.name
-            ));
+            return Ok(());
         }
         display.set_track(track.scenery, track.pictures);
         self.client.set_track(track.track)

@@ -129,6 +129,14 @@ pub struct HudState {
     pub players: Vec<LobbyPlayer>,
     pub host: bool,
     pub reconnecting: bool,
+    /// Online: the room's player limit, whether its start waits for players' tracks, and
+    /// its chat, oldest first.
+    pub max_players: u8,
+    pub starting: bool,
+    pub chat: Vec<ChatLine>,
+    /// Online: this client joined as a player during a race, and watches it until the
+    /// next (the `message` says so).
+    pub watching_until_next: bool,
     /// Online: snapshots that corrected the prediction, the largest move, m, and the times
     /// the prediction fell behind the server and started again from its car.
     pub corrections: u32,
@@ -178,6 +186,13 @@ impl Splits {
             best,
         }
     }
+}
+
+/// A line of a room's chat: who said it, and what (text, never markup).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ChatLine {
+    pub from: String,
+    pub text: String,
 }
 
 /// A moment marked, as the timeline lists it.
@@ -247,6 +262,10 @@ impl HudState {
             players: Vec::new(),
             host: false,
             reconnecting: false,
+            max_players: 0,
+            starting: false,
+            chat: Vec::new(),
+            watching_until_next: false,
             corrections: 0,
             worst_correction_m: 0.0,
             resyncs: 0,

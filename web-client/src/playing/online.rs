@@ -3,7 +3,7 @@
 //! the race and predicts the player's car), the other cars' wheels as the snapshots and the
 //! ground put them, and a refusal or notice in a player's words.
 
-use crate::hud::{CarRow, HudState, MarkerRow, ResultLine};
+use crate::hud::{CarRow, ChatLine, HudState, MarkerRow, ResultLine};
 use crate::mesh::{WheelPose, wheel_pose, wheel_poses};
 use crate::telemetry::Trace;
 use sim_core::client::{ClientPhase, NetClient, Told};
@@ -80,6 +80,17 @@ pub fn hud(client: &NetClient, now_ms: f64, watched: Option<u32>) -> HudState {
         players: client.players().to_vec(),
         you: client.you(),
         host: client.is_host(),
+        max_players: client.max_players(),
+        starting: client.starting(),
+        watching_until_next: client.you().is_none()
+            && client.message() == Some(&Told::Notice(Notice::WatchingUntilRaceEnds)),
+        chat: client
+            .chat()
+            .map(|(from, text)| ChatLine {
+                from: from.clone(),
+                text: text.clone(),
+            })
+            .collect(),
         tick: server_tick as Tick,
         predicted_tick: client.predicted_tick(),
         countdown_s: if phase == ClientPhase::Countdown {
@@ -225,6 +236,7 @@ pub fn notice_text(n: &Notice) -> String {
             "A race is running: you watch it, and drive in the next one.".into()
         }
         Notice::Renamed { name } => format!("You race as \u{201c}{name}\u{201d}."),
+        Notice::Removed => "The host removed you from the room.".into(),
     }
 }
 
@@ -241,6 +253,7 @@ pub fn refusal_text(r: &Refusal) -> String {
         Refusal::UnknownCar => "The server has no such car.".into(),
         Refusal::NotHost => "Only the host can do that.".into(),
         Refusal::RaceRunning => "A race is running: watch it, or join the next one.".into(),
+        Refusal::Removed => "The host removed you from that room.".into(),
         Refusal::Limit(why) => format!("The server says no: {why}."),
         // The details are for developers (the console); a player needs to know it is not
         // their doing and what to do.
