@@ -1,6 +1,7 @@
 // A room's lobby in real browsers: a player marks himself ready, the host changes the next
 // race (track, laps, autopilots) and the other page loads the new track, chat is text, the
-// host removes a player (told so), and one who joins during the race is told he watches.
+// host removes a player (told so), and one who joins during the race is told he watches,
+// picks the car he follows in the standings and watches it from the trackside TV camera.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { startServer, launch, state, waitFor } from './harness.mjs';
@@ -30,7 +31,7 @@ async function open(name, query) {
 
 const lobbyText = (page) => page.textContent('#lobby-players');
 
-test('the lobby: ready, the host changes the race and removes a player, chat is text, a late joiner watches', async () => {
+test('the lobby: ready, the host changes the race and removes a player, chat is text, a late joiner watches from the TV camera', async () => {
   const ada = await open('ada', 'room=new&track=ring&laps=1&name=Ada&car=p917');
   const { room: code } = await waitFor(ada, 'a room', (s) => s.phase === 'lobby' && s.room);
   const bob = await open('bob', `room=${code}&name=Bob&car=hatch`);
@@ -49,6 +50,7 @@ test('the lobby: ready, the host changes the race and removes a player, chat is 
   // loads the new track (the lobby says so of each player until they have).
   await ada.locator('#lobby-track-choice option[value="long_road"]').waitFor({ state: 'attached' });
   await ada.selectOption('#lobby-track-choice', 'long_road');
+  await waitFor(ada, 'the new track', (s) => s.track === 'long_road');
   await ada.fill('#lobby-laps', '2');
   await ada.dispatchEvent('#lobby-laps', 'change');
   await waitFor(ada, 'the new settings', (s) => s.track === 'long_road' && s.laps === 2);
@@ -60,7 +62,7 @@ test('the lobby: ready, the host changes the race and removes a player, chat is 
   assert.match(await lobbyText(bob), /Autopilot 1 \(autopilot\)/);
   const loaded = await waitFor(ada, 'both pages have the long road loaded', (s) => s.players.filter((p) => !p.bot).every((p) => p.loaded), 60000);
   assert.equal(loaded.players.length, 3);
-  assert.ok(!(await lobbyText(ada)).includes('loading the track'));
+  await ada.waitForFunction(() => !document.getElementById('lobby-players').textContent.includes('loading the track'));
 
   // Chat: markup typed is shown as the text it is, on both pages.
   const said = '<img src=x onerror="window.pwned=1">hi';
@@ -90,4 +92,34 @@ test('the lobby: ready, the host changes the race and removes a player, chat is 
     const notice = document.getElementById('hud-notice');
     return !notice.hidden && notice.textContent === 'A race is running: you watch it, and drive in the next one.';
   });
+
+  // He follows the autopilot by clicking it in the standings: the tower marks it. (Once
+  // it leads by a length: a click as the lines swap places lands on the other car.)
+  const followed = (s) => s.cars[s.player]?.name;
+  const lead = (s) => {
+    const [bot, ada] = ['Autopilot 1', 'Ada'].map((n) => s.cars.find((c) => c.name === n));
+    return bot && ada && bot.rank === 1 && Math.hypot(bot.position[0] - ada.position[0], bot.position[1] - ada.position[1]) > 30;
+  };
+  await waitFor(cy, 'the autopilot leading Ada, who stands still', lead, 60000);
+  await cy.locator('#standings li', { hasText: 'Autopilot 1' }).click();
+  await waitFor(cy, 'Cy following the autopilot', (s) => followed(s) === 'Autopilot 1');
+  await cy.waitForFunction(() => document.querySelector('#standings li.followed')?.textContent.includes('Autopilot 1'));
+  // The camera key: chase, cockpit, then the TV camera, which stands beside the road
+  // (not on the car), and cuts to the next post as the car drives on.
+  await cy.keyboard.press('KeyC');
+  await cy.keyboard.press('KeyC');
+  const off = (s) => {
+    const car = s.cars[s.player].position;
+    return Math.hypot(s.camera_eye[0] - car[0], s.camera_eye[1] - car[1]);
+  };
+  await waitFor(cy, 'the TV camera drawn', (s) => s.camera === 'tv' && off(s) > 10);
+  const seen = [];
+  await waitFor(cy, 'a cut to another post with the car in view', (s) => {
+    const d = off(s);
+    if (d < 10 || d > 160) throw new Error(`the TV camera is ${d.toFixed(1)} m from the car`);
+    const eye = s.camera_eye.map((v) => v.toFixed(1)).join();
+    if (!seen.includes(eye)) seen.push(eye);
+    return seen.length >= 2;
+  }, 120000);
+  if (process.env.E2E_SHOTS) await cy.screenshot({ path: `${process.env.E2E_SHOTS}/tv-camera.png` });
 });

@@ -330,14 +330,18 @@ async function startOnline({ name, car, kind, arg, laps }) {
   }
   socket = connect(page, fail);
   lobbyControls(page, () => socket.flush());
-  // A spectator follows another car with , and . (the telemetry with it).
-  if (kind === 'spectate') {
-    addEventListener('keydown', (e) => {
-      if (e.target instanceof HTMLInputElement) return;
-      if (e.code === 'Comma') page.follow_next(-1);
-      if (e.code === 'Period') page.follow_next(1);
-    });
-  }
+  // Watching (a spectator, or a player waiting out a race), the car followed is another
+  // with , and . or a click on it in the standings (the telemetry follows it too); a
+  // player's page follows their own car whatever they press.
+  addEventListener('keydown', (e) => {
+    if (e.target instanceof HTMLInputElement) return;
+    if (e.code === 'Comma') page.follow_next(-1);
+    if (e.code === 'Period') page.follow_next(1);
+  });
+  $('standings').onclick = (e) => {
+    const li = e.target.closest('li');
+    if (li) page.follow_car(Number(li.dataset.id));
+  };
   play({
     stopped: () => socket.over,
     // The room's track, and again whenever its host changes it (the page drops one that
@@ -373,9 +377,15 @@ function lobbyControls(page, flush) {
   fetch('/api/tracks').then((r) => r.json()).then((tracks) => {
     $('lobby-track-choice').replaceChildren(...tracks.map((t) => new Option(t.name, t.name)));
   }).catch(() => {});
-  const settings = act(() => page.set_room($('lobby-track-choice').value,
-    Number($('lobby-laps').value) || 1, Number($('lobby-max').value) || 1));
-  for (const id of ['lobby-track-choice', 'lobby-laps', 'lobby-max']) $(id).onchange = settings;
+  // Each field changes its own setting; the others stay as the room has them (the fields
+  // show the room's until the server's answer, which may keep a limit to the track's grid).
+  const settings = (id) => act(() => {
+    const s = JSON.parse(page.state(now()));
+    const field = (which, v) => (which === id ? $(which).value : v);
+    page.set_room(field('lobby-track-choice', s.track), Number(field('lobby-laps', s.laps)) || 1,
+      Number(field('lobby-max', s.max_players)) || 1);
+  });
+  for (const id of ['lobby-track-choice', 'lobby-laps', 'lobby-max']) $(id).onchange = settings(id);
   $('lobby-bots').onchange = act(() => page.set_bots(Math.max(0, Number($('lobby-bots').value) || 0)));
   $('lobby-players').onclick = (e) => {
     if (e.target instanceof HTMLButtonElement && e.target.classList.contains('remove')) act(() => page.remove_player(Number(e.target.value)))();

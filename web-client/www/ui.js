@@ -30,19 +30,30 @@ function gapText(c) {
 // leader), the followed one marked; each line's `data-car` is the car's index in `s.cars`.
 export function standings(list, s) {
   const order = s.cars.map((c, k) => ({ c, k })).sort((a, b) => (a.c.rank || 99) - (b.c.rank || 99));
-  const rows = order.map(({ c, k }) => [k, c.rank || '', c.name, gapText(c), k === s.player]);
+  const rows = order.map(({ c, k }) => [k, c.rank || '', c.name, gapText(c), k === s.player, c.id]);
   const key = JSON.stringify(rows);
   if (list.dataset.items === key) return;
   list.dataset.items = key;
-  // Names are text, never markup.
-  const span = (className, textContent) => Object.assign(document.createElement('span'), { className, textContent });
-  list.replaceChildren(...rows.map(([k, place, name, gap, followed]) => {
+  // The lines are kept and rewritten, not replaced: a line replaced between the press and
+  // the release of a click loses the click (regression: clicking a car to follow it failed
+  // while the gaps changed every frame). Names are text, never markup.
+  const span = (className) => Object.assign(document.createElement('span'), { className });
+  while (list.children.length > rows.length) list.lastChild.remove();
+  while (list.children.length < rows.length) {
     const li = document.createElement('li');
+    li.append(span('place'), span('name'), span('gap'));
+    list.append(li);
+  }
+  rows.forEach(([k, place, name, gap, followed, id], n) => {
+    const li = list.children[n];
     li.className = followed ? 'followed' : '';
     li.dataset.car = String(k);
-    li.append(span('place', String(place)), span('name', name), span('gap', gap));
-    return li;
-  }));
+    li.dataset.id = String(id);
+    const [p, nm, g] = li.children;
+    p.textContent = String(place);
+    nm.textContent = name;
+    g.textContent = gap;
+  });
 }
 
 // The drive line `line` (x, y pairs, world m) on `canvas`, fitted once into `fit` (an
@@ -123,6 +134,8 @@ export function hud(s, speedIn) {
   // A study's participant sees neither (no race to place in); a replay lists the cars on
   // its timeline.
   $('standings').hidden = s.mode === 'study' || s.mode === 'replay';
+  // Watching online, a car of the standings is followed by a click.
+  $('standings').classList.toggle('pick', s.mode === 'online' && s.you == null);
   if (!$('standings').hidden) standings($('standings'), s);
   if (s.mode === 'study') $('minimap').hidden = true; else minimap(s);
   const me = s.cars[s.player];

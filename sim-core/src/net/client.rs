@@ -56,6 +56,10 @@ pub const SMOOTH_RATE: f64 = 10.0;
 /// costs a replay of the lead's ticks with more cars at every snapshot.
 pub const PREDICT_OTHERS_WITHIN: f64 = 40.0;
 
+/// Beyond its last slot the grid's stretch behind the start line reaches this much
+/// farther, m (a car pulled up behind its slot).
+pub const GRID_MARGIN_M: f64 = 10.0;
+
 /// Where the client is with the server.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ClientPhase {
@@ -194,6 +198,9 @@ pub struct NetClient {
     laps: BTreeMap<u32, u32>,
     race_laps: u32,
     line: Option<DriveLine>,
+    /// How far behind the start line the track's grid reaches along its drive line, m (a
+    /// margin included).
+    grid_reach: f64,
     progress: BTreeMap<u32, Progress>,
     /// The gaps between the cars, from their distances as this client follows them.
     gaps: Gaps,
@@ -284,6 +291,7 @@ impl NetClient {
             laps: BTreeMap::new(),
             race_laps: 0,
             line: None,
+            grid_reach: 0.0,
             progress: BTreeMap::new(),
             gaps: Gaps::default(),
             clock: None,
@@ -417,7 +425,21 @@ impl NetClient {
     pub fn set_track(&mut self, track: Track) -> Result<(), String> {
         self.loaded_track = self.track_name.clone();
         self.send_loaded();
-        self.line = Some(DriveLine::new(track.drive_line.clone()));
+        let line = DriveLine::new(track.drive_line.clone());
+        self.grid_reach = GRID_MARGIN_M
+            + track
+                .start_slots
+                .iter()
+                .map(|slot| {
+                    let s = line.project(slot.position).s;
+                    if s > line.length() / 2.0 {
+                        line.length() - s
+                    } else {
+                        0.0
+                    }
+                })
+                .fold(0.0, f64::max);
+        self.line = Some(line);
         // One step with no cars builds its query structures (rapier adds colliders to
         // them as it steps): before that a ray finds nothing.
         self.ground = World::on_track(&track).ok().map(|mut g| {
@@ -1153,7 +1175,14 @@ impl NetClient {
         let counter = p.counter.as_ref()?;
         Some(match (p.late, &self.line) {
             (true, Some(line)) => {
-                f64::from(self.laps_done(id)) * line.length() + counter.projection().s
+                let laps = self.laps_done(id);
+                let s = counter.projection().s;
+                // Not seen crossing the line, no lap done, on the stretch the grid stands
+                // on: behind the line still (a car left on the grid), not nearly a lap on.
+                // (A car in the last metres of its first lap as the counter starts is
+                // ranked so until it crosses the line.)
+                let behind = !counter.started() && laps == 0 && s > line.length() - self.grid_reach;
+                f64::from(laps) * line.length() + if behind { s - line.length() } else { s }
             }
             _ => counter.distance(),
         })
@@ -1416,6 +1445,31 @@ mod tests {
         o.set_aids(Aids::ALL);
         assert_eq!(aids_of(&o), Some(Aids::ALL));
         assert_eq!(aids_sent(&mut o), [abs_only, Aids::ALL]);
+    }
+
+    #[test]
+    fn a_late_spectator_ranks_a_car_left_on_the_grid_behind_one_that_drove_off() {
+        // Regression: watching from after Go, a car standing behind the start line ranked
+        // first, its place on the line read as nearly a lap done.
+        let track = ring();
+        let mut o = NetClient::new("Cy", "p917", Want::Spectate("ABCDE".into()));
+        o.set_track(track.clone()).unwrap();
+        give(&mut o, lobby(1, &[(1, "Ada"), (2, "Bob")], None), 0.0);
+        let countdown = ServerMessage::Countdown {
+            now: 2000,
+            go: 360,
+            grid: vec![1, 2],
+        };
+        give(&mut o, countdown, 0.0);
+        // Car 1 300 m into the lap; car 2 still on its slot.
+        let line = DriveLine::new(track.drive_line.clone());
+        let knot = (0..track.drive_line.len())
+            .find(|&k| line.project(track.drive_line[k]).s > 300.0)
+            .unwrap();
+        let off = track.drive_line[knot] - track.start_slots[0].position;
+        give(&mut o, standing_off(1, 2001, None, off), 0.0);
+        assert_eq!(o.race_order(), [1, 2]);
+        assert!(o.covered(2).unwrap() < 0.0, "{:?}", o.covered(2));
     }
 
     /// The lobby of [`lobby`] on track `track`.

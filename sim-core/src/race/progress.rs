@@ -311,6 +311,11 @@ impl LapCounter {
             && self.credited.is_multiple_of(self.sectors)
     }
 
+    /// Whether the car has crossed the start line since this counter first saw it.
+    pub fn started(&self) -> bool {
+        self.started
+    }
+
     /// Completed laps.
     pub fn laps(&self) -> u32 {
         self.credited / self.sectors

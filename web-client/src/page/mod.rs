@@ -15,11 +15,12 @@ pub mod online;
 pub mod replay;
 pub mod study;
 
-use crate::camera::Camera;
+use crate::camera::{Camera, CameraMode};
 use crate::hud::HudState;
 use crate::loading::LoadedTrack;
 use crate::render::CarPose;
 use crate::telemetry::{CHANNELS, Trace};
+use crate::tv::TvPosts;
 use display::Display;
 use glam::{DVec3, Quat};
 use local::LocalPlay;
@@ -74,6 +75,8 @@ pub struct Page {
     playing: Playing,
     display: Display,
     camera: Camera,
+    /// The TV camera's posts along the track's drive line (made when it first looks).
+    tv: TvPosts,
     /// The controls, a keyboard's pedals eased in tick by tick.
     input: PedalRamp,
     /// Page time of the last frame, ms.
@@ -174,6 +177,9 @@ impl Page {
             .scene(&mut self.display, now_ms, dt)
             .map_err(js)?;
         if let Some((position, rotation)) = scene.followed {
+            if self.camera.mode == CameraMode::Tv {
+                self.camera.post = self.tv_post(position);
+            }
             self.camera.follow(position, rotation, dt);
         }
         self.display.set_view(game_ref(&self.playing).view());
@@ -193,6 +199,7 @@ impl Page {
         let mut v = serde_json::to_value(hud).expect("plain data");
         self.display.describe(&mut v);
         v["camera"] = serde_json::json!(self.camera.mode.name());
+        v["camera_eye"] = serde_json::json!(self.camera.eye.to_array());
         v["fov_deg"] = serde_json::json!(self.camera.fov_y.to_degrees());
         v["base_fov_deg"] = serde_json::json!(self.camera.base_fov_y.to_degrees());
         let (want, (throttle, brake)) = (self.input.want, self.input.pedals());
@@ -481,6 +488,12 @@ impl Page {
         Ok(())
     }
 
+    /// Watching online, follows car `id` (a player follows their own).
+    pub fn follow_car(&mut self, id: u32) -> Result<(), JsError> {
+        self.online_game()?.watch(id);
+        Ok(())
+    }
+
     /// Follows the car `by` places on in grid order (negative: back): in a replay, or
     /// spectating online.
     pub fn follow_next(&mut self, by: i32) -> Result<(), JsError> {
@@ -654,11 +667,22 @@ impl Page {
         Ok(page)
     }
 
+    /// The TV post nearest `at`, along the drive line of the track now raced (posts made
+    /// again when it changes).
+    fn tv_post(&mut self, at: glam::DVec3) -> Option<glam::DVec3> {
+        let line = game_ref(&self.playing).drive_line();
+        if !self.tv.are_along(&line) {
+            self.tv = TvPosts::along(&line);
+        }
+        self.tv.nearest(at)
+    }
+
     fn over(playing: Playing, display: Display) -> Page {
         Page {
             playing,
             display,
             camera: Camera::new(),
+            tv: TvPosts::default(),
             input: PedalRamp::default(),
             last_ms: None,
         }

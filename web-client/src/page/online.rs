@@ -76,6 +76,13 @@ impl OnlinePlay {
         })
     }
 
+    /// A spectator follows car `id`; a player follows their own.
+    pub fn watch(&mut self, id: u32) {
+        if self.client.you().is_none() {
+            self.watched = Some(id);
+        }
+    }
+
     /// A spectator follows the car `by` places on in grid order (negative: back); a player
     /// follows their own.
     pub fn follow_next(&mut self, by: i64) {

@@ -1,5 +1,6 @@
 //! Cameras (seed 4.2.3): a chase camera that follows the car from behind and above on a
-//! spring, a cockpit camera at the driver's eyes, and a free-fly camera for spectators;
+//! spring, a cockpit camera at the driver's eyes, a trackside TV camera (from the posts of
+//! [`crate::tv`]) and a free-fly camera for spectators;
 //! and the matrices the renderer needs, all relative to the camera's own position (the
 //! renderer subtracts it from every origin in `f64` first).
 
@@ -12,6 +13,7 @@ use glam::{DMat3, DVec3, Mat4, Vec3};
 pub enum CameraMode {
     Chase,
     Cockpit,
+    Tv,
     Free,
 }
 
@@ -20,7 +22,8 @@ impl CameraMode {
     pub fn next(self) -> CameraMode {
         match self {
             CameraMode::Chase => CameraMode::Cockpit,
-            CameraMode::Cockpit => CameraMode::Free,
+            CameraMode::Cockpit => CameraMode::Tv,
+            CameraMode::Tv => CameraMode::Free,
             CameraMode::Free => CameraMode::Chase,
         }
     }
@@ -29,6 +32,7 @@ impl CameraMode {
         match self {
             CameraMode::Chase => "chase",
             CameraMode::Cockpit => "cockpit",
+            CameraMode::Tv => "tv",
             CameraMode::Free => "free",
         }
     }
@@ -53,6 +57,9 @@ pub struct Camera {
     /// The free camera's yaw and pitch, rad.
     pub yaw: f32,
     pub pitch: f32,
+    /// The TV camera's post this frame (the caller's choice, from [`crate::tv::TvPosts`]);
+    /// without one the TV camera chases.
+    pub post: Option<DVec3>,
 }
 
 /// The chase camera's spring: how far behind and above the car, m, and how fast it closes
@@ -65,6 +72,12 @@ pub const CHASE_RATE: f64 = 6.0;
 pub const SPEED_FOV: f32 = 10.0 * std::f32::consts::PI / 180.0;
 /// The speed at which the view is widest, m/s (250 km/h).
 pub const SPEED_FOV_AT: f64 = 250.0 / 3.6;
+/// The TV camera zooms so that its view spans about this much at the car, m: raising it
+/// shows more around the car. Its widest is the settings' field of view, its narrowest
+/// [`TV_NARROWEST`].
+pub const TV_FRAME_M: f64 = 14.0;
+/// The TV camera's longest lens, as a vertical field of view, rad (4 degrees).
+pub const TV_NARROWEST: f32 = 4.0 * std::f32::consts::PI / 180.0;
 
 impl Camera {
     pub fn new() -> Camera {
@@ -78,6 +91,7 @@ impl Camera {
             speed: 0.0,
             yaw: 0.0,
             pitch: -0.2,
+            post: None,
         }
     }
 
@@ -98,7 +112,20 @@ impl Camera {
         self.fov_y = self.base_fov_y + SPEED_FOV * fast;
         let forward = (rotation * Vec3::Y).as_dvec3();
         let flat = DVec3::new(forward.x, forward.y, 0.0).normalize_or(DVec3::Y);
-        match self.mode {
+        let mode = match self.mode {
+            CameraMode::Tv if self.post.is_none() => CameraMode::Chase,
+            mode => mode,
+        };
+        match mode {
+            CameraMode::Tv => {
+                let post = self.post.unwrap_or(position);
+                let target = position + DVec3::Z * 0.6;
+                let d = target - post;
+                self.eye = post;
+                self.forward = d.normalize_or(flat).as_vec3();
+                let fov = 2.0 * (TV_FRAME_M / 2.0 / d.length().max(1.0)).atan();
+                self.fov_y = (fov as f32).clamp(TV_NARROWEST, self.base_fov_y);
+            }
             CameraMode::Chase => {
                 let want = position - flat * CHASE_BACK + DVec3::Z * CHASE_UP;
                 // A camera far from where it should be (the first frame, a reset) jumps.
@@ -206,6 +233,33 @@ pub fn sphere_visible(clip: &Mat4, centre: Vec3, radius: f32) -> bool {
 mod tests {
     use super::*;
     use glam::{Quat, Vec4Swizzles};
+
+    #[test]
+    fn the_tv_camera_looks_from_its_post_at_the_car_and_zooms_with_distance() {
+        let mut cam = Camera::new();
+        while cam.mode != CameraMode::Tv {
+            cam.cycle();
+        }
+        let car = DVec3::new(100.0, 50.0, 2.0);
+        // No post: it chases.
+        cam.follow(car, Quat::IDENTITY, 1.0);
+        assert!(cam.eye.distance(car) < CHASE_BACK + CHASE_UP + 1.0);
+        for far in [5.0, 80.0, 400.0] {
+            let post = car + DVec3::new(far, 0.0, 6.0);
+            cam.post = Some(post);
+            cam.follow(car, Quat::IDENTITY, 1.0 / 60.0);
+            assert_eq!(cam.eye, post);
+            let to_car = (car + DVec3::Z * 0.6 - post).normalize().as_vec3();
+            assert!(cam.forward.dot(to_car) > 0.9999, "{far} m: {}", cam.forward);
+            // The view spans TV_FRAME_M at the car, within the lens's range.
+            let span = 2.0 * post.distance(car) * f64::from(cam.fov_y / 2.0).tan();
+            match far {
+                5.0 => assert_eq!(cam.fov_y, cam.base_fov_y, "as wide as it goes"),
+                80.0 => assert!((span - TV_FRAME_M).abs() < 0.5, "{span}"),
+                _ => assert_eq!(cam.fov_y, TV_NARROWEST, "as long as it goes"),
+            }
+        }
+    }
 
     #[test]
     fn a_sphere_is_culled_only_when_wholly_outside_the_view() {

@@ -1,5 +1,6 @@
 //! What the picture is made of: the [`camera`], car [`mesh`]es from the car [`models`] the
-//! page loaded (coarser far away, [`lod`]), the [`scenery`] read from a track's glTF, the [`sun`], and the wgpu passes
+//! page loaded (coarser far away, [`lod`]), the [`scenery`] read from a track's glTF, the [`sun`], the TV camera's
+//! posts ([`tv`]), and the wgpu passes
 //! that draw them ([`render`], WASM only).
 
 pub mod camera;
@@ -10,3 +11,4 @@ pub mod models;
 pub mod render;
 pub mod scenery;
 pub mod sun;
+pub mod tv;
