@@ -549,3 +549,53 @@ async fn corrections_over_a_lossy_link(predict_others: bool) {
         );
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_player_sees_the_other_cars_brake_lights_light_while_its_driver_brakes() {
+    use web_client::online::lights;
+    let addr = server().await;
+    let t0 = Instant::now();
+    let (mut clients, mut sockets, _) = room(addr, t0, &["Ada", "Bob"]).await;
+    clients[0].start(false);
+    let ada = clients[0].you().unwrap();
+    // Ada drives 2 s after Go, then brakes; Bob coasts. What Bob's page lights on Ada's car,
+    // on the throttle and on the brake.
+    let (mut driving, mut braking) = (Vec::new(), Vec::new());
+    while t0.elapsed() < Duration::from_secs(40) {
+        let now = t0.elapsed().as_secs_f64() * 1000.0;
+        let tick = hud(&clients[1], now, None).tick;
+        let on_brake = tick > 360 + 2 * 120;
+        let mut ada_input = DriverInput {
+            throttle: if on_brake { 0.0 } else { 1.0 },
+            brake: if on_brake { 1.0 } else { 0.0 },
+            ..Default::default()
+        };
+        clients[0].step(now, &mut ada_input);
+        clients[1].step(now, &mut DriverInput::default());
+        for (ws, c) in sockets.iter_mut().zip(clients.iter_mut()) {
+            pump(ws, c, t0, Duration::from_millis(4)).await;
+        }
+        if clients[1].latest(ada).is_some() && tick > 360 + 60 {
+            let lit = lights(&clients[1], ada).brake;
+            // A snapshot's worth of slack either side of the change.
+            if tick < 360 + 2 * 120 - 30 {
+                driving.push(lit);
+            } else if tick > 360 + 2 * 120 + 30 {
+                braking.push(lit);
+            }
+        }
+        if braking.len() > 50 {
+            break;
+        }
+    }
+    assert!(
+        driving.len() > 20 && driving.iter().all(|&lit| !lit),
+        "{driving:?}"
+    );
+    assert!(
+        braking.len() > 50 && braking.iter().all(|&lit| lit),
+        "{braking:?}"
+    );
+    // Ada's own page lights hers from her prediction.
+    assert!(lights(&clients[0], ada).brake);
+}

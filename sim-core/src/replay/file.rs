@@ -184,6 +184,8 @@ impl KeyCar {
             steer: self.steer,
             rpm: self.rpm,
             gear: self.gear,
+            // A keyframe keeps no pedals: a replay's cars are simulated again from inputs.
+            brake: false,
         }
     }
 }

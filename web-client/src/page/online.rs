@@ -7,7 +7,7 @@ use super::{Game, Scene};
 use crate::hud::HudState;
 use crate::loading::LoadedTrack;
 use crate::mesh::car_model;
-use crate::online::{hud, sample, wheels};
+use crate::online::{hud, lights, sample, wheels};
 use crate::render::CarPose;
 use crate::telemetry::Trace;
 use sim_core::blueprint::builtin_car;
@@ -174,7 +174,7 @@ impl Game for OnlinePlay {
                 rotation: pose.rotation,
                 wheels: wheels(&self.client, *id, pose, vehicle, *spin),
                 opacity: 1.0,
-                lights: crate::mesh::Lights::default(),
+                lights: lights(&self.client, *id),
             });
         }
         Ok(Scene { cars, followed })

@@ -4,7 +4,7 @@
 //! ground put them, and a refusal or notice in a player's words.
 
 use crate::hud::{CarRow, ChatLine, HudState, MarkerRow, ResultLine};
-use crate::mesh::{WheelPose, wheel_pose, wheel_poses};
+use crate::mesh::{Lights, WheelPose, wheel_pose, wheel_poses};
 use crate::telemetry::Trace;
 use sim_core::client::{ClientPhase, NetClient, Told};
 use sim_core::ids::EntityId;
@@ -164,6 +164,20 @@ pub fn wheels(
             wheel_pose(vehicle, k, length, steer, spin)
         })
         .collect()
+}
+
+/// Car `id`'s brake and reverse lights: the player's own as predicted, another's as its
+/// newest snapshot says.
+pub fn lights(client: &NetClient, id: u32) -> Lights {
+    if Some(id) == client.you()
+        && let Some((world, me)) = client.prediction()
+        && let Some(own) = world.vehicle(me)
+    {
+        return Lights::of(own);
+    }
+    client
+        .latest(id)
+        .map_or_else(Lights::default, Lights::of_snapshot)
 }
 
 /// Samples car `id` into `trace` at page time `now_ms`: the player's own car from its

@@ -186,6 +186,15 @@ impl Lights {
         }
     }
 
+    /// The brake and reverse lights a car's snapshot shows (another car, online).
+    pub fn of_snapshot(car: &sim_core::snapshot::CarSnapshot) -> Lights {
+        Lights {
+            brake: car.brake,
+            reverse: car.gear < 0,
+            head: false,
+        }
+    }
+
     /// Whether `light` is on.
     pub fn on(&self, light: Light) -> bool {
         match light {
@@ -219,8 +228,7 @@ pub fn parse_paint(hex: &str) -> Option<[u8; 3]> {
     Some([byte(0)?, byte(2)?, byte(4)?])
 }
 
-/// The brake pedal's travel (0 to 1) past which the brake lights come on.
-pub const BRAKE_LIGHT_AT: f32 = 0.05;
+pub use sim_core::snapshot::BRAKE_LIGHT_AT;
 
 /// The material of the built-in models: white, not metallic, its roughness 1 (the
 /// vertices' colour and roughness are what shows).

@@ -39,7 +39,13 @@ pub struct CarSnapshot {
     pub rpm: i32,
     /// Gear (0 neutral, negative reverse).
     pub gear: i32,
+    /// The driver is on the brake (past [`BRAKE_LIGHT_AT`]): its brake lights are lit.
+    pub brake: bool,
 }
+
+/// The brake pedal's travel (0 to 1) past which a car's brake lights come on (and its
+/// snapshots say it brakes). Raising it leaves a light touch of the brake unlit.
+pub const BRAKE_LIGHT_AT: f32 = 0.05;
 
 impl CarSnapshot {
     /// Quantizes a car's state for a snapshot against cell `reference`.
@@ -68,6 +74,7 @@ impl CarSnapshot {
             steer: quantize(steer, STEER_STEP, STEER_BITS),
             rpm: libm::roundf(rpm / RPM_STEP).clamp(0.0, ((1 << RPM_BITS) - 1) as f32) as i32,
             gear: i32::from(state.vehicle.gearbox.gear).clamp(-8, 7),
+            brake: state.input.brake > BRAKE_LIGHT_AT,
         }
     }
 
@@ -154,6 +161,7 @@ impl CarSnapshot {
         w.write(bias(self.steer, STEER_BITS), STEER_BITS);
         w.write(self.rpm as u32, RPM_BITS);
         w.write(bias(self.gear, GEAR_BITS), GEAR_BITS);
+        w.write(u32::from(self.brake), 1);
     }
 
     fn read_absolute(r: &mut BitReader, reference: IVec3) -> Option<Self> {
@@ -176,6 +184,7 @@ impl CarSnapshot {
             steer: unbias(r.read(STEER_BITS)?, STEER_BITS),
             rpm: r.read(RPM_BITS)? as i32,
             gear: unbias(r.read(GEAR_BITS)?, GEAR_BITS),
+            brake: r.read(1)? == 1,
         })
     }
 }
@@ -241,7 +250,8 @@ pub fn write_car(
         && [dv, dw, dp, dq].iter().flatten().all(|&x| x == 0)
         && ds == 0
         && dr == 0
-        && dg == 0;
+        && dg == 0
+        && car.brake == base.brake;
     w.write(u32::from(still), 1);
     if still {
         return;
@@ -267,6 +277,8 @@ pub fn write_car(
     w.write_signed(ds, EG_STEER);
     w.write_signed(dr, EG_RPM);
     w.write_signed(dg, EG_GEAR);
+    // One bit: the brake lights changed since the baseline.
+    w.write(u32::from(car.brake != base.brake), 1);
 }
 
 /// Reads a car [`write_car`] wrote with the same `reference` and `base`; `None` when the
@@ -317,6 +329,7 @@ pub fn read_car(
     let steer = base.steer.checked_add(r.read_signed(EG_STEER)?)?;
     let rpm = base.rpm.checked_add(r.read_signed(EG_RPM)?)?;
     let gear = base.gear.checked_add(r.read_signed(EG_GEAR)?)?;
+    let brake = base.brake != (r.read(1)? == 1);
     Some(CarSnapshot {
         cell: base.cell,
         position,
@@ -326,5 +339,6 @@ pub fn read_car(
         steer,
         rpm,
         gear,
+        brake,
     })
 }

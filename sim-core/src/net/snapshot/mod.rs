@@ -28,7 +28,7 @@ mod history;
 mod quantization;
 
 pub use bits::{BitReader, BitWriter};
-pub use car::{CarSnapshot, read_car, write_car};
+pub use car::{BRAKE_LIGHT_AT, CarSnapshot, read_car, write_car};
 pub use history::{SnapshotCars, SnapshotHistory};
 pub use quantization::{HALF_CELL, Pose, QuantRotation, pose_bytes, read_pose, write_pose};
 
@@ -332,6 +332,42 @@ mod tests {
             SnapshotCars::decode(&bytes, reference, None, 12, &[1, 9]),
             None
         );
+    }
+
+    #[test]
+    fn the_brake_lights_travel_whole_and_as_a_delta_and_a_still_car_braking_costs_its_bits() {
+        let reference = IVec3::ZERO;
+        let mut state = moving_car(0.5);
+        let off = CarSnapshot::of(reference, &state);
+        state.input.brake = 0.8;
+        let on = CarSnapshot::of(reference, &state);
+        assert!(on.brake && !off.brake);
+        for (base, car) in [(off, on), (on, off), (on, on)] {
+            let before = SnapshotCars {
+                tick: 10,
+                cars: vec![(1, base)],
+            };
+            let now = SnapshotCars {
+                tick: 12,
+                cars: vec![(1, car)],
+            };
+            for baseline in [None, Some(&before)] {
+                let bytes = now.encode(reference, baseline);
+                let got = SnapshotCars::decode(&bytes, reference, baseline, 12, &[1]).unwrap();
+                assert_eq!(got.cars[0].1.brake, car.brake);
+            }
+        }
+        // A car at rest that starts braking is no longer "still": the change is sent.
+        state.linvel = Vec3::ZERO;
+        state.angvel = Vec3::ZERO;
+        let rest = CarSnapshot::of(reference, &state);
+        let rest_off = CarSnapshot {
+            brake: false,
+            ..rest
+        };
+        let mut w = BitWriter::default();
+        write_car(&mut w, reference, Some((&rest_off, 2)), &rest);
+        assert!(w.bits() > 2);
     }
 
     #[test]
