@@ -14,6 +14,7 @@ import { Sound } from './audio.js';
 import { $, clock, fetchWithProgress, minimapFor, saveFile, show } from './ui.js';
 import { applyDriving, applyGame, display, gpu, paint, sizeCanvas, timeOfDay } from './settings.js';
 import { input, listenKeys } from './controls.js';
+import { listenTouch } from './touch.js';
 import { connect } from './net.js';
 import { run } from './play.js';
 import { menu } from './menu.js';
@@ -105,6 +106,7 @@ listenKeys(() => page, {
     page.player_pause(!s.paused);
   },
 });
+listenTouch(() => page?.cycle_camera());
 $('pause-resume').onclick = () => page?.player_pause(false);
 // Again from the grid: the page loads the same race anew.
 $('pause-restart').onclick = () => location.reload();

@@ -1,8 +1,9 @@
-// The player's controls, from the keyboard and any gamepad: `input` is what goes to the
+// The player's controls, from the keyboard, any gamepad and the touch screen: `input` is what goes to the
 // game each frame (`shift` is a press: the page clears it once handed over, and the game
 // keeps it until a tick takes it).
 import { game, gamepads, keys, padMap } from './settings.js';
 import { value } from './pad.js';
+import { touch } from './touch.js';
 
 export const input = { steering: 0, throttle: 0, brake: 0, handbrake: 0, shift: 0 };
 const held = new Set();
@@ -49,8 +50,12 @@ export function drive(page, dt) {
   const want = (pressed('left') ? 1 : 0) - (pressed('right') ? 1 : 0);
   const rate = (want === 0 ? 5 : 2.5) * game.sensitivity;
   input.steering += Math.max(-rate * dt, Math.min(rate * dt, want - input.steering));
-  input.throttle = pressed('throttle') ? 1 : 0;
-  input.brake = pressed('brake') ? 1 : 0;
+  // A finger on the screen's steering half steers as a pad's stick does.
+  if (touch.steering !== 0) input.steering = Math.max(-1, Math.min(1, touch.steering * game.sensitivity));
+  // The on-screen pedals are on or off, as keys are (eased in by the page).
+  input.throttle = pressed('throttle') || touch.throttle ? 1 : 0;
+  input.brake = pressed('brake') || touch.brake ? 1 : 0;
+  if (touch.shift) { input.shift = touch.shift; touch.shift = 0; }
   // A pad's pedal pressed makes these a foot's, not keys to ease in.
   let fromKeys = true;
   input.handbrake = pressed('handbrake') ? 1 : 0;

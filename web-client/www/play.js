@@ -4,6 +4,7 @@
 import { $, banner, hud, lobby, results, show } from './ui.js';
 import { drive, input } from './controls.js';
 import { sizeCanvas, speedIn } from './settings.js';
+import { touchScreen } from './touch.js';
 
 // Runs `page`. `hooks`: `before(now)` (awaited first in each frame: the online game loads
 // its track there), `after()` (the socket's flush), `stopped()` (true: the loop ends),
@@ -93,6 +94,9 @@ function present(s, sound, hooks) {
     if (document.activeElement?.closest?.('.panel')) document.activeElement.blur();
     show(null);
     $('hud').hidden = false;
+    // On a touch screen, a player's race has the on-screen controls.
+    $('touch').hidden = !(touchScreen() && s.you != null && !s.autopilot);
+    $('hud').classList.toggle('touching', !$('touch').hidden);
     // A field cut to the track's grid is said at the start; online, a player who joined
     // during the race is told he watches it.
     const cut = s.mode === 'local' && s.message && (s.phase === 'countdown' || (s.cars[s.player].lap === 0 && s.lap_time_s < 10));
