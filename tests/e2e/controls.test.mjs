@@ -1,27 +1,17 @@
 // The other ways to drive and what they answer with: a gamepad's analog stick and
 // triggers, the knock of a car meeting the wall, and a local race run to its results
 // screen with the autopilot driving the player's car.
-import { test, before, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, state, waitFor, waitFrames, waitTicks, waitDrawnTick } from './harness.mjs';
+import { serverAndBrowser, state, waitFor, waitFrames, waitTicks, waitDrawnTick } from './harness.mjs';
 
-let server, browser;
-
-before(async () => {
-  server = await startServer();
-  browser = await launch();
-});
-
-after(async () => {
-  await browser?.close();
-  server?.stop();
-});
+const env = serverAndBrowser();
 
 async function open(query, init) {
-  const page = await browser.newPage({ viewport: { width: 480, height: 270 } });
+  const page = await env.browser.newPage({ viewport: { width: 480, height: 270 } });
   page.on('pageerror', (e) => console.log('page error:', e.message));
   if (init) await page.addInitScript(init);
-  await page.goto(`${server.url}/?${query}`);
+  await page.goto(`${env.server.url}/?${query}`);
   await page.evaluate(() => window.hempster.ready);
   return page;
 }
@@ -63,10 +53,10 @@ test('a wheel whose pedals are axes is learnt in the settings and then drives', 
     };
     navigator.getGamepads = () => [window.testPad];
   };
-  const context = await browser.newContext({ viewport: { width: 480, height: 270 } });
+  const context = await env.browser.newContext({ viewport: { width: 480, height: 270 } });
   const menu = await context.newPage();
   await menu.addInitScript(wheel);
-  await menu.goto(server.url);
+  await menu.goto(env.server.url);
   const learnt = async (action, move, text) => {
     await menu.click(`#pad-${action}`);
     assert.match(await menu.textContent(`#pad-${action}`), /move it now/);
@@ -78,7 +68,7 @@ test('a wheel whose pedals are axes is learnt in the settings and then drives', 
   await learnt('brake', () => { window.testPad.axes[2] = -0.8; }, 'axis 2 (1 to -1)');
   await learnt('steer', () => { window.testPad.axes[0] = -0.9; }, 'axis 0 (left negative)');
   // The same browser remembers it: half throttle on the pedal, the wheel a quarter left.
-  await menu.goto(`${server.url}/?play=local&ai=0&laps=1`);
+  await menu.goto(`${env.server.url}/?play=local&ai=0&laps=1`);
   await menu.evaluate(() => window.hempster.ready);
   await waitFor(menu, 'the start', (s) => s.phase === 'racing');
   await menu.evaluate(() => { window.testPad.axes = [-0.25, 0, 1, 0]; });
@@ -94,15 +84,15 @@ test('a wheel whose pedals are axes is learnt in the settings and then drives', 
 });
 
 test('the display settings choose the graphics API, shadows and resolution for the next race', async () => {
-  const context = await browser.newContext({ viewport: { width: 480, height: 270 } });
+  const context = await env.browser.newContext({ viewport: { width: 480, height: 270 } });
   const menu = await context.newPage();
-  await menu.goto(server.url);
+  await menu.goto(env.server.url);
   // This server does not announce itself (--no-mdns) and hears nobody.
   await menu.waitForFunction(() => document.querySelector('#servers').textContent === 'none found');
   await menu.selectOption('#display-gpu', 'webgl2');
   await menu.uncheck('#display-shadows');
   await menu.selectOption('#display-scale', '0.5');
-  await menu.goto(`${server.url}/?play=local&ai=0&laps=1`);
+  await menu.goto(`${env.server.url}/?play=local&ai=0&laps=1`);
   const ready = await menu.evaluate(() => window.hempster.ready);
   assert.equal(ready.backend, 'webgl2');
   const s = await state(menu);
@@ -110,7 +100,7 @@ test('the display settings choose the graphics API, shadows and resolution for t
   const size = await menu.evaluate(() => { const c = document.querySelector('#view'); return [c.width, c.clientWidth, c.height, c.clientHeight]; });
   assert.deepEqual([size[0], size[2]], [Math.floor(size[1] / 2), Math.floor(size[3] / 2)], `canvas ${size}`);
   // A deep link's gpu= still wins over the setting.
-  await menu.goto(`${server.url}/?play=local&ai=0&laps=1&gpu=webgpu`);
+  await menu.goto(`${env.server.url}/?play=local&ai=0&laps=1&gpu=webgpu`);
   assert.equal((await menu.evaluate(() => window.hempster.ready)).backend, 'webgpu');
   await context.close();
 });

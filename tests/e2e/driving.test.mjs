@@ -1,28 +1,18 @@
 // Driving settings a person chooses in the menu: the driver aids, kept by the browser and on
 // the car in the race; and the keyboard's throttle eased in tick by tick, as the telemetry
 // file the panel saves shows it.
-import { test, before, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { readFile } from 'node:fs/promises';
-import { startServer, launch, state, waitFor, waitFrames, waitTicks } from './harness.mjs';
+import { serverAndBrowser, state, waitFor, waitFrames, waitTicks } from './harness.mjs';
 
-let server, browser;
-
-before(async () => {
-  server = await startServer();
-  browser = await launch();
-});
-
-after(async () => {
-  await browser?.close();
-  server?.stop();
-});
+const env = serverAndBrowser();
 
 test('the driving aids are chosen in the settings, kept by the browser and on the car, and the keys ease the throttle in', async () => {
-  const context = await browser.newContext({ viewport: { width: 480, height: 270 }, acceptDownloads: true });
+  const context = await env.browser.newContext({ viewport: { width: 480, height: 270 }, acceptDownloads: true });
   const page = await context.newPage();
   page.on('pageerror', (e) => console.log('page error:', e.message));
-  await page.goto(server.url);
+  await page.goto(env.server.url);
   // All on at first; traction control turned off by its box.
   for (const aid of ['abs', 'traction', 'automatic']) {
     assert.equal(await page.isChecked(`#driving-${aid}`), true, aid);
@@ -36,7 +26,7 @@ test('the driving aids are chosen in the settings, kept by the browser and on th
   assert.equal(await page.isChecked('#driving-abs'), true);
 
   // A race: the player's car drives with ABS and the automatic, without traction control.
-  await page.goto(`${server.url}/?play=local&ai=0&laps=1`);
+  await page.goto(`${env.server.url}/?play=local&ai=0&laps=1`);
   await page.evaluate(() => window.hempster.ready);
   const s = await waitFor(page, 'the start', (x) => x.phase === 'racing', 120000);
   assert.deepEqual(s.aids, { abs: true, traction: false, automatic: true });
@@ -64,9 +54,9 @@ test('the driving aids are chosen in the settings, kept by the browser and on th
 });
 
 test('Esc pauses a local race behind its panel, Esc or Resume goes on, Restart starts it again from the grid', async () => {
-  const page = await browser.newPage({ viewport: { width: 480, height: 270 } });
+  const page = await env.browser.newPage({ viewport: { width: 480, height: 270 } });
   page.on('pageerror', (e) => console.log('page error:', e.message));
-  await page.goto(`${server.url}/?play=local&ai=1&laps=1`);
+  await page.goto(`${env.server.url}/?play=local&ai=1&laps=1`);
   await page.evaluate(() => window.hempster.ready);
   await waitFor(page, 'the start', (x) => x.phase === 'racing' && x.tick > 400, 120000);
   await page.keyboard.press('Escape');
@@ -97,10 +87,10 @@ test('Esc pauses a local race behind its panel, Esc or Resume goes on, Restart s
 });
 
 test('the game settings are kept: speed in mph on the HUD, the field of view, the volume', async () => {
-  const context = await browser.newContext({ viewport: { width: 480, height: 270 } });
+  const context = await env.browser.newContext({ viewport: { width: 480, height: 270 } });
   const page = await context.newPage();
   page.on('pageerror', (e) => console.log('page error:', e.message));
-  await page.goto(server.url);
+  await page.goto(env.server.url);
   await page.selectOption('#game-units', 'mph');
   await page.fill('#game-fov', '80');
   await page.dispatchEvent('#game-fov', 'change');
@@ -114,7 +104,7 @@ test('the game settings are kept: speed in mph on the HUD, the field of view, th
   assert.equal(await page.inputValue('#game-fov'), '80');
   assert.equal(await page.inputValue('#game-volume'), '20');
   assert.equal(await page.inputValue('#paint'), '#3366ff');
-  await page.goto(`${server.url}/?play=local&ai=0&laps=1`);
+  await page.goto(`${env.server.url}/?play=local&ai=0&laps=1`);
   await page.evaluate(() => window.hempster.ready);
   await waitFor(page, 'the start', (x) => x.phase === 'racing', 120000);
   // Standing on the grid the view is the chosen 80 degrees; driving, it widens. The car is

@@ -1,6 +1,7 @@
 // What the browser tests share: a `hempster serve` of their own on a free loopback port,
 // Debian's Chromium with WebGPU on SwiftShader, and screenshots decoded with pngjs.
 import { spawn } from 'node:child_process';
+import { after, before } from 'node:test';
 import { mkdtempSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
@@ -51,6 +52,21 @@ export async function launch({ webgpu = true, args: extra = [] } = {}) {
   const name = (a) => a.split('=')[0];
   const args = [...base.filter((a) => !extra.some((e) => name(e) === name(a))), ...extra];
   return chromium.launch({ executablePath: process.env.CHROMIUM || '/usr/bin/chromium', args });
+}
+
+/** For a test file: a server of its own and one browser, started before its tests and
+ * stopped after them; their handles are `env.server` and `env.browser` once started. */
+export function serverAndBrowser() {
+  const env = {};
+  before(async () => {
+    env.server = await startServer();
+    env.browser = await launch();
+  });
+  after(async () => {
+    await env.browser?.close();
+    env.server?.stop();
+  });
+  return env;
 }
 
 /** A new page of `browser`, 800 by 450, whose errors and console errors are printed. */

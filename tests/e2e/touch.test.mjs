@@ -1,26 +1,16 @@
 // Touch play: on a touch screen the race has on-screen pedals and a steering half, and
 // real touches (the browser's touch events, two fingers at once) drive the car.
-import { test, before, after } from 'node:test';
+import { test } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, state, waitFor, waitTicks } from './harness.mjs';
+import { serverAndBrowser, state, waitFor, waitTicks } from './harness.mjs';
 
-let server, browser;
-
-before(async () => {
-  server = await startServer();
-  browser = await launch();
-});
-
-after(async () => {
-  await browser?.close();
-  server?.stop();
-});
+const env = serverAndBrowser();
 
 test('on a touch screen the on-screen pedals and steering drive the car', async () => {
-  const context = await browser.newContext({ hasTouch: true, viewport: { width: 800, height: 450 } });
+  const context = await env.browser.newContext({ hasTouch: true, viewport: { width: 800, height: 450 } });
   const page = await context.newPage();
   page.on('pageerror', (e) => console.log('page error:', e.message));
-  await page.goto(`${server.url}/?play=local&track=ring&ai=0&laps=1&car=hatch`);
+  await page.goto(`${env.server.url}/?play=local&track=ring&ai=0&laps=1&car=hatch`);
   await page.evaluate(() => window.hempster.ready);
   await waitFor(page, 'the start', (s) => s.phase === 'racing', 120000);
   assert.equal(await page.isVisible('#touch-throttle'), true);
