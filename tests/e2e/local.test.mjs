@@ -83,6 +83,12 @@ test('the car accelerates under ArrowUp and turns under ArrowLeft, the HUD shows
   const rpm = heard.s.cars[heard.s.player].rpm;
   assert.ok(heard.audio.running, JSON.stringify(heard.audio));
   assert.ok(Math.abs(heard.audio.engine_hz - rpm / 60 * 3) < 0.15 * rpm / 60 * 3 + 5, `${heard.audio.engine_hz} Hz at ${rpm} rpm`);
+  // Wind and the road's roar rise with the speed: at rest silent, under way heard, the
+  // wind with the square of the speed (0.35 at 250 km/h), the road in proportion.
+  const kmh = heard.s.cars[heard.s.player].speed_kmh;
+  assert.ok(kmh > 30, `${kmh} km/h`);
+  assert.ok(Math.abs(heard.audio.road_gain - 0.12 * kmh / 250) < 0.12 * 15 / 250, JSON.stringify(heard.audio));
+  assert.ok(heard.audio.wind_gain > 0 && Math.abs(heard.audio.wind_gain - 0.35 * (kmh / 250) ** 2) < 0.35 * 2 * 15 * kmh / 250 ** 2, JSON.stringify(heard.audio));
   // The handbrake at speed locks the rear tyres: they squeal.
   await page.keyboard.down('Space');
   let squealed;

@@ -1,6 +1,7 @@
 // The cars' sounds in WebAudio: the followed car's engine (a sawtooth at the firing
 // frequency and a sine an octave below, through a low-pass that opens with the throttle),
-// tyre squeal (filtered noise following the slip) and impacts (a short burst of low noise);
+// tyre squeal (filtered noise following the slip), wind and the tyres' roar on the road
+// (noise rising with the speed) and impacts (a short burst of low noise);
 // and the other cars' engines, each through a panner placed where the car is, heard from
 // the followed car. The context starts on the first key or click, as browsers require.
 
@@ -13,11 +14,16 @@ const REF_DISTANCE = 8;
 const MAX_DISTANCE = 400;
 
 const firingHz = (rpm) => Math.max(rpm, 300) / 60 * CYLINDERS / 2;
+// Wind and road are at their loudest from this speed, km/h: wind rises with the square of
+// the speed (its pressure), the road's roar with the speed.
+const LOUDEST_KMH = 250;
+export const windGain = (kmh) => 0.35 * Math.min(1, (kmh / LOUDEST_KMH) ** 2);
+export const roadGain = (kmh) => 0.12 * Math.min(1, kmh / LOUDEST_KMH);
 
 export class Sound {
   constructor() {
     this.ctx = null;
-    this.level = { engine_hz: 0, engine_gain: 0, squeal_gain: 0, impacts: 0, last_knock: 0, voices: [] };
+    this.level = { engine_hz: 0, engine_gain: 0, squeal_gain: 0, wind_gain: 0, road_gain: 0, impacts: 0, last_knock: 0, voices: [] };
     this.lastImpact = 0;
     // Car id -> its voice (oscillators, gain, panner).
     this.voices = new Map();
@@ -76,17 +82,37 @@ export class Sound {
     this.squealGain.gain.value = 0;
     squealSource.connect(band).connect(this.squealGain).connect(master);
     squealSource.start();
+    // Wind: the noise through a low-pass that opens with the speed; the road: a low band.
+    const loop = () => Object.assign(ctx.createBufferSource(), { buffer: noise, loop: true });
+    const windSource = loop();
+    this.windFilter = Object.assign(ctx.createBiquadFilter(), { type: 'lowpass' });
+    this.windFilter.frequency.value = 300;
+    this.windGain = ctx.createGain();
+    this.windGain.gain.value = 0;
+    windSource.connect(this.windFilter).connect(this.windGain).connect(master);
+    windSource.start(0, 0.7);
+    const roadSource = loop();
+    const roadBand = Object.assign(ctx.createBiquadFilter(), { type: 'bandpass' });
+    roadBand.frequency.value = 180;
+    roadBand.Q.value = 1.5;
+    this.roadGain = ctx.createGain();
+    this.roadGain.gain.value = 0;
+    roadSource.connect(roadBand).connect(this.roadGain).connect(master);
+    roadSource.start(0, 1.3);
     this.master = master;
   }
 
-  /** Follows the player's car: `rpm`, `throttle` 0..1, `slip` 0..1, `impact` m/s. */
-  update(rpm, throttle, slip, impact) {
+  /** Follows the player's car: `rpm`, `throttle` 0..1, `slip` 0..1, `impact` m/s,
+   * `kmh` its speed. */
+  update(rpm, throttle, slip, impact, kmh = 0) {
     const hz = firingHz(rpm);
     const engineGain = 0.15 + 0.35 * throttle;
     const squeal = slip > 0.35 ? Math.min(1, (slip - 0.35) / 0.65) * 0.6 : 0;
     this.level.engine_hz = hz;
     this.level.engine_gain = engineGain;
     this.level.squeal_gain = squeal;
+    this.level.wind_gain = windGain(kmh);
+    this.level.road_gain = roadGain(kmh);
     if (!this.ctx) return;
     const t = this.ctx.currentTime;
     this.saw.frequency.setTargetAtTime(hz, t, 0.02);
@@ -94,6 +120,9 @@ export class Sound {
     this.filter.frequency.setTargetAtTime(400 + 3600 * throttle, t, 0.05);
     this.engineGain.gain.setTargetAtTime(engineGain * 0.3, t, 0.05);
     this.squealGain.gain.setTargetAtTime(squeal, t, 0.03);
+    this.windGain.gain.setTargetAtTime(this.level.wind_gain, t, 0.1);
+    this.windFilter.frequency.setTargetAtTime(300 + 12 * kmh, t, 0.1);
+    this.roadGain.gain.setTargetAtTime(this.level.road_gain, t, 0.1);
     // A new knock (a rise, not the fading tail of the last one) plays a burst.
     if (impact > 1 && impact > this.lastImpact * 1.2) this.knock(Math.min(1, impact / 10));
     this.lastImpact = impact;

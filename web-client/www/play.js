@@ -114,6 +114,6 @@ function present(s, sound, hooks) {
 // of `s` heard from it, by distance and direction.
 function listen(s, me, throttle, sound) {
   sound.hush(false);
-  sound.update(me.rpm, throttle, me.slip ?? 0, me.impact ?? 0);
+  sound.update(me.rpm, throttle, me.slip ?? 0, me.impact ?? 0, me.speed_kmh ?? 0);
   sound.others({ position: me.position, heading: me.heading ?? 0 }, s.cars.filter((c) => c !== me));
 }

@@ -38,6 +38,14 @@ impl CameraMode {
     }
 }
 
+/// The shake's direction and size at time `t` s, each axis within ±1: sums of sines at
+/// frequencies no multiple of each other (a smooth tremble, not a repeating wobble; the
+/// same on every run).
+fn shake(t: f64) -> DVec3 {
+    let wave = |a: f64, b: f64| ((a * t).sin() + 0.5 * (b * t).sin()) / 1.5;
+    DVec3::new(wave(37.1, 61.3), wave(41.9, 67.7), wave(43.7, 71.9))
+}
+
 /// Where the camera is and where it looks.
 #[derive(Clone, Copy, Debug)]
 pub struct Camera {
@@ -57,6 +65,8 @@ pub struct Camera {
     /// The free camera's yaw and pitch, rad.
     pub yaw: f32,
     pub pitch: f32,
+    /// Seconds followed so far: the clock of the shake.
+    clock: f64,
     /// The TV camera's post this frame (the caller's choice, from [`crate::tv::TvPosts`]);
     /// without one the TV camera chases.
     pub post: Option<DVec3>,
@@ -72,6 +82,10 @@ pub const CHASE_RATE: f64 = 6.0;
 pub const SPEED_FOV: f32 = 10.0 * std::f32::consts::PI / 180.0;
 /// The speed at which the view is widest, m/s (250 km/h).
 pub const SPEED_FOV_AT: f64 = 250.0 / 3.6;
+/// How far the chase and cockpit cameras shake at [`SPEED_FOV_AT`] and above, m: the road
+/// felt through the car, growing with the square of the speed. Raising it shakes more.
+pub const SHAKE_M: f64 = 0.02;
+
 /// The TV camera zooms so that its view spans about this much at the car, m: raising it
 /// shows more around the car. Its widest is the settings' field of view, its narrowest
 /// [`TV_NARROWEST`].
@@ -92,6 +106,7 @@ impl Camera {
             yaw: 0.0,
             pitch: -0.2,
             post: None,
+            clock: 0.0,
         }
     }
 
@@ -110,6 +125,8 @@ impl Camera {
         self.last = Some(position);
         let fast = (self.speed / SPEED_FOV_AT).clamp(0.0, 1.0) as f32;
         self.fov_y = self.base_fov_y + SPEED_FOV * fast;
+        self.clock += dt;
+        let shake = shake(self.clock) * SHAKE_M * f64::from(fast * fast);
         let forward = (rotation * Vec3::Y).as_dvec3();
         let flat = DVec3::new(forward.x, forward.y, 0.0).normalize_or(DVec3::Y);
         let mode = match self.mode {
@@ -137,10 +154,11 @@ impl Camera {
                 }
                 let target = position + DVec3::Z * 1.0 + flat * 2.0;
                 self.forward = (target - self.eye).normalize_or(flat).as_vec3();
+                self.eye += shake;
             }
             CameraMode::Cockpit => {
                 let m = DMat3::from_quat(rotation.as_dquat());
-                self.eye = position + m * DVec3::new(-0.35, -0.2, 0.75);
+                self.eye = position + m * DVec3::new(-0.35, -0.2, 0.75) + shake;
                 self.forward = forward.as_vec3();
             }
             CameraMode::Free => {
@@ -233,6 +251,33 @@ pub fn sphere_visible(clip: &Mat4, centre: Vec3, radius: f32) -> bool {
 mod tests {
     use super::*;
     use glam::{Quat, Vec4Swizzles};
+
+    #[test]
+    fn the_cockpit_camera_shakes_a_little_at_speed_and_not_at_rest() {
+        let mut cam = Camera::new();
+        cam.cycle();
+        assert_eq!(cam.mode, CameraMode::Cockpit);
+        let seat = DVec3::new(-0.35, -0.2, 0.75);
+        // At rest: exactly at the driver's eyes.
+        for _ in 0..30 {
+            cam.follow(DVec3::ZERO, Quat::IDENTITY, 1.0 / 60.0);
+            assert_eq!(cam.eye, seat);
+        }
+        // At 300 km/h for two seconds: off the eyes by up to SHAKE_M, and moving.
+        let v = 300.0 / 3.6;
+        let mut off = Vec::new();
+        for k in 1..=120 {
+            let at = DVec3::new(0.0, v * k as f64 / 60.0, 0.0);
+            cam.follow(at, Quat::IDENTITY, 1.0 / 60.0);
+            off.push((cam.eye - at - seat).length());
+        }
+        let late = &off[60..];
+        assert!(
+            late.iter().all(|&d| d <= SHAKE_M * 3f64.sqrt() + 1e-12),
+            "{late:?}"
+        );
+        assert!(late.iter().any(|&d| d > SHAKE_M / 4.0), "{late:?}");
+    }
 
     #[test]
     fn the_tv_camera_looks_from_its_post_at_the_car_and_zooms_with_distance() {
