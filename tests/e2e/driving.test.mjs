@@ -130,3 +130,45 @@ test('the game settings are kept: speed in mph on the HUD, the field of view, th
   assert.equal((await page.evaluate(() => window.hempster.audio())).volume, 0.2);
   await context.close();
 });
+
+test('the cockpit camera has a dashboard whose needles read the revs and speed and whose wheel turns', async () => {
+  const page = await env.browser.newPage({ viewport: { width: 800, height: 450 } });
+  page.on('pageerror', (e) => console.log('page error:', e.message));
+  await page.goto(`${env.server.url}/?play=local&ai=0&laps=1&car=p917`);
+  await page.evaluate(() => window.hempster.ready);
+  await waitFor(page, 'the start', (x) => x.phase === 'racing', 120000);
+  // The chase camera has no dashboard; the cockpit's does (C: chase, then cockpit).
+  assert.equal(await page.isVisible('#dash'), false);
+  await page.keyboard.press('KeyC');
+  await waitFor(page, 'the cockpit camera', (x) => x.camera === 'cockpit');
+  await page.locator('#dash').waitFor({ state: 'visible' });
+  // What one drawn frame shows: the needles' and the wheel's angles, and its state.
+  const read = () => page.evaluate(() => {
+    const angle = (id) => Number(/rotate\((-?[\d.]+)\)/.exec(document.getElementById(id).getAttribute('transform'))[1]);
+    return { rev: angle('rev-needle'), speed: angle('speed-needle'), wheel: angle('wheel'), gear: document.getElementById('dash-gear').textContent, s: window.hempster.drawn() };
+  });
+  const needle = (value, max) => -135 + 270 * Math.min(1, value / max);
+  await page.keyboard.down('ArrowUp');
+  await waitTicks(page, 360);
+  const d = await read();
+  const car = d.s.cars[d.s.player];
+  // The 917's limiter: the rev counter reads to the next thousand above it.
+  assert.ok(d.s.redline_rpm > 6000, JSON.stringify(d.s.redline_rpm));
+  const revMax = Math.ceil(d.s.redline_rpm / 1000) * 1000;
+  assert.ok(car.speed_kmh > 40 && car.rpm > 1500, JSON.stringify(car));
+  assert.ok(Math.abs(d.rev - needle(car.rpm, revMax)) < 0.2, `${d.rev} for ${car.rpm} rpm of ${revMax}`);
+  assert.ok(Math.abs(d.speed - needle(car.speed_kmh, 320)) < 0.2, `${d.speed} for ${car.speed_kmh} km/h`);
+  assert.equal(d.gear, String(car.gear));
+  assert.ok(Math.abs(d.wheel) < 5, `wheel ${d.wheel} driving straight`);
+  // Steering left turns the wheel anticlockwise, by the front wheels' angle times 14.
+  await page.keyboard.down('ArrowLeft');
+  await waitTicks(page, 60);
+  const left = await read();
+  const steer = left.s.cars[left.s.player].steer;
+  assert.ok(steer > 0.1, `${steer} rad`);
+  assert.ok(left.wheel < -80 && Math.abs(left.wheel + steer * 180 / Math.PI * 14) < 0.2, `wheel ${left.wheel} for ${steer} rad`);
+  await page.keyboard.up('ArrowLeft');
+  await page.keyboard.up('ArrowUp');
+  if (process.env.E2E_SHOTS) await page.screenshot({ path: `${process.env.E2E_SHOTS}/cockpit.png` });
+  await page.close();
+});

@@ -5,6 +5,7 @@ import { $, banner, hud, lobby, results, show } from './ui.js';
 import { drive, input } from './controls.js';
 import { sizeCanvas, speedIn } from './settings.js';
 import { touchScreen } from './touch.js';
+import { dash } from './dash.js';
 
 // Runs `page`. `hooks`: `before(now)` (awaited first in each frame: the online game loads
 // its track there), `after()` (the socket's flush), `stopped()` (true: the loop ends),
@@ -105,6 +106,7 @@ function present(s, sound, hooks) {
     // The followed car: this player's, or a spectator's first.
     if (s.player != null) {
       hud(s, speedIn);
+      dash(s, speedIn);
       listen(s, s.cars[s.player], s.autopilot || s.you == null ? 0.5 : input.throttle, sound);
     }
   }

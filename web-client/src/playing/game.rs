@@ -346,10 +346,14 @@ pub fn grid_state(
         .iter()
         .map(|r| ResultLine::of(r, name_of(r.car)))
         .collect();
+    let redline_rpm = me
+        .and_then(|id| world.vehicle(id))
+        .map(|v| v.engine.max_speed * 60.0 / std::f32::consts::TAU);
     HudState {
         tick,
         predicted_tick: tick,
         countdown_s,
+        redline_rpm,
         laps: grid.race().rules().laps,
         player: me.map(|_| followed),
         you: me.map(|id| id.0),

@@ -134,6 +134,9 @@ pub struct HudState {
     pub max_players: u8,
     pub starting: bool,
     pub chat: Vec<ChatLine>,
+    /// The followed car's rev limiter, rpm (the cockpit's rev counter reads to it); None
+    /// where the page does not simulate that car (another's, online).
+    pub redline_rpm: Option<f32>,
     /// Online: this client joined as a player during a race, and watches it until the
     /// next (the `message` says so).
     pub watching_until_next: bool,
@@ -266,6 +269,7 @@ impl HudState {
             starting: false,
             chat: Vec::new(),
             watching_until_next: false,
+            redline_rpm: None,
             corrections: 0,
             worst_correction_m: 0.0,
             resyncs: 0,

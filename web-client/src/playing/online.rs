@@ -82,6 +82,9 @@ pub fn hud(client: &NetClient, now_ms: f64, watched: Option<u32>) -> HudState {
         host: client.is_host(),
         max_players: client.max_players(),
         starting: client.starting(),
+        redline_rpm: own
+            .filter(|_| followed == client.you())
+            .map(|v| v.engine.max_speed * 60.0 / std::f32::consts::TAU),
         watching_until_next: client.you().is_none()
             && client.message() == Some(&Told::Notice(Notice::WatchingUntilRaceEnds)),
         chat: client
