@@ -105,7 +105,7 @@ test('the display settings choose the graphics API, shadows and resolution for t
   await context.close();
 });
 
-test('a car driven into the wall knocks, and the knock is heard', async () => {
+test('a car driven into the wall knocks, and the knock is heard and felt on the pad', async () => {
   // The ring's wall is a few metres left of the grid: a second flat out, then a little
   // left (a pad, for steering that does not depend on the frame rate as the keyboard's
   // easing does); the native test `a_car_steered_into_the_wall_knocks` meets it in 3.5 s.
@@ -116,6 +116,9 @@ test('a car driven into the wall knocks, and the knock is heard', async () => {
       buttons: Array.from({ length: 17 }, () => ({ pressed: false, touched: false, value: 0 })),
     };
     window.testPad.buttons[7] = { pressed: true, touched: true, value: 1 };
+    // Its motors, as the page drives them.
+    window.rumbles = [];
+    window.testPad.vibrationActuator = { playEffect: (type, e) => { window.rumbles.push({ type, ...e }); return Promise.resolve('complete'); } };
     navigator.getGamepads = () => [window.testPad];
   });
   // A click starts the page's sound, as a person's first key or click does.
@@ -132,6 +135,12 @@ test('a car driven into the wall knocks, and the knock is heard', async () => {
   assert.ok(heard.running, JSON.stringify(heard));
   assert.ok(heard.impacts >= 1, `no knock heard: ${JSON.stringify(heard)}`);
   assert.ok(heard.last_knock > 0.1 && heard.last_knock <= 1, JSON.stringify(heard));
+  // The pad felt it: the grass of the run-off buzzed its weak motor on the way, and the
+  // knock shook its strong one.
+  const felt = await page.evaluate(() => window.rumbles);
+  assert.ok(felt.every((e) => e.type === 'dual-rumble'), JSON.stringify(felt.slice(0, 3)));
+  assert.ok(felt.some((e) => e.strongMagnitude === 0 && e.weakMagnitude > 0.05), `no buzz off the road: ${JSON.stringify(felt.slice(0, 5))}`);
+  assert.ok(felt.some((e) => e.strongMagnitude > 0.1), `no knock felt: ${JSON.stringify(felt.slice(-5))}`);
   await page.close();
 });
 

@@ -77,3 +77,26 @@ export function drive(page, dt) {
   page.set_input(input.steering, input.throttle, input.brake, input.handbrake, input.shift, fromKeys);
   input.shift = 0;
 }
+
+// Force feedback where the browser gives it (a pad's `vibrationActuator`): a knock shakes
+// the pad's strong motor in proportion to the impact (full at 10 m/s), wheels on the grass
+// or gravel buzz its weak motor with the speed (full at 150 km/h, a quarter a wheel).
+let lastImpact = 0;
+let buzzUntil = 0;
+export function rumble(car, now) {
+  const effects = [];
+  if (car.impact > 1 && car.impact > lastImpact * 1.2) {
+    effects.push({ duration: 180, strongMagnitude: Math.min(1, car.impact / 10), weakMagnitude: 0.3 });
+  }
+  lastImpact = car.impact;
+  if (car.off_road > 0 && car.speed_kmh > 10 && now >= buzzUntil) {
+    buzzUntil = now + 100;
+    const weak = Math.min(1, car.speed_kmh / 150) * Math.min(4, car.off_road) / 4;
+    effects.push({ duration: 120, strongMagnitude: 0, weakMagnitude: weak });
+  }
+  for (const effect of effects) {
+    for (const pad of gamepads()) {
+      pad.vibrationActuator?.playEffect?.('dual-rumble', { startDelay: 0, ...effect })?.catch?.(() => {});
+    }
+  }
+}

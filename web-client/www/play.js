@@ -2,7 +2,7 @@
 // animation frame the controls go in, the game runs on and draws, and the page shows its
 // state (`present`): the HUD over the race, the lobby, the results, and the sound.
 import { $, banner, hud, lobby, results, show } from './ui.js';
-import { drive, input } from './controls.js';
+import { drive, input, rumble } from './controls.js';
 import { sizeCanvas, speedIn } from './settings.js';
 import { touchScreen } from './touch.js';
 import { dash } from './dash.js';
@@ -108,6 +108,8 @@ function present(s, sound, hooks) {
       hud(s, speedIn);
       dash(s, speedIn);
       listen(s, s.cars[s.player], s.autopilot || s.you == null ? 0.5 : input.throttle, sound);
+      // The pad in the player's hands feels the player's own car.
+      if (s.you != null && s.cars[s.player]?.id === s.you && !s.paused) rumble(s.cars[s.player], performance.now());
     }
   }
 }

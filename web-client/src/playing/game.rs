@@ -327,6 +327,7 @@ pub fn grid_state(
                 heading: heading(frame.rotation),
                 slip: slip(vehicle),
                 impact: watch.of(k),
+                off_road: off_road(vehicle),
                 gap_s: None,
                 laps_down: None,
             }
@@ -382,6 +383,17 @@ pub fn slip(vehicle: &sim_core::vehicle::Vehicle) -> f32 {
         .map(|w| w.tyre.slip_ratio.abs().max(w.tyre.slip_angle.abs()) / 0.3)
         .fold(0.0f32, f32::max)
         .min(1.0)
+}
+
+/// How many of `vehicle`'s wheels are on the ground off the road.
+pub fn off_road(vehicle: &sim_core::vehicle::Vehicle) -> u8 {
+    let n = vehicle
+        .state
+        .wheels
+        .iter()
+        .filter(|w| w.contact && !w.on_road)
+        .count();
+    n.min(u8::MAX as usize) as u8
 }
 
 /// Most autopilot opponents a local game on `track` takes: [`MAX_AI`], and one grid slot

@@ -34,6 +34,9 @@ pub struct CarRow {
     /// give, fading over a few ticks: what the impact sound follows (online, the player's
     /// own car only).
     pub impact: f32,
+    /// Wheels on the ground off the road (grass, gravel): what a pad's rumble follows
+    /// (online, the player's own car only).
+    pub off_road: u8,
     /// Behind the leader (the standings tower): seconds, or whole laps down; both None for
     /// the leader and a car not yet timed.
     pub gap_s: Option<f64>,

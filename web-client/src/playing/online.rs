@@ -49,6 +49,7 @@ pub fn hud(client: &NetClient, now_ms: f64, watched: Option<u32>) -> HudState {
                     heading: heading(pose.rotation),
                     slip: mine.map_or(0.0, crate::game::slip),
                     impact: if mine.is_some() { client.impact() } else { 0.0 },
+                    off_road: mine.map_or(0, crate::game::off_road),
                     gap_s: None,
                     laps_down: None,
                 }
