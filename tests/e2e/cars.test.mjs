@@ -1,6 +1,6 @@
 // The cars as a person sees them: drawn from their glTF models (`/cars/NAME.glb`, wheels,
-// glass and lights by node), and a car's brake lights lighting up in the picture when it
-// brakes.
+// glass and lights by node), a car's brake lights lighting up in the picture when it
+// brakes, and the skid marks its tyres leave on the road.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { writeFileSync } from 'node:fs';
@@ -91,4 +91,50 @@ test('the brake lights light up in the picture while the car brakes', async () =
     assert.ok(on[k][0] > 230 && on[k][0] - on[k][1] > 120, said);
     assert.ok(on[k][0] - off[k][0] > 40, said);
   }
+});
+
+test('a car sliding on its handbrake leaves dark skid marks on the road', async () => {
+  await page.goto(`${server.url}/?play=local&track=ring&ai=0&laps=1&car=p917`);
+  await page.evaluate(() => window.hempster.ready);
+  await waitFor(page, 'the start', (s) => s.phase === 'racing', 120000);
+  await page.keyboard.down('ArrowUp');
+  await waitFor(page, '80 km/h', (s) => s.cars[s.player].speed_kmh > 80, 60000);
+  // (The launch may have left a few.) Off the throttle, on the handbrake: the rear wheels
+  // lock and slide.
+  const launch = (await state(page)).skid_segments;
+  await page.keyboard.up('ArrowUp');
+  await page.keyboard.down('Space');
+  const marked = await waitFor(page, 'marks laid', (s) => s.skid_segments > launch + 20, 60000);
+  await page.keyboard.up('Space');
+  await page.keyboard.down('ArrowDown');
+  await waitFor(page, 'stopped', (s) => s.cars[s.player].speed_kmh < 2, 60000);
+  await page.keyboard.up('ArrowDown');
+  // From the trackside TV camera (C: cockpit, TV) the marks behind the car are in view.
+  await page.keyboard.press('KeyC');
+  await page.keyboard.press('KeyC');
+  await waitFor(page, 'the TV camera', (s) => s.camera === 'tv');
+  await page.evaluate(() => window.hempster.pause(true));
+  const drawn = await waitFrames(page, 8);
+  const probe = await page.evaluate(() => window.hempster.probe());
+  const shot = await page.locator('#view').screenshot();
+  if (process.env.E2E_SHOTS) writeFileSync(`${process.env.E2E_SHOTS}/skid-marks.png`, shot);
+  await page.evaluate(() => window.hempster.pause(false));
+  const png = decodePng(shot);
+  const said = JSON.stringify({ probe, segments: marked.skid_segments, drawn: drawn.skid_triangles });
+  assert.ok(drawn.skid_triangles >= 2 * marked.skid_segments, said);
+  assert.ok(probe.skid && probe.beside_skid, said);
+  // The darkest pixel near each point (a mark a tread wide is a few pixels across from
+  // the TV camera): rubber on asphalt, clearly darker than the road beside it.
+  const darkest = ([fx, fy]) => {
+    let least = Infinity;
+    for (let dy = -3; dy <= 3; dy++) {
+      for (let dx = -3; dx <= 3; dx++) {
+        const [r, g, b] = png.at(fx + dx / png.width, fy + dy / png.height);
+        least = Math.min(least, 0.2126 * r + 0.7152 * g + 0.0722 * b);
+      }
+    }
+    return least;
+  };
+  const [mark, road] = [darkest(probe.skid), darkest(probe.beside_skid)];
+  assert.ok(mark < road * 0.6, `mark ${mark.toFixed(1)} vs road ${road.toFixed(1)}: ${said}`);
 });

@@ -184,7 +184,13 @@ impl Display {
     /// One frame `dt` s after the last: counts it, and draws it if there is a renderer.
     /// Without one (the device lost) it tries for a new one when the next try is due; it
     /// never fails, so that the race goes on without a picture.
-    pub fn draw(&mut self, camera: &Camera, poses: &[CarPose], dt: f64) {
+    pub fn draw(
+        &mut self,
+        camera: &Camera,
+        poses: &[CarPose],
+        marks: &[crate::skid::MarkVertex],
+        dt: f64,
+    ) {
         self.frames += 1;
         self.fps_since += dt;
         if self.fps_since >= 0.5 {
@@ -219,7 +225,7 @@ impl Display {
         renderer.sun = self.sun;
         renderer.shadows = self.shadows;
         renderer.set_view(self.view);
-        let drawn = renderer.render(camera, poses);
+        let drawn = renderer.render(camera, poses, marks);
         match (drawn, self.renderer.take()) {
             (Ok(()), renderer) => {
                 self.renderer = renderer;
@@ -422,6 +428,8 @@ impl Display {
         v["shadows"] = serde_json::json!(self.shadows);
         v["draws"] = serde_json::json!(self.renderer.as_ref().map_or(0, |r| r.drawn));
         v["triangles"] = serde_json::json!(self.renderer.as_ref().map_or(0, |r| r.triangles));
+        v["skid_triangles"] =
+            serde_json::json!(self.renderer.as_ref().map_or(0, |r| r.marks_drawn));
         v["fps"] = serde_json::json!((self.fps * 10.0).round() / 10.0);
         v["gpu"] = serde_json::json!(self.renderer.as_ref().map_or(api_name(self.api), |r| r.api));
         v["gpu_recoveries"] = serde_json::json!(self.recoveries);

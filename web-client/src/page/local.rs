@@ -8,6 +8,7 @@ use crate::hud::HudState;
 use crate::loading::LoadedTrack;
 use crate::mesh::{Lights, car_model, paint, wheel_pose, wheel_poses};
 use crate::render::CarPose;
+use crate::skid::slides;
 use crate::telemetry::Trace;
 use glam::{DVec3, Vec3};
 use sim_core::blueprint::builtin_car;
@@ -272,7 +273,22 @@ pub(super) fn grid_scene(grid: &Grid, models: &[usize], followed: usize) -> Scen
             .world_position(c.id)
             .zip(world.body_frame(c.id).map(|f| f.rotation))
     });
-    Scene { cars, followed }
+    let slides = grid
+        .cars()
+        .iter()
+        .filter_map(|car| {
+            let vehicle = world.vehicle(car.id)?;
+            let (at, frame) = (world.world_position(car.id)?, world.body_frame(car.id)?);
+            let wheels = wheel_poses(vehicle);
+            Some(slides(car.id.0, vehicle, &wheels, at, frame.rotation))
+        })
+        .flatten()
+        .collect();
+    Scene {
+        cars,
+        followed,
+        slides,
+    }
 }
 
 impl Game for LocalPlay {

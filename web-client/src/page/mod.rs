@@ -19,6 +19,7 @@ use crate::camera::{Camera, CameraMode};
 use crate::hud::HudState;
 use crate::loading::LoadedTrack;
 use crate::render::CarPose;
+use crate::skid::SkidMarks;
 use crate::telemetry::{CHANNELS, Trace};
 use crate::tv::TvPosts;
 use display::Display;
@@ -38,6 +39,8 @@ pub const MAX_FRAME: f64 = 0.25;
 pub struct Scene {
     pub cars: Vec<CarPose>,
     pub followed: Option<(DVec3, Quat)>,
+    /// The wheels sliding now, for the skid marks.
+    pub slides: Vec<crate::skid::Slide>,
 }
 
 /// What the page plays.
@@ -77,6 +80,10 @@ pub struct Page {
     camera: Camera,
     /// The TV camera's posts along the track's drive line (made when it first looks).
     tv: TvPosts,
+    /// The marks the tyres have laid.
+    skids: SkidMarks,
+    /// Where the followed car was drawn the last frame.
+    followed_at: Option<DVec3>,
     /// The controls, a keyboard's pedals eased in tick by tick.
     input: PedalRamp,
     /// Page time of the last frame, ms.
@@ -176,6 +183,7 @@ impl Page {
         let scene = game(&mut self.playing)
             .scene(&mut self.display, now_ms, dt)
             .map_err(js)?;
+        self.followed_at = scene.followed.map(|(at, _)| at);
         if let Some((position, rotation)) = scene.followed {
             if self.camera.mode == CameraMode::Tv {
                 self.camera.post = self.tv_post(position);
@@ -183,9 +191,12 @@ impl Page {
             self.camera.follow(position, rotation, dt);
         }
         self.display.set_view(game_ref(&self.playing).view());
+        let now_s = now_ms / 1000.0;
+        self.skids.lay(&scene.slides, now_s);
         if self.display.has_track() {
             // Never an error: without a picture (a lost GPU) the game goes on.
-            self.display.draw(&self.camera, &scene.cars, dt);
+            let marks = self.skids.vertices(self.camera.eye, now_s);
+            self.display.draw(&self.camera, &scene.cars, &marks, dt);
         }
         Ok(())
     }
@@ -200,6 +211,7 @@ impl Page {
         self.display.describe(&mut v);
         v["camera"] = serde_json::json!(self.camera.mode.name());
         v["camera_eye"] = serde_json::json!(self.camera.eye.to_array());
+        v["skid_segments"] = serde_json::json!(self.skids.len());
         v["fov_deg"] = serde_json::json!(self.camera.fov_y.to_degrees());
         v["base_fov_deg"] = serde_json::json!(self.camera.base_fov_y.to_degrees());
         let (want, (throttle, brake)) = (self.input.want, self.input.pedals());
@@ -456,10 +468,22 @@ impl Page {
         let Playing::Local(game) = &self.playing else {
             return Err(js("only a local game has a probe".to_string()));
         };
-        Ok(game.probe(sun, |p| {
+        let screen = |p: DVec3| {
             let q = view_proj.project_point3(camera.relative(p));
             [f64::from(q.x + 1.0) / 2.0, f64::from(1.0 - q.y) / 2.0]
-        }))
+        };
+        let mut v: serde_json::Value =
+            serde_json::from_str(&game.probe(sun, screen)).expect("the probe's own JSON");
+        // The darkest skid mark's middle 5 m or more from the followed car (not under it),
+        // and the road a metre and a half beside it.
+        let mark = self
+            .followed_at
+            .and_then(|at| self.skids.darkest_away_from(at, 5.0));
+        if let Some((centre, across)) = mark {
+            v["skid"] = serde_json::json!(screen(centre));
+            v["beside_skid"] = serde_json::json!(screen(centre + across * 1.5));
+        }
+        Ok(v.to_string())
     }
 
     // The replay's own.
@@ -683,6 +707,8 @@ impl Page {
             display,
             camera: Camera::new(),
             tv: TvPosts::default(),
+            skids: SkidMarks::default(),
+            followed_at: None,
             input: PedalRamp::default(),
             last_ms: None,
         }

@@ -177,7 +177,23 @@ impl Game for OnlinePlay {
                 lights: lights(&self.client, *id),
             });
         }
-        Ok(Scene { cars, followed })
+        // The player's own car slides as predicted; the snapshots say nothing of the others'
+        // tyres, so they lay no marks.
+        let slides = match (self.client.you(), self.client.prediction()) {
+            (Some(me), Some((world, id))) => world
+                .vehicle(id)
+                .zip(cars.iter().zip(&poses).find(|(_, (c, _))| *c == me))
+                .map(|(vehicle, (pose, _))| {
+                    crate::skid::slides(me, vehicle, &pose.wheels, pose.position, pose.rotation)
+                })
+                .unwrap_or_default(),
+            _ => Vec::new(),
+        };
+        Ok(Scene {
+            cars,
+            followed,
+            slides,
+        })
     }
 
     fn hud(&self, now_ms: f64) -> HudState {

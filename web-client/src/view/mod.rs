@@ -1,6 +1,6 @@
 //! What the picture is made of: the [`camera`], car [`mesh`]es from the car [`models`] the
 //! page loaded (coarser far away, [`lod`]), the [`scenery`] read from a track's glTF, the [`sun`], the TV camera's
-//! posts ([`tv`]), and the wgpu passes
+//! posts ([`tv`]), the [`skid`] marks the tyres lay, and the wgpu passes
 //! that draw them ([`render`], WASM only).
 
 pub mod camera;
@@ -10,5 +10,6 @@ pub mod models;
 #[cfg(target_arch = "wasm32")]
 pub mod render;
 pub mod scenery;
+pub mod skid;
 pub mod sun;
 pub mod tv;

@@ -1,5 +1,5 @@
 //! The renderer (wgpu on WebGPU, or WebGL2 where the browser has no WebGPU): a shadow pass per cascade, the sky, the opaque forward pass
-//! and the transparent one, and in a run of an experiment the participant's view over them,
+//! and the transparent one, the skid marks over them, and in a run of an experiment the participant's view over them,
 //! each in its own file with its WGSL beside it in `shaders/`.
 //! Every origin is made relative to the camera in `f64` before it becomes a `f32` matrix.
 
@@ -8,6 +8,7 @@ pub mod impair;
 pub mod material;
 pub mod mipmap;
 pub mod shadow;
+pub mod skid;
 pub mod sky;
 
 use crate::camera::{Camera, cascade, sphere_visible};
@@ -175,6 +176,7 @@ pub struct Renderer {
     shadow: shadow::ShadowPass,
     sky: sky::SkyPass,
     forward: forward::ForwardPass,
+    skid: skid::SkidPass,
     materials: material::Materials,
     mipmaps: mipmap::MipmapPass,
     /// The participant's view (a run of an experiment); None draws straight to the screen.
@@ -194,6 +196,8 @@ pub struct Renderer {
     pub drawn: usize,
     /// Triangles those draws held (after the cars' levels of detail).
     pub triangles: usize,
+    /// Triangles of skid marks the last frame drew.
+    pub marks_drawn: usize,
 }
 
 /// Which browser graphics API to draw with.
@@ -345,6 +349,7 @@ impl Renderer {
             &draw_layout,
             &materials,
         );
+        let skid = skid::SkidPass::new(&device, config.format);
         Ok(Renderer {
             _instance: instance,
             device,
@@ -359,6 +364,8 @@ impl Renderer {
             shadow,
             sky,
             forward,
+            skid,
+            marks_drawn: 0,
             materials,
             mipmaps,
             impair: None,
@@ -497,8 +504,14 @@ impl Renderer {
         }
     }
 
-    /// Draws one frame from `camera`; the cars at `poses`.
-    pub fn render(&mut self, camera: &Camera, poses: &[CarPose]) -> Result<(), String> {
+    /// Draws one frame from `camera`; the cars at `poses`, and the skid `marks`
+    /// (camera-relative).
+    pub fn render(
+        &mut self,
+        camera: &Camera,
+        poses: &[CarPose],
+        marks: &[crate::skid::MarkVertex],
+    ) -> Result<(), String> {
         let frame = match self.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(f)
             | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
@@ -702,6 +715,14 @@ impl Renderer {
                 transparent: &glass,
             },
         );
+        self.marks_drawn = self.skid.draw(
+            &self.queue,
+            &mut encoder,
+            &scene,
+            &self.depth,
+            view_proj,
+            marks,
+        );
         if let Some(pass) = &mut self.impair {
             pass.draw(&self.queue, &mut encoder, &view);
         }
@@ -844,6 +865,45 @@ pub fn fullscreen_pipeline(
         }),
         multiview_mask: None,
         cache: None,
+    })
+}
+
+/// A pass drawing over what `target` holds, against `depth` (cleared to the far plane, or
+/// kept from the pass before).
+pub fn scene_pass<'a>(
+    encoder: &'a mut wgpu::CommandEncoder,
+    label: &str,
+    target: &wgpu::TextureView,
+    depth: &wgpu::TextureView,
+    clear_depth: bool,
+) -> wgpu::RenderPass<'a> {
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some(label),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view: target,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations {
+                load: wgpu::LoadOp::Load,
+                store: wgpu::StoreOp::Store,
+            },
+        })],
+        depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+            view: depth,
+            depth_ops: Some(wgpu::Operations {
+                // Reversed depth: 0 is the far plane.
+                load: if clear_depth {
+                    wgpu::LoadOp::Clear(0.0)
+                } else {
+                    wgpu::LoadOp::Load
+                },
+                store: wgpu::StoreOp::Store,
+            }),
+            stencil_ops: None,
+        }),
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
     })
 }
 
