@@ -331,9 +331,7 @@ impl Connection {
                     return Ok(());
                 }
                 let config = RoomConfig {
-                    track: track.track,
-                    track_digest: track.digest,
-                    track_name: track.name,
+                    track,
                     laps,
                     max_players,
                     time_scale: self.state.limits.time_scale,

@@ -14,6 +14,10 @@ const REF_DISTANCE = 8;
 const MAX_DISTANCE = 400;
 
 const firingHz = (rpm) => Math.max(rpm, 300) / 60 * CYLINDERS / 2;
+// Whether a car's `impact` (m/s, fading) after `last` the frame before is a new knock: a
+// rise over 1 m/s, not the fading tail of the last one. The sound and the pad's rumble
+// both follow it.
+export const newKnock = (impact, last) => impact > 1 && impact > last * 1.2;
 // Wind and road are at their loudest from this speed, km/h: wind rises with the square of
 // the speed (its pressure), the road's roar with the speed.
 const LOUDEST_KMH = 250;
@@ -123,8 +127,7 @@ export class Sound {
     this.windGain.gain.setTargetAtTime(this.level.wind_gain, t, 0.1);
     this.windFilter.frequency.setTargetAtTime(300 + 12 * kmh, t, 0.1);
     this.roadGain.gain.setTargetAtTime(this.level.road_gain, t, 0.1);
-    // A new knock (a rise, not the fading tail of the last one) plays a burst.
-    if (impact > 1 && impact > this.lastImpact * 1.2) this.knock(Math.min(1, impact / 10));
+    if (newKnock(impact, this.lastImpact)) this.knock(Math.min(1, impact / 10));
     this.lastImpact = impact;
   }
 

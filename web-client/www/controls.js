@@ -4,6 +4,7 @@
 import { game, gamepads, keys, padMap } from './settings.js';
 import { value } from './pad.js';
 import { touch } from './touch.js';
+import { newKnock } from './audio.js';
 
 export const input = { steering: 0, throttle: 0, brake: 0, handbrake: 0, shift: 0 };
 const held = new Set();
@@ -85,7 +86,7 @@ let lastImpact = 0;
 let buzzUntil = 0;
 export function rumble(car, now) {
   const effects = [];
-  if (car.impact > 1 && car.impact > lastImpact * 1.2) {
+  if (newKnock(car.impact, lastImpact)) {
     effects.push({ duration: 180, strongMagnitude: Math.min(1, car.impact / 10), weakMagnitude: 0.3 });
   }
   lastImpact = car.impact;

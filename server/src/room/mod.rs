@@ -156,6 +156,10 @@ impl Membership {
     fn seat(&self, seated: bool) {
         self.seated.store(seated, Ordering::Relaxed);
     }
+
+    fn remove(&self) {
+        self.removed.store(true, Ordering::Relaxed);
+    }
 }
 
 /// A track a room races on: its name, the track, and its file's digest (as replays name
@@ -250,10 +254,8 @@ impl RoomHandle {
 /// How a room is set up.
 #[derive(Clone)]
 pub struct RoomConfig {
-    pub track_name: String,
-    pub track: Arc<Track>,
-    /// The track file's digest, as its replays name it.
-    pub track_digest: u64,
+    /// The track it races on (the host may change it between races).
+    pub track: RoomTrack,
     pub laps: u8,
     pub max_players: u8,
     /// Room clocks run this many times faster than real time (1 in play; tests race in
@@ -599,7 +601,7 @@ impl Room {
                 true
             }
             RoomCommand::Loaded { client, track } => {
-                let ours = track == self.config.track_name;
+                let ours = track == self.config.track.name;
                 match self.members.iter_mut().find(|m| m.client == client) {
                     Some(m) if ours && !m.loaded => {
                         m.loaded = true;
@@ -618,15 +620,13 @@ impl Room {
                     self.send_to(client, ServerMessage::Refused(refusal));
                     return false;
                 }
-                if track.name != self.config.track_name {
+                if track.name != self.config.track.name {
                     // Nobody has this one loaded yet.
                     for m in &mut self.members {
                         m.loaded = false;
                     }
                     self.summary.track = track.name.clone();
-                    self.config.track_name = track.name;
-                    self.config.track = track.track;
-                    self.config.track_digest = track.digest;
+                    self.config.track = track;
                 }
                 self.config.laps = laps;
                 self.summary.laps = laps;
@@ -653,7 +653,7 @@ impl Room {
                 };
                 let m = self.members.remove(k);
                 m.outbox.send(ServerMessage::Notice(Notice::Removed));
-                m.membership.removed.store(true, Ordering::Relaxed);
+                m.membership.remove();
                 self.removed.insert(m.client);
                 true
             }
@@ -688,7 +688,6 @@ impl Room {
                     self.send_to(client, ServerMessage::Refused(Refusal::NotHost));
                     return false;
                 }
-
                 let people = self.players() - self.bots.len();
                 let room = (self.summary.max_players as usize).saturating_sub(people);
                 let want = (count as usize).min(room);

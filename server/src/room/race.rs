@@ -128,7 +128,7 @@ impl Room {
         if let Some(running) = self.race.take() {
             let record = RaceRecord {
                 room: self.summary.code.clone(),
-                track: self.config.track_name.clone(),
+                track: self.config.track.name.clone(),
                 laps: u32::from(self.config.laps),
                 ended_at: crate::unix_now() as i64,
                 results: running
@@ -193,11 +193,11 @@ impl Room {
             }))
             .collect();
         let file = TrackRef {
-            name: self.config.track_name.clone(),
-            digest: self.config.track_digest,
+            name: self.config.track.name.clone(),
+            digest: self.config.track.digest,
         };
         let session = Session::new(
-            &self.config.track,
+            &self.config.track.track,
             file,
             u32::from(self.config.laps),
             &entries,

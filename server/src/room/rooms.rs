@@ -59,7 +59,7 @@ impl Rooms {
         };
         let summary = RoomSummary {
             code: code.clone(),
-            track: config.track_name.clone(),
+            track: config.track.name.clone(),
             laps: config.laps,
             players: 0,
             max_players: config.max_players,

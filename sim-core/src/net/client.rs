@@ -491,13 +491,12 @@ impl NetClient {
     }
 
     fn send_loaded(&mut self) {
-        if self.you.is_some()
-            && self.loaded_track.is_some()
-            && self.loaded_track == self.track_name
-            && self.loaded_sent != self.loaded_track
+        if let Some(track) = self.loaded_track.clone()
+            && self.you.is_some()
+            && self.track_name.as_ref() == Some(&track)
+            && self.loaded_sent.as_ref() != Some(&track)
         {
-            self.loaded_sent = self.loaded_track.clone();
-            let track = self.loaded_sent.clone().unwrap_or_default();
+            self.loaded_sent = Some(track.clone());
             self.send(&ClientMessage::Loaded { track });
         }
     }
@@ -1474,26 +1473,11 @@ mod tests {
 
     /// The lobby of [`lobby`] on track `track`.
     fn lobby_on(track: &str) -> ServerMessage {
-        match lobby(1, &[(1, "Ada"), (2, "Bob")], Some(1)) {
-            ServerMessage::Lobby {
-                code,
-                laps,
-                max_players,
-                players,
-                you,
-                starting,
-                ..
-            } => ServerMessage::Lobby {
-                code,
-                track: track.into(),
-                laps,
-                max_players,
-                players,
-                you,
-                starting,
-            },
-            _ => unreachable!(),
+        let mut m = lobby(1, &[(1, "Ada"), (2, "Bob")], Some(1));
+        if let ServerMessage::Lobby { track: t, .. } = &mut m {
+            *t = track.into();
         }
+        m
     }
 
     #[test]

@@ -8,7 +8,7 @@ use crate::hud::HudState;
 use crate::loading::LoadedTrack;
 use crate::mesh::{Lights, car_model, paint, wheel_pose, wheel_poses};
 use crate::render::CarPose;
-use crate::skid::slides;
+use crate::skid::slides as skid_slides;
 use crate::telemetry::Trace;
 use glam::{DVec3, Vec3};
 use sim_core::blueprint::builtin_car;
@@ -183,12 +183,12 @@ impl LocalPlay {
     }
 
     /// Where three points of the player's surroundings are on the canvas, as `screen` puts
-    /// a world point (see [`super::Page::probe`]), with the sun towards `sun`. JSON.
-    pub fn probe(&self, sun: Vec3, screen: impl Fn(DVec3) -> [f64; 2]) -> String {
+    /// a world point (see [`super::Page::probe`]), with the sun towards `sun`.
+    pub fn probe(&self, sun: Vec3, screen: impl Fn(DVec3) -> [f64; 2]) -> serde_json::Value {
         let id = self.game.grid().cars()[self.game.player()].id;
         let world = self.game.grid().world();
         let (Some(position), Some(frame)) = (world.world_position(id), world.body_frame(id)) else {
-            return "{}".into();
+            return serde_json::json!({});
         };
         let (centre, half, ground) = self.footprint;
         let rot = frame.rotation;
@@ -214,7 +214,6 @@ impl LocalPlay {
             "car": at(centre),
             "brake_lights": brake_lights,
         })
-        .to_string()
     }
 }
 
@@ -253,18 +252,24 @@ pub(super) fn grid_scene(grid: &Grid, models: &[usize], followed: usize) -> Scen
             .position(|e| e.id == id)
             .and_then(|k| models.get(k).copied())
     };
+    // Each car's wheels once: for its picture, and for the marks its sliding tyres lay.
+    let mut slides = Vec::new();
     let cars = grid
         .cars()
         .iter()
         .filter_map(|car| {
             let id = car.id;
+            let vehicle = world.vehicle(id)?;
+            let (position, rotation) = (world.world_position(id)?, world.body_frame(id)?.rotation);
+            let wheels = wheel_poses(vehicle);
+            slides.extend(skid_slides(id.0, vehicle, &wheels, position, rotation));
             Some(CarPose {
                 model: model_of(id)?,
-                position: world.world_position(id)?,
-                rotation: world.body_frame(id)?.rotation,
-                wheels: wheel_poses(world.vehicle(id)?),
+                position,
+                rotation,
+                wheels,
                 opacity: 1.0,
-                lights: Lights::of(world.vehicle(id)?),
+                lights: Lights::of(vehicle),
             })
         })
         .collect();
@@ -273,17 +278,6 @@ pub(super) fn grid_scene(grid: &Grid, models: &[usize], followed: usize) -> Scen
             .world_position(c.id)
             .zip(world.body_frame(c.id).map(|f| f.rotation))
     });
-    let slides = grid
-        .cars()
-        .iter()
-        .filter_map(|car| {
-            let vehicle = world.vehicle(car.id)?;
-            let (at, frame) = (world.world_position(car.id)?, world.body_frame(car.id)?);
-            let wheels = wheel_poses(vehicle);
-            Some(slides(car.id.0, vehicle, &wheels, at, frame.rotation))
-        })
-        .flatten()
-        .collect();
     Scene {
         cars,
         followed,

@@ -472,8 +472,7 @@ impl Page {
             let q = view_proj.project_point3(camera.relative(p));
             [f64::from(q.x + 1.0) / 2.0, f64::from(1.0 - q.y) / 2.0]
         };
-        let mut v: serde_json::Value =
-            serde_json::from_str(&game.probe(sun, screen)).expect("the probe's own JSON");
+        let mut v = game.probe(sun, screen);
         // The darkest skid mark's middle 5 m or more from the followed car (not under it),
         // and the road a metre and a half beside it.
         let mark = self

@@ -147,6 +147,7 @@ impl Game for OnlinePlay {
         let follow = self.followed();
         let mut cars = Vec::with_capacity(poses.len());
         let mut followed = None;
+        let mut slides = Vec::new();
         for (id, pose) in &poses {
             let blueprint = grid
                 .iter()
@@ -168,27 +169,23 @@ impl Game for OnlinePlay {
             if Some(*id) == follow {
                 followed = Some((position, pose.rotation));
             }
+            let wheels = wheels(&self.client, *id, pose, vehicle, *spin);
+            // The player's own car slides as predicted; the snapshots say nothing of the
+            // others' tyres, so they lay no marks.
+            if Some(*id) == self.client.you()
+                && let Some(own) = self.client.prediction().and_then(|(w, me)| w.vehicle(me))
+            {
+                slides = crate::skid::slides(*id, own, &wheels, position, pose.rotation);
+            }
             cars.push(CarPose {
                 model,
                 position,
                 rotation: pose.rotation,
-                wheels: wheels(&self.client, *id, pose, vehicle, *spin),
+                wheels,
                 opacity: 1.0,
                 lights: lights(&self.client, *id),
             });
         }
-        // The player's own car slides as predicted; the snapshots say nothing of the others'
-        // tyres, so they lay no marks.
-        let slides = match (self.client.you(), self.client.prediction()) {
-            (Some(me), Some((world, id))) => world
-                .vehicle(id)
-                .zip(cars.iter().zip(&poses).find(|(_, (c, _))| *c == me))
-                .map(|(vehicle, (pose, _))| {
-                    crate::skid::slides(me, vehicle, &pose.wheels, pose.position, pose.rotation)
-                })
-                .unwrap_or_default(),
-            _ => Vec::new(),
-        };
         Ok(Scene {
             cars,
             followed,

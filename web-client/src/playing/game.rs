@@ -347,9 +347,7 @@ pub fn grid_state(
         .iter()
         .map(|r| ResultLine::of(r, name_of(r.car)))
         .collect();
-    let redline_rpm = me
-        .and_then(|id| world.vehicle(id))
-        .map(|v| v.engine.max_speed * 60.0 / std::f32::consts::TAU);
+    let redline_rpm = me.and_then(|id| world.vehicle(id)).map(redline_rpm);
     HudState {
         tick,
         predicted_tick: tick,
@@ -383,6 +381,11 @@ pub fn slip(vehicle: &sim_core::vehicle::Vehicle) -> f32 {
         .map(|w| w.tyre.slip_ratio.abs().max(w.tyre.slip_angle.abs()) / 0.3)
         .fold(0.0f32, f32::max)
         .min(1.0)
+}
+
+/// `vehicle`'s rev limiter, rpm (what the cockpit's rev counter reads to).
+pub fn redline_rpm(vehicle: &sim_core::vehicle::Vehicle) -> f32 {
+    vehicle.engine.max_speed * 60.0 / std::f32::consts::TAU
 }
 
 /// How many of `vehicle`'s wheels are on the ground off the road.

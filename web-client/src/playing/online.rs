@@ -85,7 +85,7 @@ pub fn hud(client: &NetClient, now_ms: f64, watched: Option<u32>) -> HudState {
         starting: client.starting(),
         redline_rpm: own
             .filter(|_| followed == client.you())
-            .map(|v| v.engine.max_speed * 60.0 / std::f32::consts::TAU),
+            .map(crate::game::redline_rpm),
         watching_until_next: client.you().is_none()
             && client.message() == Some(&Told::Notice(Notice::WatchingUntilRaceEnds)),
         chat: client
