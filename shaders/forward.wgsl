@@ -52,15 +52,21 @@ fn vs(
     @location(2) color: vec4<f32>,
     @location(3) uv: vec2<f32>,
     @location(4) tangent: vec4<f32>,
+    // The copy's transform (identity for a single one; rotation and even scale only).
+    @location(5) i0: vec4<f32>,
+    @location(6) i1: vec4<f32>,
+    @location(7) i2: vec4<f32>,
+    @location(8) i3: vec4<f32>,
 ) -> VOut {
-    let world = model.model * vec4<f32>(pos, 1.0);
+    let placed = model.model * mat4x4<f32>(i0, i1, i2, i3);
+    let world = placed * vec4<f32>(pos, 1.0);
     var out: VOut;
     out.clip = frame.view_proj * world;
     out.rel = world.xyz;
-    out.normal = normalize((model.model * vec4<f32>(normal, 0.0)).xyz);
+    out.normal = normalize((placed * vec4<f32>(normal, 0.0)).xyz);
     out.color = vec4<f32>(color.rgb * model.tint.rgb, color.a);
     out.uv = uv;
-    out.tangent = vec4<f32>(normalize((model.model * vec4<f32>(tangent.xyz, 0.0)).xyz), tangent.w);
+    out.tangent = vec4<f32>(normalize((placed * vec4<f32>(tangent.xyz, 0.0)).xyz), tangent.w);
     return out;
 }
 
@@ -174,4 +180,21 @@ fn fs(in: VOut) -> @location(0) vec4<f32> {
     var out = finish(c);
     out.a = model.tint.a;
     return out;
+}
+
+// The ground beyond the track (scenery's terrain): matte, so only its diffuse part of
+// `fs` (sun in shadow and sky light on its base colour, then the air), at a fraction of
+// the cost on the many pixels it covers. Its specular and mirrored sky, at a roughness
+// near 1, are under a hundredth of it.
+@fragment
+fn fs_ground(in: VOut) -> @location(0) vec4<f32> {
+    let base = material.base_color.rgb
+        * textureSample(base_color_map, material_sampler, in.uv).rgb * in.color.rgb;
+    let n = normalize(in.normal);
+    let lit = lit_fraction(in.rel, n);
+    let sun = vec3<f32>(1.0, 0.95, 0.88) * frame.sun.w * 0.12;
+    let ambient = mix(vec3<f32>(0.12, 0.11, 0.09), vec3<f32>(0.35, 0.45, 0.65), n.z * 0.5 + 0.5) * frame.sun.w * 0.03;
+    var c = (sun * max(dot(n, frame.sun.xyz), 0.0) * lit * 0.96 + ambient) * base;
+    c = aerial(c, length(in.rel), -normalize(in.rel));
+    return finish(c);
 }

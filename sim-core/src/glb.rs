@@ -87,6 +87,20 @@ impl Buffers {
         self.accessors.len() - 1
     }
 
+    /// A VEC4 float accessor (rotations as quaternions).
+    pub fn vec4(&mut self, values: &[[f32; 4]]) -> usize {
+        let bytes: Vec<u8> = values
+            .iter()
+            .flatten()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let view = self.view(&bytes);
+        self.accessors.push(json!({
+            "bufferView": view, "componentType": 5126, "count": values.len(), "type": "VEC4"
+        }));
+        self.accessors.len() - 1
+    }
+
     /// A u32 SCALAR index accessor of `triangles`.
     pub fn indices(&mut self, triangles: &[[u32; 3]]) -> usize {
         let bytes: Vec<u8> = triangles

@@ -262,14 +262,16 @@ fn grass_stops_a_car_later_than_asphalt() {
     );
 }
 
-fn shipped(name: &str) -> (Track, Vec<u8>) {
+fn source(name: &str) -> authoring::generate::TrackSource {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/tracks");
     let text = std::fs::read_to_string(dir.join(format!("src/{name}.json"))).unwrap();
-    let built = sim_core::track::authoring::generate::build(
-        &sim_core::track::authoring::generate::parse(name, &text).unwrap(),
-    );
+    authoring::generate::parse(name, &text).unwrap()
+}
+
+fn shipped(name: &str) -> (Track, Vec<u8>) {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/tracks");
     (
-        built,
+        authoring::generate::build(&source(name)),
         std::fs::read(dir.join(format!("{name}.glb"))).unwrap(),
     )
 }
@@ -278,8 +280,9 @@ fn shipped(name: &str) -> (Track, Vec<u8>) {
 fn shipped_tracks_are_valid_and_regenerate_byte_for_byte() {
     for name in ["ring", "proving_ground", "long_road"] {
         let (built, committed) = shipped(name);
+        let scenery = authoring::generate::scenery(&source(name), &built);
         assert!(
-            authoring::glb::write(&built) == committed,
+            authoring::glb::write_with(&built, &scenery) == committed,
             "{name}.glb is stale: run `cargo xtask tracks`"
         );
         let (track, warnings) = glb::read(name, &committed).unwrap();
@@ -753,6 +756,144 @@ fn the_long_road_widens_on_its_right_for_a_lay_by_and_nowhere_else() {
             beside(d),
             (Some(SurfaceKind::Grass), Some(SurfaceKind::Grass)),
             "{d} m"
+        );
+    }
+}
+
+/// The height of `mesh`'s triangles straight over or under `p` (the highest where several
+/// are), from triangles bucketed in 16 m cells.
+struct Surfaces {
+    buckets: std::collections::HashMap<(i64, i64), Vec<[DVec3; 3]>>,
+}
+
+impl Surfaces {
+    fn new(meshes: &[SurfaceMesh]) -> Surfaces {
+        let mut buckets: std::collections::HashMap<(i64, i64), Vec<[DVec3; 3]>> =
+            Default::default();
+        for m in meshes {
+            for t in &m.triangles {
+                let p = t.map(|i| m.vertices[i as usize]);
+                let (lo, hi) = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
+                for i in (lo.x / 16.0).floor() as i64..=(hi.x / 16.0).floor() as i64 {
+                    for j in (lo.y / 16.0).floor() as i64..=(hi.y / 16.0).floor() as i64 {
+                        buckets.entry((i, j)).or_default().push(p);
+                    }
+                }
+            }
+        }
+        Surfaces { buckets }
+    }
+
+    /// The lowest track surface straight over or under `p`, if any.
+    fn lowest(&self, p: DVec3) -> Option<f64> {
+        let key = ((p.x / 16.0).floor() as i64, (p.y / 16.0).floor() as i64);
+        self.buckets
+            .get(&key)?
+            .iter()
+            .filter_map(|t| {
+                let (a, b, c) = (t[0].truncate(), t[1].truncate(), t[2].truncate());
+                let q = p.truncate();
+                let d = (b - a).perp_dot(c - a);
+                if d.abs() < 1e-9 {
+                    return None;
+                }
+                let u = (q - a).perp_dot(c - a) / d;
+                let v = (b - a).perp_dot(q - a) / d;
+                (u >= 0.0 && v >= 0.0 && u + v <= 1.0)
+                    .then(|| t[0].z + u * (t[1].z - t[0].z) + v * (t[2].z - t[0].z))
+            })
+            .reduce(f64::min)
+    }
+}
+
+#[test]
+fn the_ring_s_scenery_stands_beyond_its_walls_and_its_terrain_stays_under_the_track() {
+    let (ring, bytes) = shipped("ring");
+    let scenery = authoring::generate::scenery(&source("ring"), &ring);
+    // The simulation reads none of it: the file's track is the generator's.
+    let (read, warnings) = glb::read("ring", &bytes).unwrap();
+    assert!(warnings.is_empty(), "{warnings:?}");
+    assert_eq!(read.meshes.len(), ring.meshes.len());
+    for (a, b) in read.meshes.iter().zip(&ring.meshes) {
+        assert_eq!(a.triangles, b.triangles);
+    }
+    let t = &scenery.terrain;
+    assert!(t.triangles.len() > 4_000, "{}", t.triangles.len());
+    // Hills on the horizon: the terrain's edge stands well above the track.
+    let top = t.positions.iter().map(|p| p.z).fold(f64::MIN, f64::max);
+    assert!(top > 40.0, "the highest hill is {top:.1} m");
+    // Trees and tyre stacks: every tree clear of the walls (the drive line is the road's
+    // middle: half the road, a kerb, the run-off, the wall, the narrowest apron and the
+    // 6 m kept clear beyond it are 28 m); the tyre stacks at the walls (8.2 to 21 m out).
+    let knots = &ring.drive_line;
+    let nearest = |p: DVec3| {
+        knots
+            .iter()
+            .map(|k| k.truncate().distance(p.truncate()))
+            .fold(f64::MAX, f64::min)
+    };
+    let prop = |name: &str| scenery.instanced.iter().find(|p| p.name == name).unwrap();
+    let trees: Vec<_> = ["conifer", "broadleaf"]
+        .iter()
+        .flat_map(|n| prop(n).instances.iter())
+        .collect();
+    assert!(trees.len() > 1000, "{} trees", trees.len());
+    for tree in &trees {
+        let d = nearest(tree.position);
+        assert!(d > 26.0, "a tree {d:.1} m from the drive line");
+    }
+    let tyres = prop("tyres");
+    assert!(tyres.instances.len() > 300, "{}", tyres.instances.len());
+    for stack in &tyres.instances {
+        let d = nearest(stack.position);
+        assert!(
+            (8.0..23.0).contains(&d),
+            "a tyre stack {d:.1} m from the drive line"
+        );
+    }
+    // Every prop has a coarser level with fewer triangles, wanted at a smaller share of the
+    // picture.
+    for p in &scenery.instanced {
+        assert_eq!(p.levels.len(), 2, "{}", p.name);
+        assert!(p.levels[1].triangles.len() < p.levels[0].triangles.len() / 2);
+        assert!(p.coverage[1] < p.coverage[0]);
+    }
+}
+
+/// `name`'s terrain, at every vertex and the middle of every triangle, lies at least 10 cm
+/// under any track surface over it (so it never shows through or z-fights); returns how
+/// many such points lie under the track.
+fn terrain_stays_under(name: &str) -> usize {
+    let (track, _) = shipped(name);
+    let scenery = authoring::generate::scenery(&source(name), &track);
+    let surfaces = Surfaces::new(&track.meshes);
+    let t = &scenery.terrain;
+    let mut under = 0;
+    let points = t.positions.iter().copied().chain(
+        t.triangles
+            .iter()
+            .map(|tri| tri.iter().map(|&i| t.positions[i as usize]).sum::<DVec3>() / 3.0),
+    );
+    for p in points {
+        if let Some(z) = surfaces.lowest(p) {
+            under += 1;
+            assert!(
+                p.z < z - 0.1,
+                "{name}: terrain at {p} rises to {:.2} m under the track",
+                z - p.z
+            );
+        }
+    }
+    under
+}
+
+#[test]
+fn the_terrain_of_every_shipped_track_stays_under_it() {
+    for name in ["ring", "proving_ground", "long_road"] {
+        let under = terrain_stays_under(name);
+        assert!(
+            under > 50,
+            "{name}: only {under} terrain points under the track"
         );
     }
 }

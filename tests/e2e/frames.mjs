@@ -1,5 +1,5 @@
 // Frame times of the local game in Chromium on SwiftShader (`cargo xtask bench` runs it):
-// WebGPU and WebGL2, shadows on and off, at two sizes. SwiftShader is the CPU standing in
+// WebGPU and WebGL2, the track's scenery on and off, shadows on and off, at two sizes. SwiftShader is the CPU standing in
 // for a GPU, so only the ratios mean anything. Prints one JSON line per case.
 import { startServer, launch, waitFor } from './harness.mjs';
 
@@ -15,8 +15,8 @@ try {
       // Past the countdown's first second, the cars standing: the same picture each time.
       await waitFor(page, 'a second of countdown', (s) => s.tick >= 120);
       await page.evaluate(() => window.hempster.pause(true));
-      for (const shadows of [true, false]) {
-        await page.evaluate((on) => window.hempster.shadows(on), shadows);
+      for (const [scenery, shadows] of [[true, true], [true, false], [false, true], [false, false]]) {
+        await page.evaluate(([sc, sh]) => { window.hempster.scenery(sc); window.hempster.shadows(sh); }, [scenery, shadows]);
         const gaps = await page.evaluate((n) => new Promise((resolve) => {
           const t = [];
           let last = null;
@@ -30,7 +30,7 @@ try {
         gaps.sort((a, b) => a - b);
         const at = (q) => gaps[Math.min(gaps.length - 1, Math.floor(q * gaps.length))];
         console.log(JSON.stringify({
-          gpu: ready.backend, width, height, shadows, frames: gaps.length,
+          gpu: ready.backend, width, height, scenery, shadows, frames: gaps.length,
           median_ms: +at(0.5).toFixed(1), p90_ms: +at(0.9).toFixed(1),
           first_frame_ms: Math.round(ready.firstFrameMs), phases: ready.phases,
         }));

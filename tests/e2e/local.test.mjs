@@ -2,7 +2,7 @@
 // the picture shows (sky at the top, the car's shadow on the road).
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { startServer, launch, openPage, decodePng, measureShadow, state as pageState, waitFor as waitForPage, waitTicks } from './harness.mjs';
+import { startServer, launch, openPage, decodePng, measureShadow, state as pageState, waitFor as waitForPage, waitTicks, waitFrames } from './harness.mjs';
 
 let server, browser, page;
 const timings = {};
@@ -34,11 +34,13 @@ test('the page loads and draws with WebGPU', async () => {
   assert.equal(s.mode, 'local');
   assert.equal(s.cars.length, 4);
   assert.equal(s.cars[s.player].name, 'You');
-  // The view is culled: of the ring's 78 chunk meshes and the 4 cars' parts (a draw
-  // each) the chase camera on the grid draws some, not all.
+  // The view is culled: of the ring's 78 chunk meshes of track, its scenery's 10 (ground
+  // and buildings), its props' 3 and the 4 cars' parts (a draw each) the chase camera on
+  // the grid draws some, not all.
   const parts = s.models.reduce((n, m) => n + m.parts, 0);
-  console.log(`draws after culling: ${s.draws} of ${78 + parts}`);
-  assert.ok(s.draws > 10 && s.draws < 78 + parts, `${s.draws} draws of ${78 + parts}`);
+  const all = 78 + 10 + 3 + parts;
+  console.log(`draws after culling: ${s.draws} of ${all}`);
+  assert.ok(s.draws > 10 && s.draws < all, `${s.draws} draws of ${all}`);
 });
 
 test('a screenshot has sky at the top and the car\'s shadow darker than the lit road beside it', async () => {
@@ -57,6 +59,40 @@ test('a screenshot has sky at the top and the car\'s shadow darker than the lit 
   assert.ok(m.grain > 1.5, `road grain ${m.grain.toFixed(2)}`);
   assert.ok(shadow < 0.8 * unshadowed, `shadow ${shadow.toFixed(1)} vs the same spot unshadowed ${unshadowed.toFixed(1)}`);
   assert.ok(shadow < 0.8 * lit, `shadow ${shadow.toFixed(1)} vs the lit road beside ${lit.toFixed(1)}`);
+});
+
+test('the ring stands in its scenery (ground to hills on the horizon, trees, stands), left out when scenery is off', async () => {
+  const s = await state();
+  assert.equal(s.scenery, true);
+  // The file's props, every copy read: the trees and the tyre stacks round the corners.
+  const { Scenery_conifer: conifers, Scenery_broadleaf: broadleaf, Scenery_tyres: tyres } = s.props;
+  assert.ok(conifers + broadleaf >= 1000, `${conifers} + ${broadleaf} trees`);
+  assert.ok(tyres > 300, `${tyres} tyre stacks`);
+  await page.evaluate(() => window.hempster.pause(true));
+  await waitFrames(page, 3);
+  const on = await state();
+  const withScenery = decodePng(await page.screenshot({ path: process.env.E2E_SHOTS && `${process.env.E2E_SHOTS}/scenery.png` }));
+  await page.evaluate(() => window.hempster.scenery(false));
+  await waitFrames(page, 3);
+  const off = await state();
+  const without = decodePng(await page.screenshot({ path: process.env.E2E_SHOTS && `${process.env.E2E_SHOTS}/no-scenery.png` }));
+  await page.evaluate(() => { window.hempster.scenery(true); window.hempster.pause(false); });
+  // Copies of props drawn (culled and at their levels of detail: fewer than all), none
+  // without; and fewer triangles without.
+  assert.ok(on.instances > 50 && on.instances < conifers + broadleaf + tyres, `${on.instances} copies drawn`);
+  assert.equal(off.instances, 0);
+  assert.ok(off.triangles < on.triangles, `${off.triangles} vs ${on.triangles} triangles`);
+  // The picture: a good part of it changes (the ground beyond the aprons, the hills, the
+  // trees and buildings stand where the sky's plain ground was), the sky at the top not.
+  let changed = 0;
+  for (let i = 0; i < withScenery.data.length; i += 4) {
+    const d = Math.abs(withScenery.data[i] - without.data[i]) + Math.abs(withScenery.data[i + 1] - without.data[i + 1])
+      + Math.abs(withScenery.data[i + 2] - without.data[i + 2]);
+    if (d > 40) changed += 1;
+  }
+  const share = changed / (withScenery.width * withScenery.height);
+  assert.ok(share > 0.05, `${(100 * share).toFixed(1)} % of the picture changed`);
+  for (const x of [0.2, 0.5, 0.8]) assert.deepEqual(withScenery.at(x, 0.03), without.at(x, 0.03));
 });
 
 test('the car accelerates under ArrowUp and turns under ArrowLeft, the HUD shows the speed, the engine and tyres are heard', async () => {

@@ -79,6 +79,7 @@ window.hempster = {
   // A run of an experiment: its measures so far, as the server works them out.
   studyResults: () => (mode === 'study' ? JSON.parse(page.study_results()) : null),
   shadows: (on) => page?.set_shadows(on),
+  scenery: (on) => page?.set_scenery(on),
   // For tests of the picture's timing: hold the loop (no frame is drawn), and draw `n`
   // frames now; `step` resolves when they are drawn.
   hold: (on) => loop?.hold(on),
@@ -145,6 +146,7 @@ function play(hooks) {
   applyGame(page, sound);
   minimapFor(page);
   page.set_shadows(display.shadows);
+  page.set_scenery(display.scenery);
   tm = new Telemetry(page, mode, tickHz, (tick) => page.seek(tick));
   $('tm-close').onclick = () => tm.toggle(false);
   $('tm-csv').onclick = () => tm.download(0);

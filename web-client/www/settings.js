@@ -5,15 +5,16 @@ import { DEFAULT_PAD, PAD_LABELS, describe, learn, loadPad, savePad, snapshot } 
 
 const params = new URLSearchParams(location.search);
 
-// Display settings: the graphics API, shadows, and the resolution as a fraction of the
+// Display settings: the graphics API, shadows, the track's scenery, and the resolution as a fraction of the
 // window's pixels.
-const DEFAULT_DISPLAY = { gpu: 'auto', shadows: true, scale: 1, telemetry: false };
+const DEFAULT_DISPLAY = { gpu: 'auto', shadows: true, scenery: true, scale: 1, telemetry: false };
 export const display = (() => {
   try {
     const d = { ...DEFAULT_DISPLAY, ...JSON.parse(localStorage.getItem('hempster.display') || '{}') };
     return {
       gpu: ['auto', 'webgpu', 'webgl2'].includes(d.gpu) ? d.gpu : 'auto',
       shadows: d.shadows !== false,
+      scenery: d.scenery !== false,
       scale: [1, 0.75, 0.5].includes(d.scale) ? d.scale : 1,
       telemetry: d.telemetry === true,
     };
@@ -172,16 +173,18 @@ export function settingsPanels(changed) {
   };
   $('display-gpu').value = display.gpu;
   $('display-shadows').checked = display.shadows;
+  $('display-scenery').checked = display.scenery;
   $('display-scale').value = String(display.scale);
   $('display-telemetry').checked = display.telemetry;
   const saveDisplay = () => {
     display.gpu = $('display-gpu').value;
     display.shadows = $('display-shadows').checked;
+    display.scenery = $('display-scenery').checked;
     display.scale = Number($('display-scale').value);
     display.telemetry = $('display-telemetry').checked;
     localStorage.setItem('hempster.display', JSON.stringify(display));
   };
-  for (const id of ['display-gpu', 'display-shadows', 'display-scale', 'display-telemetry']) $(id).onchange = saveDisplay;
+  for (const id of ['display-gpu', 'display-shadows', 'display-scenery', 'display-scale', 'display-telemetry']) $(id).onchange = saveDisplay;
   const fields = { units: 'game-units', fov: 'game-fov', volume: 'game-volume', mute: 'game-mute', sensitivity: 'game-sensitivity', deadZone: 'game-deadzone' };
   for (const [key, id] of Object.entries(fields)) {
     const el = $(id);

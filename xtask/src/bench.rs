@@ -4,7 +4,7 @@
 //! replays (their size a car-minute, and how fast a replay is raced again to verify it), and
 //! the server's room tick with its snapshots, and the server under load through real
 //! sockets (one room of 16 clients, many rooms at once), and the browser client's frame
-//! times in Chromium on SwiftShader (WebGPU and WebGL2, shadows on and off), and last the
+//! times in Chromium on SwiftShader (WebGPU and WebGL2, scenery and shadows on and off), and last the
 //! soak test ([`soak`]: 8 rooms of 16 bots for 10 minutes, the server's memory and tick
 //! times watched).
 //!
@@ -391,6 +391,7 @@ struct Frames {
     gpu: String,
     width: u32,
     height: u32,
+    scenery: bool,
     shadows: bool,
     median_ms: f64,
     p90_ms: f64,
@@ -418,16 +419,17 @@ fn frames(ws: &Workspace) -> Result<()> {
          frame gaps are whole vsyncs of 16.7 ms; ring, 6 cars, standing)"
     );
     println!(
-        "{:>7} {:>9} {:>8} {:>10} {:>8} {:>15}",
-        "gpu", "size", "shadows", "median ms", "p90 ms", "first frame ms"
+        "{:>7} {:>9} {:>8} {:>8} {:>10} {:>8} {:>15}",
+        "gpu", "size", "scenery", "shadows", "median ms", "p90 ms", "first frame ms"
     );
     for line in printed.lines().filter(|l| l.starts_with('{')) {
         let f: Frames =
             serde_json::from_str(line).with_context(|| format!("frames.mjs printed {line:?}"))?;
         println!(
-            "{:>7} {:>9} {:>8} {:>10.1} {:>8.1} {:>15.0}",
+            "{:>7} {:>9} {:>8} {:>8} {:>10.1} {:>8.1} {:>15.0}",
             f.gpu,
             format!("{}x{}", f.width, f.height),
+            if f.scenery { "on" } else { "off" },
             if f.shadows { "on" } else { "off" },
             f.median_ms,
             f.p90_ms,

@@ -20,7 +20,8 @@ pub fn run(ws: &Workspace) -> Result<()> {
             .root
             .join("assets/tracks")
             .join(format!("{}.glb", src.name));
-        let bytes = authoring::glb::write(&track);
+        let scenery = generate::scenery(&src, &track);
+        let bytes = authoring::glb::write_with(&track, &scenery);
         std::fs::write(&out, &bytes).with_context(|| format!("writing {}", out.display()))?;
         let length: f64 = (0..track.drive_line.len())
             .map(|i| {
@@ -28,6 +29,14 @@ pub fn run(ws: &Workspace) -> Result<()> {
             })
             .sum();
         let triangles: usize = track.meshes.iter().map(|m| m.triangles.len()).sum();
+        let instances: usize = scenery.instanced.iter().map(|p| p.instances.len()).sum();
+        println!(
+            "  scenery: {} terrain and {} prop triangles, {} instances of {} props",
+            scenery.terrain.triangles.len(),
+            scenery.props.triangles.len(),
+            instances,
+            scenery.instanced.len()
+        );
         println!(
             "{}: {} KiB, drive line {:.2} km, {} start slots, {} triangles",
             out.display(),

@@ -5,6 +5,10 @@ use super::{StartSlot, SurfaceKind, Track, from_gltf};
 use glam::{DMat4, DVec3};
 use gltf::mesh::Mode;
 
+/// Nodes whose names begin so are scenery: the browser draws them, the simulation skips
+/// them.
+pub const SCENERY: &str = "Scenery";
+
 /// What loading found besides the track: things it ignored, for `hempster check`.
 pub type Warnings = Vec<String>;
 
@@ -80,6 +84,10 @@ pub fn read(file: &str, bytes: &[u8]) -> Result<(Track, Warnings), String> {
         }
         if name == "Sky" {
             track.has_sky = true;
+            continue;
+        }
+        // Scenery is drawn, never collided with (see `authoring::scenery`).
+        if name.starts_with(SCENERY) {
             continue;
         }
         let Some(mesh) = node.mesh() else { continue };

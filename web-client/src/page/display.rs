@@ -88,6 +88,8 @@ pub struct Display {
     /// renderer gets them.
     sun: glam::Vec3,
     shadows: bool,
+    /// The track's scenery (terrain, buildings, props) drawn or left out.
+    show_scenery: bool,
     /// The participant's view over the picture (a run of an experiment), kept here too.
     view: Option<crate::study::ParticipantView>,
     pending: Pending,
@@ -118,6 +120,7 @@ impl Display {
         Ok(Display {
             sun: renderer.sun,
             shadows: renderer.shadows,
+            show_scenery: renderer.scenery,
             view: None,
             renderer: Some(renderer),
             canvas,
@@ -224,6 +227,7 @@ impl Display {
         };
         renderer.sun = self.sun;
         renderer.shadows = self.shadows;
+        renderer.scenery = self.show_scenery;
         renderer.set_view(self.view);
         let drawn = renderer.render(camera, poses, marks);
         match (drawn, self.renderer.take()) {
@@ -372,6 +376,12 @@ impl Display {
         self.shadows = on;
     }
 
+    /// The track's scenery drawn (on) or only what the cars drive on (off: for a slow
+    /// machine).
+    pub fn set_scenery(&mut self, on: bool) {
+        self.show_scenery = on;
+    }
+
     /// Draws the participant's view (the condition's impairment and the detection task's
     /// stimulus) over the picture from the next frame on; None: the picture as it is.
     pub fn set_view(&mut self, view: Option<crate::study::ParticipantView>) {
@@ -417,8 +427,9 @@ impl Display {
     /// `gpu_try` (tries in this episode of losses), `gpu_retry_in_ms` (until the next try,
     /// null unless waiting for it), `gpu_error` (why the last renderer went or try failed),
     /// `gpu_frames` (frames drawn), `textures` (the track's images on the GPU), `shadows`
-    /// and `draws` and `triangles` (what the last frame drew after culling and the cars'
-    /// levels of detail).
+    /// and `draws`, `triangles` and `instances` (what the last frame drew after culling and
+    /// the levels of detail; instances: copies of the scenery's props), `props` (the
+    /// scenery's instanced props and how many copies each has).
     pub fn describe(&self, v: &mut serde_json::Value) {
         let textures = self
             .scenery
@@ -426,8 +437,21 @@ impl Display {
             .map_or(0, |(_, p)| p.iter().flatten().count());
         v["textures"] = serde_json::json!(textures);
         v["shadows"] = serde_json::json!(self.shadows);
+        v["scenery"] = serde_json::json!(self.show_scenery);
         v["draws"] = serde_json::json!(self.renderer.as_ref().map_or(0, |r| r.drawn));
         v["triangles"] = serde_json::json!(self.renderer.as_ref().map_or(0, |r| r.triangles));
+        v["instances"] = serde_json::json!(self.renderer.as_ref().map_or(0, |r| r.instances));
+        if let Some((scenery, _)) = &self.scenery {
+            v["props"] = scenery
+                .props
+                .iter()
+                .map(|p| {
+                    let copies: usize = p.cells.iter().map(|c| c.instances.len()).sum();
+                    (p.name.clone(), serde_json::json!(copies))
+                })
+                .collect::<serde_json::Map<_, _>>()
+                .into();
+        }
         v["skid_triangles"] =
             serde_json::json!(self.renderer.as_ref().map_or(0, |r| r.marks_drawn));
         v["fps"] = serde_json::json!((self.fps * 10.0).round() / 10.0);
@@ -516,5 +540,5 @@ fn show_track(renderer: &mut Renderer, scenery: &Scenery, pictures: &[Option<Pic
             })
         })
         .collect();
-    renderer.set_track(&scenery.meshes, &scenery.materials, &pictures);
+    renderer.set_track(scenery, &pictures);
 }

@@ -360,6 +360,11 @@ impl Page {
         self.display.set_shadows(on);
     }
 
+    /// The track's scenery on or off.
+    pub fn set_scenery(&mut self, on: bool) {
+        self.display.set_scenery(on);
+    }
+
     /// The player's car in `paint` (`#rrggbb`), and online `car` for the next race (the
     /// lobby's choice; the local race keeps its car). An unreadable colour changes nothing.
     pub fn set_car(&mut self, car: String, paint: String) {

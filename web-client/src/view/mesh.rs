@@ -75,6 +75,11 @@ pub struct Mesh {
     /// Index into the scenery's materials.
     pub material: usize,
     pub vertices: Vec<Vertex>,
+    /// Scenery (from a node named `Scenery…`): drawn, never driven on; left out when the
+    /// display's scenery is off.
+    pub scenic: bool,
+    /// Drawn into the sun's shadow maps (ground is not: see [`crate::scenery::GROUND`]).
+    pub casts_shadow: bool,
 }
 
 /// A box of half extents `half` around `centre`, in `color` (the car models' box, as

@@ -62,6 +62,9 @@ pub struct TrackSource {
     /// Lay-bys: the road widened on its right (in the direction of travel) for a stretch.
     #[serde(default)]
     pub laybys: Vec<Layby>,
+    /// What stands round the track (none when left out).
+    #[serde(default)]
+    pub scenery: Option<super::scenery::SceneryParams>,
 }
 
 /// A lay-by: asphalt beside the road's right edge where a car can stop off the lane.
@@ -183,15 +186,24 @@ pub fn build(src: &TrackSource) -> Track {
     }
 }
 
+/// The scenery the source asks for round `track` (built from it by [`build`]).
+pub fn scenery(src: &TrackSource, track: &Track) -> super::scenery::Scenery {
+    src.scenery
+        .map(|params| super::scenery::build(src, track, &params))
+        .unwrap_or_default()
+}
+
 /// A centreline sample.
 #[derive(Clone, Copy, Debug)]
-struct Sample {
-    centre: DVec3,
+pub(super) struct Sample {
+    pub centre: DVec3,
     /// Unit horizontal direction of travel.
-    dir: DVec2,
-    width: f64,
-    bank: f64,
-    curvature: f64,
+    pub dir: DVec2,
+    pub width: f64,
+    /// Banking, degrees.
+    pub bank: f64,
+    /// Signed, 1/m (positive turning left).
+    pub curvature: f64,
 }
 
 /// Catmull-Rom through the control points (closed), resampled every `step` metres.
@@ -291,12 +303,33 @@ impl Meshes {
     }
 }
 
-fn build_circuit(src: &TrackSource) -> Track {
-    let samples = centreline(&src.points, src.step);
-    let m = samples.len();
-    // Lateral offset `s` (positive left) to a world point on the banked cross-section.
-    let at = |k: usize, s: f64, lift: f64| {
-        let smp = samples[k % m];
+/// A circuit's centreline samples and the rules that lay its cross-section at each: shared
+/// by the track and the scenery round it.
+pub(super) struct Layout<'a> {
+    pub src: &'a TrackSource,
+    pub samples: Vec<Sample>,
+}
+
+impl<'a> Layout<'a> {
+    pub fn new(src: &'a TrackSource) -> Layout<'a> {
+        Layout {
+            src,
+            samples: centreline(&src.points, src.step),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    pub fn sample(&self, k: usize) -> Sample {
+        self.samples[k % self.samples.len()]
+    }
+
+    /// Lateral offset `s` (positive left) at sample k to a world point on the banked
+    /// cross-section, `lift` above it.
+    pub fn at(&self, k: usize, s: f64, lift: f64) -> DVec3 {
+        let smp = self.sample(k);
         let left = DVec2::new(-smp.dir.y, smp.dir.x);
         let p = smp.centre.truncate() + left * s;
         DVec3::new(
@@ -304,25 +337,31 @@ fn build_circuit(src: &TrackSource) -> Track {
             p.y,
             smp.centre.z - s * libm::tan(smp.bank.to_radians()) + lift,
         )
-    };
-    // Kerbs on the step from sample k to the next, where the line curves hard at either end.
-    let kerbed = |k: usize| {
-        samples[k % m].curvature.abs() > src.kerb_curvature
-            || samples[(k + 1) % m].curvature.abs() > src.kerb_curvature
-    };
-    // The run-off's outer edge at sample k, whose road half-width is `w`.
-    let edge = |k: usize, w: f64| {
-        let kw = if kerbed(k + m - 1) || kerbed(k) {
-            src.kerb_width
+    }
+
+    /// Kerbs on the step from sample k to the next, where the line curves hard at either end.
+    pub fn kerbed(&self, k: usize) -> bool {
+        let m = self.len();
+        self.samples[k % m].curvature.abs() > self.src.kerb_curvature
+            || self.samples[(k + 1) % m].curvature.abs() > self.src.kerb_curvature
+    }
+
+    /// The run-off's outer edge at sample k, whose road half-width is `w`.
+    pub fn edge(&self, k: usize, w: f64) -> f64 {
+        let m = self.len();
+        let kw = if self.kerbed(k + m - 1) || self.kerbed(k) {
+            self.src.kerb_width
         } else {
             0.0
         };
-        w + kw + src.runoff
-    };
-    // How much wider than its half-width the road is on its right at sample k (lay-bys).
-    let right_extra = |k: usize| -> f64 {
-        let d = (k % m) as f64 * src.step;
-        src.laybys
+        w + kw + self.src.runoff
+    }
+
+    /// How much wider than its half-width the road is on its right at sample k (lay-bys).
+    pub fn right_extra(&self, k: usize) -> f64 {
+        let d = (k % self.len()) as f64 * self.src.step;
+        self.src
+            .laybys
             .iter()
             .map(|l| {
                 let up = ((d - l.at_m) / LAYBY_TAPER + 1.0).clamp(0.0, 1.0);
@@ -330,7 +369,50 @@ fn build_circuit(src: &TrackSource) -> Track {
                 l.width_m * up.min(down)
             })
             .fold(0.0, f64::max)
-    };
+    }
+
+    /// The road's half-width on `side` (1 left, -1 right) at sample k, lay-bys included.
+    pub fn half_width(&self, k: usize, side: f64) -> f64 {
+        let w = self.sample(k).width / 2.0;
+        if side < 0.0 {
+            w + self.right_extra(k)
+        } else {
+            w
+        }
+    }
+
+    /// Where the apron begins on `side` at sample k (the wall's outer face, or the
+    /// run-off's edge where there is no wall), m from the centreline.
+    pub fn foot(&self, k: usize, side: f64) -> f64 {
+        let edge = self.edge(k, self.half_width(k, side));
+        if self.src.wall > 0.0 {
+            edge + self.src.wall_thickness
+        } else {
+            edge
+        }
+    }
+
+    /// The apron's width on `side` at sample k from `from` m out: on the inside of a
+    /// corner no wider than reaches 90 % of the way to its centre, so it never folds.
+    pub fn apron_width(&self, k: usize, side: f64, from: f64) -> f64 {
+        let c = self.sample(k).curvature * side;
+        let room = if c > 0.0 {
+            0.9 / c - from
+        } else {
+            f64::INFINITY
+        };
+        self.src.apron.min(room).max(MIN_APRON)
+    }
+}
+
+fn build_circuit(src: &TrackSource) -> Track {
+    let layout = Layout::new(src);
+    let samples = &layout.samples;
+    let m = samples.len();
+    let at = |k: usize, s: f64, lift: f64| layout.at(k, s, lift);
+    let kerbed = |k: usize| layout.kerbed(k);
+    let edge = |k: usize, w: f64| layout.edge(k, w);
+    let right_extra = |k: usize| layout.right_extra(k);
     let mut out = Meshes::default();
     for k in 0..m {
         let (a, b) = (k, k + 1);
@@ -430,15 +512,7 @@ fn build_circuit(src: &TrackSource) -> Track {
                 // Level, at the foot of the wall (or the run-off's edge); on the inside of a
                 // corner no wider than reaches 90 % of the way to its centre, so it never
                 // folds.
-                let width = |k: usize, from: f64| {
-                    let c = samples[k % m].curvature * side;
-                    let room = if c > 0.0 {
-                        0.9 / c - from
-                    } else {
-                        f64::INFINITY
-                    };
-                    src.apron.min(room).max(MIN_APRON)
-                };
+                let width = |k: usize, from: f64| layout.apron_width(k, side, from);
                 let level = |k: usize, s: f64, z: f64| {
                     let p = at(k, side * s, 0.0);
                     DVec3::new(p.x, p.y, z)

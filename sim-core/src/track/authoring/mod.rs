@@ -4,8 +4,10 @@
 //!
 //! - [`generate`]: a closed centreline or a flat pad, from `assets/tracks/src/*.json`.
 //! - [`look`]: each surface's glTF material and its tiling textures.
-//! - [`glb`]: writing a [`Track`](super::Track) as a binary glTF.
+//! - [`scenery`]: what stands round a track, drawn and never collided with.
+//! - [`glb`]: writing a [`Track`](super::Track) and its scenery as a binary glTF.
 
 pub mod generate;
 pub mod glb;
 pub mod look;
+pub mod scenery;

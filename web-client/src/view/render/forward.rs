@@ -5,8 +5,8 @@
 use super::material::Materials;
 use super::sky::SkyPass;
 use super::{
-    DEPTH_FORMAT, GpuMesh, VERTEX_LAYOUT, sampler_entry, shadow::ShadowPass, texture_entry,
-    uniform_entry, with_common,
+    DEPTH_FORMAT, INSTANCE_LAYOUT, Item, VERTEX_LAYOUT, sampler_entry, shadow::ShadowPass,
+    texture_entry, uniform_entry, with_common,
 };
 
 /// What a frame draws: the per-draw uniforms' group (each draw at its dynamic offset), the
@@ -14,12 +14,14 @@ use super::{
 pub struct DrawList<'a> {
     pub group: &'a wgpu::BindGroup,
     pub materials: &'a Materials,
-    pub opaque: &'a [(&'a GpuMesh, u32)],
-    pub transparent: &'a [(&'a GpuMesh, u32)],
+    pub opaque: &'a [Item<'a>],
+    pub transparent: &'a [Item<'a>],
 }
 
 pub struct ForwardPass {
     opaque: wgpu::RenderPipeline,
+    /// The ground's cheaper shading (`fs_ground`).
+    ground: wgpu::RenderPipeline,
     transparent: wgpu::RenderPipeline,
     group: wgpu::BindGroup,
 }
@@ -90,7 +92,7 @@ impl ForwardPass {
             bind_group_layouts: &[Some(&layout), Some(draw_layout), Some(&materials.layout)],
             immediate_size: 0,
         });
-        let pipeline = |label: &str, blend: Option<wgpu::BlendState>, write: bool| {
+        let pipeline = |label: &str, entry: &str, blend: Option<wgpu::BlendState>, write: bool| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
                 layout: Some(&pipeline_layout),
@@ -98,7 +100,7 @@ impl ForwardPass {
                     module: &module,
                     entry_point: Some("vs"),
                     compilation_options: Default::default(),
-                    buffers: &[Some(VERTEX_LAYOUT)],
+                    buffers: &[Some(VERTEX_LAYOUT), Some(INSTANCE_LAYOUT)],
                 },
                 primitive: wgpu::PrimitiveState {
                     cull_mode: if write { Some(wgpu::Face::Back) } else { None },
@@ -114,7 +116,7 @@ impl ForwardPass {
                 multisample: Default::default(),
                 fragment: Some(wgpu::FragmentState {
                     module: &module,
-                    entry_point: Some("fs"),
+                    entry_point: Some(entry),
                     compilation_options: Default::default(),
                     targets: &[Some(wgpu::ColorTargetState {
                         format,
@@ -127,9 +129,11 @@ impl ForwardPass {
             })
         };
         ForwardPass {
-            opaque: pipeline("forward opaque", None, true),
+            opaque: pipeline("forward opaque", "fs", None, true),
+            ground: pipeline("forward ground", "fs_ground", None, true),
             transparent: pipeline(
                 "forward transparent",
+                "fs",
                 Some(wgpu::BlendState::ALPHA_BLENDING),
                 false,
             ),
@@ -156,13 +160,18 @@ impl ForwardPass {
             pass.set_bind_group(0, &self.group, &[]);
             for (pipeline, list) in [(&self.opaque, *opaque), (&self.transparent, *transparent)] {
                 pass.set_pipeline(pipeline);
-                for (mesh, offset) in list {
-                    let Some(material) = materials.get(mesh.material) else {
+                let mut on_ground = false;
+                for item in list {
+                    if item.ground != on_ground {
+                        on_ground = item.ground;
+                        pass.set_pipeline(if on_ground { &self.ground } else { pipeline });
+                    }
+                    let Some(material) = materials.get(item.mesh.material) else {
                         continue;
                     };
-                    pass.set_bind_group(1, *draw_group, &[*offset]);
+                    pass.set_bind_group(1, *draw_group, &[item.offset]);
                     pass.set_bind_group(2, material, &[]);
-                    mesh.draw(&mut pass);
+                    item.draw(&mut pass);
                 }
             }
         }

@@ -12,7 +12,7 @@ pub mod skid;
 pub mod sky;
 
 use crate::camera::{Camera, cascade, sphere_visible};
-use crate::mesh::{CarModel, Lights, Mesh, Place, Vertex};
+use crate::mesh::{CarModel, Lights, Place, Vertex};
 use glam::{DVec3, Mat4, Quat, Vec3};
 use wgpu::util::DeviceExt;
 
@@ -21,7 +21,8 @@ pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// Where cascade 1 takes over from cascade 0, m from the camera, and their radii.
 pub const CASCADE_SPLIT: f32 = 40.0;
 pub const CASCADE_RADII: [f32; 2] = [45.0, 320.0];
-/// Most draws a frame (track chunks, five parts a car, glass).
+/// Most draws a frame (track chunks and prop cells near the view, five parts a car,
+/// glass).
 pub const MAX_DRAWS: usize = 1024;
 /// Dynamic uniform stride: WebGPU's minimum alignment.
 pub const DRAW_STRIDE: u64 = 256;
@@ -70,12 +71,25 @@ pub struct GpuMesh {
     pub radius: f32,
 }
 
-impl GpuMesh {
+/// One draw as the passes see it: a mesh, its uniforms' offset in the draw buffer, and
+/// the transforms it is repeated with (one identity for a single copy).
+#[derive(Clone)]
+pub struct Item<'a> {
+    pub mesh: &'a GpuMesh,
+    pub offset: u32,
+    pub instances: &'a wgpu::Buffer,
+    pub range: std::ops::Range<u32>,
+    /// Ground (scenery's terrain): shaded matte, more cheaply.
+    pub ground: bool,
+}
+
+impl Item<'_> {
     /// Draws it in `pass` (its pipeline and bind groups already set).
     pub fn draw(&self, pass: &mut wgpu::RenderPass<'_>) {
-        pass.set_vertex_buffer(0, self.buffer.slice(..));
-        pass.set_index_buffer(self.index.slice(..), wgpu::IndexFormat::Uint32);
-        pass.draw_indexed(0..self.count, 0, 0..1);
+        pass.set_vertex_buffer(0, self.mesh.buffer.slice(..));
+        pass.set_vertex_buffer(1, self.instances.slice(..));
+        pass.set_index_buffer(self.mesh.index.slice(..), wgpu::IndexFormat::Uint32);
+        pass.draw_indexed(0..self.mesh.count, 0, self.range.clone());
     }
 }
 
@@ -124,6 +138,39 @@ pub const VERTEX_LAYOUT: wgpu::VertexBufferLayout<'static> = wgpu::VertexBufferL
     ],
 };
 
+/// Per instance, its transform's four columns (`Mat4`, relative to its draw's origin).
+pub const INSTANCE_LAYOUT: wgpu::VertexBufferLayout<'static> = wgpu::VertexBufferLayout {
+    array_stride: 64,
+    step_mode: wgpu::VertexStepMode::Instance,
+    attributes: &wgpu::vertex_attr_array![
+        5 => Float32x4, 6 => Float32x4, 7 => Float32x4, 8 => Float32x4
+    ],
+};
+
+/// An instanced prop on the GPU: per material, its levels finest first (a level without
+/// that material has an empty mesh), the coverage each level needs, every copy's
+/// transform (relative to `origin`, cell by cell) and its cells.
+pub struct GpuProp {
+    pub origin: DVec3,
+    pub parts: Vec<Vec<GpuMesh>>,
+    pub coverage: Vec<f32>,
+    pub instances: wgpu::Buffer,
+    pub cells: Vec<GpuCell>,
+    /// A sphere round every copy (centre relative to `origin`).
+    pub centre: Vec3,
+    pub radius: f32,
+}
+
+/// One cell of a prop's copies: where they lie in its buffer, a sphere round them all
+/// (centre relative to the prop's origin) and the tallest one's height, m. Neighbouring
+/// cells drawn at the same level are drawn together.
+pub struct GpuCell {
+    pub range: std::ops::Range<u32>,
+    pub centre: Vec3,
+    pub radius: f32,
+    pub height: f32,
+}
+
 /// A car's GPU meshes: each part's, where it goes, and (glass) its opacity.
 pub struct GpuCar {
     pub parts: Vec<GpuPart>,
@@ -151,15 +198,35 @@ pub struct CarPose {
     pub lights: Lights,
 }
 
-/// One draw in the list: which mesh (a track chunk, or a car's part).
+/// One draw in the list: which mesh (a track chunk, a car's part, or one material of a
+/// prop's cell).
 #[derive(Clone, Copy)]
 pub enum MeshRef {
     Track(usize),
     Car(usize, usize),
+    /// Prop, part (material): each of its cells that is seen.
+    Prop(usize, usize),
 }
 
 /// One draw: its mesh, camera-relative matrix, tint and glow.
 type Draw = (MeshRef, Mat4, [f32; 4], f32);
+
+/// A draw as culling sees it: its levels of detail, its uniforms' offset, its bounding
+/// sphere (camera-relative), whether it is opaque, and for a prop's copies, the prop.
+struct Candidate<'a> {
+    levels: &'a [GpuMesh],
+    offset: u32,
+    /// Where the draw's origin is, camera-relative.
+    origin: Vec3,
+    /// Drawn into the shadow maps.
+    casts: bool,
+    /// Its place in the opaque pass's order (lower first).
+    rank: u8,
+    centre: Vec3,
+    radius: f32,
+    opaque: bool,
+    prop: Option<&'a GpuProp>,
+}
 
 pub struct Renderer {
     /// Kept: the browser invalidates a surface whose instance was collected.
@@ -182,11 +249,20 @@ pub struct Renderer {
     /// The participant's view (a run of an experiment); None draws straight to the screen.
     impair: Option<impair::ImpairPass>,
     track: Vec<GpuMesh>,
+    props: Vec<GpuProp>,
+    /// One identity transform: the instances of every draw that is not a prop's.
+    identity: wgpu::Buffer,
     cars: Vec<GpuCar>,
     /// The sun, unit vector towards it.
     pub sun: Vec3,
     /// Draw the sun's shadows (off: the maps stay cleared, everything is lit).
     pub shadows: bool,
+    /// Draw the track's scenery (its meshes named `Scenery…` and its props); off, only
+    /// what the cars drive on.
+    pub scenery: bool,
+    /// Which track chunks are scenery, and which cast shadows.
+    scenic: Vec<bool>,
+    casts_shadow: Vec<bool>,
     /// Set when the browser takes the device away (a driver reset, `destroy`): the
     /// renderer is then useless and a new one must be made.
     pub lost: std::sync::Arc<std::sync::atomic::AtomicBool>,
@@ -196,6 +272,8 @@ pub struct Renderer {
     pub drawn: usize,
     /// Triangles those draws held (after the cars' levels of detail).
     pub triangles: usize,
+    /// Copies of props (trees, tyre stacks) the last frame's view drew.
+    pub instances: usize,
     /// Triangles of skid marks the last frame drew.
     pub marks_drawn: usize,
 }
@@ -350,6 +428,11 @@ impl Renderer {
             &materials,
         );
         let skid = skid::SkidPass::new(&device, config.format);
+        let identity = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("identity instance"),
+            contents: slice_bytes(&Mat4::IDENTITY.to_cols_array()),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
         Ok(Renderer {
             _instance: instance,
             device,
@@ -370,32 +453,41 @@ impl Renderer {
             mipmaps,
             impair: None,
             track: Vec::new(),
+            props: Vec::new(),
+            identity,
             cars: Vec::new(),
             sun: Vec3::new(0.45, -0.55, 0.7).normalize(),
             shadows: true,
+            scenery: true,
+            scenic: Vec::new(),
+            casts_shadow: Vec::new(),
             lost,
             api: if webgpu { "webgpu" } else { "webgl2" },
             drawn: 0,
             triangles: 0,
+            instances: 0,
         })
     }
 
-    /// The scenery: its meshes, its materials and their images as the browser decoded
-    /// them (in the scenery's order).
+    /// The scenery: its meshes and props, its materials and their images as the browser
+    /// decoded them (in the scenery's order).
     pub fn set_track(
         &mut self,
-        meshes: &[Mesh],
-        materials: &[crate::scenery::Material],
+        scenery: &crate::scenery::Scenery,
         pictures: &[Option<material::Picture>],
     ) {
         self.materials.set(
             &self.device,
             &self.queue,
             &mut self.mipmaps,
-            materials,
+            &scenery.materials,
             pictures,
         );
-        self.track = meshes
+        self.props = scenery.props.iter().map(|p| self.gpu_prop(p)).collect();
+        self.scenic = scenery.meshes.iter().map(|m| m.scenic).collect();
+        self.casts_shadow = scenery.meshes.iter().map(|m| m.casts_shadow).collect();
+        self.track = scenery
+            .meshes
             .iter()
             .map(|m| {
                 upload(
@@ -407,6 +499,94 @@ impl Renderer {
                 )
             })
             .collect();
+    }
+
+    fn gpu_prop(&self, prop: &crate::scenery::Prop) -> GpuProp {
+        let mut materials: Vec<usize> = prop.levels.iter().flatten().map(|m| m.material).collect();
+        materials.sort_unstable();
+        materials.dedup();
+        let parts = materials
+            .iter()
+            .map(|&material| {
+                prop.levels
+                    .iter()
+                    .map(|level| {
+                        let vertices = level
+                            .iter()
+                            .find(|m| m.material == material)
+                            .map_or(&[][..], |m| m.vertices.as_slice());
+                        upload(
+                            &self.device,
+                            &prop.name,
+                            DVec3::ZERO,
+                            material::MaterialId::Scenery(material),
+                            vertices,
+                        )
+                    })
+                    .collect()
+            })
+            .collect();
+        // The prop's own reach from its origin, the farthest any vertex of its finest level.
+        let reach = prop
+            .levels
+            .first()
+            .into_iter()
+            .flatten()
+            .flat_map(|m| m.vertices.iter())
+            .map(|v| Vec3::from_array(v.position).length())
+            .fold(0.0, f32::max);
+        let origin = prop.cells.first().map_or(DVec3::ZERO, |c| c.origin);
+        let mut all: Vec<Mat4> = Vec::new();
+        let mut cells = Vec::new();
+        let (mut lo_all, mut hi_all) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+        for c in &prop.cells {
+            // Within a few kilometres of the origin f32 keeps them to a fraction of a mm.
+            let shift = (c.origin - origin).as_vec3();
+            let start = all.len() as u32;
+            let (mut lo, mut hi) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+            for m in &c.instances {
+                let mut m = *m;
+                m.w_axis += shift.extend(0.0);
+                lo = lo.min(m.w_axis.truncate());
+                hi = hi.max(m.w_axis.truncate());
+                all.push(m);
+            }
+            let radius = (hi - lo).length() / 2.0 + reach * c.scale;
+            lo_all = lo_all.min(lo - Vec3::splat(reach * c.scale));
+            hi_all = hi_all.max(hi + Vec3::splat(reach * c.scale));
+            cells.push(GpuCell {
+                range: start..all.len() as u32,
+                centre: (lo + hi) / 2.0,
+                radius,
+                height: prop.height * c.scale,
+            });
+        }
+        let instances = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(&prop.name),
+                // Never empty: a buffer of no bytes cannot be bound.
+                contents: slice_bytes(if all.is_empty() {
+                    &[Mat4::IDENTITY][..]
+                } else {
+                    &all
+                }),
+                usage: wgpu::BufferUsages::VERTEX,
+            });
+        let (centre, radius) = if all.is_empty() {
+            (Vec3::ZERO, 0.0)
+        } else {
+            ((lo_all + hi_all) / 2.0, (hi_all - lo_all).length() / 2.0)
+        };
+        GpuProp {
+            origin,
+            parts,
+            coverage: prop.coverage.clone(),
+            instances,
+            cells,
+            centre,
+            radius,
+        }
     }
 
     /// Adds a car model; returns its index for [`CarPose::model`].
@@ -552,17 +732,35 @@ impl Renderer {
         self.queue
             .write_buffer(&self.frame_buffer, 0, bytes_of(&uniforms));
 
-        // The draw list: every track chunk, then each car's body, lights and wheels, then
-        // every car's glass. Head and tail lights are on once the sun is low.
+        // The draw list: every track chunk and every cell of a prop that reaches into the
+        // view or a cascade, then each car's body, lights and wheels, then every car's
+        // glass. Head and tail lights are on once the sun is low.
         let dusk = self.sun.z < 0.17;
+        let clips = [view_proj, cascades[0], cascades[1]];
+        let anywhere =
+            |centre: Vec3, radius: f32| clips.iter().any(|c| sphere_visible(c, centre, radius));
         let mut draws: Vec<Draw> = Vec::new();
+        let scenery = self.scenery;
         for (k, m) in self.track.iter().enumerate() {
-            draws.push((
-                MeshRef::Track(k),
-                Mat4::from_translation(camera.relative(m.origin)),
-                [1.0; 4],
-                0.0,
-            ));
+            let at = camera.relative(m.origin);
+            let shown = scenery || !self.scenic.get(k).copied().unwrap_or(false);
+            if shown && m.count > 0 && anywhere(at + m.centre, m.radius) {
+                draws.push((MeshRef::Track(k), Mat4::from_translation(at), [1.0; 4], 0.0));
+            }
+        }
+        let props = if scenery { self.props.as_slice() } else { &[] };
+        for (p, prop) in props.iter().enumerate() {
+            let at = camera.relative(prop.origin);
+            if !prop.cells.is_empty() && anywhere(at + prop.centre, prop.radius) {
+                for part in 0..prop.parts.len() {
+                    draws.push((
+                        MeshRef::Prop(p, part),
+                        Mat4::from_translation(at),
+                        [1.0; 4],
+                        0.0,
+                    ));
+                }
+            }
         }
         // Solid cars, then (blended) see-through ones, then every car's glass.
         let car_draws = |draws: &mut Vec<Draw>, see_through: bool, glass: bool| {
@@ -629,55 +827,158 @@ impl Renderer {
             staging[at..at + std::mem::size_of::<DrawUniforms>()].copy_from_slice(bytes_of(&u));
         }
         self.queue.write_buffer(&self.draw_buffer, 0, &staging);
-        // A draw's meshes, finest first (a track chunk has one).
-        let meshes = |r: MeshRef| -> Option<&[GpuMesh]> {
-            match r {
-                MeshRef::Track(k) => self.track.get(k).map(std::slice::from_ref),
-                MeshRef::Car(car, part) => self
-                    .cars
-                    .get(car)?
-                    .parts
-                    .get(part)
-                    .map(|p| p.levels.as_slice()),
-            }
-        };
-        // Each draw with its bounding sphere, camera-relative; the camera's view and each
-        // cascade draw only those that reach into them, the view at the level of detail
-        // its distance asks for, a cascade's shadows coarser.
-        let all: Vec<(&[GpuMesh], u32, Vec3, bool)> = draws
+        // Each draw with its meshes (finest first: a track chunk has one), its bounding
+        // sphere (camera-relative) and its copies; the camera's view and each cascade draw
+        // only those that reach into them, the view at the level of detail its distance
+        // asks for, a cascade's shadows coarser.
+        let all: Vec<Candidate> = draws
             .iter()
             .enumerate()
             .filter_map(|(k, (r, m, _, _))| {
-                let levels = meshes(*r)?;
+                let offset = k as u32 * DRAW_STRIDE as u32;
                 // An empty mesh draws nothing.
-                let mesh = levels.first().filter(|m| m.count > 0)?;
-                Some((
+                let sphere = |levels: &[GpuMesh]| {
+                    let mesh = levels.first().filter(|m| m.count > 0)?;
+                    Some((m.transform_point3(mesh.centre), mesh.radius))
+                };
+                let casts = match *r {
+                    MeshRef::Track(t) => self.casts_shadow.get(t).copied().unwrap_or(true),
+                    _ => true,
+                };
+                // Drawn near things first, so that what they hide is never shaded: the
+                // cars, the props, the track, the ground under it all last.
+                let rank = match *r {
+                    MeshRef::Car(..) => 0,
+                    MeshRef::Prop(..) => 1,
+                    MeshRef::Track(_) if casts => 2,
+                    MeshRef::Track(_) => 3,
+                };
+                let (levels, centre, radius, prop) = match *r {
+                    MeshRef::Track(t) => {
+                        let l = std::slice::from_ref(self.track.get(t)?);
+                        let (c, r) = sphere(l)?;
+                        (l, c, r, None)
+                    }
+                    MeshRef::Car(car, part) => {
+                        let l = self.cars.get(car)?.parts.get(part)?.levels.as_slice();
+                        let (c, r) = sphere(l)?;
+                        (l, c, r, None)
+                    }
+                    MeshRef::Prop(p, part) => {
+                        let prop = self.props.get(p)?;
+                        let levels = prop.parts.get(part)?.as_slice();
+                        (
+                            levels,
+                            m.transform_point3(prop.centre),
+                            prop.radius,
+                            Some(prop),
+                        )
+                    }
+                };
+                Some(Candidate {
                     levels,
-                    k as u32 * DRAW_STRIDE as u32,
-                    m.transform_point3(mesh.centre),
-                    k < opaque,
-                ))
+                    offset,
+                    origin: m.w_axis.truncate(),
+                    casts,
+                    rank,
+                    centre,
+                    radius,
+                    opaque: k < opaque,
+                    prop,
+                })
             })
             .collect();
-        let pixels = self.config.height as f32 / (2.0 * (camera.fov_y / 2.0).tan());
-        let seen = |clip: &Mat4, opaque: bool, least: usize| -> Vec<(&GpuMesh, u32)> {
-            all.iter()
-                .filter(|(levels, _, centre, o)| {
-                    *o == opaque && sphere_visible(clip, *centre, levels[0].radius)
-                })
-                .filter_map(|(levels, offset, centre, _)| {
-                    let level = crate::lod::level(centre.length(), pixels).max(least);
-                    let mesh = &levels[level.min(levels.len() - 1)];
-                    (mesh.count > 0).then_some((mesh, *offset))
-                })
-                .collect()
+        // Opaque draws near first; see-through ones far first, so each blends over what
+        // lies behind it.
+        let mut all = all;
+        let key = |c: &Candidate| {
+            let d = c.centre.length();
+            (c.rank, if c.opaque { d } else { -d })
+        };
+        all.sort_by(|a, b| {
+            key(a)
+                .partial_cmp(&key(b))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        });
+        let tan = 2.0 * (camera.fov_y / 2.0).tan();
+        let pixels = self.config.height as f32 / tan;
+        let seen = |clip: &Mat4, opaque: bool, least: usize| -> Vec<Item> {
+            let mut items = Vec::new();
+            for c in &all {
+                // A cascade (`least` above 0) draws only what casts shadows.
+                if c.opaque != opaque
+                    || (least > 0 && !c.casts)
+                    || !sphere_visible(clip, c.centre, c.radius)
+                {
+                    continue;
+                }
+                let mesh = |level: usize| &c.levels[level.min(c.levels.len() - 1)];
+                let Some(prop) = c.prop else {
+                    let mesh = mesh(crate::lod::level(c.centre.length(), pixels).max(least));
+                    if mesh.count > 0 {
+                        items.push(Item {
+                            mesh,
+                            offset: c.offset,
+                            instances: &self.identity,
+                            range: 0..1,
+                            ground: c.rank == 3,
+                        });
+                    }
+                    continue;
+                };
+                // Each cell seen, at the level the share of the picture's height its
+                // nearest copy spans asks for (a cascade's coarser); runs of neighbours
+                // at one level in one draw.
+                let mut run: Option<(usize, std::ops::Range<u32>)> = None;
+                let mut flush = |run: Option<(usize, std::ops::Range<u32>)>| {
+                    if let Some((level, range)) = run {
+                        let mesh = mesh(level);
+                        if mesh.count > 0 {
+                            items.push(Item {
+                                mesh,
+                                offset: c.offset,
+                                instances: &prop.instances,
+                                range,
+                                ground: false,
+                            });
+                        }
+                    }
+                };
+                for cell in &prop.cells {
+                    let centre = c.origin + cell.centre;
+                    let level = sphere_visible(clip, centre, cell.radius)
+                        .then(|| {
+                            let near = (centre.length() - cell.radius).max(1.0);
+                            let share = cell.height / (near * tan);
+                            prop.coverage.iter().position(|&need| share >= need)
+                        })
+                        .flatten()
+                        .map(|level| level.max(least.min(1)));
+                    run = match (run, level) {
+                        (Some((l, r)), Some(level)) if l == level && r.end == cell.range.start => {
+                            Some((l, r.start..cell.range.end))
+                        }
+                        (old, level) => {
+                            flush(old);
+                            level.map(|l| (l, cell.range.clone()))
+                        }
+                    };
+                }
+                flush(run);
+            }
+            items
         };
         let (solid, glass) = (seen(&view_proj, true, 0), seen(&view_proj, false, 0));
         self.drawn = solid.len() + glass.len();
         self.triangles = solid
             .iter()
             .chain(&glass)
-            .map(|(m, _)| m.count as usize / 3)
+            .map(|i| i.mesh.count as usize / 3 * i.range.len())
+            .sum();
+        self.instances = solid
+            .iter()
+            .filter(|i| !std::ptr::eq(i.instances, &self.identity))
+            .map(|i| i.range.len())
             .sum();
 
         let view = frame

@@ -1,7 +1,7 @@
 //! The shadow pass: the sun's depth of every opaque draw, into one layer of a depth array
 //! per cascade (`shaders/shadow.wgsl`), sampled by the forward pass with a 3x3 filter.
 
-use super::{DEPTH_FORMAT, GpuMesh, VERTEX_LAYOUT, bytes_of, uniform_entry};
+use super::{DEPTH_FORMAT, INSTANCE_LAYOUT, Item, VERTEX_LAYOUT, bytes_of, uniform_entry};
 use glam::Mat4;
 
 /// Shadow map edge, texels: 4.4 cm a texel in the near cascade, 31 cm in the far one.
@@ -93,7 +93,7 @@ impl ShadowPass {
                 module: &module,
                 entry_point: Some("vs"),
                 compilation_options: Default::default(),
-                buffers: &[Some(VERTEX_LAYOUT)],
+                buffers: &[Some(VERTEX_LAYOUT), Some(INSTANCE_LAYOUT)],
             },
             primitive: wgpu::PrimitiveState {
                 // Both faces: thin walls and the road cast from either side.
@@ -134,7 +134,7 @@ impl ShadowPass {
         k: usize,
         light: Mat4,
         draw_group: &wgpu::BindGroup,
-        list: &[(&GpuMesh, u32)],
+        list: &[Item],
     ) {
         queue.write_buffer(
             &self.cascade_buffers[k],
@@ -160,9 +160,9 @@ impl ShadowPass {
             });
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &self.cascade_groups[k], &[]);
-            for (mesh, offset) in list {
-                pass.set_bind_group(1, draw_group, &[*offset]);
-                mesh.draw(&mut pass);
+            for item in list {
+                pass.set_bind_group(1, draw_group, &[item.offset]);
+                item.draw(&mut pass);
             }
         }
         encoder.pop_debug_group();
