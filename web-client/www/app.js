@@ -342,7 +342,9 @@ async function startOnline({ name, car, kind, arg, laps }) {
     if (e.code === 'Comma') page.follow_next(-1);
     if (e.code === 'Period') page.follow_next(1);
   });
-  $('standings').onclick = (e) => {
+  // On the press: the rows are rewritten in place as places change, so by the release the
+  // row under the pointer may hold another car.
+  $('standings').onpointerdown = (e) => {
     const li = e.target.closest('li');
     if (li) page.follow_car(Number(li.dataset.id));
   };
