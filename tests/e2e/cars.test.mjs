@@ -93,7 +93,7 @@ test('the brake lights light up in the picture while the car brakes', async () =
   }
 });
 
-test('a car sliding on its handbrake leaves dark skid marks on the road', async () => {
+test('a car sliding on its handbrake smokes its tyres and leaves dark skid marks on the road', async () => {
   await page.goto(`${server.url}/?play=local&track=ring&ai=0&laps=1&car=p917`);
   await page.evaluate(() => window.hempster.ready);
   await waitFor(page, 'the start', (s) => s.phase === 'racing', 120000);
@@ -105,6 +105,10 @@ test('a car sliding on its handbrake leaves dark skid marks on the road', async 
   await page.keyboard.up('ArrowUp');
   await page.keyboard.down('Space');
   const marked = await waitFor(page, 'marks laid', (s) => s.skid_segments > launch + 20, 60000);
+  // The locked wheels smoke, and the chase camera sees it behind the car.
+  const smoking = await waitFor(page, 'smoke drawn', (s) => s.smoke_puffs > 0 && s.smoke_drawn > 0, 30000);
+  if (process.env.E2E_SHOTS) await page.locator('#view').screenshot({ path: `${process.env.E2E_SHOTS}/smoke.png` });
+  assert.ok(smoking.smoke_drawn <= smoking.smoke_puffs, JSON.stringify(smoking));
   await page.keyboard.up('Space');
   await page.keyboard.down('ArrowDown');
   await waitFor(page, 'stopped', (s) => s.cars[s.player].speed_kmh < 2, 60000);

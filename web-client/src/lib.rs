@@ -27,7 +27,7 @@ pub use page::{display, loading};
 pub use playing::{game, hud, online, replay, study, telemetry};
 #[cfg(target_arch = "wasm32")]
 pub use view::render;
-pub use view::{camera, lod, mesh, models, scenery, skid, sun, tv};
+pub use view::{camera, lod, mesh, models, scenery, skid, smoke, sun, tv};
 
 use sim_core::bench::Fleet;
 use wasm_bindgen::prelude::*;

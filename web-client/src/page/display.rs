@@ -192,6 +192,7 @@ impl Display {
         camera: &Camera,
         poses: &[CarPose],
         marks: &[crate::skid::MarkVertex],
+        puffs: &[crate::smoke::PuffVertex],
         dt: f64,
     ) {
         self.frames += 1;
@@ -229,7 +230,7 @@ impl Display {
         renderer.shadows = self.shadows;
         renderer.scenery = self.show_scenery;
         renderer.set_view(self.view);
-        let drawn = renderer.render(camera, poses, marks);
+        let drawn = renderer.render(camera, poses, marks, puffs);
         match (drawn, self.renderer.take()) {
             (Ok(()), renderer) => {
                 self.renderer = renderer;
@@ -452,6 +453,7 @@ impl Display {
                 .collect::<serde_json::Map<_, _>>()
                 .into();
         }
+        v["smoke_drawn"] = serde_json::json!(self.renderer.as_ref().map_or(0, |r| r.puffs_drawn));
         v["skid_triangles"] =
             serde_json::json!(self.renderer.as_ref().map_or(0, |r| r.marks_drawn));
         v["fps"] = serde_json::json!((self.fps * 10.0).round() / 10.0);

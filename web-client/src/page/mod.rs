@@ -82,6 +82,7 @@ pub struct Page {
     tv: TvPosts,
     /// The marks the tyres have laid.
     skids: SkidMarks,
+    smoke: crate::smoke::Smoke,
     /// Where the followed car was drawn the last frame.
     followed_at: Option<DVec3>,
     /// The controls, a keyboard's pedals eased in tick by tick.
@@ -193,10 +194,14 @@ impl Page {
         self.display.set_view(game_ref(&self.playing).view());
         let now_s = now_ms / 1000.0;
         self.skids.lay(&scene.slides, now_s);
+        self.smoke.emit(&scene.slides, now_s);
         if self.display.has_track() {
             // Never an error: without a picture (a lost GPU) the game goes on.
             let marks = self.skids.vertices(self.camera.eye, now_s);
-            self.display.draw(&self.camera, &scene.cars, &marks, dt);
+            let (right, up) = self.camera.right_up();
+            let puffs = self.smoke.vertices(self.camera.eye, right, up, now_s);
+            self.display
+                .draw(&self.camera, &scene.cars, &marks, &puffs, dt);
         }
         Ok(())
     }
@@ -212,6 +217,7 @@ impl Page {
         v["camera"] = serde_json::json!(self.camera.mode.name());
         v["camera_eye"] = serde_json::json!(self.camera.eye.to_array());
         v["skid_segments"] = serde_json::json!(self.skids.len());
+        v["smoke_puffs"] = serde_json::json!(self.smoke.len());
         v["fov_deg"] = serde_json::json!(self.camera.fov_y.to_degrees());
         v["base_fov_deg"] = serde_json::json!(self.camera.base_fov_y.to_degrees());
         let (want, (throttle, brake)) = (self.input.want, self.input.pedals());
@@ -712,6 +718,7 @@ impl Page {
             camera: Camera::new(),
             tv: TvPosts::default(),
             skids: SkidMarks::default(),
+            smoke: Default::default(),
             followed_at: None,
             input: PedalRamp::default(),
             last_ms: None,

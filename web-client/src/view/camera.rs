@@ -197,6 +197,13 @@ impl Camera {
         proj * view
     }
 
+    /// The picture's right and up, world (unit): what faces the camera lies in their
+    /// plane.
+    pub fn right_up(&self) -> (Vec3, Vec3) {
+        let right = self.forward.cross(Vec3::Z).normalize_or(Vec3::X);
+        (right, right.cross(self.forward).normalize_or(Vec3::Z))
+    }
+
     /// `p` (world m) relative to the eye, ready for `f32`.
     pub fn relative(&self, p: DVec3) -> Vec3 {
         (p - self.eye).as_vec3()

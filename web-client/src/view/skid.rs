@@ -24,7 +24,10 @@ pub const MARK_LIFT_M: f64 = 0.015;
 /// A wheel that moved farther than this in a frame (a reset, a jump) starts a new mark, m.
 const MAX_STEP_M: f64 = 6.0;
 
-/// One wheel sliding this frame.
+/// A wheel on grass or gravel rolling faster than this raises dust, m/s.
+pub const DUST_FROM_MS: f32 = 4.0;
+
+/// One wheel sliding this frame, or raising dust off the road.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Slide {
     /// Its car and wheel.
@@ -33,12 +36,17 @@ pub struct Slide {
     pub at: DVec3,
     /// Along its axle, world (unit).
     pub across: Vec3,
-    /// How hard it slides, 0 (just past [`SKID_AT`]) to 1: how dark its mark is.
+    /// How hard it slides, 0 (not past [`SKID_AT`]: no mark) to 1: how dark its mark is.
     pub strength: f32,
+    /// On the road (asphalt, kerbs), not grass or gravel.
+    pub on_road: bool,
+    /// How fast its tyre's tread runs, m/s.
+    pub speed: f32,
 }
 
 /// The wheels of `vehicle` (car `id`, its body at `position` turned by `rotation`, its
-/// wheels at `wheels`) that slide on the ground now.
+/// wheels at `wheels`) that slide on the ground now, or roll off the road past
+/// [`DUST_FROM_MS`].
 pub fn slides(
     id: u32,
     vehicle: &Vehicle,
@@ -56,7 +64,9 @@ pub fn slides(
         .filter_map(|(k, ((state, pose), wheel))| {
             let slip =
                 (state.tyre.slip_ratio.abs().max(state.tyre.slip_angle.abs()) / 0.3).min(1.0);
-            if !state.contact || slip <= SKID_AT {
+            let speed = state.omega.abs() * wheel.tyre.radius;
+            let dusty = !state.on_road && speed > DUST_FROM_MS;
+            if !state.contact || (slip <= SKID_AT && !dusty) {
                 return None;
             }
             let contact = pose.hub - Vec3::Z * wheel.tyre.radius;
@@ -64,7 +74,9 @@ pub fn slides(
                 key: (id, k),
                 at: position + (rotation * contact).as_dvec3(),
                 across: rotation * (Quat::from_rotation_z(pose.steer) * Vec3::X),
-                strength: (slip - SKID_AT) / (1.0 - SKID_AT),
+                strength: ((slip - SKID_AT) / (1.0 - SKID_AT)).max(0.0),
+                on_road: state.on_road,
+                speed,
             })
         })
         .collect()
@@ -100,7 +112,7 @@ impl SkidMarks {
     /// from its last place; a wheel no longer sliding ends its mark.
     pub fn lay(&mut self, slides: &[Slide], now: f64) {
         let mut last = BTreeMap::new();
-        for s in slides {
+        for s in slides.iter().filter(|s| s.strength > 0.0) {
             let half = s.across.as_dvec3() * f64::from(MARK_WIDTH_M / 2.0);
             let at = s.at + DVec3::Z * MARK_LIFT_M;
             let edges = [at - half, at + half];
@@ -184,6 +196,8 @@ mod tests {
             at: DVec3::new(0.0, y, 0.0),
             across: Vec3::X,
             strength,
+            on_road: true,
+            speed: 10.0,
         }
     }
 

@@ -1,5 +1,5 @@
 //! The renderer (wgpu on WebGPU, or WebGL2 where the browser has no WebGPU): a shadow pass per cascade, the sky, the opaque forward pass
-//! and the transparent one, the skid marks over them, and in a run of an experiment the participant's view over them,
+//! and the transparent one, the skid marks and the tyre smoke over them, and in a run of an experiment the participant's view over them,
 //! each in its own file with its WGSL beside it in `shaders/`.
 //! Every origin is made relative to the camera in `f64` before it becomes a `f32` matrix.
 
@@ -10,6 +10,7 @@ pub mod mipmap;
 pub mod shadow;
 pub mod skid;
 pub mod sky;
+pub mod smoke;
 
 use crate::camera::{Camera, cascade, sphere_visible};
 use crate::mesh::{CarModel, Lights, Place, Vertex};
@@ -244,6 +245,7 @@ pub struct Renderer {
     sky: sky::SkyPass,
     forward: forward::ForwardPass,
     skid: skid::SkidPass,
+    smoke: smoke::SmokePass,
     materials: material::Materials,
     mipmaps: mipmap::MipmapPass,
     /// The participant's view (a run of an experiment); None draws straight to the screen.
@@ -276,6 +278,8 @@ pub struct Renderer {
     pub instances: usize,
     /// Triangles of skid marks the last frame drew.
     pub marks_drawn: usize,
+    /// Puffs of smoke and dust the last frame drew.
+    pub puffs_drawn: usize,
 }
 
 /// Which browser graphics API to draw with.
@@ -428,6 +432,7 @@ impl Renderer {
             &materials,
         );
         let skid = skid::SkidPass::new(&device, config.format);
+        let smoke = smoke::SmokePass::new(&device, config.format);
         let identity = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("identity instance"),
             contents: slice_bytes(&Mat4::IDENTITY.to_cols_array()),
@@ -449,6 +454,8 @@ impl Renderer {
             forward,
             skid,
             marks_drawn: 0,
+            smoke,
+            puffs_drawn: 0,
             materials,
             mipmaps,
             impair: None,
@@ -684,13 +691,14 @@ impl Renderer {
         }
     }
 
-    /// Draws one frame from `camera`; the cars at `poses`, and the skid `marks`
-    /// (camera-relative).
+    /// Draws one frame from `camera`; the cars at `poses`, the skid `marks` and the smoke's
+    /// `puffs` (camera-relative).
     pub fn render(
         &mut self,
         camera: &Camera,
         poses: &[CarPose],
         marks: &[crate::skid::MarkVertex],
+        puffs: &[crate::smoke::PuffVertex],
     ) -> Result<(), String> {
         let frame = match self.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(f)
@@ -1023,6 +1031,22 @@ impl Renderer {
             &self.depth,
             view_proj,
             marks,
+        );
+        // Smoke in the light: full in a high sun, dimmer as it sets; encoded for a screen
+        // that is not sRGB, as the other passes' colours are.
+        let light = (0.35 + 0.9 * self.sun.z.max(0.0)).min(1.0);
+        let light = if self.config.format.is_srgb() {
+            light
+        } else {
+            light.powf(1.0 / 2.2)
+        };
+        self.puffs_drawn = self.smoke.draw(
+            &self.queue,
+            &mut encoder,
+            &scene,
+            &self.depth,
+            (view_proj, [light; 3]),
+            puffs,
         );
         if let Some(pass) = &mut self.impair {
             pass.draw(&self.queue, &mut encoder, &view);
