@@ -7,6 +7,7 @@ pub mod forward;
 pub mod impair;
 pub mod material;
 pub mod mipmap;
+pub mod overlay;
 pub mod shadow;
 pub mod skid;
 pub mod sky;
