@@ -70,6 +70,10 @@ test('two pages race in one room and a third watches both cars move', async () =
   // Both cars are 917s now, and Bob's keeps its colour for everyone.
   assert.ok((await state(ada)).players.find((p) => p.id === bobId).paint.join() === '0,255,0');
 
+  // Each player drives once the page shows the race (regression: a key pressed before
+  // the page's next frame had hidden the lobby went to Bob's colour field, and his car
+  // never moved; a slower page drew that frame later).
+  for (const p of [ada, bob]) await p.locator('#hud').waitFor({ state: 'visible' });
   await ada.keyboard.down('ArrowUp');
   await bob.keyboard.down('ArrowUp');
   const dist = (a, b) => Math.hypot(a[0] - b[0], a[1] - b[1]);
