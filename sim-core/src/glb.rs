@@ -79,16 +79,16 @@ impl Buffers {
 
     /// A VEC2 float accessor (texture coordinates).
     pub fn vec2(&mut self, uvs: &[[f32; 2]]) -> usize {
-        let bytes: Vec<u8> = uvs.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
-        let view = self.view(&bytes);
-        self.accessors.push(json!({
-            "bufferView": view, "componentType": 5126, "count": uvs.len(), "type": "VEC2"
-        }));
-        self.accessors.len() - 1
+        self.floats(uvs, "VEC2")
     }
 
     /// A VEC4 float accessor (rotations as quaternions).
     pub fn vec4(&mut self, values: &[[f32; 4]]) -> usize {
+        self.floats(values, "VEC4")
+    }
+
+    /// A float accessor of `values`, each of glTF type `kind`, without min/max.
+    fn floats<const N: usize>(&mut self, values: &[[f32; N]], kind: &str) -> usize {
         let bytes: Vec<u8> = values
             .iter()
             .flatten()
@@ -96,7 +96,7 @@ impl Buffers {
             .collect();
         let view = self.view(&bytes);
         self.accessors.push(json!({
-            "bufferView": view, "componentType": 5126, "count": values.len(), "type": "VEC4"
+            "bufferView": view, "componentType": 5126, "count": values.len(), "type": kind
         }));
         self.accessors.len() - 1
     }
